@@ -1,0 +1,82 @@
+#pragma once
+// Network: the paper's residual MLP (section V-A) in its inference form, plus its file format.
+//
+// Inputs u = (x, y, z, q0[dof], q1[dof]) in SI units (metres, radians); the network sees
+// u_n = (u - input_offset) .* input_scale. With width n and B blocks:
+//     h_0 = W_in u_n + b_in                                   (W_in: n x in_dim)
+//     h_i = h_{i-1} + s_i .* ReLU(W_i [h_{i-1}; u_n] + b_i)    i = 1..B  (W_i: n x (n + in_dim))
+//     out = w_out . h_B + b_out;   signed distance (m) = out * output_scale
+// so every block sees the network input concatenated to the previous block's output (the paper's
+// jump connections, DeepSDF-style) and adds its result to that output (the skip connection).
+// Training has Linear -> ReLU -> BatchNorm in each block. At export BatchNorm's affine map
+// a*r + t is folded: |a| into W_i and b_i (ReLU commutes with a positive scale), sign(a) into s_i
+// (+-1), and the shift t, which only accumulates along the skip path, into the biases of every
+// later layer. tools/train/export.py documents and tests the fold.
+//
+// File: safetensors (8-byte little-endian header length, JSON header, raw little-endian tensors).
+// Tensors (F32 or F16; F16 files are "16-bit variants"): input_offset [in_dim], input_scale
+// [in_dim], input.weight [n, in_dim], input.bias [n], blocks.I.weight [n, n + in_dim],
+// blocks.I.bias [n], blocks.I.scale [n], output.weight [1, n], output.bias [1].
+// __metadata__ (string values): format = "swept-net", format_version = "1", robot, robot_hash,
+// motion_type ("linear" | "spline"), dof, blocks, width, input_layout ("x,y,z,q0[dof],q1[dof]"),
+// output_unit ("mm" | "m"), output_scale (metres per output unit), training (JSON text).
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace swept {
+
+struct DenseLayer {
+  Eigen::MatrixXf weight;  ///< out x in, row-major semantics as in PyTorch (y = W x + b)
+  Eigen::VectorXf bias;
+};
+
+struct NetworkInfo {
+  std::string robot;        ///< robot name the model was trained for
+  std::string robot_hash;   ///< RobotModel::urdfHash() of that robot
+  std::string motion_type;  ///< "linear" or "spline"
+  std::string output_unit = "mm";
+  std::string training;     ///< JSON text: dataset, command, epochs, measured MAE ...
+  bool fp16_weights = false;  ///< the file stored F16 tensors (a 16-bit variant)
+};
+
+struct Network {
+  NetworkInfo info;
+  int dof = 0;
+  int width = 0;
+  int blocks = 0;
+  Eigen::VectorXf input_offset, input_scale;  ///< in_dim each
+  DenseLayer input;                           ///< width x in_dim
+  std::vector<DenseLayer> block;              ///< blocks x (width x (width + in_dim))
+  std::vector<Eigen::VectorXf> block_scale;   ///< blocks x width, the folded BatchNorm sign
+  DenseLayer output;                          ///< 1 x width
+  float output_scale = 0.001f;                ///< metres per output unit
+
+  int inputDim() const { return 3 + 2 * dof; }
+  /// Multiply-adds per point and motion, for GFLOP/s figures (2 flops each).
+  double flopsPerEvaluation() const;
+  /// Throws std::invalid_argument naming the first tensor whose shape or values are wrong.
+  void validate() const;
+
+  /// Random weights (He-like scale, scales of +-1, a realistic normalization) for tests and
+  /// benches. Deterministic in `seed`.
+  static Network random(int dof, int width, int blocks, uint64_t seed);
+
+  /// Loads a safetensors file. Throws std::invalid_argument naming the file and what is wrong:
+  /// unreadable, truncated, corrupt header, wrong format/version, missing or mis-shaped tensor.
+  static Network load(const std::string& path);
+  /// Writes a safetensors file (F32, or F16 when `fp16` is set).
+  void save(const std::string& path, bool fp16 = false) const;
+
+  /// Throws std::invalid_argument when the file was trained for another robot or motion type.
+  void requireCompatible(const std::string& robot_hash, const std::string& motion_type) const;
+};
+
+/// The oracle: one evaluation in double precision, straight from the equations above. Returns the
+/// signed distance in metres. Slow; every fast backend is tested against it.
+double evaluateReference(const Network& net, const Eigen::Vector3d& p_WQ,
+                         const Eigen::VectorXd& q0, const Eigen::VectorXd& q1);
+
+}  // namespace swept

@@ -1,0 +1,117 @@
+#include <cmath>
+#include <random>
+#include <sstream>
+
+#include "swept/network.hpp"
+
+namespace swept {
+
+double Network::flopsPerEvaluation() const {
+  const double in = inputDim();
+  return 2.0 * (width * in + blocks * width * (width + in) + width);
+}
+
+void Network::validate() const {
+  auto fail = [](const std::string& what, const std::string& expected, const std::string& got) {
+    throw std::invalid_argument("network tensor " + what + ": expected " + expected + ", got " + got);
+  };
+  auto shape = [](Eigen::Index r, Eigen::Index c) {
+    std::ostringstream os;  // (not string operator+: GCC 12 warns falsely with -Wrestrict there)
+    os << "[" << r << ", " << c << "]";
+    return os.str();
+  };
+  if (dof < 1 || width < 1 || blocks < 0) {
+    fail("architecture", "dof >= 1, width >= 1, blocks >= 0",
+         "dof=" + std::to_string(dof) + " width=" + std::to_string(width) + " blocks=" + std::to_string(blocks));
+  }
+  const int in = inputDim();
+  auto check = [&](const std::string& name, const Eigen::MatrixXf& m, Eigen::Index r, Eigen::Index c) {
+    if (m.rows() != r || m.cols() != c) fail(name, shape(r, c), shape(m.rows(), m.cols()));
+    if (!m.allFinite()) fail(name, "finite values", "NaN or infinity");
+  };
+  check("input_offset", input_offset, in, 1);
+  check("input_scale", input_scale, in, 1);
+  check("input.weight", input.weight, width, in);
+  check("input.bias", input.bias, width, 1);
+  if (static_cast<int>(block.size()) != blocks || static_cast<int>(block_scale.size()) != blocks) {
+    fail("blocks", std::to_string(blocks) + " blocks", std::to_string(block.size()) + " weights and " +
+                                                           std::to_string(block_scale.size()) + " scales");
+  }
+  for (int b = 0; b < blocks; ++b) {
+    const std::string prefix = "blocks." + std::to_string(b) + ".";
+    check(prefix + "weight", block[b].weight, width, width + in);
+    check(prefix + "bias", block[b].bias, width, 1);
+    check(prefix + "scale", block_scale[b], width, 1);
+  }
+  check("output.weight", output.weight, 1, width);
+  check("output.bias", output.bias, 1, 1);
+  if (!(std::isfinite(output_scale) && output_scale > 0)) {
+    fail("output_scale", "a positive number of metres per output unit", std::to_string(output_scale));
+  }
+}
+
+Network Network::random(int dof, int width, int blocks, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  Network net;
+  net.dof = dof;
+  net.width = width;
+  net.blocks = blocks;
+  net.info.robot = "random";
+  net.info.motion_type = "linear";
+  const int in = net.inputDim();
+  auto fill = [&](Eigen::Index rows, Eigen::Index cols, double fan_in) {
+    std::normal_distribution<float> n(0.0f, static_cast<float>(std::sqrt(1.0 / fan_in)));
+    Eigen::MatrixXf m(rows, cols);
+    for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = n(rng);
+    return m;
+  };
+  // A normalization like a trained model's: points in a ~2 m box, joints in ~+-3 rad.
+  net.input_offset = Eigen::VectorXf::Zero(in);
+  net.input_offset.head(3) << 0.0f, 0.0f, 0.4f;
+  net.input_scale = Eigen::VectorXf::Constant(in, 1.0f / 3.0f);
+  net.input_scale.head(3).setConstant(1.0f);
+  net.input.weight = fill(width, in, in);
+  net.input.bias = fill(width, 1, 4.0 * width);
+  for (int b = 0; b < blocks; ++b) {
+    net.block.push_back({fill(width, width + in, 2.0 * (width + in) * (b + 1)), fill(width, 1, 4.0 * width)});
+    Eigen::VectorXf s(width);
+    std::bernoulli_distribution positive(0.8);
+    for (int i = 0; i < width; ++i) s[i] = positive(rng) ? 1.0f : -1.0f;
+    net.block_scale.push_back(s);
+  }
+  // Outputs of tens to hundreds of millimetres, the range a trained model produces.
+  net.output.weight = fill(1, width, width / 1e4);
+  net.output.bias = Eigen::VectorXf::Constant(1, 50.0f);
+  net.output_scale = 0.001f;
+  return net;
+}
+
+void Network::requireCompatible(const std::string& robot_hash, const std::string& motion_type) const {
+  if (info.robot_hash != robot_hash) {
+    throw std::invalid_argument("network for robot '" + info.robot + "' (urdf hash " + info.robot_hash +
+                                ") does not match the requested robot (urdf hash " + robot_hash + ")");
+  }
+  if (info.motion_type != motion_type) {
+    throw std::invalid_argument("network trained for motion type '" + info.motion_type + "', requested '" +
+                                motion_type + "'");
+  }
+}
+
+double evaluateReference(const Network& net, const Eigen::Vector3d& p_WQ, const Eigen::VectorXd& q0,
+                         const Eigen::VectorXd& q1) {
+  const int in = net.inputDim();
+  Eigen::VectorXd u(in);
+  u << p_WQ, q0, q1;
+  u = (u - net.input_offset.cast<double>()).cwiseProduct(net.input_scale.cast<double>());
+  Eigen::VectorXd h = net.input.weight.cast<double>() * u + net.input.bias.cast<double>();
+  Eigen::VectorXd z(net.width + in);
+  for (int b = 0; b < net.blocks; ++b) {
+    z << h, u;
+    const Eigen::VectorXd a = net.block[b].weight.cast<double>() * z + net.block[b].bias.cast<double>();
+    h += net.block_scale[b].cast<double>().cwiseProduct(a.cwiseMax(0.0));
+  }
+  const double out = net.output.weight.cast<double>().row(0).dot(h) + net.output.bias[0];
+  return out * net.output_scale;
+}
+
+}  // namespace swept

@@ -1,0 +1,16 @@
+include(GoogleTest)
+
+# One test executable per area, mirroring host/src/.
+function(swept_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    SWEPT_ASSETS_DIR="${SWEPT_ASSETS_DIR}" SWEPT_TEST_DATA_DIR="${SWEPT_TEST_DATA_DIR}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+swept_test(test_robot
+  SOURCES unit/robot/test_urdf.cpp unit/robot/test_kinematics.cpp unit/robot/test_convex.cpp
+  LIBS swept_core)
+swept_test(test_motion SOURCES unit/motion/test_path.cpp LIBS swept_core)

@@ -1,0 +1,142 @@
+// Paths: linear discretization, task-space splines (equidistant flange steps, exact endpoints,
+// continuity, honest infeasibility), composites through via points, and input checks.
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "swept/error.hpp"
+#include "swept/motion.hpp"
+
+namespace {
+
+const swept::RobotModel& kr6() {
+  static const auto m = swept::RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf");
+  return m;
+}
+
+Eigen::VectorXd Q(double a1, double a2, double a3, double a4, double a5, double a6) {
+  Eigen::VectorXd q(6);
+  q << a1, a2, a3, a4, a5, a6;
+  return q;
+}
+
+// A pose in front of the robot with the wrist bent (far from singularities), and one nearby.
+const Eigen::VectorXd kHome = Q(0.0, -1.2, 1.6, 0.0, 0.9, 0.0);
+const Eigen::VectorXd kNear = Q(0.4, -1.0, 1.3, 0.2, 0.8, 0.3);
+
+}  // namespace
+
+TEST(LinearPath, Has200StepsAndExactEndpoints) {
+  const auto path = swept::Path::make(kr6(), swept::LinearMotion{kHome, kNear});
+  EXPECT_EQ(path.steps(), 200);
+  EXPECT_EQ(path.knots().col(0), kHome);
+  EXPECT_EQ(path.knots().col(200), kNear);
+  EXPECT_TRUE(path.at(0.25).isApprox(kHome + 0.25 * (kNear - kHome), 1e-15));
+  const auto d = path.discretize(200);
+  ASSERT_EQ(d.size(), 201u);
+  EXPECT_TRUE(d[100].isApprox(path.knots().col(100), 1e-15));
+}
+
+TEST(SplinePath, FlangeStepsAreEquidistantAndEndpointsExact) {
+  const swept::PathOptions options;
+  const auto path = swept::Path::make(kr6(), swept::SplineMotion{kHome, kNear}, options);
+  EXPECT_EQ(path.knots().col(0), kHome);
+  EXPECT_EQ(path.knots().col(path.steps()), kNear);
+  swept::FkWorkspace ws(kr6());
+  const int flange = kr6().flangeLink();
+  std::vector<swept::Pose> poses;
+  for (int k = 0; k <= path.steps(); ++k) {
+    swept::forwardKinematics(kr6(), ws, path.knots().col(k));
+    poses.push_back(ws.X_WL[flange]);
+  }
+  // Steps in the combined metric sqrt(|dp|^2 + (r dtheta)^2), and the flange stays on the line.
+  std::vector<double> steps;
+  const Eigen::Vector3d p0 = poses.front().translation(), p1 = poses.back().translation();
+  for (size_t k = 1; k < poses.size(); ++k) {
+    const double dp = (poses[k].translation() - poses[k - 1].translation()).norm();
+    const double dr = Eigen::AngleAxisd(poses[k].linear() * poses[k - 1].linear().transpose()).angle();
+    steps.push_back(std::hypot(dp, options.spline_rotation_radius * dr));
+    const Eigen::Vector3d p = poses[k].translation();
+    EXPECT_LT(((p - p0).cross(p1 - p0)).norm() / (p1 - p0).norm(), 1e-6) << "flange leaves the line at step " << k;
+  }
+  const double mean = std::accumulate(steps.begin(), steps.end(), 0.0) / steps.size();
+  EXPECT_LE(mean, options.spline_step * 1.0001);
+  for (double s : steps) EXPECT_NEAR(s, mean, 0.01 * mean);
+  // Joint continuity: neighbouring steps differ by far less than a branch switch.
+  for (int k = 1; k <= path.steps(); ++k) {
+    EXPECT_LT((path.knots().col(k) - path.knots().col(k - 1)).cwiseAbs().maxCoeff(), options.spline_max_joint_step);
+  }
+}
+
+TEST(SplinePath, RandomDrawsAreFeasibleOrSayWhyAndWhere) {
+  std::mt19937_64 rng(11);
+  int feasible = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    Eigen::VectorXd q0(6), q1(6);
+    for (int i = 0; i < 6; ++i) {
+      q0[i] = std::uniform_real_distribution<double>(kr6().lowerLimits()[i], kr6().upperLimits()[i])(rng);
+      q1[i] = std::uniform_real_distribution<double>(kr6().lowerLimits()[i], kr6().upperLimits()[i])(rng);
+    }
+    std::string why;
+    double s = -1;
+    const auto path = swept::Path::tryMake(kr6(), swept::SplineMotion{q0, q1}, {}, &why, &s);
+    if (path) {
+      ++feasible;
+      EXPECT_EQ(path->knots().col(path->steps()), q1);
+    } else {
+      EXPECT_FALSE(why.empty());
+      EXPECT_GE(s, 0.0);
+      EXPECT_LE(s, 1.0);
+    }
+  }
+  SUCCEED() << feasible << " of 40 random splines feasible";
+}
+
+TEST(SplinePath, UnreachableIntermediatePoseIsInfeasible) {
+  // Arm stretched forward to stretched backward: the straight flange line passes through the
+  // robot's own base column axis region where the wrist cannot follow with the same branch.
+  const Eigen::VectorXd a = Q(0.0, -0.3, 0.2, 0.0, 0.5, 0.0), b = Q(2.9, -0.3, 0.2, 0.0, 0.5, 0.0);
+  try {
+    swept::Path::make(kr6(), swept::SplineMotion{a, b});
+    FAIL() << "expected InfeasibleMotion";
+  } catch (const swept::InfeasibleMotion& e) {
+    EXPECT_GT(e.s(), 0.0);
+    EXPECT_FALSE(e.reason().empty());
+  }
+}
+
+TEST(CompositePath, ChainsSegmentsThroughViaPoints) {
+  const Eigen::VectorXd via = Q(0.2, -1.1, 1.45, 0.1, 0.85, 0.15);
+  const swept::CompositeMotion m{{swept::LinearMotion{kHome, via}, swept::SplineMotion{via, kNear}}};
+  const auto path = swept::Path::make(kr6(), m);
+  EXPECT_EQ(path.type(), swept::MotionType::Composite);
+  EXPECT_EQ(path.knots().col(0), kHome);
+  EXPECT_EQ(path.knots().col(200), via);
+  EXPECT_EQ(path.knots().col(path.steps()), kNear);
+  EXPECT_DOUBLE_EQ(path.knotS().back(), 1.0);
+  EXPECT_TRUE(path.at(path.knotS()[200]).isApprox(via, 1e-12));
+
+  const swept::CompositeMotion broken{{swept::LinearMotion{kHome, via}, swept::LinearMotion{kHome, kNear}}};
+  EXPECT_THROW(swept::Path::make(kr6(), broken), std::invalid_argument);
+  EXPECT_THROW(swept::Path::make(kr6(), swept::CompositeMotion{}), std::invalid_argument);
+}
+
+TEST(MotionInput, BadConfigurationsAreRefusedWithTheirName) {
+  auto message = [](const swept::Motion& m) {
+    try {
+      swept::Path::make(kr6(), m);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(message(swept::LinearMotion{kHome, Eigen::VectorXd::Zero(7)}).find("q1: expected 6 joint values"), std::string::npos);
+  Eigen::VectorXd nan = kHome;
+  nan[4] = NAN;
+  EXPECT_NE(message(swept::SplineMotion{nan, kNear}).find("q0[4] (joint_a5): expected a finite value"), std::string::npos);
+  Eigen::VectorXd outside = kNear;
+  outside[1] = 1.0;
+  EXPECT_NE(message(swept::CompositeMotion{{swept::LinearMotion{kHome, outside}}}).find("segment 0 q1[1] (joint_a2)"),
+            std::string::npos);
+}

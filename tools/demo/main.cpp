@@ -1,0 +1,77 @@
+// swept-demo: the main job on the shipped default. Today it shows what exists: the robot from its
+// URDF, sampled motions of each type and their discretization; it says plainly what is not built.
+#include <cstdio>
+#include <iostream>
+#include <random>
+
+#include <CLI/CLI.hpp>
+
+#include "swept/kinematics.hpp"
+#include "swept/motion.hpp"
+
+namespace {
+
+Eigen::VectorXd sampleQ(const swept::RobotModel& m, std::mt19937_64& rng) {
+  Eigen::VectorXd q(m.dof());
+  const Eigen::VectorXd lo = m.samplingLower(), hi = m.samplingUpper();
+  for (int i = 0; i < m.dof(); ++i) q[i] = std::uniform_real_distribution<double>(lo[i], hi[i])(rng);
+  return q;
+}
+
+void printPath(const swept::RobotModel& model, const swept::Path& path, const char* label) {
+  swept::FkWorkspace ws(model);
+  const int flange = model.flangeLink();
+  std::printf("%s: %d steps; every 40th configuration (rad) and flange position (m):\n", label, path.steps());
+  for (int k = 0; k <= path.steps(); k += std::max(1, path.steps() / 5)) {
+    const Eigen::VectorXd q = path.knots().col(k);
+    swept::forwardKinematics(model, ws, q);
+    const Eigen::Vector3d p = ws.X_WL[flange].translation();
+    std::printf("  s=%.3f q=[", path.knotS()[k]);
+    for (int i = 0; i < q.size(); ++i) std::printf("%s%+.3f", i ? " " : "", q[i]);
+    std::printf("] flange=(%+.3f %+.3f %+.3f)\n", p.x(), p.y(), p.z());
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"swept demo: the robot, its motions, and (as they are built) the box-world run"};
+  std::string assets = "assets";
+  uint64_t seed = 7;
+  app.add_option("--assets", assets, "the assets folder");
+  app.add_option("--seed", seed, "random seed for the sampled motions");
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    const auto model = swept::RobotModel::fromUrdfFile(assets + "/robots/kr6r900/kr6r900.urdf");
+    std::cout << model.summary() << "\n";
+    std::mt19937_64 rng(seed);
+
+    const swept::LinearMotion linear{sampleQ(model, rng), sampleQ(model, rng)};
+    printPath(model, swept::Path::make(model, linear), "linear motion (joint space)");
+
+    // Random spline draws are often infeasible (the straight flange line leaves the workspace or
+    // crosses a singularity); redraw and count, as the dataset generator does.
+    int infeasible = 0;
+    for (int draw = 0; draw < 1000; ++draw) {
+      const swept::SplineMotion spline{sampleQ(model, rng), sampleQ(model, rng)};
+      std::string why;
+      double s = 0;
+      if (auto path = swept::Path::tryMake(model, spline, {}, &why, &s)) {
+        std::printf("\nspline motion (task space) after %d infeasible draw(s)", infeasible);
+        printPath(model, *path, "");
+        break;
+      }
+      if (infeasible++ < 3) std::printf("  infeasible spline draw: at s=%.3f: %s\n", s, why.c_str());
+    }
+
+    std::printf(
+        "\nNot built yet: the swept-volume ground truth and dataset generator, the trained network and\n"
+        "its CPU evaluator, the Vulkan engine, the FCL exact checker and GCC-NN. As they land, this demo\n"
+        "grows into the box-world run of the paper.\n");
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "swept-demo: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
