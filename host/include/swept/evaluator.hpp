@@ -1,0 +1,45 @@
+#pragma once
+// The network side of a clearance query, as every backend (CpuEvaluator, VkEngine) answers it:
+// N points x K motions in one call, the minimum predicted signed distance per motion and the point
+// that attains it, optionally every distance. Conventions: swept/conventions.hpp (metres, radians,
+// negative inside).
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace swept {
+
+/// Points p_WQ of an environment cloud, one per row, metres.
+using PointCloud = Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>;
+/// Motions, one per row: (q0[dof], q1[dof]), radians (or metres for prismatic joints).
+using MotionBatch = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+struct MotionClearance {
+  float distance = 0;  ///< predicted minimum signed distance over the cloud (m)
+  int32_t point = -1;  ///< index of the point attaining it
+};
+
+struct EvaluateOptions {
+  /// When set, also fill `all` with every distance, motion-major (all[k * N + i], metres).
+  bool all_distances = false;
+};
+
+struct EvaluateResult {
+  std::vector<MotionClearance> motions;  ///< one per motion
+  std::vector<float> all;                ///< K x N when asked for, else empty
+};
+
+class ClearanceEvaluator {
+ public:
+  virtual ~ClearanceEvaluator() = default;
+  /// Throws std::invalid_argument for an empty cloud or batch, a motion row of the wrong width,
+  /// or non-finite values (naming the row); the evaluator stays usable afterwards.
+  virtual EvaluateResult evaluate(const PointCloud& points, const MotionBatch& motions,
+                                  const EvaluateOptions& options = {}) = 0;
+  /// "cpu fp32 (2 threads)", "vulkan fp16 on NVIDIA H100 80GB HBM3", ...
+  virtual std::string name() const = 0;
+};
+
+}  // namespace swept
