@@ -1,4 +1,5 @@
-# swept_core: robot, motion, geometry and network; depends on Eigen, urdfdom, assimp, qhull only.
+# swept_core: robot, motion, geometry and network; depends on Eigen, urdfdom, assimp, qhull,
+# nlohmann-json (network files) and TBB (CpuEvaluator's threads).
 add_library(swept_core
   src/geometry/shapes.cpp
   src/geometry/convex_hull.cpp
@@ -8,9 +9,12 @@ add_library(swept_core
   src/robot/kinematics.cpp
   src/motion/path.cpp
   src/net/network.cpp
+  src/net/network_io.cpp
+  src/net/cpu_evaluator.cpp
 )
 target_include_directories(swept_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(swept_core
   PUBLIC Eigen3::Eigen
-  PRIVATE urdfdom::urdfdom_model console_bridge::console_bridge assimp::assimp Qhull::qhull_r)
+  PRIVATE urdfdom::urdfdom_model console_bridge::console_bridge assimp::assimp Qhull::qhull_r
+          nlohmann_json::nlohmann_json TBB::tbb)
 set_target_properties(swept_core PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -14,3 +14,6 @@ swept_test(test_robot
   SOURCES unit/robot/test_urdf.cpp unit/robot/test_kinematics.cpp unit/robot/test_convex.cpp
   LIBS swept_core)
 swept_test(test_motion SOURCES unit/motion/test_path.cpp LIBS swept_core)
+swept_test(test_net
+  SOURCES unit/net/test_network_io.cpp unit/net/test_cpu_evaluator.cpp
+  LIBS swept_core nlohmann_json::nlohmann_json)

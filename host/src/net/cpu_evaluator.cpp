@@ -1,0 +1,281 @@
+// CpuEvaluator: the network of swept/network.hpp over points x motions on all cores.
+//
+// Work layout. Every (motion k, point i) pair is one row r = k * N + i (motion-major, so the
+// all-distances output is written in place). Rows are cut into tiles of `tile_rows` rows; a tile is
+// one task. Per tile, a row-major activation matrix H (tile_rows x width) goes through the blocks:
+//     A = H * W_h^T                       (GEMM, the only O(width^2) work)
+//     H += s .* ReLU(A + C_b[k] + W_x x_i) (epilogue: C_b[k] = W_q q_k + b is per motion,
+//                                          computed once per call; W_x x_i is 3 FMAs per element)
+// so the input concatenation of the jump connections costs nothing per point beyond those 3 FMAs.
+// Tiles are sized so H and A stay in L2 while the GEMM streams the weights.
+//
+// The per-motion minimum is merged across tiles with an atomic 64-bit minimum of
+// (order-preserving bits of the distance, point index): the smallest distance wins and ties go to
+// the smallest point index, whatever order the tasks ran in, so results are deterministic.
+#include "swept/cpu_evaluator.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cpuid.h>
+#include <cstring>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/info.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include "swept/error.hpp"
+
+namespace swept {
+namespace {
+
+using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+// Maps a float to an unsigned key with the same order (negative floats reversed); NaN maps above
+// +infinity so that it never wins a minimum.
+uint32_t orderedBits(float d) {
+  if (std::isnan(d)) return 0xffffffffu;
+  uint32_t bits;
+  std::memcpy(&bits, &d, 4);
+  return (bits & 0x80000000u) ? ~bits : (bits | 0x80000000u);
+}
+
+float fromOrderedBits(uint32_t key) {
+  if (key == 0xffffffffu) return std::numeric_limits<float>::quiet_NaN();
+  const uint32_t bits = (key & 0x80000000u) ? (key & 0x7fffffffu) : ~key;
+  float d;
+  std::memcpy(&d, &bits, 4);
+  return d;
+}
+
+void atomicMin(std::atomic<uint64_t>& target, uint64_t value) {
+  uint64_t current = target.load(std::memory_order_relaxed);
+  while (value < current && !target.compare_exchange_weak(current, value, std::memory_order_relaxed)) {
+  }
+}
+
+// Rows per tile: H and A (2 x rows x width floats) within about 512 KiB, half a Zen/Skylake L2,
+// the rest for the GEMM's packed weight panels. A multiple of 16 (the AVX-512 fp32 lane count).
+int tileRowsFor(int width) {
+  const int rows = (512 * 1024) / (2 * 4 * std::max(width, 1));
+  return std::clamp(rows / 16 * 16, 32, 512);
+}
+
+std::string describeRow(const char* what, Eigen::Index row, const float* values, Eigen::Index count) {
+  std::ostringstream os;
+  os.precision(9);
+  os << what << " row " << row << " has a non-finite value: (";
+  for (Eigen::Index j = 0; j < count; ++j) os << (j ? ", " : "") << values[j];
+  os << ")";
+  return os.str();
+}
+
+}  // namespace
+
+bool CpuEvaluator::bf16Supported() {
+  // AVX512_BF16 is CPUID leaf 7, sub-leaf 1, EAX bit 5; __builtin_cpu_supports("avx512f") also
+  // checks that the OS saves the AVX-512 state.
+  unsigned eax = 0, ebx = 0, ecx = 0, edx = 0;
+  if (!__builtin_cpu_supports("avx512f")) return false;
+  if (!__get_cpuid_count(7, 1, &eax, &ebx, &ecx, &edx)) return false;
+  return (eax >> 5) & 1u;
+}
+
+struct CpuEvaluator::Impl {
+  Network net;
+  Precision precision;
+  int threads;
+  int tile_rows;
+  tbb::task_arena arena;
+
+  // Split weights (see the file comment). Row-major n x n: the GEMM reads W_h^T as its column-major view.
+  std::vector<RowMatrix> block_hidden_t;  ///< W_h^T per block, width x width
+  RowMatrix point_weights;                ///< (blocks + 1) x 3 rows of width: W_x^T of input then blocks
+  RowMatrix motion_weights_t;             ///< 2 dof x ((blocks + 1) width): W_q^T of input then blocks
+  Eigen::RowVectorXf motion_bias;         ///< (blocks + 1) width: b_in then b_i
+  Eigen::VectorXf scale_all;              ///< blocks x width, the folded BatchNorm signs
+  Eigen::VectorXf output_weight;
+  float output_bias;
+
+  struct Scratch {
+    RowMatrix h, a;
+    Eigen::VectorXf out;
+  };
+  tbb::enumerable_thread_specific<Scratch> scratch;
+
+  Impl(Network n, Precision p, int t)
+      : net(std::move(n)),
+        precision(p),
+        threads(t > 0 ? t : tbb::info::default_concurrency()),
+        tile_rows(tileRowsFor(net.width)),
+        arena(threads) {
+    const int w = net.width, in = net.inputDim(), nq = 2 * net.dof, nb = net.blocks;
+    point_weights.resize(3 * (nb + 1), w);
+    motion_weights_t.resize(nq, (nb + 1) * w);
+    motion_bias.resize((nb + 1) * w);
+    point_weights.topRows(3) = net.input.weight.leftCols(3).transpose();
+    motion_weights_t.leftCols(w) = net.input.weight.rightCols(nq).transpose();
+    motion_bias.head(w) = net.input.bias.transpose();
+    scale_all.resize(static_cast<Eigen::Index>(nb) * w);
+    for (int b = 0; b < nb; ++b) {
+      const Eigen::MatrixXf& W = net.block[b].weight;  // w x (w + in): [h | x | q]
+      block_hidden_t.push_back(W.leftCols(w).transpose());
+      point_weights.middleRows(3 * (b + 1), 3) = W.middleCols(w, 3).transpose();
+      motion_weights_t.middleCols((b + 1) * w, w) = W.rightCols(nq).transpose();
+      motion_bias.segment((b + 1) * w, w) = net.block[b].bias.transpose();
+      scale_all.segment(static_cast<Eigen::Index>(b) * w, w) = net.block_scale[b];
+    }
+    (void)in;
+    output_weight = net.output.weight.row(0).transpose();
+    output_bias = net.output.bias[0];
+  }
+
+  // Runs one tile: rows [row_begin, row_end) of the flattened (motion, point) grid.
+  void runTile(Scratch& s, int64_t row_begin, int64_t row_end, int64_t num_points, const RowMatrix& x_norm,
+               const RowMatrix& motion_terms, float* all, std::vector<std::atomic<uint64_t>>& best) {
+    const int w = net.width;
+    const int rows = static_cast<int>(row_end - row_begin);
+    if (s.h.rows() != tile_rows || s.h.cols() != w) {  // first use on this thread only
+      s.h.resize(tile_rows, w);
+      s.a.resize(tile_rows, w);
+      s.out.resize(tile_rows);
+    }
+    // Input layer: h = W_in,x x + (W_in,q q + b_in).
+    for (int r = 0; r < rows; ++r) {
+      const int64_t row = row_begin + r;
+      const int64_t k = row / num_points, i = row % num_points;
+      const float x0 = x_norm(i, 0), x1 = x_norm(i, 1), x2 = x_norm(i, 2);
+      const float* c = &motion_terms(k, 0);
+      const float *w0 = &point_weights(0, 0), *w1 = &point_weights(1, 0), *w2 = &point_weights(2, 0);
+      float* h = &s.h(r, 0);
+      for (int j = 0; j < w; ++j) h[j] = c[j] + x0 * w0[j] + x1 * w1[j] + x2 * w2[j];
+    }
+    for (int b = 0; b < net.blocks; ++b) {
+      {
+        Eigen::Map<RowMatrix> h(s.h.data(), rows, w), a(s.a.data(), rows, w);
+        a.noalias() = h * block_hidden_t[b];
+      }
+      const float* sc = scale_all.data() + static_cast<int64_t>(b) * w;
+      const float *w0 = &point_weights(3 * (b + 1), 0), *w1 = &point_weights(3 * (b + 1) + 1, 0),
+                  *w2 = &point_weights(3 * (b + 1) + 2, 0);
+      for (int r = 0; r < rows; ++r) {
+        const int64_t row = row_begin + r;
+        const int64_t k = row / num_points, i = row % num_points;
+        const float x0 = x_norm(i, 0), x1 = x_norm(i, 1), x2 = x_norm(i, 2);
+        const float* c = &motion_terms(k, (b + 1) * w);
+        const float* a = &s.a(r, 0);
+        float* h = &s.h(r, 0);
+        for (int j = 0; j < w; ++j) {
+          const float pre = a[j] + c[j] + x0 * w0[j] + x1 * w1[j] + x2 * w2[j];
+          h[j] += sc[j] * std::max(pre, 0.0f);
+        }
+      }
+    }
+    Eigen::Map<RowMatrix> h(s.h.data(), rows, w);
+    s.out.head(rows).noalias() = h * output_weight;
+    const float out_scale = net.output_scale;
+    int64_t segment_motion = -1;
+    uint64_t segment_best = std::numeric_limits<uint64_t>::max();
+    for (int r = 0; r < rows; ++r) {
+      const int64_t row = row_begin + r;
+      const int64_t k = row / num_points, i = row % num_points;
+      const float d = (s.out[r] + output_bias) * out_scale;
+      if (all) all[row] = d;
+      if (k != segment_motion) {
+        if (segment_motion >= 0) atomicMin(best[segment_motion], segment_best);
+        segment_motion = k;
+        segment_best = std::numeric_limits<uint64_t>::max();
+      }
+      const uint64_t key = (static_cast<uint64_t>(orderedBits(d)) << 32) | static_cast<uint32_t>(i);
+      segment_best = std::min(segment_best, key);
+    }
+    if (segment_motion >= 0) atomicMin(best[segment_motion], segment_best);
+  }
+};
+
+CpuEvaluator::CpuEvaluator(Network net, Precision precision, int threads) {
+  net.validate();
+  if (threads < 0) throw std::invalid_argument("CpuEvaluator: threads must be >= 0 (0: all cores), got " + std::to_string(threads));
+  if (precision == Precision::Bf16 && !bf16Supported()) {
+    throw std::invalid_argument("CpuEvaluator: bf16 needs a CPU with AVX512_BF16, and this one has none; use Fp32");
+  }
+  if (precision == Precision::Bf16) {
+    // The oneDNN bf16 path is issue 7's second step; until it lands, say so instead of silently running fp32.
+    throw std::invalid_argument("CpuEvaluator: the bf16 path is not built yet in this version; use Fp32");
+  }
+  impl_ = std::make_unique<Impl>(std::move(net), precision, threads);
+}
+
+CpuEvaluator::~CpuEvaluator() = default;
+
+const Network& CpuEvaluator::network() const { return impl_->net; }
+
+std::string CpuEvaluator::name() const {
+  return std::string("cpu ") + (impl_->precision == Precision::Bf16 ? "bf16" : "fp32") + " (" +
+         std::to_string(impl_->threads) + (impl_->threads == 1 ? " thread)" : " threads)");
+}
+
+EvaluateResult CpuEvaluator::evaluate(const PointCloud& points, const MotionBatch& motions,
+                                      const EvaluateOptions& options) {
+  Impl& m = *impl_;
+  const Network& net = m.net;
+  const int nq = 2 * net.dof;
+  if (points.rows() == 0) throw std::invalid_argument("CpuEvaluator::evaluate: expected at least one point, got an empty cloud");
+  if (motions.rows() == 0) throw std::invalid_argument("CpuEvaluator::evaluate: expected at least one motion, got an empty batch");
+  if (motions.cols() != nq) {
+    throw std::invalid_argument("CpuEvaluator::evaluate: expected motion rows of " + std::to_string(nq) +
+                                " values (q0[" + std::to_string(net.dof) + "], q1[" + std::to_string(net.dof) +
+                                "]), got " + std::to_string(motions.cols()));
+  }
+  if (points.rows() > std::numeric_limits<int32_t>::max()) {
+    throw std::invalid_argument("CpuEvaluator::evaluate: at most 2^31-1 points per call, got " + std::to_string(points.rows()));
+  }
+  for (Eigen::Index i = 0; i < points.rows(); ++i) {
+    if (!points.row(i).allFinite()) throw std::invalid_argument(describeRow("CpuEvaluator::evaluate: point", i, &points(i, 0), 3));
+  }
+  for (Eigen::Index k = 0; k < motions.rows(); ++k) {
+    if (!motions.row(k).allFinite()) throw std::invalid_argument(describeRow("CpuEvaluator::evaluate: motion", k, &motions(k, 0), nq));
+  }
+
+  const int64_t num_points = points.rows(), num_motions = motions.rows();
+  RowMatrix x_norm = (points.rowwise() - net.input_offset.head(3).transpose()).array().rowwise() *
+                     net.input_scale.head(3).transpose().array();
+  const RowMatrix q_norm = (motions.rowwise() - net.input_offset.tail(nq).transpose()).array().rowwise() *
+                           net.input_scale.tail(nq).transpose().array();
+  RowMatrix motion_terms = q_norm * m.motion_weights_t;
+  motion_terms.rowwise() += m.motion_bias;
+
+  EvaluateResult result;
+  if (options.all_distances) result.all.resize(static_cast<size_t>(num_points * num_motions));
+  std::vector<std::atomic<uint64_t>> best(static_cast<size_t>(num_motions));
+  for (auto& b : best) b.store(std::numeric_limits<uint64_t>::max(), std::memory_order_relaxed);
+
+  const int64_t total_rows = num_points * num_motions;
+  const int64_t tiles = (total_rows + m.tile_rows - 1) / m.tile_rows;
+  float* all = options.all_distances ? result.all.data() : nullptr;
+  m.arena.execute([&] {
+    tbb::parallel_for(tbb::blocked_range<int64_t>(0, tiles, 1), [&](const tbb::blocked_range<int64_t>& range) {
+      Impl::Scratch& s = m.scratch.local();
+      for (int64_t t = range.begin(); t < range.end(); ++t) {
+        const int64_t begin = t * m.tile_rows;
+        m.runTile(s, begin, std::min(begin + m.tile_rows, total_rows), num_points, x_norm, motion_terms, all, best);
+      }
+    });
+  });
+
+  result.motions.resize(static_cast<size_t>(num_motions));
+  for (int64_t k = 0; k < num_motions; ++k) {
+    const uint64_t key = best[k].load(std::memory_order_relaxed);
+    const uint32_t bits = static_cast<uint32_t>(key >> 32);
+    result.motions[k].distance = fromOrderedBits(bits);
+    result.motions[k].point = bits == 0xffffffffu ? -1 : static_cast<int32_t>(key & 0xffffffffu);
+  }
+  return result;
+}
+
+}  // namespace swept

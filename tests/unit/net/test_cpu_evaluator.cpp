@@ -1,0 +1,152 @@
+// CpuEvaluator against the double-precision oracle evaluateReference.
+#include <cmath>
+#include <random>
+#include <tuple>
+
+#include <gtest/gtest.h>
+
+#include "swept/cpu_evaluator.hpp"
+
+namespace swept {
+namespace {
+
+// Points in the ~2 m box of a KR6 workspace, joints in +-3 rad, fixed seed.
+PointCloud randomCloud(int n, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  PointCloud p(n, 3);
+  for (int i = 0; i < n; ++i) p.row(i) << u(rng), u(rng), 0.4f + u(rng);
+  return p;
+}
+
+MotionBatch randomMotions(int k, int dof, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<float> u(-3.0f, 3.0f);
+  MotionBatch m(k, 2 * dof);
+  for (int i = 0; i < m.size(); ++i) m.data()[i] = u(rng);
+  return m;
+}
+
+struct Case {
+  int dof, width, blocks, points, motions, threads;
+};
+
+void PrintTo(const Case& c, std::ostream* os) {
+  *os << "dof" << c.dof << "_" << c.blocks << "x" << c.width << "_" << c.points << "pts_" << c.motions << "motions_"
+      << c.threads << "threads";
+}
+
+class CpuEvaluatorParity : public ::testing::TestWithParam<Case> {};
+
+// Every distance within 1e-4 relative of the oracle (relative to the largest |distance| of the
+// motion, since single values can sit near zero), and the minimum and argmin equal to the oracle's
+// unless two points are within that tolerance of each other.
+TEST_P(CpuEvaluatorParity, MatchesDoublePrecisionReference) {
+  const Case c = GetParam();
+  const Network net = Network::random(c.dof, c.width, c.blocks, 100 + c.width + c.blocks);
+  const PointCloud points = randomCloud(c.points, 7);
+  const MotionBatch motions = randomMotions(c.motions, c.dof, 8);
+  CpuEvaluator evaluator(net, CpuEvaluator::Precision::Fp32, c.threads);
+  const EvaluateResult result = evaluator.evaluate(points, motions, {.all_distances = true});
+  ASSERT_EQ(result.motions.size(), static_cast<size_t>(c.motions));
+  ASSERT_EQ(result.all.size(), static_cast<size_t>(c.motions) * c.points);
+
+  for (int k = 0; k < c.motions; ++k) {
+    const Eigen::VectorXd q0 = motions.row(k).head(c.dof).transpose().cast<double>();
+    const Eigen::VectorXd q1 = motions.row(k).tail(c.dof).transpose().cast<double>();
+    std::vector<double> ref(c.points);
+    double scale = 0;
+    for (int i = 0; i < c.points; ++i) {
+      ref[i] = evaluateReference(net, points.row(i).transpose().cast<double>(), q0, q1);
+      scale = std::max(scale, std::abs(ref[i]));
+    }
+    const double tolerance = 1e-4 * scale;
+    int ref_argmin = 0;
+    for (int i = 0; i < c.points; ++i) {
+      ASSERT_NEAR(result.all[static_cast<size_t>(k) * c.points + i], ref[i], tolerance) << "motion " << k << " point " << i;
+      if (ref[i] < ref[ref_argmin]) ref_argmin = i;
+    }
+    const MotionClearance& got = result.motions[k];
+    EXPECT_NEAR(got.distance, ref[ref_argmin], tolerance) << "motion " << k;
+    ASSERT_GE(got.point, 0);
+    ASSERT_LT(got.point, c.points);
+    // The reported point attains the reported distance, and is the oracle's argmin up to ties.
+    EXPECT_EQ(got.distance, result.all[static_cast<size_t>(k) * c.points + got.point]);
+    EXPECT_LE(ref[got.point] - ref[ref_argmin], 2 * tolerance) << "motion " << k;
+  }
+}
+
+// Widths: powers of two, 24 and 100 (not multiples of the 16-float vector), 1 (degenerate). Point
+// and motion counts do not divide the tile (which is a multiple of 16), so partial tiles and tiles
+// spanning two motions are exercised; 1 point x many motions packs many motions into one tile.
+INSTANTIATE_TEST_SUITE_P(Architectures, CpuEvaluatorParity,
+                         ::testing::Values(Case{6, 64, 5, 333, 3, 2}, Case{6, 100, 3, 517, 2, 2},
+                                           Case{6, 24, 11, 97, 7, 1}, Case{6, 512, 2, 130, 2, 2},
+                                           Case{6, 1, 1, 20, 3, 2}, Case{6, 32, 0, 50, 2, 2},
+                                           Case{2, 48, 4, 1, 41, 2}, Case{7, 40, 2, 1000, 1, 2}));
+
+TEST(CpuEvaluator, ResultsDoNotDependOnThreadCountOrOptions) {
+  const Network net = Network::random(6, 96, 3, 21);
+  const PointCloud points = randomCloud(1500, 3);
+  const MotionBatch motions = randomMotions(5, 6, 4);
+  CpuEvaluator one(net, CpuEvaluator::Precision::Fp32, 1), two(net, CpuEvaluator::Precision::Fp32, 2);
+  const auto a = one.evaluate(points, motions);
+  const auto b = two.evaluate(points, motions, {.all_distances = true});
+  EXPECT_TRUE(a.all.empty());
+  for (size_t k = 0; k < a.motions.size(); ++k) {
+    EXPECT_EQ(a.motions[k].distance, b.motions[k].distance);
+    EXPECT_EQ(a.motions[k].point, b.motions[k].point);
+  }
+}
+
+TEST(CpuEvaluator, TiesGoToTheSmallestPointIndex) {
+  const Network net = Network::random(6, 32, 2, 9);
+  PointCloud points = randomCloud(700, 5);
+  const MotionBatch motions = randomMotions(2, 6, 6);
+  CpuEvaluator evaluator(net, CpuEvaluator::Precision::Fp32, 2);
+  const auto first = evaluator.evaluate(points, motions);
+  // A copy of each motion's argmin point far down the cloud (in another tile) must not win.
+  const int argmin = first.motions[0].point;
+  points.row(650) = points.row(argmin);
+  const auto second = evaluator.evaluate(points, motions.topRows(1));
+  EXPECT_EQ(second.motions[0].point, std::min(argmin, 650));
+}
+
+TEST(CpuEvaluator, RefusesBadInputsAndStaysUsable) {
+  const Network net = Network::random(6, 16, 1, 1);
+  CpuEvaluator evaluator(net, CpuEvaluator::Precision::Fp32, 2);
+  const PointCloud points = randomCloud(10, 1);
+  const MotionBatch motions = randomMotions(3, 6, 2);
+  auto expectMessage = [&](const PointCloud& p, const MotionBatch& m, const std::string& expected) {
+    try {
+      evaluator.evaluate(p, m);
+      FAIL() << "accepted; expected '" << expected << "'";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+    }
+  };
+  expectMessage(PointCloud(0, 3), motions, "empty cloud");
+  expectMessage(points, MotionBatch(0, 12), "empty batch");
+  expectMessage(points, randomMotions(3, 5, 2), "expected motion rows of 12 values");
+  PointCloud bad_points = points;
+  bad_points(7, 1) = std::nanf("");
+  expectMessage(bad_points, motions, "point row 7");
+  MotionBatch bad_motions = motions;
+  bad_motions(2, 11) = INFINITY;
+  expectMessage(points, bad_motions, "motion row 2");
+  EXPECT_EQ(evaluator.evaluate(points, motions).motions.size(), 3u);
+}
+
+TEST(CpuEvaluator, RefusesInvalidNetwork) {
+  Network net = Network::random(6, 16, 2, 1);
+  net.block[1].weight.resize(16, 3);
+  EXPECT_THROW(CpuEvaluator{net}, std::invalid_argument);
+}
+
+TEST(CpuEvaluator, NameSaysPrecisionAndThreads) {
+  CpuEvaluator evaluator(Network::random(6, 16, 1, 1), CpuEvaluator::Precision::Fp32, 2);
+  EXPECT_EQ(evaluator.name(), "cpu fp32 (2 threads)");
+}
+
+}  // namespace
+}  // namespace swept
