@@ -17,3 +17,15 @@ swept_test(test_motion SOURCES unit/motion/test_path.cpp LIBS swept_core)
 swept_test(test_net
   SOURCES unit/net/test_network_io.cpp unit/net/test_cpu_evaluator.cpp
   LIBS swept_core nlohmann_json::nlohmann_json)
+swept_test(test_net_golden SOURCES unit/net/test_golden.cpp LIBS swept_core nlohmann_json::nlohmann_json)
+
+# The Python side (tools/train): fold and file-writer tests, and the whole pipeline (synthetic
+# dataset -> 2 epochs of training -> export), whose fresh export the C++ golden test then checks.
+set(SWEPT_TRAIN_DIR ${CMAKE_SOURCE_DIR}/tools/train)
+set(SWEPT_FRESH_GOLDEN ${CMAKE_BINARY_DIR}/tests/net-golden-fresh)
+add_test(NAME train_export COMMAND /usr/bin/python3 ${SWEPT_TRAIN_DIR}/test_export.py)
+add_test(NAME train_pipeline COMMAND /usr/bin/python3 ${SWEPT_TRAIN_DIR}/test_train.py --out ${SWEPT_FRESH_GOLDEN})
+set_tests_properties(train_pipeline PROPERTIES FIXTURES_SETUP net_fresh_export)
+add_test(NAME net_golden_fresh COMMAND test_net_golden)
+set_tests_properties(net_golden_fresh PROPERTIES FIXTURES_REQUIRED net_fresh_export
+  ENVIRONMENT SWEPT_GOLDEN_DIR=${SWEPT_FRESH_GOLDEN})

@@ -1,0 +1,95 @@
+#!/usr/bin/python3
+"""End-to-end test of the training pipeline in seconds (ctest: train_pipeline).
+
+Writes a tiny synthetic dataset in swept-gen's format, trains a 2x16 network for 2 epochs on one
+thread (deterministic), exports it, and checks every artefact. With --out DIR the run directory is
+kept there: ctest's net_golden_fresh then checks the export with the C++ CpuEvaluator.
+"""
+import argparse
+import csv
+import json
+import os
+import shutil
+import sys
+import tempfile
+import unittest
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import export  # noqa: E402
+import train  # noqa: E402
+from dataset import DatasetError, SweptDataset, write_synthetic  # noqa: E402
+
+OUT = None
+
+
+class TrainPipelineTest(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.mkdtemp(prefix="swept-train-test-")
+        cls.data = write_synthetic(os.path.join(cls.tmp, "data"), motions=40, points_per_motion=300, seed=5,
+                                   shards_per_split=2)
+        cls.run_dir = OUT or os.path.join(cls.tmp, "run")
+        if os.path.isdir(cls.run_dir):
+            shutil.rmtree(cls.run_dir)
+        cls.results = train.main(["--data", cls.data, "--out", cls.run_dir, "--blocks", "2", "--width", "16",
+                                  "--epochs", "2", "--batch", "256", "--threads", "1", "--precision", "fp32",
+                                  "--seed", "3"])
+
+    @classmethod
+    def tearDownClass(cls):
+        shutil.rmtree(cls.tmp)
+
+    def test_dataset_reads_every_shard(self):
+        ds = SweptDataset(self.data)
+        self.assertEqual(sum(len(s) for s in ds.splits.values()), 40 * 300)
+        train_split = ds.splits["train"]
+        # Motion indices were offset per shard: every point's motion row is one of its split's.
+        self.assertEqual(int(train_split.motion.max()) + 1, train_split.motions.shape[0])
+        offset, scale, source = ds.normalization()
+        self.assertIn("manifest", source)
+        np.testing.assert_allclose(offset[:3], [0.0, 0.0, 0.6], atol=1e-6)
+        np.testing.assert_allclose(scale[3:], 1 / np.pi, rtol=1e-6)
+
+    def test_dataset_refuses_a_broken_shard(self):
+        broken = os.path.join(self.tmp, "broken")
+        shutil.copytree(self.data, broken)
+        np.save(os.path.join(broken, "shard-00000", "distance.npy"), np.zeros(7, np.float32))
+        with self.assertRaises(DatasetError):
+            SweptDataset(broken)
+
+    def test_log_curves_and_results(self):
+        with open(os.path.join(self.run_dir, "log.csv")) as f:
+            rows = list(csv.DictReader(f))
+        self.assertEqual([int(r["epoch"]) for r in rows], [1, 2])
+        self.assertLess(float(rows[1]["val_loss_mm"]), float(rows[0]["val_loss_mm"]), "training did not learn")
+        with open(os.path.join(self.run_dir, "loss.png"), "rb") as f:
+            self.assertEqual(f.read(8), b"\x89PNG\r\n\x1a\n")
+        with open(os.path.join(self.run_dir, "results.json")) as f:
+            results = json.load(f)
+        for key in ("test_mae_mm", "test_std_mm", "test_p99_mm"):
+            self.assertTrue(np.isfinite(results[key]) and results[key] > 0, key)
+        self.assertLessEqual(results["test_mae_mm"], results["test_p99_mm"])
+        self.assertEqual(results["best_epoch"], 2)
+
+    def test_export_matches_golden(self):
+        tensors, dtypes, meta = export.read_safetensors(os.path.join(self.run_dir, "model.safetensors"))
+        self.assertEqual(meta["robot_hash"], "synthetic-0")
+        self.assertEqual(json.loads(meta["training"])["epochs"], 2)
+        with open(os.path.join(self.run_dir, "golden.json")) as f:
+            golden = json.load(f)
+        points, motions = np.array(golden["points"]), np.array(golden["motions"])
+        self.assertEqual(points.shape[0], 64)
+        for k, q in enumerate(motions):
+            u = np.concatenate([points, np.repeat(q[None], len(points), 0)], 1)
+            out_m = export.folded_forward(tensors, u) * 0.001
+            np.testing.assert_allclose(out_m, golden["distance"][k], rtol=1e-5, atol=1e-6)
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", help="keep the run directory here (for the C++ golden check)")
+    args, rest = ap.parse_known_args()
+    OUT = args.out
+    unittest.main(argv=[sys.argv[0]] + rest)

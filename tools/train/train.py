@@ -1,0 +1,241 @@
+#!/usr/bin/python3
+"""Trains the paper's network on a swept-gen dataset (section VI's recipe by default).
+
+    /usr/bin/python3 tools/train/train.py --data DATA_DIR --out RUN_DIR [--blocks 5 --width 512]
+
+Recipe: Adam (lr 1e-3, betas 0.9/0.999), ReduceLROnPlateau on the validation loss (factor 0.1,
+patience 10), 200 epochs, the checkpoint with the best validation loss kept (RUN_DIR/best.pt) and
+evaluated on the test split: MAE mean, std and 99th percentile in mm (RUN_DIR/results.json).
+
+Loss: L1 (mean absolute error) on the signed distance in mm. The paper reports MAE and selects by
+validation loss, so L1 makes the training objective, the selection criterion and the reported
+metric the same quantity. It is also robust to the long tail of far-away points, whose absolute
+errors MSE would square and let dominate the near-surface points that decide collisions.
+
+Precision: bf16 autocast where the hardware has fast bf16 (CUDA with bf16, or a CPU with
+AVX512_BF16), fp32 otherwise; --precision forces one. Weights, optimizer state, BatchNorm
+statistics and the loss stay fp32 (autocast only lowers the matmuls). The test split is always
+evaluated in fp32, the precision the exported model runs in.
+
+Writes RUN_DIR/log.csv (one row per epoch), RUN_DIR/loss.png, best.pt, results.json and, unless
+--no-export, model.safetensors, model-fp16.safetensors and golden.json (see export.py).
+"""
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+import torch
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import export as exporter  # noqa: E402
+from dataset import SweptDataset  # noqa: E402
+from model import OUTPUT_SCALE, SweptNet  # noqa: E402
+
+
+def cpu_has_avx512_bf16() -> bool:
+    try:
+        with open("/proc/cpuinfo") as f:
+            return any("avx512_bf16" in line.split() for line in f if line.startswith("flags"))
+    except OSError:
+        return False
+
+
+def choose_precision(requested: str, device: torch.device) -> str:
+    if requested != "auto":
+        return requested
+    if device.type == "cuda":
+        return "bf16" if torch.cuda.is_bf16_supported() else "fp16"
+    return "bf16" if cpu_has_avx512_bf16() else "fp32"
+
+
+def autocast(device: torch.device, precision: str):
+    if precision == "fp32":
+        return torch.autocast(device.type, enabled=False)
+    dtype = torch.bfloat16 if precision == "bf16" else torch.float16
+    return torch.autocast(device.type, dtype=dtype)
+
+
+def fmt_seconds(s: float) -> str:
+    s = int(max(s, 0))
+    return f"{s // 3600}h{s % 3600 // 60:02d}m{s % 60:02d}s" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
+
+
+def evaluate(model, split, device, precision, batch, max_points=None):
+    """Absolute errors in mm over a split (or its first max_points points), eval mode."""
+    model.eval()
+    n = len(split) if max_points is None else min(len(split), max_points)
+    errors = torch.empty(n, dtype=torch.float32)
+    with torch.no_grad(), autocast(device, precision):
+        for b in range(0, n, batch):
+            index = torch.arange(b, min(b + batch, n), device=split.points.device)
+            pred = model(split.inputs(index)).float()
+            target = split.distance[index] / OUTPUT_SCALE
+            errors[b:b + len(index)] = (pred - target).abs().cpu()
+    model.train()
+    return errors
+
+
+def plot(log_rows, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    epochs = [r["epoch"] for r in log_rows]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(epochs, [r["train_loss_mm"] for r in log_rows], label="train L1 (mm)")
+    ax.plot(epochs, [r["val_loss_mm"] for r in log_rows], label="validation L1 (mm)")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("mean absolute error (mm)")
+    ax.set_yscale("log")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description="Train the swept-volume SDF network (paper section VI).")
+    ap.add_argument("--data", required=True, help="dataset directory (manifest.json + shards)")
+    ap.add_argument("--out", required=True, help="run directory for checkpoints, log and exports")
+    ap.add_argument("--blocks", type=int, default=5, help="n_b (paper: 5 or 11)")
+    ap.add_argument("--width", type=int, default=512, help="n_dim (paper: 512 or 1024)")
+    ap.add_argument("--epochs", type=int, default=200)
+    ap.add_argument("--batch", type=int, default=4096, help="training batch (points)")
+    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--patience", type=int, default=10)
+    ap.add_argument("--precision", choices=["auto", "fp32", "bf16", "fp16"], default="auto")
+    ap.add_argument("--device", default="auto", help="auto | cpu | cuda")
+    ap.add_argument("--threads", type=int, default=2, help="CPU threads (torch.set_num_threads)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--steps-per-epoch", type=int, default=0, help="cap on steps per epoch (0: the whole split)")
+    ap.add_argument("--val-points", type=int, default=0, help="cap on validation points per epoch (0: all)")
+    ap.add_argument("--no-export", action="store_true")
+    args = ap.parse_args(argv)
+
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    np.random.seed(args.seed)
+    device = torch.device(("cuda" if torch.cuda.is_available() else "cpu") if args.device == "auto" else args.device)
+    precision = choose_precision(args.precision, device)
+    os.makedirs(args.out, exist_ok=True)
+
+    t_load = time.time()
+    ds = SweptDataset(args.data)
+    offset, scale, norm_source = ds.normalization()
+    train, val, test = (ds.splits[s].to(device) for s in ("train", "val", "test"))
+    if len(train) < 2 or len(val) == 0 or len(test) == 0:
+        raise SystemExit(f"train: dataset {args.data} needs train, val and test points "
+                         f"(has {len(train)}, {len(val)}, {len(test)})")
+    print(f"data: {len(train)} train / {len(val)} val / {len(test)} test points, robot {ds.robot}, "
+          f"{ds.motion_type}, loaded in {time.time() - t_load:.1f} s; normalization from {norm_source}", flush=True)
+
+    model = SweptNet(ds.dof, args.blocks, args.width, offset, scale).to(device)
+    # Start the output at the median training distance: distances are hundreds of mm, and with
+    # Adam's ~lr-sized steps a zero-mean start spends thousands of steps only learning that offset.
+    with torch.no_grad():
+        model.output.bias.fill_(float(train.distance.median()) / OUTPUT_SCALE)
+    optimizer = torch.optim.Adam(model.parameters(), lr=args.lr, betas=(0.9, 0.999))
+    scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimizer, mode="min", factor=0.1, patience=args.patience)
+    scaler = torch.cuda.amp.GradScaler(enabled=(precision == "fp16" and device.type == "cuda"))
+    loss_fn = torch.nn.L1Loss()
+    print(f"model: {args.blocks}x{args.width}, {sum(p.numel() for p in model.parameters())} parameters, "
+          f"{device.type} {precision}, {args.threads} threads, batch {args.batch}", flush=True)
+
+    steps = len(train) // args.batch if len(train) >= args.batch else 1
+    batch = min(args.batch, len(train))
+    if args.steps_per_epoch:
+        steps = min(steps, args.steps_per_epoch)
+    val_points = args.val_points or None
+    generator = torch.Generator(device="cpu").manual_seed(args.seed)
+
+    log_rows, best_val, best_epoch = [], math.inf, -1
+    ckpt_path = os.path.join(args.out, "best.pt")
+    dataset_record = {"path": os.path.abspath(args.data), "robot": ds.robot, "robot_hash": ds.robot_hash,
+                      "motion_type": ds.motion_type, "seed": ds.manifest.get("seed"),
+                      "motions": ds.manifest.get("motions"), "points": ds.manifest.get("points"),
+                      "normalization": norm_source}
+    t_start = time.time()
+    last_print = t_start
+    for epoch in range(1, args.epochs + 1):
+        t_epoch = time.time()
+        model.train()
+        perm = torch.randperm(len(train), generator=generator).to(device)
+        loss_sum = torch.zeros((), device=device)
+        for step in range(steps):
+            index = perm[step * batch:(step + 1) * batch]
+            u, target = train.inputs(index), train.distance[index] / OUTPUT_SCALE
+            with autocast(device, precision):
+                pred = model(u)
+            loss = loss_fn(pred.float(), target)
+            optimizer.zero_grad(set_to_none=True)
+            scaler.scale(loss).backward()
+            scaler.step(optimizer)
+            scaler.update()
+            loss_sum += loss.detach()
+            now = time.time()
+            if now - last_print > 30:
+                done = (epoch - 1) * steps + step + 1
+                eta = (now - t_start) / done * (args.epochs * steps - done)
+                print(f"  epoch {epoch} step {step + 1}/{steps} loss {loss.item():.3f} mm, ETA {fmt_seconds(eta)}", flush=True)
+                last_print = now
+        train_loss = loss_sum.item() / steps
+        val_errors = evaluate(model, val, device, precision, max(batch, 8192), val_points)
+        val_loss = val_errors.mean().item()
+        scheduler.step(val_loss)
+        lr = optimizer.param_groups[0]["lr"]
+        if val_loss < best_val:
+            best_val, best_epoch = val_loss, epoch
+            torch.save({"model": model.state_dict(), "architecture": model.architecture(), "epoch": epoch,
+                        "val_loss_mm": val_loss, "dataset": dataset_record}, ckpt_path)
+        elapsed = time.time() - t_start
+        eta = elapsed / epoch * (args.epochs - epoch)
+        log_rows.append({"epoch": epoch, "train_loss_mm": train_loss, "val_loss_mm": val_loss, "lr": lr,
+                         "seconds": time.time() - t_epoch})
+        print(f"epoch {epoch}/{args.epochs} train {train_loss:.3f} mm val {val_loss:.3f} mm lr {lr:.1e} "
+              f"({time.time() - t_epoch:.1f} s{', best' if best_epoch == epoch else ''}) ETA {fmt_seconds(eta)}",
+              flush=True)
+        last_print = time.time()
+        with open(os.path.join(args.out, "log.csv"), "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(log_rows[0].keys()))
+            w.writeheader()
+            w.writerows(log_rows)
+    wall = time.time() - t_start
+    plot(log_rows, os.path.join(args.out, "loss.png"))
+
+    model, ckpt = exporter.load_checkpoint(ckpt_path)
+    model = model.to(device)
+    test_errors = evaluate(model, test, device, "fp32", max(batch, 8192)).double().numpy()
+    results = {"test_mae_mm": float(test_errors.mean()), "test_std_mm": float(test_errors.std()),
+               "test_p99_mm": float(np.percentile(test_errors, 99)), "test_points": int(len(test_errors)),
+               "best_epoch": best_epoch, "best_val_loss_mm": best_val, "epochs": args.epochs,
+               "wall_seconds": wall, "precision": precision, "device": device.type, "threads": args.threads,
+               "architecture": f"{args.blocks}x{args.width}", "batch": batch, "steps_per_epoch": steps,
+               "loss": "L1 on signed distance in mm", "command": " ".join([sys.executable] + sys.argv),
+               "torch": torch.__version__, "dataset": dataset_record}
+    with open(os.path.join(args.out, "results.json"), "w") as f:
+        json.dump(results, f, indent=1)
+    print(f"test: MAE {results['test_mae_mm']:.3f} +- {results['test_std_mm']:.3f} mm, p99 {results['test_p99_mm']:.3f} mm "
+          f"over {len(test_errors)} points (best epoch {best_epoch}, {fmt_seconds(wall)} of training)", flush=True)
+    ckpt["training"] = results
+    torch.save(ckpt, ckpt_path)
+
+    if not args.no_export:
+        model = model.cpu()
+        for name, fp16 in (("model.safetensors", False), ("model-fp16.safetensors", True)):
+            exporter.export(model, os.path.join(args.out, name), ds.robot, ds.robot_hash, ds.motion_type, results, fp16)
+        # Golden parity data: the first test motions against points of theirs.
+        k = min(4, test.motions.shape[0])
+        sel = torch.arange(0, len(test), max(1, len(test) // 64))[:64]
+        exporter.write_golden(model, os.path.join(args.out, "golden.json"), test.points[sel].cpu().numpy(),
+                              test.motions[:k].cpu().numpy(), "model.safetensors")
+        print(f"export: {args.out}/model.safetensors, model-fp16.safetensors, golden.json", flush=True)
+    return results
+
+
+if __name__ == "__main__":
+    main()
