@@ -40,6 +40,14 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(TBB REQUIRED)
+# oneDNN (CpuEvaluator's bf16 GEMMs). Debian's dnnl-config.cmake insists on the OpenCL development
+# files because the library was also built with a GPU runtime we never use; an imported target over
+# the library and headers avoids pulling OpenCL headers in for nothing.
+find_path(DNNL_INCLUDE_DIR oneapi/dnnl/dnnl.hpp REQUIRED)
+find_library(DNNL_LIBRARY dnnl REQUIRED)
+add_library(DNNL::dnnl UNKNOWN IMPORTED)
+set_target_properties(DNNL::dnnl PROPERTIES IMPORTED_LOCATION ${DNNL_LIBRARY}
+  INTERFACE_INCLUDE_DIRECTORIES ${DNNL_INCLUDE_DIR})
 find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
 

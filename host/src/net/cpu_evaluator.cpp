@@ -7,6 +7,8 @@
 //     H += s .* ReLU(A + C_b[k] + W_x x_i) (epilogue: C_b[k] = W_q q_k + b is per motion,
 //                                          computed once per call; W_x x_i is 3 FMAs per element)
 // so the input concatenation of the jump connections costs nothing per point beyond those 3 FMAs.
+// bf16: the GEMM takes a bf16 copy of H (written by the epilogue) and bf16 weights, accumulates in
+// fp32 (oneDNN); H itself, the skip sums and everything else stay fp32.
 // Tiles are sized so H and A stay in L2 while the GEMM streams the weights.
 //
 // The per-motion minimum is merged across tiles with an atomic 64-bit minimum of
@@ -29,6 +31,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include "cpu_evaluator_bf16.hpp"
 #include "swept/error.hpp"
 
 namespace swept {
@@ -105,8 +108,11 @@ struct CpuEvaluator::Impl {
   struct Scratch {
     RowMatrix h, a;
     Eigen::VectorXf out;
+    std::vector<uint16_t> h_bf16;  // bf16 copy of h, the GEMM's input on the bf16 path
+    std::unique_ptr<Bf16Blocks::Context, void (*)(Bf16Blocks::Context*)> bf16{nullptr, nullptr};
   };
   tbb::enumerable_thread_specific<Scratch> scratch;
+  std::unique_ptr<Bf16Blocks> bf16;
 
   Impl(Network n, Precision p, int t)
       : net(std::move(n)),
@@ -133,6 +139,7 @@ struct CpuEvaluator::Impl {
     (void)in;
     output_weight = net.output.weight.row(0).transpose();
     output_bias = net.output.bias[0];
+    if (precision == Precision::Bf16) bf16 = std::make_unique<Bf16Blocks>(block_hidden_t, tile_rows);
   }
 
   // Runs one tile: rows [row_begin, row_end) of the flattened (motion, point) grid.
@@ -141,10 +148,17 @@ struct CpuEvaluator::Impl {
     const int w = net.width;
     const int rows = static_cast<int>(row_end - row_begin);
     if (s.h.rows() != tile_rows || s.h.cols() != w) {  // first use on this thread only
-      s.h.resize(tile_rows, w);
-      s.a.resize(tile_rows, w);
-      s.out.resize(tile_rows);
+      s.h.setZero(tile_rows, w);
+      s.a.setZero(tile_rows, w);
+      s.out.setZero(tile_rows);
+      if (bf16) {
+        // The bf16 GEMM always runs on full tiles (one primitive); rows past a partial tile's end
+        // hold stale finite values whose results are never read.
+        s.h_bf16.assign(static_cast<size_t>(tile_rows) * w, 0);
+        s.bf16 = bf16->makeContext(s.h_bf16.data(), s.a.data());
+      }
     }
+    uint16_t* h_bf16 = bf16 ? s.h_bf16.data() : nullptr;
     // Input layer: h = W_in,x x + (W_in,q q + b_in).
     for (int r = 0; r < rows; ++r) {
       const int64_t row = row_begin + r;
@@ -154,9 +168,15 @@ struct CpuEvaluator::Impl {
       const float *w0 = &point_weights(0, 0), *w1 = &point_weights(1, 0), *w2 = &point_weights(2, 0);
       float* h = &s.h(r, 0);
       for (int j = 0; j < w; ++j) h[j] = c[j] + x0 * w0[j] + x1 * w1[j] + x2 * w2[j];
+      if (h_bf16) {
+        uint16_t* hb = h_bf16 + static_cast<int64_t>(r) * w;
+        for (int j = 0; j < w; ++j) hb[j] = toBf16(h[j]);
+      }
     }
     for (int b = 0; b < net.blocks; ++b) {
-      {
+      if (bf16) {
+        bf16->multiply(*s.bf16, b);
+      } else {
         Eigen::Map<RowMatrix> h(s.h.data(), rows, w), a(s.a.data(), rows, w);
         a.noalias() = h * block_hidden_t[b];
       }
@@ -173,6 +193,10 @@ struct CpuEvaluator::Impl {
         for (int j = 0; j < w; ++j) {
           const float pre = a[j] + c[j] + x0 * w0[j] + x1 * w1[j] + x2 * w2[j];
           h[j] += sc[j] * std::max(pre, 0.0f);
+        }
+        if (h_bf16 && b + 1 < net.blocks) {
+          uint16_t* hb = h_bf16 + static_cast<int64_t>(r) * w;
+          for (int j = 0; j < w; ++j) hb[j] = toBf16(h[j]);
         }
       }
     }
@@ -203,10 +227,6 @@ CpuEvaluator::CpuEvaluator(Network net, Precision precision, int threads) {
   if (threads < 0) throw std::invalid_argument("CpuEvaluator: threads must be >= 0 (0: all cores), got " + std::to_string(threads));
   if (precision == Precision::Bf16 && !bf16Supported()) {
     throw std::invalid_argument("CpuEvaluator: bf16 needs a CPU with AVX512_BF16, and this one has none; use Fp32");
-  }
-  if (precision == Precision::Bf16) {
-    // The oneDNN bf16 path is issue 7's second step; until it lands, say so instead of silently running fp32.
-    throw std::invalid_argument("CpuEvaluator: the bf16 path is not built yet in this version; use Fp32");
   }
   impl_ = std::make_unique<Impl>(std::move(net), precision, threads);
 }

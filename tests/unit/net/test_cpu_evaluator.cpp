@@ -1,5 +1,6 @@
 // CpuEvaluator against the double-precision oracle evaluateReference.
 #include <cmath>
+#include <cstring>
 #include <random>
 #include <tuple>
 
@@ -146,6 +147,85 @@ TEST(CpuEvaluator, RefusesInvalidNetwork) {
 TEST(CpuEvaluator, NameSaysPrecisionAndThreads) {
   CpuEvaluator evaluator(Network::random(6, 16, 1, 1), CpuEvaluator::Precision::Fp32, 2);
   EXPECT_EQ(evaluator.name(), "cpu fp32 (2 threads)");
+}
+
+}  // namespace
+}  // namespace swept
+
+namespace swept {
+namespace {
+
+float roundToBf16(float v) {  // round to nearest even, as the evaluator and vcvtneps2bf16 do
+  uint32_t bits;
+  std::memcpy(&bits, &v, 4);
+  bits = (bits + 0x7fffu + ((bits >> 16) & 1u)) & 0xffff0000u;
+  float r;
+  std::memcpy(&r, &bits, 4);
+  return r;
+}
+
+// The bf16 path's arithmetic emulated in double: the block GEMM sees h and W_h rounded to bf16;
+// the point and motion columns, the skip sums and the output layer stay exact. `net` holds W_h
+// already rounded (roundHiddenWeights).
+Network roundHiddenWeights(Network net) {
+  for (auto& layer : net.block) layer.weight.leftCols(net.width) = layer.weight.leftCols(net.width).unaryExpr(&roundToBf16);
+  return net;
+}
+
+double evaluateBf16Emulated(const Network& net, const Eigen::Vector3d& p, const Eigen::VectorXd& q0,
+                            const Eigen::VectorXd& q1) {
+  const int in = net.inputDim(), n = net.width;
+  Eigen::VectorXd u(in);
+  u << p, q0, q1;
+  u = (u - net.input_offset.cast<double>()).cwiseProduct(net.input_scale.cast<double>());
+  Eigen::VectorXd h = net.input.weight.cast<double>() * u + net.input.bias.cast<double>();
+  for (int b = 0; b < net.blocks; ++b) {
+    const Eigen::VectorXd hb = h.cast<float>().unaryExpr(&roundToBf16).cast<double>();
+    const Eigen::VectorXd a = net.block[b].weight.leftCols(n).cast<double>() * hb + net.block[b].weight.rightCols(in).cast<double>() * u +
+                              net.block[b].bias.cast<double>();
+    h += net.block_scale[b].cast<double>().cwiseProduct(a.cwiseMax(0.0));
+  }
+  return (net.output.weight.cast<double>().row(0).dot(h) + net.output.bias[0]) * net.output_scale;
+}
+
+// bf16 against its own arithmetic emulated in double, and against the exact oracle. The emulation
+// cannot match to 1e-4: an h that fp32 and double put on opposite sides of a bf16 rounding
+// boundary flips one bf16 ulp. So the test asks that the evaluator be several times closer to the
+// emulation than to the exact result on average (it rounds like bf16 and does nothing else
+// wrong), and that the worst error stay under 1 % of the distance range.
+TEST(CpuEvaluatorBf16, MatchesBf16EmulationWhereSupported) {
+  const Network net = Network::random(6, 512, 5, 77);
+  if (!CpuEvaluator::bf16Supported()) {
+    EXPECT_THROW(CpuEvaluator(net, CpuEvaluator::Precision::Bf16), std::invalid_argument);
+    GTEST_SKIP() << "no AVX512_BF16 on this CPU: only the refusal was checked";
+  }
+  // 300 points x 2 motions: a partial tile and a tile spanning both motions.
+  const PointCloud points = randomCloud(300, 17);
+  const MotionBatch motions = randomMotions(2, 6, 18);
+  CpuEvaluator bf16(net, CpuEvaluator::Precision::Bf16, 2);
+  EXPECT_EQ(bf16.name(), "cpu bf16 (2 threads)");
+  const auto b = bf16.evaluate(points, motions, {.all_distances = true});
+  const Network rounded = roundHiddenWeights(net);
+  double mean_emulated = 0, mean_exact = 0, worst_exact = 0, scale = 0;
+  for (int k = 0; k < 2; ++k) {
+    const Eigen::VectorXd q0 = motions.row(k).head(6).transpose().cast<double>();
+    const Eigen::VectorXd q1 = motions.row(k).tail(6).transpose().cast<double>();
+    for (int i = 0; i < 300; ++i) {
+      const Eigen::Vector3d p = points.row(i).transpose().cast<double>();
+      const double emulated = evaluateBf16Emulated(rounded, p, q0, q1);
+      const double exact = evaluateReference(net, p, q0, q1);
+      scale = std::max(scale, std::abs(exact));
+      mean_emulated += std::abs(b.all[k * 300 + i] - emulated) / 600;
+      mean_exact += std::abs(b.all[k * 300 + i] - exact) / 600;
+      worst_exact = std::max(worst_exact, std::abs(b.all[k * 300 + i] - exact));
+    }
+    EXPECT_EQ(b.motions[k].distance, b.all[k * 300 + b.motions[k].point]);
+  }
+  RecordProperty("bf16_worst_error_vs_exact_mm", std::to_string(worst_exact * 1e3));
+  RecordProperty("bf16_mean_error_vs_emulation_mm", std::to_string(mean_emulated * 1e3));
+  RecordProperty("bf16_mean_error_vs_exact_mm", std::to_string(mean_exact * 1e3));
+  EXPECT_LT(mean_emulated, 0.25 * mean_exact) << "not the rounding of bf16 alone";
+  EXPECT_LT(worst_exact, 0.01 * scale);
 }
 
 }  // namespace
