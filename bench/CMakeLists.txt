@@ -2,3 +2,8 @@
 add_executable(swept-microbench micro/kinematics.cpp)
 target_link_libraries(swept-microbench PRIVATE swept_core benchmark::benchmark benchmark::benchmark_main)
 target_compile_definitions(swept-microbench PRIVATE SWEPT_ASSETS_DIR="${SWEPT_ASSETS_DIR}")
+
+# swept-bench: the paper's tables and the backend comparisons, one subcommand per file.
+add_executable(swept-bench swept_bench/main.cpp swept_bench/cpu.cpp)
+target_link_libraries(swept-bench PRIVATE swept_core CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_compile_definitions(swept-bench PRIVATE SWEPT_BENCH_DIR="${CMAKE_CURRENT_SOURCE_DIR}")

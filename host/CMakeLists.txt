@@ -1,6 +1,6 @@
 # swept_core: robot, motion, geometry and network; depends on Eigen, urdfdom, assimp, qhull,
-# nlohmann-json (network files), TBB (CpuEvaluator's threads) and oneDNN (its bf16 GEMMs; gomp for
-# omp_set_num_threads, see cpu_evaluator_bf16.cpp).
+# nlohmann-json (network files), TBB (CpuEvaluator's threads) and oneDNN (its block GEMMs; gomp for
+# omp_set_num_threads, see dnnl_block_gemm.cpp).
 add_library(swept_core
   src/geometry/shapes.cpp
   src/geometry/convex_hull.cpp
@@ -12,7 +12,7 @@ add_library(swept_core
   src/net/network.cpp
   src/net/network_io.cpp
   src/net/cpu_evaluator.cpp
-  src/net/cpu_evaluator_bf16.cpp
+  src/net/dnnl_block_gemm.cpp
 )
 target_include_directories(swept_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(swept_core

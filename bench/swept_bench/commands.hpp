@@ -6,5 +6,6 @@ namespace swept::bench {
 
 // Add one declaration per subcommand (and its call in main.cpp):
 // void addLatencyCommand(CLI::App& app);    // latency.cpp: the paper's Table III
+void addCpuCommand(CLI::App& app);  // cpu.cpp: CpuEvaluator vs PyTorch, GFLOP/s and % of peak
 
 }  // namespace swept::bench

@@ -7,8 +7,10 @@
 //     H += s .* ReLU(A + C_b[k] + W_x x_i) (epilogue: C_b[k] = W_q q_k + b is per motion,
 //                                          computed once per call; W_x x_i is 3 FMAs per element)
 // so the input concatenation of the jump connections costs nothing per point beyond those 3 FMAs.
-// bf16: the GEMM takes a bf16 copy of H (written by the epilogue) and bf16 weights, accumulates in
-// fp32 (oneDNN); H itself, the skip sums and everything else stay fp32.
+// The GEMM is oneDNN's (fp32, or bf16 on AVX512_BF16 CPUs; see dnnl_block_gemm.cpp for why not
+// Eigen's), or Eigen's when SWEPT_CPU_GEMM=eigen (fp32 only; an independent path kept for
+// cross-checks). bf16: the GEMM takes a bf16 copy of H (written by the epilogue) and bf16 weights,
+// accumulates in fp32; H itself, the skip sums and everything else stay fp32.
 // Tiles are sized so H and A stay in L2 while the GEMM streams the weights.
 //
 // The per-motion minimum is merged across tiles with an atomic 64-bit minimum of
@@ -20,6 +22,7 @@
 #include <atomic>
 #include <cmath>
 #include <cpuid.h>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <sstream>
@@ -31,7 +34,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
-#include "cpu_evaluator_bf16.hpp"
+#include "dnnl_block_gemm.hpp"
 #include "swept/error.hpp"
 
 namespace swept {
@@ -62,10 +65,15 @@ void atomicMin(std::atomic<uint64_t>& target, uint64_t value) {
   }
 }
 
-// Rows per tile: H and A (2 x rows x width floats) within about 512 KiB, half a Zen/Skylake L2,
-// the rest for the GEMM's packed weight panels. A multiple of 16 (the AVX-512 fp32 lane count).
+// Rows per tile: H and A (2 x rows x width floats) within about 1 MiB (256 rows at width 512, the
+// fastest of 64..512 on Zen 5 with oneDNN's fp32 GEMM; bf16 was insensitive). A multiple of 16.
+// SWEPT_CPU_TILE_ROWS overrides it, for tuning on another CPU.
 int tileRowsFor(int width) {
-  const int rows = (512 * 1024) / (2 * 4 * std::max(width, 1));
+  if (const char* env = std::getenv("SWEPT_CPU_TILE_ROWS")) {
+    const int rows = std::atoi(env);
+    if (rows >= 16 && rows <= 8192 && rows % 16 == 0) return rows;
+  }
+  const int rows = (1024 * 1024) / (2 * 4 * std::max(width, 1));
   return std::clamp(rows / 16 * 16, 32, 512);
 }
 
@@ -109,10 +117,10 @@ struct CpuEvaluator::Impl {
     RowMatrix h, a;
     Eigen::VectorXf out;
     std::vector<uint16_t> h_bf16;  // bf16 copy of h, the GEMM's input on the bf16 path
-    std::unique_ptr<Bf16Blocks::Context, void (*)(Bf16Blocks::Context*)> bf16{nullptr, nullptr};
+    std::unique_ptr<DnnlBlockGemm::Context, void (*)(DnnlBlockGemm::Context*)> gemm{nullptr, nullptr};
   };
   tbb::enumerable_thread_specific<Scratch> scratch;
-  std::unique_ptr<Bf16Blocks> bf16;
+  std::unique_ptr<DnnlBlockGemm> gemm;  ///< null: the Eigen GEMM (SWEPT_CPU_GEMM=eigen, fp32 only)
 
   Impl(Network n, Precision p, int t)
       : net(std::move(n)),
@@ -139,7 +147,9 @@ struct CpuEvaluator::Impl {
     (void)in;
     output_weight = net.output.weight.row(0).transpose();
     output_bias = net.output.bias[0];
-    if (precision == Precision::Bf16) bf16 = std::make_unique<Bf16Blocks>(block_hidden_t, tile_rows);
+    const char* choice = std::getenv("SWEPT_CPU_GEMM");
+    const bool eigen = precision == Precision::Fp32 && choice && std::string(choice) == "eigen";
+    if (!eigen && net.blocks > 0) gemm = std::make_unique<DnnlBlockGemm>(block_hidden_t, tile_rows, precision == Precision::Bf16);
   }
 
   // Runs one tile: rows [row_begin, row_end) of the flattened (motion, point) grid.
@@ -151,14 +161,14 @@ struct CpuEvaluator::Impl {
       s.h.setZero(tile_rows, w);
       s.a.setZero(tile_rows, w);
       s.out.setZero(tile_rows);
-      if (bf16) {
-        // The bf16 GEMM always runs on full tiles (one primitive); rows past a partial tile's end
-        // hold stale finite values whose results are never read.
-        s.h_bf16.assign(static_cast<size_t>(tile_rows) * w, 0);
-        s.bf16 = bf16->makeContext(s.h_bf16.data(), s.a.data());
+      if (gemm) {
+        // The oneDNN GEMM always runs on full tiles (one primitive); rows past a partial tile's
+        // end hold stale finite values whose results are never read.
+        if (gemm->bf16()) s.h_bf16.assign(static_cast<size_t>(tile_rows) * w, 0);
+        s.gemm = gemm->makeContext(gemm->bf16() ? static_cast<void*>(s.h_bf16.data()) : s.h.data(), s.a.data());
       }
     }
-    uint16_t* h_bf16 = bf16 ? s.h_bf16.data() : nullptr;
+    uint16_t* h_bf16 = gemm && gemm->bf16() ? s.h_bf16.data() : nullptr;
     // Input layer: h = W_in,x x + (W_in,q q + b_in).
     for (int r = 0; r < rows; ++r) {
       const int64_t row = row_begin + r;
@@ -174,8 +184,8 @@ struct CpuEvaluator::Impl {
       }
     }
     for (int b = 0; b < net.blocks; ++b) {
-      if (bf16) {
-        bf16->multiply(*s.bf16, b);
+      if (gemm) {
+        gemm->multiply(*s.gemm, b);
       } else {
         Eigen::Map<RowMatrix> h(s.h.data(), rows, w), a(s.a.data(), rows, w);
         a.noalias() = h * block_hidden_t[b];

@@ -1,5 +1,6 @@
 // CpuEvaluator against the double-precision oracle evaluateReference.
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <random>
 #include <tuple>
@@ -47,7 +48,12 @@ TEST_P(CpuEvaluatorParity, MatchesDoublePrecisionReference) {
   const Network net = Network::random(c.dof, c.width, c.blocks, 100 + c.width + c.blocks);
   const PointCloud points = randomCloud(c.points, 7);
   const MotionBatch motions = randomMotions(c.motions, c.dof, 8);
+  // Both fp32 GEMMs: oneDNN's (the default) and Eigen's (SWEPT_CPU_GEMM=eigen, read at construction).
+  for (const char* gemm : {"onednn", "eigen"}) {
+  SCOPED_TRACE(gemm);
+  setenv("SWEPT_CPU_GEMM", gemm, 1);
   CpuEvaluator evaluator(net, CpuEvaluator::Precision::Fp32, c.threads);
+  unsetenv("SWEPT_CPU_GEMM");
   const EvaluateResult result = evaluator.evaluate(points, motions, {.all_distances = true});
   ASSERT_EQ(result.motions.size(), static_cast<size_t>(c.motions));
   ASSERT_EQ(result.all.size(), static_cast<size_t>(c.motions) * c.points);
@@ -74,6 +80,7 @@ TEST_P(CpuEvaluatorParity, MatchesDoublePrecisionReference) {
     // The reported point attains the reported distance, and is the oracle's argmin up to ties.
     EXPECT_EQ(got.distance, result.all[static_cast<size_t>(k) * c.points + got.point]);
     EXPECT_LE(ref[got.point] - ref[ref_argmin], 2 * tolerance) << "motion " << k;
+  }
   }
 }
 
@@ -175,8 +182,10 @@ Network roundHiddenWeights(Network net) {
 double evaluateBf16Emulated(const Network& net, const Eigen::Vector3d& p, const Eigen::VectorXd& q0,
                             const Eigen::VectorXd& q1) {
   const int in = net.inputDim(), n = net.width;
-  Eigen::VectorXd u(in);
-  u << p, q0, q1;
+  Eigen::VectorXd u(in);  // element-wise: GCC 12 warns falsely about Eigen's packet copy of p here
+  for (int c = 0; c < 3; ++c) u[c] = p[c];
+  u.segment(3, net.dof) = q0;
+  u.tail(net.dof) = q1;
   u = (u - net.input_offset.cast<double>()).cwiseProduct(net.input_scale.cast<double>());
   Eigen::VectorXd h = net.input.weight.cast<double>() * u + net.input.bias.cast<double>();
   for (int b = 0; b < net.blocks; ++b) {

@@ -1,12 +1,13 @@
-// oneDNN bf16 matmuls for CpuEvaluator. oneDNN (Debian's libdnnl, what PyTorch's bf16 autocast
-// uses on CPU) has the AVX512_BF16 GEMM kernels that Eigen lacks; we call it for the block GEMMs
-// only, one tile per call, and keep threading in TBB.
+// oneDNN matmuls for CpuEvaluator's blocks. oneDNN (Debian's libdnnl, what PyTorch's bf16 autocast
+// uses on CPU) has the AVX512_BF16 GEMM kernels that Eigen lacks, and its fp32 kernels ran 1.4x
+// Eigen 3.4's on one Zen 5 core (116 vs 84 GFLOP/s, 256x512x512, thread CPU time). We call it for
+// the block GEMMs only, one tile per call, and keep threading in TBB.
 //
 // Threads: Debian's oneDNN uses OpenMP. Each TBB task runs a GEMM on its own thread, so the OpenMP
 // team must be one thread (else 2 TBB workers x N OpenMP threads oversubscribe the cores). The
 // primitive is created and executed with omp's nthreads-var set to 1 for the calling thread and
 // restored afterwards (a per-thread setting: nothing else in the process is affected).
-#include "cpu_evaluator_bf16.hpp"
+#include "dnnl_block_gemm.hpp"
 
 #include <omp.h>
 
@@ -28,26 +29,28 @@ class SingleOmpThread {
 
 }  // namespace
 
-struct Bf16Blocks::Impl {
+struct DnnlBlockGemm::Impl {
   dnnl::engine engine{dnnl::engine::kind::cpu, 0};
   dnnl::matmul::primitive_desc pd;
   dnnl::matmul matmul;
   std::vector<dnnl::memory> weights;  // per block, in the primitive's preferred bf16 layout
 };
 
-struct Bf16Blocks::Context {
+struct DnnlBlockGemm::Context {
   dnnl::stream stream;
   dnnl::memory src, dst, scratchpad;
 };
 
-Bf16Blocks::Bf16Blocks(const std::vector<RowMatrix>& weights_t, int tile_rows) : impl_(std::make_unique<Impl>()) {
+DnnlBlockGemm::DnnlBlockGemm(const std::vector<RowMatrix>& weights_t, int tile_rows, bool bf16)
+    : impl_(std::make_unique<Impl>()), bf16_(bf16) {
   if (weights_t.empty()) return;
   using tag = dnnl::memory::format_tag;
   using dt = dnnl::memory::data_type;
   const dnnl::memory::dim m = tile_rows, k = weights_t[0].rows(), n = weights_t[0].cols();
   SingleOmpThread single;
-  const dnnl::memory::desc src_md({m, k}, dt::bf16, tag::ab);
-  const dnnl::memory::desc weights_md({k, n}, dt::bf16, tag::any);
+  const dt in_type = bf16 ? dt::bf16 : dt::f32;
+  const dnnl::memory::desc src_md({m, k}, in_type, tag::ab);
+  const dnnl::memory::desc weights_md({k, n}, in_type, tag::any);
   const dnnl::memory::desc dst_md({m, n}, dt::f32, tag::ab);
   // A user scratchpad per thread: Debian's oneDNN is built without DNNL_ENABLE_CONCURRENT_EXEC, so
   // the library's own scratchpad is global and concurrent executions of one primitive corrupt it
@@ -58,7 +61,7 @@ Bf16Blocks::Bf16Blocks(const std::vector<RowMatrix>& weights_t, int tile_rows) :
   impl_->matmul = dnnl::matmul(impl_->pd);
   dnnl::stream stream(impl_->engine);
   for (const RowMatrix& w : weights_t) {
-    // Reorder converts fp32 -> bf16 (round to nearest even) and blocks the layout in one step.
+    // Reorder blocks the layout and, for bf16, converts (round to nearest even) in one step.
     dnnl::memory user({{k, n}, dt::f32, tag::ab}, impl_->engine, const_cast<float*>(w.data()));
     dnnl::memory packed(impl_->pd.weights_desc(), impl_->engine);
     dnnl::reorder(user, packed).execute(stream, user, packed);
@@ -67,17 +70,16 @@ Bf16Blocks::Bf16Blocks(const std::vector<RowMatrix>& weights_t, int tile_rows) :
   stream.wait();
 }
 
-Bf16Blocks::~Bf16Blocks() = default;
+DnnlBlockGemm::~DnnlBlockGemm() = default;
 
-std::unique_ptr<Bf16Blocks::Context, void (*)(Bf16Blocks::Context*)> Bf16Blocks::makeContext(uint16_t* src,
-                                                                                             float* dst) const {
+std::unique_ptr<DnnlBlockGemm::Context, void (*)(DnnlBlockGemm::Context*)> DnnlBlockGemm::makeContext(void* src, float* dst) const {
   auto* c = new Context{dnnl::stream(impl_->engine), dnnl::memory(impl_->pd.src_desc(), impl_->engine, src),
                         dnnl::memory(impl_->pd.dst_desc(), impl_->engine, dst),
                         dnnl::memory(impl_->pd.scratchpad_desc(), impl_->engine)};
   return {c, [](Context* p) { delete p; }};
 }
 
-void Bf16Blocks::multiply(Context& c, int block) const {
+void DnnlBlockGemm::multiply(Context& c, int block) const {
   SingleOmpThread single;
   impl_->matmul.execute(c.stream, {{DNNL_ARG_SRC, c.src}, {DNNL_ARG_WEIGHTS, impl_->weights[block]}, {DNNL_ARG_DST, c.dst},
                                    {DNNL_ARG_SCRATCHPAD, c.scratchpad}});
