@@ -81,7 +81,11 @@ def evaluate(model, split, device, precision, batch, max_points=None):
 
 
 def plot(log_rows, path):
-    import matplotlib
+    try:
+        import matplotlib
+    except ImportError:  # the GPU machine's python may lack it; the CSV log has the same data
+        print(f"plot: matplotlib missing, {path} not written", flush=True)
+        return
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     epochs = [r["epoch"] for r in log_rows]
@@ -238,4 +242,10 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
+    # glibc's malloc mmaps and unmaps every buffer over its (dynamic, <= 32 MB) threshold; PyTorch's
+    # large activations then churn page faults and a forward pass can take 3x as long (PLATFORM.md).
+    # The environment variable has to be there when the process starts, hence the re-exec.
+    if "MALLOC_MMAP_THRESHOLD_" not in os.environ:
+        os.environ["MALLOC_MMAP_THRESHOLD_"] = "2000000000"
+        os.execv(sys.executable, [sys.executable] + sys.argv)
     main()

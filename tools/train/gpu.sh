@@ -1,0 +1,97 @@
+#!/usr/bin/env bash
+# One command for the GPU machine: generate a paper-sized dataset with build/bin/swept-gen, train
+# the paper's models with that machine's CUDA PyTorch 2.x, and print a table like Table II last.
+#
+#   tools/train/gpu.sh                 # the paper: 20,000 motions x ~4,500 points, LINEAR and
+#                                      # SPLINE, models 5x512 11x512 11x1024, 200 epochs (hours)
+#   QUICK=1 tools/train/gpu.sh         # a ~10 minute smoke run: 2,000 LINEAR motions, 5x512, 10 epochs
+#
+# Knobs (environment): MOTIONS, POINTS_PER_MOTION, MOTION_TYPES ("linear spline"), MODELS
+# ("5x512 11x512 11x1024"), EPOCHS, BATCH, SEED, THREADS, WORK (scratch dir, default /tmp/swept-gpu),
+# OUT (where results go; the device runner collects $OUT).
+#
+# The machine has no package registry and no apt (PLATFORM.md): nothing is installed here. It needs
+# build/bin/swept-gen built to run without our Debian libraries (static, or its shared libraries
+# carried beside it with an $ORIGIN rpath) and a python3 with torch and numpy; matplotlib is
+# optional there (train.py only needs it for loss.png). The dataset is generated here because a
+# paper-sized one (~90 M points, ~2 GB) cannot travel. At most 8 files of 16 MiB come back, so
+# $OUT gets the summary, the logs and the 5x512 exports, not the big models.
+set -euo pipefail
+
+repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+if [ "${QUICK:-0}" = 1 ]; then
+  : "${MOTIONS:=2000}" "${MOTION_TYPES:=linear}" "${MODELS:=5x512}" "${EPOCHS:=10}"
+fi
+MOTIONS="${MOTIONS:-20000}"
+POINTS_PER_MOTION="${POINTS_PER_MOTION:-4500}"
+MOTION_TYPES="${MOTION_TYPES:-linear spline}"
+MODELS="${MODELS:-5x512 11x512 11x1024}"
+EPOCHS="${EPOCHS:-200}"
+BATCH="${BATCH:-4096}"
+SEED="${SEED:-1}"
+THREADS="${THREADS:-$(nproc)}"
+WORK="${WORK:-/tmp/swept-gpu}"
+OUT="${OUT:-$WORK/out}"
+PYTHON="${PYTHON:-python3}"
+mkdir -p "$WORK" "$OUT"
+
+gen="$repo/build/bin/swept-gen"
+if [ ! -x "$gen" ]; then
+  echo "gpu.sh: $gen is missing: build it (statically, or with its libraries carried) before the run" >&2
+  exit 2
+fi
+if ! "$gen" --help >/dev/null 2>&1; then
+  echo "gpu.sh: $gen does not start here; missing libraries:" >&2
+  ldd "$gen" | grep 'not found' >&2 || true
+  exit 2
+fi
+"$PYTHON" - <<'EOF'
+import torch
+assert torch.cuda.is_available(), "gpu.sh: this python's torch sees no CUDA device"
+print(f"gpu.sh: torch {torch.__version__} on {torch.cuda.get_device_name(0)}, bf16 {torch.cuda.is_bf16_supported()}")
+EOF
+
+t0=$(date +%s)
+for motion in $MOTION_TYPES; do
+  data="$WORK/data-$motion"
+  if [ ! -f "$data/manifest.json" ]; then
+    echo "gpu.sh: generating $MOTIONS $motion motions x ~$POINTS_PER_MOTION points into $data"
+    # swept-gen's options as its issue specifies them; check `swept-gen --help` if this changed.
+    "$gen" --motion-type "$motion" --motions "$MOTIONS" --points-per-motion "$POINTS_PER_MOTION" \
+      --seed "$SEED" --threads "$THREADS" --out "$data"
+  fi
+  for arch in $MODELS; do
+    blocks="${arch%x*}" width="${arch#*x}"
+    run="$WORK/run-$motion-$arch"
+    echo "gpu.sh: training $arch on $motion ($EPOCHS epochs) -> $run"
+    "$PYTHON" "$repo/tools/train/train.py" --data "$data" --out "$run" --blocks "$blocks" --width "$width" \
+      --epochs "$EPOCHS" --batch "$BATCH" --device cuda --precision auto --threads "$THREADS" --seed "$SEED" \
+      2>&1 | tee "$run.log"
+  done
+done
+
+# What comes back (<= 8 files): the summary, and the 5x512 LINEAR export with its golden file.
+"$PYTHON" - "$WORK" "$OUT" "$MOTION_TYPES" "$MODELS" "$(( $(date +%s) - t0 ))" <<'EOF'
+import json, os, shutil, sys
+work, out, motions, models, wall = sys.argv[1], sys.argv[2], sys.argv[3].split(), sys.argv[4].split(), int(sys.argv[5])
+rows = {}
+for m in motions:
+    for a in models:
+        p = os.path.join(work, f"run-{m}-{a}", "results.json")
+        if os.path.exists(p):
+            rows[(m, a)] = json.load(open(p))
+summary = {f"{m} {a}": r for (m, a), r in rows.items()}
+json.dump(summary, open(os.path.join(out, "summary.json"), "w"), indent=1)
+for f in ("model.safetensors", "model-fp16.safetensors", "golden.json", "log.csv"):
+    src = os.path.join(work, f"run-{motions[0]}-5x512", f)
+    if os.path.exists(src):
+        shutil.copy(src, os.path.join(out, f"{motions[0]}-5x512-{f}"))
+print(f"\nTest MAE (mm), mean +- std [p99]   (paper Table II, 5x512 LINEAR: 4.38 +- 5.67); {wall} s in all")
+print(f"{'model':10s}" + "".join(f"{m.upper():>28s}" for m in motions))
+for a in models:
+    cells = []
+    for m in motions:
+        r = rows.get((m, a))
+        cells.append(f"{r['test_mae_mm']:.2f} +- {r['test_std_mm']:.2f} [{r['test_p99_mm']:.1f}]" if r else "-")
+    print(f"{a:10s}" + "".join(f"{c:>28s}" for c in cells))
+EOF
