@@ -11,6 +11,8 @@
 
 #include <omp.h>
 
+#include <unordered_map>
+
 #include <oneapi/dnnl/dnnl.hpp>
 
 namespace swept {
@@ -39,6 +41,7 @@ struct DnnlBlockGemm::Impl {
 struct DnnlBlockGemm::Context {
   dnnl::stream stream;
   dnnl::memory src, dst, scratchpad;
+  std::unordered_map<int, dnnl::memory> args;  // built once: no allocation per GEMM
 };
 
 DnnlBlockGemm::DnnlBlockGemm(const std::vector<RowMatrix>& weights_t, int tile_rows, bool bf16)
@@ -75,14 +78,16 @@ DnnlBlockGemm::~DnnlBlockGemm() = default;
 std::unique_ptr<DnnlBlockGemm::Context, void (*)(DnnlBlockGemm::Context*)> DnnlBlockGemm::makeContext(void* src, float* dst) const {
   auto* c = new Context{dnnl::stream(impl_->engine), dnnl::memory(impl_->pd.src_desc(), impl_->engine, src),
                         dnnl::memory(impl_->pd.dst_desc(), impl_->engine, dst),
-                        dnnl::memory(impl_->pd.scratchpad_desc(), impl_->engine)};
+                        dnnl::memory(impl_->pd.scratchpad_desc(), impl_->engine), {}};
+  c->args = {{DNNL_ARG_SRC, c->src}, {DNNL_ARG_WEIGHTS, impl_->weights[0]}, {DNNL_ARG_DST, c->dst},
+             {DNNL_ARG_SCRATCHPAD, c->scratchpad}};
   return {c, [](Context* p) { delete p; }};
 }
 
 void DnnlBlockGemm::multiply(Context& c, int block) const {
   SingleOmpThread single;
-  impl_->matmul.execute(c.stream, {{DNNL_ARG_SRC, c.src}, {DNNL_ARG_WEIGHTS, impl_->weights[block]}, {DNNL_ARG_DST, c.dst},
-                                   {DNNL_ARG_SCRATCHPAD, c.scratchpad}});
+  c.args.find(DNNL_ARG_WEIGHTS)->second = impl_->weights[block];
+  impl_->matmul.execute(c.stream, c.args);
   c.stream.wait();
 }
 
