@@ -1,9 +1,10 @@
 #pragma once
 // CpuEvaluator: the network on the CPU, batched over points x motions on all cores. The work that
 // does not depend on the point (the (q0, q1) columns of the first layer and of every block) is
-// computed once per motion, the point columns once per point. fp32 through Eigen; bf16 (on CPUs
-// with AVX512_BF16) through oneDNN. It is the reference every other fast backend is compared to,
-// and is itself tested against evaluateReference (double precision).
+// computed once per motion, the point columns once per point. The block GEMMs go through oneDNN,
+// fp32 or bf16 (on CPUs with AVX512_BF16); SWEPT_CPU_GEMM=eigen selects Eigen's fp32 GEMM instead
+// (oneDNN's was 1.4x faster per core here). It is the reference every other fast backend is
+// compared to, and is itself tested against evaluateReference (double precision).
 #include <memory>
 #include <string>
 
