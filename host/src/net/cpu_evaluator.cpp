@@ -104,7 +104,7 @@ struct CpuEvaluator::Impl {
   int tile_rows;
   tbb::task_arena arena;
 
-  // Split weights (see the file comment). Row-major n x n: the GEMM reads W_h^T as its column-major view.
+  // Split weights (see the file comment); W_h^T row-major is the K x N operand both GEMMs take.
   std::vector<RowMatrix> block_hidden_t;  ///< W_h^T per block, width x width
   RowMatrix point_weights;                ///< (blocks + 1) x 3 rows of width: W_x^T of input then blocks
   RowMatrix motion_weights_t;             ///< 2 dof x ((blocks + 1) width): W_q^T of input then blocks
@@ -128,7 +128,7 @@ struct CpuEvaluator::Impl {
         threads(t > 0 ? t : tbb::info::default_concurrency()),
         tile_rows(tileRowsFor(net.width)),
         arena(threads) {
-    const int w = net.width, in = net.inputDim(), nq = 2 * net.dof, nb = net.blocks;
+    const int w = net.width, nq = 2 * net.dof, nb = net.blocks;
     point_weights.resize(3 * (nb + 1), w);
     motion_weights_t.resize(nq, (nb + 1) * w);
     motion_bias.resize((nb + 1) * w);
@@ -144,7 +144,6 @@ struct CpuEvaluator::Impl {
       motion_bias.segment((b + 1) * w, w) = net.block[b].bias.transpose();
       scale_all.segment(static_cast<Eigen::Index>(b) * w, w) = net.block_scale[b];
     }
-    (void)in;
     output_weight = net.output.weight.row(0).transpose();
     output_bias = net.output.bias[0];
     const char* choice = std::getenv("SWEPT_CPU_GEMM");
