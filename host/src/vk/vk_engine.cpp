@@ -1,0 +1,486 @@
+#include "swept/vk_engine.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <limits>
+#include <optional>
+#include <sstream>
+
+#include <spdlog/spdlog.h>
+
+#include "vk_context.hpp"
+
+namespace swept {
+
+std::string toString(VkPrecision precision) {
+  switch (precision) {
+    case VkPrecision::Fp16: return "fp16";
+    case VkPrecision::Fp16Storage: return "fp16 storage/fp32 math";
+    case VkPrecision::Fp32: return "fp32";
+  }
+  return "?";
+}
+
+namespace {
+
+using vk::Buffer;
+using vk::ComputePipeline;
+using vk::MemoryUse;
+
+// Mirrors EnginePush in shaders/include/engine_layout.glsl.
+struct EnginePush {
+  uint32_t rows = 0, chunk_points = 0, point_offset = 0, motion_offset = 0;
+  uint32_t total_points = 0, total_motions = 0, width = 0, layers = 0, dof = 0, layer = 0;
+  uint32_t weight_offset = 0, aux_a = 0, aux_b = 0, aux_c = 0;
+};
+constexpr uint32_t kBindings = 11;  // engine_layout.glsl: BINDING_H_IN .. BINDING_MOTIONS
+enum Binding : uint32_t {
+  kHIn = 0, kHOut, kWeights, kAux, kPointNormalized, kPointPart, kMotionPart, kDist, kResult, kPoints, kMotions
+};
+
+// Where the small fp32 tensors live in the aux buffer (engine_layout.glsl), in floats.
+struct AuxLayout {
+  uint32_t input_point_cols = 0;  // [width][3]
+  uint32_t motion_cols = 0;       // [layers][width][2 dof]
+  uint32_t biases = 0;            // [layers][width]
+  uint32_t blocks = 0;            // per block: point columns [width][3], then scale [width]
+  uint32_t output = 0;            // weight [width], bias, output_scale
+  uint32_t blockPointCols(int b, int n) const { return blocks + static_cast<uint32_t>(b * 4 * n); }
+  uint32_t blockScale(int b, int n) const { return blockPointCols(b, n) + static_cast<uint32_t>(3 * n); }
+};
+
+std::vector<float> packAux(const Network& net, AuxLayout& layout) {
+  const int n = net.width, in = net.inputDim(), q = 2 * net.dof, layers = net.blocks + 1;
+  std::vector<float> aux;
+  aux.reserve(static_cast<size_t>(2 * in + 3 * n + layers * n * (q + 1) + net.blocks * 4 * n + n + 2));
+  for (int i = 0; i < in; ++i) aux.push_back(net.input_offset[i]);
+  for (int i = 0; i < in; ++i) aux.push_back(net.input_scale[i]);
+  layout.input_point_cols = static_cast<uint32_t>(aux.size());
+  for (int j = 0; j < n; ++j)
+    for (int c = 0; c < 3; ++c) aux.push_back(net.input.weight(j, c));
+  layout.motion_cols = static_cast<uint32_t>(aux.size());
+  for (int l = 0; l < layers; ++l) {
+    const Eigen::MatrixXf& w = l == 0 ? net.input.weight : net.block[l - 1].weight;
+    const int first = l == 0 ? 3 : n + 3;
+    for (int j = 0; j < n; ++j)
+      for (int c = 0; c < q; ++c) aux.push_back(w(j, first + c));
+  }
+  layout.biases = static_cast<uint32_t>(aux.size());
+  for (int l = 0; l < layers; ++l) {
+    const Eigen::VectorXf& b = l == 0 ? net.input.bias : net.block[l - 1].bias;
+    for (int j = 0; j < n; ++j) aux.push_back(b[j]);
+  }
+  layout.blocks = static_cast<uint32_t>(aux.size());
+  for (int b = 0; b < net.blocks; ++b) {
+    for (int j = 0; j < n; ++j)
+      for (int c = 0; c < 3; ++c) aux.push_back(net.block[b].weight(j, n + c));
+    for (int j = 0; j < n; ++j) aux.push_back(net.block_scale[b][j]);
+  }
+  layout.output = static_cast<uint32_t>(aux.size());
+  for (int j = 0; j < n; ++j) aux.push_back(net.output.weight(0, j));
+  aux.push_back(net.output.bias[0]);
+  aux.push_back(net.output_scale);
+  return aux;
+}
+
+// The blocks' width x width matrices, row-major [output][input], block after block, as fp32 or
+// fp16 bits (Eigen::half rounds to nearest even).
+std::vector<uint8_t> packBlockMatrices(const Network& net, bool fp16) {
+  const size_t n = static_cast<size_t>(net.width);
+  const size_t count = static_cast<size_t>(net.blocks) * n * n;
+  std::vector<uint8_t> bytes(std::max<size_t>(count, 1) * (fp16 ? 2 : 4));
+  size_t e = 0;
+  for (int b = 0; b < net.blocks; ++b) {
+    for (size_t j = 0; j < n; ++j) {
+      for (size_t m = 0; m < n; ++m, ++e) {
+        const float w = net.block[b].weight(static_cast<Eigen::Index>(j), static_cast<Eigen::Index>(m));
+        if (fp16) {
+          const Eigen::half h(w);
+          std::memcpy(bytes.data() + 2 * e, &h, 2);
+        } else {
+          std::memcpy(bytes.data() + 4 * e, &w, 4);
+        }
+      }
+    }
+  }
+  return bytes;
+}
+
+uint32_t groups(uint64_t items, uint32_t per_group) {
+  // Grid-stride shaders loop, so 65535 groups (the guaranteed minimum limit) always suffice.
+  return static_cast<uint32_t>(std::clamp<uint64_t>((items + per_group - 1) / per_group, 1, 65535));
+}
+
+std::string mib(uint64_t bytes) { return std::to_string((bytes + (1u << 20) - 1) >> 20) + " MiB"; }
+
+constexpr VkBufferUsageFlags kStorage =
+    VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
+
+// Tile sizes of block.comp (specialization constants): 64 x 64 outputs, 4 x 4 per invocation,
+// k-steps of 16: 8 KiB of fp32 shared memory, within every device's 16 KiB minimum.
+constexpr uint32_t kTileM = 64, kTileN = 64, kTileK = 16, kThreadM = 4, kThreadN = 4;
+constexpr uint32_t kOutputRowsPerGroup = 16;
+constexpr uint32_t kRowAlignment = 64;  // block_coopmat.comp reads whole 64-row tiles
+
+}  // namespace
+
+struct VkEngine::Impl {
+  Network net;
+  VkEngineOptions options;
+  VkEngineInfo info;
+  bool coop = false;
+  size_t store_bytes = 4;
+
+  std::unique_ptr<vk::Context> ctx;
+  ComputePipeline prepare_points, prepare_motions, init_rows, block, output, reduce;
+  AuxLayout aux_layout;
+  Buffer weights, aux;
+  // Per-request buffers, grown on demand and kept: no allocation for a request that fits.
+  Buffer upload, readback, points, motions, point_normalized, point_part, motion_part, dist, result;
+  Buffer h[2];
+  vk::DescriptorSets sets;
+  bool sets_dirty = true;
+  bool lost = false;
+
+  Impl(Network network, VkEngineOptions opts) : net(std::move(network)), options(std::move(opts)) {
+    net.validate();
+    build();
+  }
+
+  void fallback(const std::string& what) {
+    spdlog::warn("swept vulkan fallback on {}: {}", ctx->deviceName(), what);
+    info.fallbacks.push_back(what);
+  }
+
+  // Device, pipelines and resident weights; again after a device loss.
+  void build() {
+    for (Buffer* b : {&upload, &readback, &points, &motions, &point_normalized, &point_part, &motion_part, &dist,
+                      &result, &weights, &aux, &h[0], &h[1]}) {
+      *b = Buffer();
+    }
+    sets = vk::DescriptorSets();
+    for (ComputePipeline* p : {&prepare_points, &prepare_motions, &init_rows, &block, &output, &reduce}) *p = ComputePipeline();
+    ctx.reset();
+    const char* coop_env = std::getenv("SWEPT_VK_COOPMAT");
+    const bool coop_allowed = options.cooperative_matrix && !(coop_env && std::string(coop_env) == "0");
+    ctx = std::make_unique<vk::Context>(vk::ContextOptions{options.device, coop_allowed});
+    const vk::DeviceFeatures& f = ctx->features();
+    info = VkEngineInfo{};
+    info.device_name = ctx->deviceName();
+    info.device_type = ctx->deviceType();
+    info.subgroup_size = f.subgroup_size;
+
+    VkPrecision p = options.precision;
+    if (p == VkPrecision::Fp16 && !f.shader_float16) {
+      fallback("shaderFloat16 is not supported: fp16 storage with fp32 arithmetic instead of fp16 arithmetic");
+      p = VkPrecision::Fp16Storage;
+    }
+    if (p != VkPrecision::Fp32 && !f.storage_buffer_16bit) {
+      fallback("storageBuffer16BitAccess is not supported: fp32 instead of fp16 weights and activations");
+      p = VkPrecision::Fp32;
+    }
+    info.precision = p;
+    store_bytes = p == VkPrecision::Fp32 ? 4 : 2;
+    info.subgroup_arithmetic = f.subgroup_arithmetic;
+    if (!f.subgroup_arithmetic) fallback("no subgroup arithmetic in compute shaders: shared-memory reductions");
+    if (coop_allowed && f.cooperative_matrix_nv) {
+      if (p == VkPrecision::Fp32) {
+        fallback("cooperative matrix needs fp16 weights: portable fp32 block shader");
+      } else if (net.width % 64 != 0) {
+        fallback("cooperative matrix needs a width divisible by 64, got " + std::to_string(net.width) +
+                 ": portable block shader");
+      } else {
+        coop = true;
+      }
+    }
+    info.cooperative_matrix = coop;
+
+    const std::string s = p == VkPrecision::Fp32 ? "f32" : "f16s";
+    const std::string sg = f.subgroup_arithmetic ? "_sg" : "";
+    const std::string block_name = coop ? "block_coopmat" : p == VkPrecision::Fp16 ? "block_f16" : "block_" + s;
+    const uint32_t push = sizeof(EnginePush);
+    prepare_points = ComputePipeline(*ctx, vk::engineShader("prepare_points"), kBindings, push, {}, "prepare_points");
+    prepare_motions = ComputePipeline(*ctx, vk::engineShader("prepare_motions"), kBindings, push, {}, "prepare_motions");
+    init_rows = ComputePipeline(*ctx, vk::engineShader("init_rows_" + s), kBindings, push, {}, "init_rows");
+    const std::vector<uint32_t> block_spec =
+        coop ? std::vector<uint32_t>{4 * f.subgroup_size}
+             : std::vector<uint32_t>{kTileM, kTileN, kTileK, kThreadM, kThreadN, (kTileM / kThreadM) * (kTileN / kThreadN)};
+    block = ComputePipeline(*ctx, vk::engineShader(block_name), kBindings, push, block_spec, block_name.c_str());
+    output = ComputePipeline(*ctx, vk::engineShader("output_" + s + sg), kBindings, push, {kOutputRowsPerGroup}, "output");
+    reduce = ComputePipeline(*ctx, vk::engineShader("reduce_min" + sg), kBindings, push, {}, "reduce_min");
+    sets = vk::DescriptorSets(*ctx, block.setLayout(), 2, kBindings);
+    sets_dirty = true;
+
+    uploadWeights();
+    // Every binding must point at a buffer before the first dispatch.
+    ensureRequestBuffers(1, 1, 1, false);
+    lost = false;
+    spdlog::info("swept vulkan: {} ready ({} blocks x {} wide, {} weights resident)", name(), net.blocks, net.width,
+                 mib(weights.size() + aux.size()));
+  }
+
+  void uploadWeights() {
+    const std::vector<float> aux_host = packAux(net, aux_layout);
+    const std::vector<uint8_t> w_host = packBlockMatrices(net, store_bytes == 2);
+    const VkDeviceSize aux_bytes = aux_host.size() * sizeof(float);
+    weights = Buffer(*ctx, w_host.size(), kStorage, MemoryUse::DeviceLocal, "network weights");
+    aux = Buffer(*ctx, aux_bytes, kStorage, MemoryUse::DeviceLocal, "network small tensors");
+    Buffer staging(*ctx, w_host.size() + aux_bytes, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryUse::Upload, "weight staging");
+    std::memcpy(staging.mapped(), w_host.data(), w_host.size());
+    std::memcpy(static_cast<uint8_t*>(staging.mapped()) + w_host.size(), aux_host.data(), aux_bytes);
+    VkCommandBuffer cmd = ctx->begin();
+    VkBufferCopy to_weights{0, 0, w_host.size()};
+    VkBufferCopy to_aux{w_host.size(), 0, aux_bytes};
+    vkCmdCopyBuffer(cmd, staging.handle(), weights.handle(), 1, &to_weights);
+    vkCmdCopyBuffer(cmd, staging.handle(), aux.handle(), 1, &to_aux);
+    ctx->submitAndWait();
+  }
+
+  // Grows `buffer` to at least `bytes`; the old one stays valid when allocation fails.
+  void ensure(Buffer& buffer, VkDeviceSize bytes, VkBufferUsageFlags usage, MemoryUse use, const char* what) {
+    bytes = std::max<VkDeviceSize>(bytes, 16);
+    if (buffer && buffer.size() >= bytes) return;
+    buffer = Buffer(*ctx, bytes, usage, use, what);
+    sets_dirty = true;
+  }
+
+  void ensureRequestBuffers(size_t n_points, size_t n_motions, size_t chunk_rows, bool all) {
+    const size_t n = static_cast<size_t>(net.width), q = 2 * static_cast<size_t>(net.dof);
+    const size_t layers = static_cast<size_t>(net.blocks) + 1;
+    const size_t rows = (chunk_rows + kRowAlignment - 1) / kRowAlignment * kRowAlignment;
+    for (Buffer& b : h) ensure(b, rows * n * store_bytes, kStorage, MemoryUse::DeviceLocal, "activations");
+    ensure(points, n_points * 3 * 4, kStorage, MemoryUse::DeviceLocal, "points");
+    ensure(motions, n_motions * q * 4, kStorage, MemoryUse::DeviceLocal, "motions");
+    ensure(point_normalized, n_points * 16, kStorage, MemoryUse::DeviceLocal, "normalized points");
+    ensure(point_part, n_points * n * 4, kStorage, MemoryUse::DeviceLocal, "point part of the input layer");
+    ensure(motion_part, n_motions * layers * n * 4, kStorage, MemoryUse::DeviceLocal, "motion parts");
+    ensure(dist, n_points * n_motions * 4, kStorage, MemoryUse::DeviceLocal, "distances");
+    ensure(result, n_motions * 8, kStorage, MemoryUse::DeviceLocal, "per-motion minima");
+    ensure(upload, (n_points * 3 + n_motions * q) * 4, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryUse::Upload, "input upload");
+    ensure(readback, n_motions * 8 + (all ? n_points * n_motions * 4 : 0), VK_BUFFER_USAGE_TRANSFER_DST_BIT,
+           MemoryUse::Readback, "readback");
+    if (!sets_dirty) return;
+    // set 0: h_in = h[1], h_out = h[0];  set 1: h_in = h[0], h_out = h[1]  (ping-pong)
+    for (uint32_t s = 0; s < 2; ++s) {
+      sets.bind(s, kHIn, h[1 - s]);
+      sets.bind(s, kHOut, h[s]);
+      sets.bind(s, kWeights, weights);
+      sets.bind(s, kAux, aux);
+      sets.bind(s, kPointNormalized, point_normalized);
+      sets.bind(s, kPointPart, point_part);
+      sets.bind(s, kMotionPart, motion_part);
+      sets.bind(s, kDist, dist);
+      sets.bind(s, kResult, result);
+      sets.bind(s, kPoints, points);
+      sets.bind(s, kMotions, motions);
+    }
+    sets_dirty = false;
+  }
+
+  std::string name() const {
+    return "vulkan " + toString(info.precision) + (coop ? " + cooperative matrix" : "") + " on " + info.device_name;
+  }
+
+  void validate(const PointCloud& cloud, const MotionBatch& batch) const {
+    if (cloud.rows() == 0) throw std::invalid_argument("VkEngine::evaluate: expected at least one point, got an empty cloud");
+    if (batch.rows() == 0) throw std::invalid_argument("VkEngine::evaluate: expected at least one motion, got none");
+    if (batch.cols() != 2 * net.dof) {
+      throw std::invalid_argument("VkEngine::evaluate: expected motion rows of 2 x dof = " + std::to_string(2 * net.dof) +
+                                  " values (q0, q1), got " + std::to_string(batch.cols()));
+    }
+    for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
+      if (!cloud.row(i).allFinite()) {
+        throw std::invalid_argument("VkEngine::evaluate: expected finite point coordinates, point " + std::to_string(i) +
+                                    " has NaN or infinity");
+      }
+    }
+    for (Eigen::Index k = 0; k < batch.rows(); ++k) {
+      if (!batch.row(k).allFinite()) {
+        throw std::invalid_argument("VkEngine::evaluate: expected finite joint values, motion " + std::to_string(k) +
+                                    " has NaN or infinity");
+      }
+    }
+  }
+
+  struct Plan {
+    size_t chunk_points = 0, chunk_motions = 0;
+  };
+
+  Plan plan(size_t n_points, size_t n_motions) const {
+    const VkPhysicalDeviceLimits& lim = ctx->properties().limits;
+    const size_t n = static_cast<size_t>(net.width);
+    const size_t range = lim.maxStorageBufferRange;
+    auto refuse = [&](const std::string& what) {
+      throw BatchTooLarge("VkEngine::evaluate: " + std::to_string(n_points) + " points x " + std::to_string(n_motions) +
+                          " motions refused on " + info.device_name + ": " + what);
+    };
+    const size_t distances = n_points * n_motions;
+    if (options.max_distances && distances > options.max_distances) {
+      refuse("expected at most max_distances = " + std::to_string(options.max_distances) + " points x motions");
+    }
+    if (distances * 4 > range) {
+      refuse("the distances need " + mib(distances * 4) + ", above maxStorageBufferRange " + mib(range) +
+             "; split the motions into smaller batches");
+    }
+    if (n_points * n * 4 > range) {
+      refuse("the input layer's point part needs " + mib(n_points * n * 4) + ", above maxStorageBufferRange " + mib(range));
+    }
+    if (n_motions * (static_cast<size_t>(net.blocks) + 1) * n * 4 > range) {
+      refuse("the motion parts need more than maxStorageBufferRange " + mib(range));
+    }
+    if (n_motions > lim.maxComputeWorkGroupCount[0]) {
+      refuse("expected at most " + std::to_string(lim.maxComputeWorkGroupCount[0]) + " motions per call (one workgroup each)");
+    }
+    const size_t heap = ctx->deviceLocalHeapBytes();
+    const size_t budget = options.max_activation_bytes ? options.max_activation_bytes
+                                                       : std::min<size_t>(size_t{1} << 30, heap / 4);
+    const size_t row_bytes = n * store_bytes;
+    size_t max_rows = std::min({budget / (2 * row_bytes), range / row_bytes,
+                                static_cast<size_t>(lim.maxComputeWorkGroupCount[0]) * kTileM});
+    // Whole 64-row tiles, so the padded activation rows stay within the budget and the range.
+    if (max_rows >= kRowAlignment) max_rows = max_rows / kRowAlignment * kRowAlignment;
+    if (max_rows == 0) {
+      refuse("one activation row needs " + std::to_string(2 * row_bytes) + " bytes, above the activation budget of " +
+             std::to_string(budget) + " bytes");
+    }
+    Plan p;
+    p.chunk_points = std::min(n_points, max_rows);
+    p.chunk_motions = std::max<size_t>(1, std::min(n_motions, max_rows / p.chunk_points));
+    return p;
+  }
+
+  void dispatch(VkCommandBuffer cmd, const ComputePipeline& pipeline, uint32_t set, const EnginePush& push, uint32_t gx,
+                uint32_t gy = 1) {
+    vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.handle());
+    VkDescriptorSet s = sets.set(set);
+    vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.layout(), 0, 1, &s, 0, nullptr);
+    vkCmdPushConstants(cmd, pipeline.layout(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(push), &push);
+    vkCmdDispatch(cmd, gx, gy, 1);
+  }
+
+  EvaluateResult evaluate(const PointCloud& cloud, const MotionBatch& batch, const EvaluateOptions& opt) {
+    validate(cloud, batch);
+    if (lost) {
+      spdlog::warn("swept vulkan: recreating the device after it was lost");
+      build();
+    }
+    const size_t n_points = static_cast<size_t>(cloud.rows()), n_motions = static_cast<size_t>(batch.rows());
+    const Plan p = plan(n_points, n_motions);
+    try {
+      return run(cloud, batch, opt, p);
+    } catch (const vk::DeviceLost& e) {
+      lost = true;
+      std::ostringstream os;
+      os << e.what() << " on " << info.device_name << " while evaluating " << n_points << " points x " << n_motions
+         << " motions (" << net.blocks << " blocks x " << net.width << "); the next call recreates the device";
+      throw VulkanError(os.str());
+    }
+  }
+
+  EvaluateResult run(const PointCloud& cloud, const MotionBatch& batch, const EvaluateOptions& opt, const Plan& p) {
+    const uint32_t n_points = static_cast<uint32_t>(cloud.rows()), n_motions = static_cast<uint32_t>(batch.rows());
+    const uint32_t n = static_cast<uint32_t>(net.width), q = static_cast<uint32_t>(2 * net.dof);
+    ensureRequestBuffers(n_points, n_motions, p.chunk_points * p.chunk_motions, opt.all_distances);
+
+    const size_t point_bytes = size_t{n_points} * 3 * 4, motion_bytes = size_t{n_motions} * q * 4;
+    std::memcpy(upload.mapped(), cloud.data(), point_bytes);
+    std::memcpy(static_cast<uint8_t*>(upload.mapped()) + point_bytes, batch.data(), motion_bytes);
+
+    VkCommandBuffer cmd = ctx->begin();
+    VkBufferCopy copy_points{0, 0, point_bytes}, copy_motions{point_bytes, 0, motion_bytes};
+    vkCmdCopyBuffer(cmd, upload.handle(), points.handle(), 1, &copy_points);
+    vkCmdCopyBuffer(cmd, upload.handle(), motions.handle(), 1, &copy_motions);
+    if (options.poison_outputs) {
+      for (Buffer* b : {&dist, &result, &h[0], &h[1], &point_part, &motion_part, &point_normalized}) {
+        vkCmdFillBuffer(cmd, b->handle(), 0, VK_WHOLE_SIZE, 0xffffffffu);  // NaN in fp32 and fp16
+      }
+    }
+    vk::Context::barrier(cmd);
+
+    EnginePush push;
+    push.total_points = n_points;
+    push.total_motions = n_motions;
+    push.width = n;
+    push.layers = static_cast<uint32_t>(net.blocks) + 1;
+    push.dof = static_cast<uint32_t>(net.dof);
+    push.aux_a = aux_layout.input_point_cols;
+    dispatch(cmd, prepare_points, 0, push, groups(uint64_t{n_points} * n, 256));
+    push.aux_a = aux_layout.motion_cols;
+    push.aux_b = aux_layout.biases;
+    dispatch(cmd, prepare_motions, 0, push, groups(uint64_t{n_motions} * push.layers * n, 256));
+    vk::Context::barrier(cmd);
+
+    for (uint32_t k0 = 0; k0 < n_motions; k0 += p.chunk_motions) {
+      for (uint32_t p0 = 0; p0 < n_points; p0 += p.chunk_points) {
+        const uint32_t chunk_points = std::min<uint32_t>(p.chunk_points, n_points - p0);
+        const uint32_t chunk_motions = std::min<uint32_t>(p.chunk_motions, n_motions - k0);
+        push.rows = chunk_points * chunk_motions;
+        push.chunk_points = chunk_points;
+        push.point_offset = p0;
+        push.motion_offset = k0;
+        dispatch(cmd, init_rows, 0, push, groups(uint64_t{push.rows} * n, 256));
+        vk::Context::barrier(cmd);
+        const uint32_t tile_m = coop ? 64 : kTileM, tile_n = coop ? 64 : kTileN;
+        for (int b = 0; b < net.blocks; ++b) {
+          push.layer = static_cast<uint32_t>(b) + 1;
+          push.weight_offset = static_cast<uint32_t>(b) * n * n;
+          push.aux_a = aux_layout.blockPointCols(b, net.width);
+          push.aux_b = aux_layout.blockScale(b, net.width);
+          dispatch(cmd, block, b % 2 == 0 ? 1 : 0, push, (push.rows + tile_m - 1) / tile_m, (n + tile_n - 1) / tile_n);
+          vk::Context::barrier(cmd);
+        }
+        push.aux_a = aux_layout.output;
+        dispatch(cmd, output, net.blocks % 2 == 0 ? 1 : 0, push,
+                 (push.rows + kOutputRowsPerGroup - 1) / kOutputRowsPerGroup);
+        vk::Context::barrier(cmd);
+      }
+    }
+    dispatch(cmd, reduce, 0, push, n_motions);
+    vk::Context::barrier(cmd);
+    const VkDeviceSize result_bytes = VkDeviceSize{n_motions} * 8, dist_bytes = VkDeviceSize{n_points} * n_motions * 4;
+    VkBufferCopy copy_result{0, 0, result_bytes};
+    vkCmdCopyBuffer(cmd, result.handle(), readback.handle(), 1, &copy_result);
+    if (opt.all_distances) {
+      VkBufferCopy copy_dist{0, result_bytes, dist_bytes};
+      vkCmdCopyBuffer(cmd, dist.handle(), readback.handle(), 1, &copy_dist);
+    }
+    ctx->submitAndWait();
+
+    EvaluateResult out;
+    out.motions.resize(n_motions);
+    const uint8_t* mapped = static_cast<const uint8_t*>(readback.mapped());
+    for (uint32_t k = 0; k < n_motions; ++k) {
+      float d;
+      uint32_t index;
+      std::memcpy(&d, mapped + 8 * size_t{k}, 4);
+      std::memcpy(&index, mapped + 8 * size_t{k} + 4, 4);
+      if (index >= n_points) {
+        throw VulkanError("VkEngine: motion " + std::to_string(k) + " got no minimum (every distance NaN, or the device " +
+                          "did not write it) on " + info.device_name);
+      }
+      out.motions[k] = {d, static_cast<int32_t>(index)};
+    }
+    if (opt.all_distances) {
+      out.all.resize(size_t{n_points} * n_motions);
+      std::memcpy(out.all.data(), mapped + result_bytes, dist_bytes);
+    }
+    return out;
+  }
+};
+
+VkEngine::VkEngine(Network net, VkEngineOptions options)
+    : impl_(std::make_unique<Impl>(std::move(net), std::move(options))) {}
+VkEngine::~VkEngine() = default;
+
+EvaluateResult VkEngine::evaluate(const PointCloud& points, const MotionBatch& motions, const EvaluateOptions& options) {
+  return impl_->evaluate(points, motions, options);
+}
+
+std::string VkEngine::name() const { return impl_->name(); }
+const VkEngineInfo& VkEngine::info() const { return impl_->info; }
+const Network& VkEngine::network() const { return impl_->net; }
+std::vector<std::string> VkEngine::listDevices() { return vk::Context::listDevices(); }
+
+}  // namespace swept

@@ -1,0 +1,43 @@
+// Descriptor bindings and push constants shared by every engine shader (host/src/vk/vk_engine.cpp
+// binds one descriptor set of this layout; each shader declares only the buffers it touches).
+//
+// A request is N points x K motions. Rows of the activation buffers are (motion, point) pairs of one
+// chunk, motion-major: row = local_motion * chunk_points + local_point. Distances are motion-major
+// over the whole request: dist[motion * total_points + point].
+//
+// aux (fp32) holds the small tensors; offsets are in floats (host/src/vk/weight_layout.hpp):
+//   input_offset[in], input_scale[in], input point columns [width][3],
+//   motion columns of every layer [layers][width][2 dof], biases [layers][width],
+//   per block: point columns [width][3], scale [width]; output weight [width], output bias, scale.
+#define BINDING_H_IN 0
+#define BINDING_H_OUT 1
+#define BINDING_WEIGHTS 2
+#define BINDING_AUX 3
+#define BINDING_POINT_NORMALIZED 4
+#define BINDING_POINT_PART 5
+#define BINDING_MOTION_PART 6
+#define BINDING_DIST 7
+#define BINDING_RESULT 8
+#define BINDING_POINTS 9
+#define BINDING_MOTIONS 10
+
+layout(push_constant) uniform EnginePush {
+  uint rows;           // rows of this chunk: chunk_motions * chunk_points
+  uint chunk_points;   // points per motion in this chunk
+  uint point_offset;   // first point of the chunk in the request
+  uint motion_offset;  // first motion of the chunk in the request
+  uint total_points;   // N
+  uint total_motions;  // K
+  uint width;          // n
+  uint layers;         // blocks + 1: layer 0 is the input layer, layer b the b-th block
+  uint dof;
+  uint layer;          // the layer a block dispatch computes (1..blocks)
+  uint weight_offset;  // element offset of this block's width x width matrix in `weights`
+  uint aux_a;          // aux offsets; what each means is written in the shader using it
+  uint aux_b;
+  uint aux_c;
+} pc;
+
+// One (motion, point) pair of a chunk row.
+uint rowMotion(uint row) { return pc.motion_offset + row / pc.chunk_points; }
+uint rowPoint(uint row) { return pc.point_offset + row % pc.chunk_points; }
