@@ -32,8 +32,11 @@ void main() {
   const uint row0 = gl_WorkGroupID.x * TILE_M;
   const uint col0 = gl_WorkGroupID.y * TILE_N;
 
-  acc_t acc[THREAD_M * THREAD_N];
-  for (uint i = 0; i < THREAD_M * THREAD_N; ++i) acc[i] = acc_t(0);
+  // fp32 accumulators across k-tiles; with ARITH_F16 the TILE_K products of one tile are summed
+  // in fp16 first (packed fp16 multiply-adds), which bounds fp16 rounding growth to TILE_K terms:
+  // one fp16 sum over a 512-wide row exceeded 0.5 mm on random 5x512 weights.
+  float acc[THREAD_M * THREAD_N];
+  for (uint i = 0; i < THREAD_M * THREAD_N; ++i) acc[i] = 0.0;
 
   for (uint k0 = 0; k0 < n; k0 += TILE_K) {
     // Consecutive invocations load consecutive k of one row: contiguous global reads.
@@ -48,15 +51,18 @@ void main() {
       b_tile[kk * TILE_N + c] = (col < n && k < n) ? acc_t(weights[pc.weight_offset + col * n + k]) : acc_t(0);
     }
     barrier();
+    acc_t tile_sum[THREAD_M * THREAD_N];
+    for (uint i = 0; i < THREAD_M * THREAD_N; ++i) tile_sum[i] = acc_t(0);
     for (uint kk = 0; kk < TILE_K; ++kk) {
       acc_t a[THREAD_M];
       acc_t b[THREAD_N];
       for (uint i = 0; i < THREAD_M; ++i) a[i] = a_tile[kk * TILE_M + ty + i * threads_m];
       for (uint j = 0; j < THREAD_N; ++j) b[j] = b_tile[kk * TILE_N + tx + j * threads_n];
       for (uint i = 0; i < THREAD_M; ++i) {
-        for (uint j = 0; j < THREAD_N; ++j) acc[i * THREAD_N + j] += a[i] * b[j];
+        for (uint j = 0; j < THREAD_N; ++j) tile_sum[i * THREAD_N + j] += a[i] * b[j];
       }
     }
+    for (uint i = 0; i < THREAD_M * THREAD_N; ++i) acc[i] += float(tile_sum[i]);
     barrier();
   }
 
@@ -65,7 +71,7 @@ void main() {
     if (row >= pc.rows) continue;
     for (uint j = 0; j < THREAD_N; ++j) {
       const uint col = col0 + tx + j * threads_n;
-      if (col < n) storeBlockOutput(row, col, float(acc[i * THREAD_N + j]));
+      if (col < n) storeBlockOutput(row, col, acc[i * THREAD_N + j]);
     }
   }
 }

@@ -395,6 +395,17 @@ Context::Context(const ContextOptions& options) {
     features_.cooperative_matrix_nv = has_coop_ext && coop.cooperativeMatrix && f12.vulkanMemoryModel &&
                                       f12.shaderFloat16 && f11.storageBuffer16BitAccess &&
                                       cooperativeMatrixShapeSupported(instance_, physical_);
+    // SWEPT_VK_DISABLE=fp16,storage16,subgroup,coopmat treats those features as missing, so the
+    // fallback paths can be tested (and compared) on a device that has everything.
+    if (const char* disable = std::getenv("SWEPT_VK_DISABLE")) {
+      const std::string list = std::string(",") + disable + ",";
+      auto off = [&](const char* name) { return list.find(std::string(",") + name + ",") != std::string::npos; };
+      if (off("fp16")) features_.shader_float16 = false;
+      if (off("storage16")) features_.storage_buffer_16bit = false;
+      if (off("subgroup")) features_.subgroup_arithmetic = false;
+      if (off("coopmat")) features_.cooperative_matrix_nv = false;
+      spdlog::warn("swept vulkan: SWEPT_VK_DISABLE={} treats those features as missing", disable);
+    }
 
     uint32_t family_count = 0;
     vkGetPhysicalDeviceQueueFamilyProperties(physical_, &family_count, nullptr);

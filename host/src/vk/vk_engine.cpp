@@ -97,7 +97,7 @@ std::vector<uint8_t> packBlockMatrices(const Network& net, bool fp16) {
       for (size_t m = 0; m < n; ++m, ++e) {
         const float w = net.block[b].weight(static_cast<Eigen::Index>(j), static_cast<Eigen::Index>(m));
         if (fp16) {
-          const Eigen::half h(w);
+          const uint16_t h = Eigen::numext::bit_cast<uint16_t>(Eigen::half(w));
           std::memcpy(bytes.data() + 2 * e, &h, 2);
         } else {
           std::memcpy(bytes.data() + 4 * e, &w, 4);

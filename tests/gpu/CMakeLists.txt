@@ -1,0 +1,13 @@
+# GPU tests: any Vulkan device, lavapipe in CI (VK_DRIVER_FILES pins it; see PLATFORM.md).
+include(${PROJECT_SOURCE_DIR}/cmake/SweptShaders.cmake)
+set(d ${CMAKE_CURRENT_SOURCE_DIR}/shaders)
+swept_embed_shaders(swept_vk_test_shaders FUNCTION testShader VARIANTS
+  "fp16_storage|${d}/fp16_storage.comp"
+  "fp16_arithmetic|${d}/fp16_arithmetic.comp"
+  "subgroup_min|${d}/subgroup_min.comp"
+  "push_constants|${d}/push_constants.comp"
+  "spec_constants|${d}/spec_constants.comp")
+
+swept_test(test_vk_features SOURCES test_vk_features.cpp LIBS swept_vk swept_vk_shaders swept_vk_test_shaders Vulkan::Vulkan)
+target_include_directories(test_vk_features PRIVATE ${PROJECT_SOURCE_DIR}/host/src/vk)
+swept_test(test_vk_engine SOURCES test_vk_engine.cpp LIBS swept_vk)
