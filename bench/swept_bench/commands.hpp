@@ -5,6 +5,6 @@
 namespace swept::bench {
 
 // Add one declaration per subcommand (and its call in main.cpp):
-// void addLatencyCommand(CLI::App& app);    // latency.cpp: the paper's Table III
+void addLatencyCommand(CLI::App& app);  // latency.cpp: the paper's Table III
 
 }  // namespace swept::bench

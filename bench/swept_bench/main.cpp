@@ -7,7 +7,7 @@
 int main(int argc, char** argv) {
   CLI::App app{"swept-bench: the paper's tables (latency, accuracy, box world, bin picking), measured here"};
   app.require_subcommand(1);
-  // swept::bench::addLatencyCommand(app);
+  swept::bench::addLatencyCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
