@@ -131,7 +131,7 @@ TEST_P(EngineParity, MatchesDoublePrecisionReference) {
     ASSERT_LE(err, tolerance(ref[e])) << "motion " << e / c.points << " point " << e % c.points << ": vulkan "
                                       << res.all[e] << " m, reference " << ref[e] << " m";
   }
-  std::printf("  %s: worst error %.3f of the allowed\n", caseName(c).c_str(), worst);
+  std::printf("  %s on %s: worst error %.3f of the allowed\n", caseName(c).c_str(), engine.name().c_str(), worst);
 
   const size_t n = static_cast<size_t>(c.points);
   for (int k = 0; k < c.motions; ++k) {
@@ -278,9 +278,15 @@ TEST(VkEngine, DeviceRequestIsHonouredOrRefused) {
   bool has_cpu = false;
   for (const std::string& d : VkEngine::listDevices()) has_cpu |= d.find("(CPU") != std::string::npos;
   if (!has_cpu) GTEST_SKIP() << "no CPU Vulkan device (lavapipe) here";
+  const char* previous = std::getenv("SWEPT_VK_DEVICE");
+  const std::string saved = previous ? previous : "";
   setenv("SWEPT_VK_DEVICE", "cpu", 1);
   VkEngine engine(smallNet(), VkEngineOptions{});
-  unsetenv("SWEPT_VK_DEVICE");
+  if (previous) {
+    setenv("SWEPT_VK_DEVICE", saved.c_str(), 1);  // the other tests keep the device they were given
+  } else {
+    unsetenv("SWEPT_VK_DEVICE");
+  }
   EXPECT_EQ(engine.info().device_type, "CPU");
   EXPECT_NE(engine.name().find(engine.info().device_name), std::string::npos);
 }

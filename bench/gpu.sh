@@ -1,0 +1,98 @@
+#!/usr/bin/env bash
+# bench/gpu.sh: the Vulkan engine on the GPU machine (NVIDIA H100/H200), in one prepared run.
+#
+# That machine has no package registry and none of our Debian libraries (PLATFORM.md), and our
+# build needs Eigen, spdlog, CLI11, GTest, glslang and the Vulkan headers, so we build HERE and
+# carry the binaries with the three shared libraries they need beside them (spdlog, fmt and the
+# Vulkan loader; glibc and libstdc++ come from the GPU machine's newer Ubuntu). Two halves:
+#
+#   bench/gpu.sh prepare   here: a portable Release build (no -march=native: the GPU machine's
+#                          CPU differs) of the GPU tests and swept-bench, packed into .gpu/
+#                          (ignored by git), about 5 MiB.
+#   bench/gpu.sh run       there, from the repository root, with .gpu carried:
+#                            run(command="bench/gpu.sh run", carry=[".gpu"], timeout_s=540)
+#                          finds the NVIDIA Vulkan driver, runs the feature tests and the parity
+#                          tests on the GPU (cooperative-matrix path where the device has it, then
+#                          the portable path), then prints Table III. Logs go to $OUT when set.
+#
+# Knobs (environment): GPU_SH_DEVICE (default gpu; "cpu" dry-runs on lavapipe here),
+# GPU_SH_LATENCY_ARGS (default: the whole table, 3 s per cell).
+set -uo pipefail
+
+root=$(cd "$(dirname "$0")/.." && pwd)
+pack=$root/.gpu
+
+prepare() {
+  set -e
+  cd "$root"
+  cmake -S . -B build-gpu -G Ninja -DCMAKE_BUILD_TYPE=Release -DSWEPT_NATIVE=OFF >/dev/null
+  cmake --build build-gpu -j2 --target test_vk_features test_vk_engine swept-bench
+  rm -rf "$pack"
+  mkdir -p "$pack/bin" "$pack/lib"
+  for b in test_vk_features test_vk_engine swept-bench; do
+    cp build-gpu/bin/$b "$pack/bin/"
+    strip "$pack/bin/$b"
+  done
+  # Every shared library outside glibc and the GCC runtime, by soname.
+  for lib in $(ldd "$pack"/bin/* | awk '/=>/ {print $3}' | sort -u); do
+    case $(basename "$lib") in
+      libc.so*|libm.so*|libdl.so*|libpthread.so*|librt.so*|ld-linux*|libstdc++.so*|libgcc_s.so*) ;;
+      *) cp -L "$lib" "$pack/lib/$(basename "$lib")" ;;
+    esac
+  done
+  git -C "$root" rev-parse HEAD >"$pack/commit"
+  echo "packed $(du -sh "$pack" | cut -f1) into $pack (commit $(cat "$pack/commit")):"
+  ls "$pack/bin" "$pack/lib"
+}
+
+run() {
+  cd "$root"
+  [[ -x $pack/bin/swept-bench ]] || { echo "gpu.sh: $pack is missing: run 'bench/gpu.sh prepare' here and carry .gpu"; exit 2; }
+  local log=${OUT:-/tmp}/gpu-sh
+  mkdir -p "$log"
+  export LD_LIBRARY_PATH=$pack/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}
+  export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
+  export SWEPT_VK_DEVICE=${GPU_SH_DEVICE:-gpu}
+  if [[ -z ${VK_DRIVER_FILES:-} && $SWEPT_VK_DEVICE != cpu ]]; then
+    for icd in /usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json /usr/share/vulkan/icd.d/nvidia_icd.json \
+               /etc/vulkan/icd.d/nvidia_icd.json; do
+      [[ -f $icd ]] && { export VK_DRIVER_FILES=$icd; break; }
+    done
+  fi
+  echo "gpu.sh: binaries of commit $(cat "$pack/commit"); VK_DRIVER_FILES=${VK_DRIVER_FILES:-<loader default>}"
+  nvidia-smi -L 2>/dev/null || echo "(no nvidia-smi)"
+
+  local status=()
+  step() {  # step <name> <timeout s> <command...>: runs, logs, records pass/fail, never aborts
+    local name=$1 limit=$2
+    shift 2
+    echo "=== $name"
+    local t0=$SECONDS
+    timeout "$limit" "$@" >"$log/$name.log" 2>&1
+    local rc=$?
+    tail -n 40 "$log/$name.log"
+    status+=("$name: $([[ $rc == 0 ]] && echo pass || echo "FAIL (rc $rc)") in $((SECONDS - t0)) s")
+  }
+  step features 60 "$pack/bin/test_vk_features"
+  step parity 120 "$pack/bin/test_vk_engine"
+  step parity-portable 120 env SWEPT_VK_COOPMAT=0 "$pack/bin/test_vk_engine"
+  # shellcheck disable=SC2086
+  step latency 200 "$pack/bin/swept-bench" latency --backends vulkan --reps 100 --warmup 10 \
+    ${GPU_SH_LATENCY_ARGS:---max-seconds 3}
+  # The portable fp16 block shader beside the cooperative-matrix one.
+  # shellcheck disable=SC2086
+  step latency-portable 60 "$pack/bin/swept-bench" latency --backends vulkan --reps 100 --warmup 10 \
+    --no-coopmat --rows 5x512fp16 ${GPU_SH_LATENCY_ARGS:---max-seconds 3}
+  echo "=== summary"
+  printf '%s\n' "${status[@]}"
+  echo
+  sed -n '/^## Latency/,$p' "$log/latency.log"
+  echo "portable block shader:"
+  grep '^| vulkan' "$log/latency-portable.log" || true
+}
+
+case ${1:-} in
+  prepare) prepare ;;
+  run) run ;;
+  *) echo "usage: bench/gpu.sh prepare|run   (see the header of this script)"; exit 2 ;;
+esac
