@@ -16,7 +16,12 @@
 #                          the portable path), then prints Table III. Logs go to $OUT when set.
 #
 # Knobs (environment): GPU_SH_DEVICE (default gpu; "cpu" dry-runs on lavapipe here),
-# GPU_SH_LATENCY_ARGS (default: the whole table, 3 s per cell).
+# GPU_SH_LATENCY_ARGS (swept-bench latency flags; default the whole table, 100 runs, at most 3 s
+# per cell) and GPU_SH_PORTABLE_ARGS (the same for the portable-shader rerun of 5x512fp16).
+# Dry run here (about a minute on lavapipe):
+#   VK_DRIVER_FILES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json GPU_SH_DEVICE=cpu \
+#   GPU_SH_LATENCY_ARGS="--rows 5x512fp16 --points 300 --motions 1,3 --reps 2 --warmup 0 --max-seconds 1" \
+#   GPU_SH_PORTABLE_ARGS="--rows 5x512fp16 --points 300 --motions 1 --reps 2 --warmup 0" bench/gpu.sh run
 set -uo pipefail
 
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -76,13 +81,13 @@ run() {
   step features 60 "$pack/bin/test_vk_features"
   step parity 120 "$pack/bin/test_vk_engine"
   step parity-portable 120 env SWEPT_VK_COOPMAT=0 "$pack/bin/test_vk_engine"
+  local table_args=${GPU_SH_LATENCY_ARGS:---reps 100 --warmup 10 --max-seconds 3}
+  local portable_args=${GPU_SH_PORTABLE_ARGS:---rows 5x512fp16 --reps 100 --warmup 10 --max-seconds 3}
   # shellcheck disable=SC2086
-  step latency 200 "$pack/bin/swept-bench" latency --backends vulkan --reps 100 --warmup 10 \
-    ${GPU_SH_LATENCY_ARGS:---max-seconds 3}
+  step latency 200 "$pack/bin/swept-bench" latency --backends vulkan $table_args
   # The portable fp16 block shader beside the cooperative-matrix one.
   # shellcheck disable=SC2086
-  step latency-portable 60 "$pack/bin/swept-bench" latency --backends vulkan --reps 100 --warmup 10 \
-    --no-coopmat --rows 5x512fp16 ${GPU_SH_LATENCY_ARGS:---max-seconds 3}
+  step latency-portable 60 "$pack/bin/swept-bench" latency --backends vulkan --no-coopmat $portable_args
   echo "=== summary"
   printf '%s\n' "${status[@]}"
   echo
