@@ -87,7 +87,7 @@ class VkEngine final : public ClearanceEvaluator {
   VkEngine& operator=(const VkEngine&) = delete;
 
   /// See ClearanceEvaluator. Also throws BatchTooLarge (naming the limit) and VulkanError; the
-  /// engine stays usable after either.
+  /// engine stays usable after either. Calls from several threads are served one at a time.
   EvaluateResult evaluate(const PointCloud& points, const MotionBatch& motions,
                           const EvaluateOptions& options = {}) override;
   std::string name() const override;

@@ -5,7 +5,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <limits>
-#include <optional>
+#include <mutex>
 #include <sstream>
 
 #include <spdlog/spdlog.h>
@@ -143,6 +143,7 @@ struct VkEngine::Impl {
   vk::DescriptorSets sets;
   bool sets_dirty = true;
   bool lost = false;
+  std::mutex mutex;  // one request at a time: the buffers and the command buffer are shared
 
   Impl(Network network, VkEngineOptions opts) : net(std::move(network)), options(std::move(opts)) {
     net.validate();
@@ -362,6 +363,7 @@ struct VkEngine::Impl {
 
   EvaluateResult evaluate(const PointCloud& cloud, const MotionBatch& batch, const EvaluateOptions& opt) {
     validate(cloud, batch);
+    const std::lock_guard<std::mutex> lock(mutex);
     if (lost) {
       spdlog::warn("swept vulkan: recreating the device after it was lost");
       build();
