@@ -25,9 +25,7 @@
 #ifdef SWEPT_BENCH_HAVE_VULKAN
 #include "swept/vk_engine.hpp"
 #endif
-#ifdef SWEPT_BENCH_HAVE_CPU_EVALUATOR
 #include "swept/cpu_evaluator.hpp"
-#endif
 
 namespace swept::bench {
 namespace {
@@ -77,14 +75,12 @@ std::map<std::string, EvaluatorFactory> backendFactories() {
     return std::make_unique<VkEngine>(net, v);
   };
 #endif
-#ifdef SWEPT_BENCH_HAVE_CPU_EVALUATOR
   f["cpu"] = [](const Network& net, bool fp16, const LatencyOptions& o) -> std::unique_ptr<ClearanceEvaluator> {
     // The CPU's 16-bit format is bf16, where the CPU has it.
     const bool bf16 = fp16 && CpuEvaluator::bf16Supported();
     return std::make_unique<CpuEvaluator>(net, bf16 ? CpuEvaluator::Precision::Bf16 : CpuEvaluator::Precision::Fp32,
                                           o.cpu_threads);
   };
-#endif
   return f;
 }
 

@@ -1,5 +1,6 @@
-// VkEngine against the double-precision oracle evaluateReference, on random networks
-// (Network::random) of several architectures, in every precision variant and fallback.
+// VkEngine against the double-precision oracle evaluateReference, and against CpuEvaluator (fp32,
+// the reference backend) with the same tolerances, on random networks (Network::random) of
+// several architectures, in every precision variant and fallback.
 //
 // Allowed error, per precision (the characterization table below enforces it):
 //   fp32:          |d - ref| <= 1e-4 * max(|ref|, rms of the batch's ref)   (relative; the rms
@@ -19,6 +20,7 @@
 
 #include <gtest/gtest.h>
 
+#include "swept/cpu_evaluator.hpp"
 #include "swept/network.hpp"
 #include "swept/vk_engine.hpp"
 
@@ -152,6 +154,22 @@ TEST_P(EngineParity, MatchesDoublePrecisionReference) {
     const double ref_at_argmin = ref[k * n + static_cast<size_t>(res.motions[k].point)];
     EXPECT_LE(ref_at_argmin - ref_min, 2 * tolerance(ref_min))
         << "motion " << k << ": argmin " << res.motions[k].point << " vs reference " << best;
+  }
+
+  // CpuEvaluator (fp32) agrees within the same tolerance, minima and argmins included.
+  CpuEvaluator cpu(net, CpuEvaluator::Precision::Fp32, 2);
+  const EvaluateResult on_cpu = cpu.evaluate(points, motions, all);
+  ASSERT_EQ(on_cpu.all.size(), ref.size());
+  for (size_t e = 0; e < ref.size(); ++e) {
+    ASSERT_LE(std::abs(res.all[e] - on_cpu.all[e]), tolerance(ref[e]))
+        << "motion " << e / c.points << " point " << e % c.points << ": vulkan " << res.all[e] << " m, cpu "
+        << on_cpu.all[e] << " m";
+  }
+  for (int k = 0; k < c.motions; ++k) {
+    EXPECT_NEAR(res.motions[k].distance, on_cpu.motions[k].distance, tolerance(on_cpu.motions[k].distance));
+    const double cpu_at_vk_argmin = on_cpu.all[k * n + static_cast<size_t>(res.motions[k].point)];
+    EXPECT_LE(cpu_at_vk_argmin - on_cpu.motions[k].distance, 2 * tolerance(on_cpu.motions[k].distance))
+        << "motion " << k << ": vulkan argmin " << res.motions[k].point << ", cpu argmin " << on_cpu.motions[k].point;
   }
 
   // Minima only: the same numbers, and nothing else read back.
