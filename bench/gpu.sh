@@ -3,12 +3,13 @@
 #
 # That machine has no package registry and none of our Debian libraries (PLATFORM.md), and our
 # build needs Eigen, spdlog, CLI11, GTest, glslang and the Vulkan headers, so we build HERE and
-# carry the binaries with the three shared libraries they need beside them (spdlog, fmt and the
-# Vulkan loader; glibc and libstdc++ come from the GPU machine's newer Ubuntu). Two halves:
+# carry the binaries with the shared libraries they need (oneDNN, TBB, gomp, spdlog, fmt and the
+# Vulkan loader; glibc and libstdc++ come from the GPU machine's newer Ubuntu), found through
+# LD_LIBRARY_PATH. Two halves:
 #
 #   bench/gpu.sh prepare   here: a portable Release build (no -march=native: the GPU machine's
 #                          CPU differs) of the GPU tests and swept-bench, packed into .gpu/
-#                          (ignored by git), about 5 MiB.
+#                          (ignored by git) as one tar.xz of about 10 MiB.
 #   bench/gpu.sh run       there, from the repository root, with .gpu carried:
 #                            run(command="bench/gpu.sh run", carry=[".gpu"], timeout_s=540)
 #                          finds the NVIDIA Vulkan driver, runs the feature tests and the parity
@@ -30,32 +31,44 @@ pack=$root/.gpu
 prepare() {
   set -e
   cd "$root"
-  cmake -S . -B build-gpu -G Ninja -DCMAKE_BUILD_TYPE=Release -DSWEPT_NATIVE=OFF >/dev/null
+  # --as-needed: only the libraries a binary uses become its dependencies (swept_core's robot and
+  # mesh libraries are linked but unused by these three).
+  cmake -S . -B build-gpu -G Ninja -DCMAKE_BUILD_TYPE=Release -DSWEPT_NATIVE=OFF \
+    -DCMAKE_EXE_LINKER_FLAGS=-Wl,--as-needed >/dev/null
   cmake --build build-gpu -j2 --target test_vk_features test_vk_engine swept-bench
-  rm -rf "$pack"
-  mkdir -p "$pack/bin" "$pack/lib"
+  local stage
+  stage=$(mktemp -d)
+  mkdir -p "$stage/bin" "$stage/lib"
   for b in test_vk_features test_vk_engine swept-bench; do
-    cp build-gpu/bin/$b "$pack/bin/"
-    strip "$pack/bin/$b"
+    cp build-gpu/bin/$b "$stage/bin/"
+    strip "$stage/bin/$b"
   done
-  # Every shared library outside glibc and the GCC runtime, by soname.
-  for lib in $(ldd "$pack"/bin/* | awk '/=>/ {print $3}' | sort -u); do
+  # Every shared library outside glibc and the GCC runtime, by soname (oneDNN for the cpu
+  # backend, TBB, gomp, spdlog, fmt, the Vulkan loader).
+  for lib in $(ldd "$stage"/bin/* | awk '/=>/ {print $3}' | sort -u); do
     case $(basename "$lib") in
       libc.so*|libm.so*|libdl.so*|libpthread.so*|librt.so*|ld-linux*|libstdc++.so*|libgcc_s.so*) ;;
-      *) cp -L "$lib" "$pack/lib/$(basename "$lib")" ;;
+      *) cp -L "$lib" "$stage/lib/$(basename "$lib")" ;;
     esac
   done
-  git -C "$root" rev-parse HEAD >"$pack/commit"
-  echo "packed $(du -sh "$pack" | cut -f1) into $pack (commit $(cat "$pack/commit")):"
-  ls "$pack/bin" "$pack/lib"
+  git -C "$root" rev-parse HEAD >"$stage/commit"
+  git -C "$root" status --porcelain | grep -q . && echo "(uncommitted changes)" >>"$stage/commit"
+  rm -rf "$pack"
+  mkdir -p "$pack"
+  tar -C "$stage" -cJf "$pack/swept-gpu.tar.xz" .  # xz: oneDNN alone is 40 MB, 64 MiB travel
+  echo "packed $(du -sh "$stage" | cut -f1) as $(du -h "$pack/swept-gpu.tar.xz" | cut -f1) into $pack (commit $(head -1 "$stage/commit")):"
+  ls "$stage/bin" "$stage/lib"
+  rm -rf "$stage"
 }
 
 run() {
   cd "$root"
-  [[ -x $pack/bin/swept-bench ]] || { echo "gpu.sh: $pack is missing: run 'bench/gpu.sh prepare' here and carry .gpu"; exit 2; }
+  [[ -f $pack/swept-gpu.tar.xz ]] || { echo "gpu.sh: $pack is missing: run 'bench/gpu.sh prepare' here and carry .gpu"; exit 2; }
+  local bin=/tmp/swept-gpu
+  rm -rf "$bin" && mkdir -p "$bin" && tar -C "$bin" -xJf "$pack/swept-gpu.tar.xz"
   local log=${OUT:-/tmp}/gpu-sh
   mkdir -p "$log"
-  export LD_LIBRARY_PATH=$pack/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}
+  export LD_LIBRARY_PATH=$bin/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}
   export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
   export SWEPT_VK_DEVICE=${GPU_SH_DEVICE:-gpu}
   if [[ -z ${VK_DRIVER_FILES:-} && $SWEPT_VK_DEVICE != cpu ]]; then
@@ -64,7 +77,7 @@ run() {
       [[ -f $icd ]] && { export VK_DRIVER_FILES=$icd; break; }
     done
   fi
-  echo "gpu.sh: binaries of commit $(cat "$pack/commit"); VK_DRIVER_FILES=${VK_DRIVER_FILES:-<loader default>}"
+  echo "gpu.sh: binaries of commit $(cat "$bin/commit"); VK_DRIVER_FILES=${VK_DRIVER_FILES:-<loader default>}"
   nvidia-smi -L 2>/dev/null || echo "(no nvidia-smi)"
 
   local status=()
@@ -78,16 +91,16 @@ run() {
     tail -n 40 "$log/$name.log"
     status+=("$name: $([[ $rc == 0 ]] && echo pass || echo "FAIL (rc $rc)") in $((SECONDS - t0)) s")
   }
-  step features 60 "$pack/bin/test_vk_features"
-  step parity 120 "$pack/bin/test_vk_engine"
-  step parity-portable 120 env SWEPT_VK_COOPMAT=0 "$pack/bin/test_vk_engine"
+  step features 60 "$bin/bin/test_vk_features"
+  step parity 120 "$bin/bin/test_vk_engine"
+  step parity-portable 120 env SWEPT_VK_COOPMAT=0 "$bin/bin/test_vk_engine"
   local table_args=${GPU_SH_LATENCY_ARGS:---reps 100 --warmup 10 --max-seconds 3}
   local portable_args=${GPU_SH_PORTABLE_ARGS:---rows 5x512fp16 --reps 100 --warmup 10 --max-seconds 3}
   # shellcheck disable=SC2086
-  step latency 200 "$pack/bin/swept-bench" latency --backends vulkan $table_args
+  step latency 200 "$bin/bin/swept-bench" latency --backends vulkan $table_args
   # The portable fp16 block shader beside the cooperative-matrix one.
   # shellcheck disable=SC2086
-  step latency-portable 60 "$pack/bin/swept-bench" latency --backends vulkan --no-coopmat $portable_args
+  step latency-portable 60 "$bin/bin/swept-bench" latency --backends vulkan --no-coopmat $portable_args
   echo "=== summary"
   printf '%s\n' "${status[@]}"
   echo
