@@ -29,3 +29,6 @@ set_tests_properties(train_pipeline PROPERTIES FIXTURES_SETUP net_fresh_export)
 add_test(NAME net_golden_fresh COMMAND test_net_golden)
 set_tests_properties(net_golden_fresh PROPERTIES FIXTURES_REQUIRED net_fresh_export
   ENVIRONMENT SWEPT_GOLDEN_DIR=${SWEPT_FRESH_GOLDEN})
+if(SWEPT_WITH_VULKAN)
+  add_subdirectory(gpu)
+endif()
