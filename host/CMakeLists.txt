@@ -2,6 +2,7 @@
 add_library(swept_core
   src/geometry/shapes.cpp
   src/geometry/convex_hull.cpp
+  src/geometry/scene.cpp
   src/robot/mesh_loader.cpp
   src/robot/urdf_loader.cpp
   src/robot/robot_model.cpp
@@ -14,3 +15,11 @@ target_link_libraries(swept_core
   PUBLIC Eigen3::Eigen
   PRIVATE urdfdom::urdfdom_model console_bridge::console_bridge assimp::assimp Qhull::qhull_r)
 set_target_properties(swept_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# swept_exact: the FCL exact checker; FCL and octomap stay private (pImpl in exact_checker.hpp).
+find_package(fcl REQUIRED)
+find_package(octomap REQUIRED)
+add_library(swept_exact src/exact/exact_checker.cpp)
+target_include_directories(swept_exact PRIVATE ${OCTOMAP_INCLUDE_DIRS})
+target_link_libraries(swept_exact PUBLIC swept_core PRIVATE fcl ${OCTOMAP_LIBRARIES})
+set_target_properties(swept_exact PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -14,3 +14,4 @@ swept_test(test_robot
   SOURCES unit/robot/test_urdf.cpp unit/robot/test_kinematics.cpp unit/robot/test_convex.cpp
   LIBS swept_core)
 swept_test(test_motion SOURCES unit/motion/test_path.cpp LIBS swept_core)
+swept_test(test_exact SOURCES unit/exact/test_exact_checker.cpp LIBS swept_exact)

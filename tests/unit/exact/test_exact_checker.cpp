@@ -1,0 +1,280 @@
+// ExactChecker against independent references: closed-form distances for a sphere on a slider or
+// on a swinging arm, brute-force dense sampling for the continuous certificate, FK-sampled element
+// points for the motion bound, and agreement between the three modes on the KR6 among boxes.
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "swept/exact_checker.hpp"
+#include "swept/kinematics.hpp"
+
+using namespace swept;
+
+namespace {
+
+// One prismatic joint along x carrying a sphere of radius 0.1 m: its distance to a solid box
+// whose near face is the plane x = 0.9 is 0.8 - q, by hand.
+RobotModel slider() {
+  const char* xml = R"(<robot name="slider">
+    <link name="base"/>
+    <joint name="x" type="prismatic"><parent link="base"/><child link="ball"/>
+      <axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="0" velocity="1"/></joint>
+    <link name="ball"><collision name="s"><geometry><sphere radius="0.1"/></geometry></collision></link>
+  </robot>)";
+  return RobotModel::fromUrdfString(xml, "/tmp", "slider.urdf");
+}
+
+// One revolute joint about z carrying a 5 mm sphere 1 m out along x.
+RobotModel swinger() {
+  const char* xml = R"(<robot name="swinger">
+    <link name="base"/>
+    <joint name="a" type="revolute"><parent link="base"/><child link="arm"/>
+      <axis xyz="0 0 1"/><limit lower="-3.2" upper="3.2" effort="0" velocity="1"/></joint>
+    <link name="arm"><collision name="tip"><origin xyz="1 0 0"/><geometry><sphere radius="0.005"/></geometry></collision></link>
+  </robot>)";
+  return RobotModel::fromUrdfString(xml, "/tmp", "swinger.urdf");
+}
+
+const RobotModel& kr6() {
+  static const auto m = RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf");
+  return m;
+}
+
+Scene wallAt(double x_face, double thickness = 0.2) {
+  Scene s;
+  BoxObstacle b;
+  b.size = Eigen::Vector3d(thickness, 2, 2);
+  b.X_WB.translation() = Eigen::Vector3d(x_face + thickness / 2, 0, 0);
+  s.boxes.push_back(b);
+  return s;
+}
+
+Eigen::VectorXd vec(std::initializer_list<double> v) {
+  Eigen::VectorXd out(v.size());
+  int i = 0;
+  for (double x : v) out[i++] = x;
+  return out;
+}
+
+// A few random boxes around the KR6: dense enough that some motions collide and some are free.
+Scene randomBoxes(uint64_t seed, int count) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> xy(-1, 1), z(0, 1.5), side(0.01, 0.1), u(0, 1);
+  Scene s;
+  for (int i = 0; i < count; ++i) {
+    BoxObstacle b;
+    b.size = Eigen::Vector3d(side(rng), side(rng), side(rng));
+    b.X_WB.linear() = Eigen::Quaterniond(u(rng), u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5).normalized().toRotationMatrix();
+    b.X_WB.translation() = Eigen::Vector3d(xy(rng), xy(rng), z(rng));
+    s.boxes.push_back(b);
+  }
+  return s;
+}
+
+Eigen::VectorXd randomQ(const RobotModel& m, std::mt19937_64& rng) {
+  Eigen::VectorXd q(m.dof());
+  for (int i = 0; i < m.dof(); ++i)
+    q[i] = std::uniform_real_distribution<double>(m.samplingLower()[i], m.samplingUpper()[i])(rng);
+  return q;
+}
+
+}  // namespace
+
+TEST(ExactChecker, DiscreteMatchesClosedFormOnSlider) {
+  const RobotModel robot = slider();
+  ExactChecker checker(robot, wallAt(0.9));
+  for (double q : {-0.5, 0.0, 0.3, 0.79}) EXPECT_NEAR(checker.distance(vec({q})), 0.8 - q, 1e-6) << q;
+  EXPECT_LT(checker.distance(vec({0.85})), 0) << "penetration of a solid box has a negative depth";
+  EXPECT_TRUE(checker.collides(vec({0.85})));
+  EXPECT_FALSE(checker.collides(vec({0.7})));
+
+  const ExactResult r = checker.check(LinearMotion{vec({0.0}), vec({0.5})}, CheckMode::Discrete, 0.005);
+  ASSERT_TRUE(r.clearance.has_value());
+  EXPECT_NEAR(*r.clearance, 0.3, 1e-6);
+  EXPECT_EQ(r.critical_step, 200);
+  EXPECT_TRUE(r.free);
+  EXPECT_EQ(r.configurations, 201);
+  EXPECT_GE(r.fcl_queries, 201);
+}
+
+TEST(ExactChecker, DecisionAndCertifiedAgreeWithClosedFormAroundTheMargin) {
+  const RobotModel robot = slider();
+  ExactChecker checker(robot, wallAt(0.9));
+  const Motion m = LinearMotion{vec({0.0}), vec({0.5})};  // clearance 0.3 at s = 1
+  for (CheckMode mode : {CheckMode::Decision, CheckMode::Certified}) {
+    EXPECT_TRUE(checker.check(m, mode, 0.29).free) << toString(mode);
+    const ExactResult no = checker.check(m, mode, 0.31);
+    EXPECT_FALSE(no.free) << toString(mode);
+    // The first configuration within 0.31 m is q > 0.49, i.e. s > 0.98.
+    EXPECT_GE(no.critical_s, 0.98) << toString(mode);
+  }
+  const ExactResult c = checker.check(m, CheckMode::Certified, 0.29);
+  ASSERT_FALSE(c.certificate.intervals.empty());
+  EXPECT_DOUBLE_EQ(c.certificate.intervals.front().s0, 0.0);
+  EXPECT_DOUBLE_EQ(c.certificate.intervals.back().s1, 1.0);
+  for (size_t i = 1; i < c.certificate.intervals.size(); ++i)
+    EXPECT_DOUBLE_EQ(c.certificate.intervals[i].s0, c.certificate.intervals[i - 1].s1);
+  EXPECT_GT(c.certificate.min_lower_bound, 0.29);
+  EXPECT_LE(c.certificate.min_lower_bound, 0.3 + 1e-6) << "a lower bound cannot exceed the true clearance";
+}
+
+TEST(ExactChecker, CertifiedCatchesACollisionBetweenSamplesThatDiscreteMisses) {
+  // The tip sweeps an arc of 1 m radius; 200 steps over 2.8 rad are 14 mm apart. A 2 mm slab
+  // crossing the arc sits at the angle half-way between samples 100 and 101: the nearest samples
+  // are 7 mm from its mid-plane, so the discrete check calls the motion free for a 1 mm margin
+  // although the 5 mm sphere passes right through the slab.
+  const RobotModel robot = swinger();
+  const double a0 = -1.4, a1 = 1.4;
+  const double mid = a0 + (a1 - a0) * 100.5 / 200;
+  Scene s;
+  BoxObstacle slab;
+  slab.size = Eigen::Vector3d(0.5, 0.002, 0.5);  // thin along the direction of motion
+  slab.X_WB.linear() = Eigen::AngleAxisd(mid, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  slab.X_WB.translation() = Eigen::Vector3d(std::cos(mid), std::sin(mid), 0);
+  s.boxes.push_back(slab);
+  ExactChecker checker(robot, s);
+  const Motion m = LinearMotion{vec({a0}), vec({a1})};
+  const ExactResult d = checker.check(m, CheckMode::Discrete, 0.001);
+  EXPECT_TRUE(d.free) << "the samples straddle the slab: clearance " << *d.clearance;
+  const ExactResult c = checker.check(m, CheckMode::Certified, 0.001);
+  EXPECT_FALSE(c.free);
+  EXPECT_TRUE(c.decided);
+  ASSERT_GT(c.critical_s, 100.0 / 200);
+  ASSERT_LT(c.critical_s, 101.0 / 200);
+  // The violation it reports is real: at that angle the tip is within the margin of the slab.
+  const double angle = a0 + (a1 - a0) * c.critical_s;
+  EXPECT_LE(checker.distance(vec({angle})), 0.001);
+}
+
+TEST(ExactChecker, LeverArmsBoundEveryElementPointsDisplacement) {
+  // For random pairs (q, q'), every surface sample of every element moves no more than
+  // sum_j |q'_j - q_j| R_j: the bound the Certified mode rests on, checked through FK.
+  ExactChecker checker(kr6(), randomBoxes(1, 1));
+  FkWorkspace a(kr6()), b(kr6());
+  std::mt19937_64 rng(7);
+  int element = 0;
+  std::vector<std::pair<int, std::vector<Eigen::Vector3d>>> samples;  // link, points in L
+  for (int li = 0; li < static_cast<int>(kr6().links().size()); ++li)
+    for (const auto& ce : kr6().collision(li, CollisionVariant::Detailed)) {
+      std::vector<Eigen::Vector3d> pts;
+      for (const auto& p : surfaceSamples(ce.shape, 0.01)) pts.push_back(ce.X_LG * p);
+      samples.push_back({li, pts});
+    }
+  ASSERT_EQ(static_cast<int>(samples.size()), checker.robotElements());
+  for (int trial = 0; trial < 200; ++trial) {
+    const Eigen::VectorXd q = randomQ(kr6(), rng);
+    // Small and large steps: the bound must hold for both.
+    const Eigen::VectorXd dq = (randomQ(kr6(), rng) - q) * (trial % 2 ? 1.0 : 0.02);
+    forwardKinematics(kr6(), a, q);
+    forwardKinematics(kr6(), b, q + dq);
+    element = 0;
+    for (const auto& [li, pts] : samples) {
+      double bound = 0;
+      for (int j = 0; j < kr6().dof(); ++j) bound += std::abs(dq[j]) * checker.leverArm(element, j);
+      for (const auto& p : pts) {
+        const double moved = (b.X_WL[li] * p - a.X_WL[li] * p).norm();
+        ASSERT_LE(moved, bound + 1e-12) << "element " << element << " trial " << trial;
+      }
+      ++element;
+    }
+  }
+}
+
+TEST(ExactChecker, ModesAgreeOnKr6AmongBoxesAndCertifiedHoldsUnderDenseSampling) {
+  // 3 scenes x 10 motions: small, since every Discrete check is 201 distance queries. Seeds fixed.
+  std::mt19937_64 rng(2024);
+  const double margin = 0.005;
+  int free_count = 0, total = 0;
+  for (uint64_t scene_seed = 11; scene_seed < 14; ++scene_seed) {
+    ExactChecker checker(kr6(), randomBoxes(scene_seed, 12));
+    const Eigen::VectorXd start = randomQ(kr6(), rng);
+    for (int k = 0; k < 10; ++k) {
+      const Motion m = LinearMotion{start, randomQ(kr6(), rng)};
+      const ExactResult d = checker.check(m, CheckMode::Discrete, margin);
+      const ExactResult x = checker.check(m, CheckMode::Decision, margin);
+      const ExactResult c = checker.check(m, CheckMode::Certified, margin);
+      ASSERT_TRUE(d.clearance.has_value());
+      EXPECT_EQ(d.free, *d.clearance > margin);
+      EXPECT_EQ(x.free, d.free) << checker.reproduction(m, d.critical_s, "decision disagrees with discrete");
+      EXPECT_LE(x.fcl_queries, d.fcl_queries) << "decision should never need more queries than discrete";
+      if (c.free) {
+        EXPECT_TRUE(d.free) << "a certified-free motion is free at the discrete steps too";
+        EXPECT_LE(c.certificate.min_lower_bound, *d.clearance + 1e-9);
+        // Brute force: 1,000 configurations between the steps, each farther than the margin.
+        const Path path = Path::make(kr6(), m);
+        for (int i = 0; i < 1000; ++i) {
+          const double s = (i + 0.5) / 1000;
+          ASSERT_GT(checker.distance(path.at(s)), margin) << checker.reproduction(m, s, "certified but violated");
+        }
+        ++free_count;
+      } else if (c.decided) {
+        // Its violation is real.
+        EXPECT_LE(checker.distance(Path::make(kr6(), m).at(c.critical_s)), margin);
+      }
+      ++total;
+    }
+  }
+  // The scenes were chosen so both outcomes occur; otherwise the agreement above proves little.
+  EXPECT_GT(free_count, 0);
+  EXPECT_LT(free_count, total);
+}
+
+TEST(ExactChecker, SolidBoxesSeeABodyInsideThemAndBoxMeshesDoNot) {
+  const RobotModel robot = slider();
+  Scene s;
+  BoxObstacle big;
+  big.size = Eigen::Vector3d(1, 1, 1);  // the 0.1 m ball at q = 0 lies wholly inside
+  s.boxes.push_back(big);
+  ExactChecker solid(robot, s);
+  EXPECT_TRUE(solid.collides(vec({0.0})));
+  EXPECT_LT(solid.distance(vec({0.0})), 0);
+  ExactCheckerOptions paper;
+  paper.boxes_as_meshes = true;
+  ExactChecker surface(robot, s, paper);
+  EXPECT_FALSE(surface.collides(vec({0.0}))) << "a mesh is a surface: the paper's representation misses this";
+  EXPECT_TRUE(surface.collides(vec({0.42})));  // the ball crosses the face at x = 0.5
+  EXPECT_NEAR(surface.distance(vec({-0.9})), 0.3, 1e-6);  // ball surface at -0.8, face at -0.5
+}
+
+TEST(ExactChecker, PointCloudOctreeIsConservativeWithinOneLeaf) {
+  const RobotModel robot = slider();
+  Scene s;
+  s.points.resize(1, 3);
+  s.points << 0.6f, 0.0f, 0.0f;
+  ExactCheckerOptions o;
+  o.scene_geometry = SceneGeometry::PointCloud;
+  o.octree_resolution = 0.01;
+  ExactChecker checker(robot, s, o);
+  for (double q : {-0.4, 0.0, 0.3}) {
+    const double exact = 0.6 - q - 0.1;  // ball surface to the point
+    const double d = checker.distance(vec({q}));
+    EXPECT_LE(d, exact + 1e-9) << "the leaf contains the point, so it is never farther";
+    EXPECT_GE(d, exact - 0.01 * std::sqrt(3.0)) << "and never more than one leaf diagonal nearer";
+  }
+  EXPECT_TRUE(checker.collides(vec({0.55})));  // the ball holds the point
+}
+
+TEST(ExactChecker, BadInputThrowsAndSaysWhatWasExpected) {
+  const RobotModel robot = slider();
+  ExactChecker checker(robot, wallAt(0.9));
+  const Motion m = LinearMotion{vec({0.0}), vec({0.5})};
+  EXPECT_THROW(checker.check(m, CheckMode::Discrete, -0.001), std::invalid_argument);
+  EXPECT_THROW(checker.check(m, CheckMode::Discrete, std::nan("")), std::invalid_argument);
+  EXPECT_THROW(checker.check(LinearMotion{vec({0.0, 1.0}), vec({0.5, 1.0})}, CheckMode::Discrete, 0.0),
+               std::invalid_argument);
+  EXPECT_THROW(checker.distance(vec({2.0})), std::invalid_argument);  // outside the limits
+  Scene bad = wallAt(0.9);
+  bad.boxes[0].size.x() = 0;
+  try {
+    ExactChecker c(robot, bad);
+    FAIL() << "a box with a zero side was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("box 0"), std::string::npos) << e.what();
+  }
+  ExactCheckerOptions cloud;
+  cloud.scene_geometry = SceneGeometry::PointCloud;
+  EXPECT_THROW(ExactChecker(robot, wallAt(0.9), cloud), std::invalid_argument);
+  EXPECT_THROW(parseCheckMode("exact"), std::invalid_argument);
+}
