@@ -23,3 +23,8 @@ add_library(swept_exact src/exact/exact_checker.cpp)
 target_include_directories(swept_exact PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 target_link_libraries(swept_exact PUBLIC swept_core PRIVATE fcl ${OCTOMAP_LIBRARIES})
 set_target_properties(swept_exact PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# swept_plan: GCC-NN (the paper's Algorithm 1), the baseline, and the experiments' scene generators.
+add_library(swept_plan src/plan/gcc_nn.cpp)
+target_link_libraries(swept_plan PUBLIC swept_exact swept_core)
+set_target_properties(swept_plan PROPERTIES POSITION_INDEPENDENT_CODE ON)

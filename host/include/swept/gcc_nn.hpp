@@ -1,0 +1,94 @@
+#pragma once
+// GCC-NN, the paper's Algorithm 1, and GCC0, the baseline: find the first motion of a set whose
+// exact clearance exceeds the margin e. Gcc0 exact-checks the motions in the given order. GccNn
+// first asks the network for every motion's predicted clearance, exact-checks in the given order
+// only those predicted > e (the first loop), then the remaining ones by descending prediction (the
+// second loop). Only the exact checker can call a motion free: the network only orders the work.
+//
+// The network sees a motion as rows (q0, q1): one row for a linear or spline motion, one per
+// segment for a composite (the paper calls its model once per spline); a motion's prediction is the
+// minimum over its rows. Conventions: swept/conventions.hpp.
+#include <functional>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "swept/evaluator.hpp"
+#include "swept/exact_checker.hpp"
+#include "swept/motion.hpp"
+
+namespace swept {
+
+enum class NetworkCallMode {
+  Batch,     ///< one evaluator call on every motion of the set, before the first loop
+  PerMotion  ///< the paper's: one call per motion, as the first loop reaches it
+};
+const char* toString(NetworkCallMode mode);
+
+struct GccOptions {
+  double margin = 0.005;  ///< e (m): free means exact clearance > e
+  CheckMode mode = CheckMode::Discrete;
+  NetworkCallMode network = NetworkCallMode::Batch;
+};
+
+struct GccOutcome {
+  std::optional<int> motion;     ///< index of the first verified free motion; empty: none free
+  std::optional<double> clearance;  ///< its exact clearance (Certified: the proven lower bound;
+                                    ///< Decision gives none)
+  int exact_checks = 0;
+  int network_checks = 0;        ///< network rows evaluated (segments for composites)
+  int network_calls = 0;         ///< evaluator calls
+  bool second_loop = false;      ///< GccNn reached its second loop
+  double exact_seconds = 0;
+  double network_seconds = 0;
+  std::vector<int> checked;      ///< motions exact-checked, in order
+  double totalSeconds() const { return exact_seconds + network_seconds; }
+};
+
+/// Algorithm 1 on given predictions, the exact side behind `exact_free(i)` (true: motion i was
+/// exact-checked and is free). `order` is the motion order; `predicted[i]` belongs to motion i.
+/// Returns the outcome without timings. network_checks counts, per motion, how many predictions
+/// the paper's one-motion-per-call loop would have needed (rows are not known here: 1 per motion).
+/// Throws std::invalid_argument when `order` is not a permutation of the indices of `predicted`.
+GccOutcome algorithm1(std::span<const int> order, std::span<const float> predicted, double margin,
+                      const std::function<bool(int)>& exact_free);
+
+/// Baseline on the same footing: exact-check in `order` until one is free.
+GccOutcome baselineInOrder(std::span<const int> order, const std::function<bool(int)>& exact_free);
+
+/// The rows the network sees for `motions` (dof * 2 floats each) and which motion each row
+/// belongs to. Throws std::invalid_argument for an empty set.
+MotionBatch networkRows(const std::vector<Motion>& motions, std::vector<int>& row_motion);
+
+class GccNn {
+ public:
+  /// `exact` and `network` must outlive this object; `cloud` is what the network is given.
+  GccNn(ExactChecker& exact, ClearanceEvaluator& network, const GccOptions& options = {});
+  /// Runs Algorithm 1 over `motions` in their given order. An infeasible motion (a spline the arm
+  /// cannot follow) counts as an exact check that is not free. Throws std::invalid_argument for
+  /// an empty set or a bad motion, std::runtime_error when the evaluator answers with the wrong
+  /// number of motions.
+  GccOutcome run(const std::vector<Motion>& motions, const PointCloud& cloud);
+  /// The predictions of the last run, one per motion (the minimum over its rows), metres.
+  const std::vector<float>& predictions() const { return predicted_; }
+
+ private:
+  ExactChecker& exact_;
+  ClearanceEvaluator& network_;
+  GccOptions options_;
+  std::vector<float> predicted_;
+};
+
+class Gcc0 {
+ public:
+  explicit Gcc0(ExactChecker& exact, const GccOptions& options = {});
+  /// Exact-checks `motions` in order until one is free. Throws as GccNn::run.
+  GccOutcome run(const std::vector<Motion>& motions);
+
+ private:
+  ExactChecker& exact_;
+  GccOptions options_;
+};
+
+}  // namespace swept

@@ -1,0 +1,193 @@
+// GccNn and Gcc0: Algorithm 1's order of checks on hand-made cases, and a property test over
+// random box scenes with honest, noisy and lying test-double evaluators: nothing is returned free
+// unless the exact checker proves it, and GccNn finds a free motion exactly when Gcc0 does.
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "swept/gcc_nn.hpp"
+
+using namespace swept;
+
+namespace {
+
+const RobotModel& kr6() {
+  static const auto m = RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf");
+  return m;
+}
+
+Eigen::VectorXd randomQ(std::mt19937_64& rng) {
+  Eigen::VectorXd q(kr6().dof());
+  for (int i = 0; i < kr6().dof(); ++i)
+    q[i] = std::uniform_real_distribution<double>(kr6().samplingLower()[i], kr6().samplingUpper()[i])(rng);
+  return q;
+}
+
+Scene randomBoxes(std::mt19937_64& rng, int count) {
+  std::uniform_real_distribution<double> xy(-1, 1), z(0, 1.5), side(0.01, 0.1), u(-1, 1);
+  Scene s;
+  for (int i = 0; i < count; ++i) {
+    BoxObstacle b;
+    b.size = Eigen::Vector3d(side(rng), side(rng), side(rng));
+    b.X_WB.linear() = Eigen::Quaterniond(u(rng), u(rng), u(rng), u(rng)).normalized().toRotationMatrix();
+    b.X_WB.translation() = Eigen::Vector3d(xy(rng), xy(rng), z(rng));
+    s.boxes.push_back(b);
+  }
+  return s;
+}
+
+// A test double: it knows every motion's true clearance (looked up by its row) and answers with
+// the truth, noisy truth, or a lie. Lying evaluators are legitimate: GccNn must stay correct.
+class ScriptedEvaluator final : public ClearanceEvaluator {
+ public:
+  enum class Kind { Truth, Noisy, Inverted, AllFree, AllBlocked, Random };
+  ScriptedEvaluator(Kind kind, MotionBatch rows, std::vector<double> truth, uint64_t seed)
+      : kind_(kind), rows_(std::move(rows)), truth_(std::move(truth)), rng_(seed) {}
+
+  EvaluateResult evaluate(const PointCloud& points, const MotionBatch& motions, const EvaluateOptions&) override {
+    EXPECT_GT(points.rows(), 0);
+    EvaluateResult out;
+    for (Eigen::Index r = 0; r < motions.rows(); ++r) {
+      Eigen::Index k = 0;
+      while (k < rows_.rows() && rows_.row(k) != motions.row(r)) ++k;
+      EXPECT_LT(k, rows_.rows()) << "the evaluator was asked about a motion that is not in the set";
+      const double t = truth_[k];
+      double p = t;
+      switch (kind_) {
+        case Kind::Truth: break;
+        case Kind::Noisy: p = t + std::normal_distribution<double>(0, 0.02)(rng_); break;
+        case Kind::Inverted: p = -t; break;
+        case Kind::AllFree: p = 1.0; break;
+        case Kind::AllBlocked: p = -1.0; break;
+        case Kind::Random: p = std::uniform_real_distribution<double>(-0.5, 0.5)(rng_); break;
+      }
+      out.motions.push_back({static_cast<float>(p), 0});
+    }
+    return out;
+  }
+  std::string name() const override { return "scripted test double"; }
+
+ private:
+  Kind kind_;
+  MotionBatch rows_;
+  std::vector<double> truth_;
+  std::mt19937_64 rng_;
+};
+
+}  // namespace
+
+TEST(Algorithm1, FirstLoopInOrderThenTheRestByDescendingPrediction) {
+  const std::vector<float> predicted{-1.0f, 0.1f, 0.002f, 0.3f};
+  const std::vector<int> order{0, 1, 2, 3};
+  // Motion 3 is free: the first loop checks 1 (predicted free, is not), then 3.
+  auto a = algorithm1(order, predicted, 0.005, [](int i) { return i == 3; });
+  EXPECT_EQ(a.motion, 3);
+  EXPECT_EQ(a.checked, (std::vector<int>{1, 3}));
+  EXPECT_FALSE(a.second_loop);
+  EXPECT_EQ(a.network_checks, 4);
+  // Only motion 0 is free: the first loop checks 1 and 3, the second 2 (0.002) before 0 (-1).
+  auto b = algorithm1(order, predicted, 0.005, [](int i) { return i == 0; });
+  EXPECT_EQ(b.motion, 0);
+  EXPECT_EQ(b.checked, (std::vector<int>{1, 3, 2, 0}));
+  EXPECT_TRUE(b.second_loop);
+  // None free: every motion is checked exactly once.
+  auto c = algorithm1(order, predicted, 0.005, [](int) { return false; });
+  EXPECT_FALSE(c.motion.has_value());
+  EXPECT_EQ(c.exact_checks, 4);
+  // The first loop stops as soon as it finds one: the paper's per-motion network count is 2.
+  auto d = algorithm1(std::vector<int>{3, 2, 1, 0}, predicted, 0.005, [](int i) { return i == 3; });
+  EXPECT_EQ(d.network_checks, 1);
+  EXPECT_EQ(baselineInOrder(order, [](int i) { return i >= 2; }).checked, (std::vector<int>{0, 1, 2}));
+  EXPECT_THROW(algorithm1(std::vector<int>{0, 1, 1, 3}, predicted, 0.005, [](int) { return false; }),
+               std::invalid_argument);
+}
+
+TEST(GccNn, CompositeMotionsGiveOneNetworkRowPerSegment) {
+  std::mt19937_64 rng(3);
+  const Eigen::VectorXd a = randomQ(rng), b = randomQ(rng), c = randomQ(rng);
+  const std::vector<Motion> motions{LinearMotion{a, b}, CompositeMotion{{LinearMotion{a, b}, LinearMotion{b, c}}}};
+  std::vector<int> owner;
+  const MotionBatch rows = networkRows(motions, owner);
+  ASSERT_EQ(rows.rows(), 3);
+  EXPECT_EQ(owner, (std::vector<int>{0, 1, 1}));
+  EXPECT_TRUE(rows.row(2).head(6).isApprox(b.cast<float>().transpose()));
+  EXPECT_TRUE(rows.row(2).tail(6).isApprox(c.cast<float>().transpose()));
+  EXPECT_THROW(networkRows({}, owner), std::invalid_argument);
+}
+
+TEST(GccNn, NeverReturnsAMotionTheExactCheckerDidNotProveFreeWhateverTheNetworkSays) {
+  // 3 random scenes x 10 motions (kept small: 2 CI cores); 14 boxes make roughly half of the
+  // motions collide. The last scene also has a box around the robot's base, so no motion there is
+  // free: both outcomes are exercised.
+  std::mt19937_64 rng(99);
+  const double margin = 0.005;
+  PointCloud cloud(1, 3);
+  cloud.setZero();
+  int scenes_with_free = 0, scenes_without = 0;
+  for (int scene = 0; scene < 3; ++scene) {
+    Scene s = randomBoxes(rng, 14);
+    if (scene == 2) s.boxes.push_back({Pose::Identity(), Eigen::Vector3d(0.3, 0.3, 0.1)});
+    ExactChecker checker(kr6(), s);
+    const Eigen::VectorXd start = randomQ(rng);
+    std::vector<Motion> motions;
+    for (int k = 0; k < 10; ++k) motions.push_back(LinearMotion{start, randomQ(rng)});
+    // The truth, by the paper's check on every motion.
+    std::vector<double> truth;
+    std::vector<bool> free;
+    for (const auto& m : motions) {
+      const ExactResult r = checker.check(m, CheckMode::Discrete, margin);
+      truth.push_back(*r.clearance);
+      free.push_back(r.free);
+    }
+    const auto first_free = std::find(free.begin(), free.end(), true);
+    const bool any_free = first_free != free.end();
+    (any_free ? scenes_with_free : scenes_without)++;
+    std::vector<int> owner;
+    const MotionBatch rows = networkRows(motions, owner);
+
+    GccOptions options;
+    options.margin = margin;
+    options.mode = CheckMode::Decision;
+    const GccOutcome base = Gcc0(checker, options).run(motions);
+    EXPECT_EQ(base.motion.has_value(), any_free);
+    if (any_free) {
+      EXPECT_EQ(*base.motion, first_free - free.begin()) << "Gcc0 returns the first free motion in order";
+    }
+
+    using K = ScriptedEvaluator::Kind;
+    for (K kind : {K::Truth, K::Noisy, K::Inverted, K::AllFree, K::AllBlocked, K::Random}) {
+      for (NetworkCallMode call : {NetworkCallMode::Batch, NetworkCallMode::PerMotion}) {
+        ScriptedEvaluator net(kind, rows, truth, 1000 + scene);
+        options.network = call;
+        GccNn gcc(checker, net, options);
+        const GccOutcome out = gcc.run(motions, cloud);
+        const std::string what = "scene " + std::to_string(scene) + " evaluator kind " +
+                                 std::to_string(static_cast<int>(kind)) + " " + toString(call);
+        EXPECT_EQ(out.motion.has_value(), base.motion.has_value()) << what;
+        if (out.motion) {
+          EXPECT_TRUE(free[*out.motion]) << what;
+          EXPECT_EQ(out.checked.back(), *out.motion) << what;
+        }
+        std::vector<int> sorted = out.checked;
+        std::sort(sorted.begin(), sorted.end());
+        EXPECT_EQ(std::adjacent_find(sorted.begin(), sorted.end()), sorted.end()) << "checked twice: " << what;
+        EXPECT_EQ(out.exact_checks, static_cast<int>(out.checked.size()));
+        if (!any_free) {
+          EXPECT_EQ(out.exact_checks, 10) << what;
+        }
+        if (call == NetworkCallMode::Batch) {
+          EXPECT_EQ(out.network_calls, 1);
+          EXPECT_EQ(out.network_checks, 10);
+        } else {
+          EXPECT_EQ(out.network_calls, out.network_checks);
+          EXPECT_LE(out.network_checks, 10);
+        }
+        if (kind == K::Truth && any_free) {
+          EXPECT_EQ(out.exact_checks, 1) << "a perfect network needs one check";
+        }
+      }
+    }
+  }
+  EXPECT_GT(scenes_with_free, 0);
+  EXPECT_GT(scenes_without, 0);
+}
