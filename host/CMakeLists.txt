@@ -25,6 +25,6 @@ target_link_libraries(swept_exact PUBLIC swept_core PRIVATE fcl ${OCTOMAP_LIBRAR
 set_target_properties(swept_exact PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 # swept_plan: GCC-NN (the paper's Algorithm 1), the baseline, and the experiments' scene generators.
-add_library(swept_plan src/plan/gcc_nn.cpp)
+add_library(swept_plan src/plan/gcc_nn.cpp src/plan/box_world.cpp src/plan/bin_picking.cpp)
 target_link_libraries(swept_plan PUBLIC swept_exact swept_core)
 set_target_properties(swept_plan PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -15,4 +15,4 @@ swept_test(test_robot
   LIBS swept_core)
 swept_test(test_motion SOURCES unit/motion/test_path.cpp LIBS swept_core)
 swept_test(test_exact SOURCES unit/exact/test_exact_checker.cpp LIBS swept_exact)
-swept_test(test_plan SOURCES unit/plan/test_gcc_nn.cpp LIBS swept_plan)
+swept_test(test_plan SOURCES unit/plan/test_gcc_nn.cpp unit/plan/test_scenes.cpp LIBS swept_plan)
