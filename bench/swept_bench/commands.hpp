@@ -6,5 +6,7 @@ namespace swept::bench {
 
 // Add one declaration per subcommand (and its call in main.cpp):
 // void addLatencyCommand(CLI::App& app);    // latency.cpp: the paper's Table III
+void addBoxWorldCommand(CLI::App& app);     // boxworld.cpp: box world, classification and Table IV
+void addBinPickCommand(CLI::App& app);      // binpick.cpp: synthetic bin picking, Table V
 
 }  // namespace swept::bench

@@ -8,6 +8,8 @@ int main(int argc, char** argv) {
   CLI::App app{"swept-bench: the paper's tables (latency, accuracy, box world, bin picking), measured here"};
   app.require_subcommand(1);
   // swept::bench::addLatencyCommand(app);
+  swept::bench::addBoxWorldCommand(app);
+  swept::bench::addBinPickCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -53,7 +53,7 @@ bool rayHitsBox(const Eigen::AlignedBox3d& box, const Eigen::Vector3d& p, const 
 
 Pose toolDown(const Eigen::Vector3d& p_W, double yaw) {
   // tcp z (the approach direction) pointing down the world z, x turned by `yaw`.
-  Pose X;
+  Pose X = Pose::Identity();
   X.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
                Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
   X.translation() = p_W;

@@ -1,0 +1,132 @@
+// swept-bench binpick: the paper's bin-picking experiment (section VI-D, Table V) on synthetic
+// scenes (the paper's are proprietary): into the bin and out of it, Gcc0 against GccNn.
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+
+#include "commands.hpp"
+#include "experiment.hpp"
+#include "swept/bin_picking.hpp"
+
+namespace swept::bench {
+
+namespace {
+
+struct BinPickArgs {
+  std::string robot = SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900_gripper.urdf";
+  std::string model;
+  bool oracle = false;
+  int scenes = 22;
+  int permutations = 1000;
+  double margin = 0.005;
+  std::string mode = "discrete";
+  bool convex = false;
+  uint64_t seed = 1;
+  int threads = 0;
+  int single_calls = 10;
+};
+
+void runBinPick(const BinPickArgs& a) {
+  using Clock = std::chrono::steady_clock;
+  const RobotModel robot = RobotModel::fromUrdfFile(a.robot);
+  const CheckMode mode = parseCheckMode(a.mode);
+  Predictor predictor = makePredictor(a.model, a.oracle, robot, "spline", a.threads);
+  if (predictor.evaluator == nullptr && mode == CheckMode::Decision)
+    throw std::invalid_argument("--oracle needs a mode that gives a clearance (discrete or certified), got decision");
+  ExactCheckerOptions checker_options;
+  checker_options.robot_geometry = a.convex ? CollisionVariant::Convex : CollisionVariant::Detailed;
+
+  std::vector<SceneRecord> into, out;
+  std::string checker_description;
+  long motions = 0, parts = 0;
+  double exact_total = 0;
+  const auto start = Clock::now();
+  for (int s = 0; s < a.scenes; ++s) {
+    const BinPicking bp = makeBinPicking(robot, a.seed + s);
+    ExactChecker checker(robot, bp.scene, checker_options);
+    checker_description = checker.describe();
+    parts += bp.parts;
+    for (int direction = 0; direction < 2; ++direction) {
+      std::vector<Motion> set;
+      for (const auto& g : bp.grasps) set.push_back(direction == 0 ? g.into_bin : g.out_of_bin);
+      SceneRecord rec;
+      rec.motions.resize(set.size());
+      for (size_t m = 0; m < set.size(); ++m) {
+        const ExactResult r = checker.check(set[m], mode, a.margin);
+        rec.motions[m].free = r.free;
+        rec.motions[m].clearance = r.clearance.value_or(std::numeric_limits<double>::quiet_NaN());
+        rec.motions[m].exact_seconds = r.seconds;
+        rec.motions[m].rows = 2;
+        exact_total += r.seconds;
+        ++motions;
+      }
+      predictScene(predictor, bp.scene.points, set, rec, a.single_calls);
+      (direction == 0 ? into : out).push_back(std::move(rec));
+    }
+    progress("binpick scenes", s + 1, a.scenes, std::chrono::duration<double>(Clock::now() - start).count());
+  }
+
+  std::printf("\nBin picking (paper section VI-D), synthetic: %d scenes, %.1f parts and %.1f grasps per scene on average, "
+              "margin %.1f mm, seeds %llu..%llu\n", a.scenes, static_cast<double>(parts) / a.scenes,
+              static_cast<double>(motions) / 2 / a.scenes, a.margin * 1e3, static_cast<unsigned long long>(a.seed),
+              static_cast<unsigned long long>(a.seed + a.scenes - 1));
+  std::printf("exact checker: %s mode, %s\n", toString(mode), checker_description.c_str());
+  std::printf("  mean exact check %.2f ms per motion (paper: 28 +- 4 ms)\n", exact_total / motions * 1e3);
+  std::printf("predictions: %s\n  %s\n", predictor.evaluator ? predictor.evaluator->name().c_str() : "oracle",
+              predictor.description.c_str());
+  const Classification ci = classify(into, a.margin), co = classify(out, a.margin);
+  std::printf("colliding motions: into the bin %.0f %% (paper 82 %%), out of the bin %.0f %% (paper 81 %%)\n",
+              100.0 * (ci.motions - ci.free) / std::max<long>(1, ci.motions),
+              100.0 * (co.motions - co.free) / std::max<long>(1, co.motions));
+  std::printf("network classification at the margin: into %.1f %% accurate (%.1f %% FN), out %.1f %% accurate (%.1f %% FN)\n",
+              100.0 * (ci.true_pos + ci.true_neg) / std::max<long>(1, ci.motions), 100.0 * ci.false_neg / std::max<long>(1, ci.motions),
+              100.0 * (co.true_pos + co.true_neg) / std::max<long>(1, co.motions), 100.0 * co.false_neg / std::max<long>(1, co.motions));
+
+  const ReplayStats si = replay(into, a.permutations, a.margin, a.seed * 104729 + 1);
+  const ReplayStats so = replay(out, a.permutations, a.margin, a.seed * 104729 + 2);
+  std::printf("\nTable V over %d permutations per scene (GCC-NN with one batch call per scene, as the paper predicts "
+              "all motions in advance; per-motion calls in brackets)\n", a.permutations);
+  std::printf("| | into: GCC0 | into: GCC-NN | out: GCC0 | out: GCC-NN |\n| --- | --- | --- | --- | --- |\n");
+  std::printf("| total time (ms) | %s | %s [%s] | %s | %s [%s] |\n", summarize(si.gcc0_ms).format(1).c_str(),
+              summarize(si.nn_batch_ms).format(1).c_str(), summarize(si.nn_per_motion_ms).format(1).c_str(),
+              summarize(so.gcc0_ms).format(1).c_str(), summarize(so.nn_batch_ms).format(1).c_str(),
+              summarize(so.nn_per_motion_ms).format(1).c_str());
+  std::printf("| # exact checks | %s | %s | %s | %s |\n", summarize(si.gcc0_exact).format(2).c_str(),
+              summarize(si.nn_exact).format(2).c_str(), summarize(so.gcc0_exact).format(2).c_str(),
+              summarize(so.nn_exact).format(2).c_str());
+  std::printf("| # NN checks (splines) | | %.1f [%s] | | %.1f [%s] |\n", 2.0 * ci.motions / std::max<size_t>(1, into.size()),
+              summarize(si.nn_network_rows).format(1).c_str(), 2.0 * co.motions / std::max<size_t>(1, out.size()),
+              summarize(so.nn_network_rows).format(1).c_str());
+  std::printf("| speed-up of mean total time | | %.2fx | | %.2fx |\n",
+              summarize(si.gcc0_ms).mean / std::max(1e-12, summarize(si.nn_batch_ms).mean),
+              summarize(so.gcc0_ms).mean / std::max(1e-12, summarize(so.nn_batch_ms).mean));
+  std::printf("| paper: total time (ms) | 190 +- 215 | 143 +- 188 | 194 +- 223 | 135 +- 185 |\n");
+  std::printf("| paper: # exact checks | 6.90 +- 8.30 | 3.38 +- 7.32 | 7.2 +- 8.7 | 3.25 +- 7.3 |\n");
+  std::printf("| paper: # NN checks | | 70.5 +- 13.0 | | 70.5 +- 13.0 |\n");
+  std::printf("Times are composed per permutation from each motion's measured exact-check time and the measured "
+              "network time of the scene, through the same Algorithm 1 code GccNn runs. The exact checker uses the "
+              "detailed geometry unless --convex: the arm's convex variant hulls the open gripper fingers into one "
+              "block that swallows the grasped part, so every grasp would collide; the detailed elements are all "
+              "convex solids already (primitives and the convex palm).\n");
+}
+
+}  // namespace
+
+void addBinPickCommand(CLI::App& app) {
+  auto args = std::make_shared<BinPickArgs>();
+  CLI::App* cmd = app.add_subcommand("binpick", "the paper's bin-picking experiment (synthetic scenes): Table V");
+  cmd->add_option("--robot", args->robot, "URDF of the arm with gripper (needs a tcp link)")->capture_default_str();
+  cmd->add_option("--model", args->model, "trained network (.safetensors) for the arm with gripper, spline motions");
+  cmd->add_flag("--oracle", args->oracle, "use the exact clearance as the prediction (the best case) instead of a network");
+  cmd->add_option("--scenes", args->scenes, "scenes (the paper: 22)")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--permutations", args->permutations, "motion orders per scene (the paper: 1000)")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--margin", args->margin, "safety margin e (m)")->capture_default_str()->check(CLI::NonNegativeNumber);
+  cmd->add_option("--mode", args->mode, "exact checker mode: discrete (the paper's), decision or certified")->capture_default_str();
+  cmd->add_flag("--convex", args->convex, "check the robot's convex variant (one hull per link)");
+  cmd->add_option("--seed", args->seed, "seed of the first scene; scene i uses seed + i")->capture_default_str();
+  cmd->add_option("--threads", args->threads, "evaluator threads (0: all cores)")->capture_default_str();
+  cmd->callback([args] { runBinPick(*args); });
+}
+
+}  // namespace swept::bench

@@ -1,0 +1,153 @@
+// swept-bench boxworld: the paper's box-world experiment (section VI-C, Table IV), measured here.
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <limits>
+
+#include "commands.hpp"
+#include "experiment.hpp"
+#include "swept/box_world.hpp"
+
+namespace swept::bench {
+
+namespace {
+
+struct BoxWorldArgs {
+  std::string robot = SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf";
+  std::string model;
+  bool oracle = false;
+  int scenes = 100;
+  int goals = 100;
+  int permutations = 1000;
+  double margin = 0.005;
+  std::string mode = "discrete";
+  bool convex = false;
+  bool boxes_as_meshes = false;
+  uint64_t seed = 1;
+  int threads = 0;
+  int single_calls = 10;
+  std::string disagreements;
+};
+
+void runBoxWorld(const BoxWorldArgs& a) {
+  using Clock = std::chrono::steady_clock;
+  const RobotModel robot = RobotModel::fromUrdfFile(a.robot);
+  const CheckMode mode = parseCheckMode(a.mode);
+  Predictor predictor = makePredictor(a.model, a.oracle, robot, "linear", a.threads);
+  if (predictor.evaluator == nullptr && mode == CheckMode::Decision)
+    throw std::invalid_argument("--oracle needs a mode that gives a clearance (discrete or certified), got decision");
+  BoxWorldOptions world;
+  world.goals = a.goals;
+  ExactCheckerOptions checker_options;
+  checker_options.robot_geometry = a.convex ? CollisionVariant::Convex : CollisionVariant::Detailed;
+  checker_options.boxes_as_meshes = a.boxes_as_meshes;
+  std::ofstream log;
+  if (!a.disagreements.empty()) log.open(a.disagreements);
+
+  std::vector<SceneRecord> scenes;
+  std::string checker_description;
+  long queries = 0, false_negatives_logged = 0;
+  const auto start = Clock::now();
+  for (int s = 0; s < a.scenes; ++s) {
+    const BoxWorld w = makeBoxWorld(robot, a.seed + s, world);
+    ExactChecker checker(robot, w.scene, checker_options);
+    checker_description = checker.describe();
+    SceneRecord rec;
+    rec.motions.resize(w.motions.size());
+    for (size_t m = 0; m < w.motions.size(); ++m) {
+      const ExactResult r = checker.check(w.motions[m], mode, a.margin);
+      auto& mr = rec.motions[m];
+      mr.free = r.free;
+      mr.clearance = r.clearance.value_or(std::numeric_limits<double>::quiet_NaN());
+      mr.exact_seconds = r.seconds;
+      queries += r.fcl_queries;
+    }
+    predictScene(predictor, w.scene.points, w.motions, rec, a.single_calls);
+    // A false negative (predicted free, not free) is the network's dangerous error: log it in full.
+    for (size_t m = 0; m < w.motions.size(); ++m)
+      if (rec.motions[m].predicted > a.margin && !rec.motions[m].free && log.is_open()) {
+        const ExactResult r = checker.check(w.motions[m], CheckMode::Discrete, a.margin);
+        log << checker.reproduction(w.motions[m], r.critical_s,
+                                    w.scene.description + ", motion " + std::to_string(m) + ": predicted " +
+                                        std::to_string(rec.motions[m].predicted) + " m, exact " +
+                                        std::to_string(*r.clearance) + " m")
+            << "\n";
+        ++false_negatives_logged;
+      }
+    scenes.push_back(std::move(rec));
+    progress("boxworld scenes", s + 1, a.scenes, std::chrono::duration<double>(Clock::now() - start).count());
+  }
+
+  const Classification c = classify(scenes, a.margin);
+  const ReplayStats st = replay(scenes, a.permutations, a.margin, a.seed * 7919 + 1);
+  double exact_total = 0;
+  for (const auto& s : scenes)
+    for (const auto& m : s.motions) exact_total += m.exact_seconds;
+  const double pct = 100.0 / std::max<long>(1, c.motions);
+  std::printf("\nBox world (paper section VI-C): %d scenes x %d motions, margin %.1f mm, seeds %llu..%llu\n", a.scenes,
+              a.goals, a.margin * 1e3, static_cast<unsigned long long>(a.seed),
+              static_cast<unsigned long long>(a.seed + a.scenes - 1));
+  std::printf("exact checker: %s mode, %s\n", toString(mode), checker_description.c_str());
+  std::printf("  mean exact check %.2f ms per motion, %.0f FCL queries per motion\n", exact_total / c.motions * 1e3,
+              static_cast<double>(queries) / c.motions);
+  std::printf("predictions: %s\n", predictor.evaluator ? predictor.evaluator->name().c_str() : "oracle");
+  std::printf("  %s\n", predictor.description.c_str());
+  if (predictor.evaluator) {
+    double batch = 0, single = 0;
+    for (const auto& s : scenes) {
+      batch += s.network_batch_seconds;
+      single += s.network_per_motion_seconds;
+    }
+    std::printf("  network: %.2f ms per scene (one call, %d motions), %.3f ms per single-motion call\n",
+                batch / scenes.size() * 1e3, a.goals, single / scenes.size() * 1e3);
+  }
+  std::printf("\n| classification at %.0f mm (positive = predicted collision) | ours | paper |\n| --- | --- | --- |\n",
+              a.margin * 1e3);
+  std::printf("| collision-free motions | %.1f %% | 25.2 %% |\n", c.free * pct);
+  std::printf("| accuracy | %.1f %% | 93.1 %% |\n", (c.true_pos + c.true_neg) * pct);
+  std::printf("| false positives (predicted collision, free) | %.1f %% | 6.3 %% |\n", c.false_pos * pct);
+  std::printf("| false negatives (predicted free, collides) | %.1f %% | 0.6 %% |\n", c.false_neg * pct);
+  if (!a.disagreements.empty())
+    std::printf("(%ld false negatives written in full to %s)\n", false_negatives_logged, a.disagreements.c_str());
+
+  const Summary g0 = summarize(st.gcc0_ms), nb = summarize(st.nn_batch_ms), np = summarize(st.nn_per_motion_ms);
+  std::printf("\nTable IV over %d permutations of the motion order per scene (%zu samples, %d in scenes with no free "
+              "motion)\n", a.permutations, st.gcc0_ms.size(), st.none_free_samples);
+  std::printf("| | GCC0 | GCC-NN, network per motion (paper's) | GCC-NN, one batch call | paper GCC0 | paper GCC-NN |\n");
+  std::printf("| --- | --- | --- | --- | --- | --- |\n");
+  std::printf("| total time (ms) | %s | %s | %s | 269 +- 286 | 136 +- 68 |\n", g0.format(1).c_str(), np.format(1).c_str(),
+              nb.format(1).c_str());
+  std::printf("| # exact checks | %s | %s | %s | 6.69 +- 11.98 | 2.00 +- 9.85 |\n", summarize(st.gcc0_exact).format(2).c_str(),
+              summarize(st.nn_exact).format(2).c_str(), summarize(st.nn_exact).format(2).c_str());
+  std::printf("| # NN checks | | %s | %d (1 call) | | 14.05 +- 24.20 |\n", summarize(st.nn_network_checks).format(2).c_str(),
+              a.goals);
+  std::printf("| speed-up of mean total time | | %.2fx | %.2fx | | 1.98x |\n", g0.mean / std::max(1e-12, np.mean),
+              g0.mean / std::max(1e-12, nb.mean));
+  std::printf("Times are composed per permutation from each motion's measured exact-check time and the measured "
+              "network time of the scene (batch call, or the mean single-motion call times the motions predicted), "
+              "through the same Algorithm 1 code GccNn runs.\n");
+}
+
+}  // namespace
+
+void addBoxWorldCommand(CLI::App& app) {
+  auto args = std::make_shared<BoxWorldArgs>();
+  CLI::App* cmd = app.add_subcommand("boxworld", "the paper's box-world experiment: classification and Table IV");
+  cmd->add_option("--robot", args->robot, "URDF of the arm")->capture_default_str();
+  cmd->add_option("--model", args->model, "trained network (.safetensors) for the arm, linear motions");
+  cmd->add_flag("--oracle", args->oracle, "use the exact clearance as the prediction (the best case) instead of a network");
+  cmd->add_option("--scenes", args->scenes, "scenes (the paper: 100); fewer for a quick run")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--goals", args->goals, "goal configurations per scene (the paper: 100)")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--permutations", args->permutations, "motion orders per scene (the paper: 1000)")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--margin", args->margin, "safety margin e (m)")->capture_default_str()->check(CLI::NonNegativeNumber);
+  cmd->add_option("--mode", args->mode, "exact checker mode: discrete (the paper's), decision or certified")->capture_default_str();
+  cmd->add_flag("--convex", args->convex, "check the robot's convex variant instead of its detailed geometry");
+  cmd->add_flag("--box-meshes", args->boxes_as_meshes, "boxes as triangle meshes as in the paper (surfaces) instead of solids");
+  cmd->add_option("--seed", args->seed, "seed of the first scene; scene i uses seed + i")->capture_default_str();
+  cmd->add_option("--threads", args->threads, "evaluator threads (0: all cores)")->capture_default_str();
+  cmd->add_option("--disagreements", args->disagreements, "write every false negative as a paste-able reproduction");
+  cmd->callback([args] { runBoxWorld(*args); });
+}
+
+}  // namespace swept::bench

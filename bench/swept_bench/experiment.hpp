@@ -1,0 +1,80 @@
+#pragma once
+// What the box-world and bin-picking benches share: per-motion measurements, the replay of
+// Gcc0 and GccNn over random permutations of the motion order (the paper's 1,000 per scene), and
+// the tables.
+//
+// Timing per permutation is composed, not re-measured: each motion's exact check is timed once,
+// the network once per scene (one batch call, and single-motion calls for the paper's mode), and a
+// permutation's time is the sum over the checks Algorithm 1 makes in that order (swept::algorithm1
+// and swept::baselineInOrder, the code GccNn and Gcc0 run). The tables say so.
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "swept/evaluator.hpp"
+#include "swept/exact_checker.hpp"
+#include "swept/gcc_nn.hpp"
+
+namespace swept::bench {
+
+struct MotionRecord {
+  bool free = false;          ///< exact verdict for the margin
+  double clearance = 0;       ///< exact clearance (Discrete), NaN where the mode gives none
+  double exact_seconds = 0;   ///< measured time of its exact check
+  float predicted = 0;        ///< the network's (or the oracle's) predicted clearance
+  int rows = 1;               ///< network rows (splines) of the motion
+};
+
+struct SceneRecord {
+  std::vector<MotionRecord> motions;
+  double network_batch_seconds = 0;       ///< one call on every motion of the scene
+  double network_per_motion_seconds = 0;  ///< mean single-motion call
+};
+
+/// Mean and standard deviation over samples.
+struct Summary {
+  double mean = 0, std = 0;
+  std::string format(int decimals, double scale = 1) const;
+};
+Summary summarize(const std::vector<double>& samples);
+
+struct ReplayStats {
+  // Samples over scenes x permutations.
+  std::vector<double> gcc0_ms, gcc0_exact;
+  std::vector<double> nn_batch_ms, nn_per_motion_ms, nn_exact, nn_network_checks, nn_network_rows;
+  int none_free_samples = 0;  ///< permutations of scenes with no free motion at all
+};
+
+/// Replays `permutations` random orders (seeded) of every scene through Gcc0 and GccNn.
+ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, double margin, uint64_t seed);
+
+/// Where predictions come from: the network behind a ClearanceEvaluator, or the oracle (the exact
+/// clearance itself, taking no time: the best any network could do).
+struct Predictor {
+  std::unique_ptr<ClearanceEvaluator> evaluator;  ///< null: the oracle
+  std::string description;
+};
+
+/// `--model FILE` (CPU evaluator on a trained network) or `--oracle`; exactly one must be given.
+/// Throws std::invalid_argument otherwise, or when the model does not fit the robot and motion type.
+Predictor makePredictor(const std::string& model, bool oracle, const RobotModel& robot, const std::string& motion_type,
+                        int threads);
+
+/// Measures the network on one scene: predictions per motion (minimum over its rows), one batch
+/// call and `single_calls` single-motion calls for the timings. For the oracle, predictions are
+/// the exact clearances and times are zero.
+void predictScene(Predictor& predictor, const PointCloud& cloud, const std::vector<Motion>& motions,
+                  SceneRecord& record, int single_calls);
+
+/// Classification at the margin: positive = predicted collision (predicted clearance <= margin).
+struct Classification {
+  long motions = 0, free = 0, true_pos = 0, true_neg = 0, false_pos = 0, false_neg = 0;
+};
+Classification classify(const std::vector<SceneRecord>& scenes, double margin);
+
+/// Prints a progress line to stderr with an ETA.
+void progress(const std::string& what, int done, int total, double elapsed_seconds);
+
+}  // namespace swept::bench
