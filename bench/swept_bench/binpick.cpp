@@ -24,6 +24,7 @@ struct BinPickArgs {
   bool convex = false;
   uint64_t seed = 1;
   int threads = 0;
+  bool bf16 = false;
   int single_calls = 10;
 };
 
@@ -31,7 +32,7 @@ void runBinPick(const BinPickArgs& a) {
   using Clock = std::chrono::steady_clock;
   const RobotModel robot = RobotModel::fromUrdfFile(a.robot);
   const CheckMode mode = parseCheckMode(a.mode);
-  Predictor predictor = makePredictor(a.model, a.oracle, robot, "spline", a.threads);
+  Predictor predictor = makePredictor(a.model, a.oracle, robot, "spline", a.threads, a.bf16);
   if (predictor.evaluator == nullptr && mode == CheckMode::Decision)
     throw std::invalid_argument("--oracle needs a mode that gives a clearance (discrete or certified), got decision");
   ExactCheckerOptions checker_options;
@@ -73,7 +74,7 @@ void runBinPick(const BinPickArgs& a) {
               static_cast<unsigned long long>(a.seed + a.scenes - 1));
   std::printf("exact checker: %s mode, %s\n", toString(mode), checker_description.c_str());
   std::printf("  mean exact check %.2f ms per motion (paper: 28 +- 4 ms)\n", exact_total / motions * 1e3);
-  std::printf("predictions: %s\n  %s\n", predictor.evaluator ? predictor.evaluator->name().c_str() : "oracle",
+  std::printf("predictions: %s\n  %s\n", predictor.evaluator ? "network" : "oracle",
               predictor.description.c_str());
   const Classification ci = classify(into, a.margin), co = classify(out, a.margin);
   std::printf("colliding motions: into the bin %.0f %% (paper 82 %%), out of the bin %.0f %% (paper 81 %%)\n",
@@ -126,6 +127,7 @@ void addBinPickCommand(CLI::App& app) {
   cmd->add_flag("--convex", args->convex, "check the robot's convex variant (one hull per link)");
   cmd->add_option("--seed", args->seed, "seed of the first scene; scene i uses seed + i")->capture_default_str();
   cmd->add_option("--threads", args->threads, "evaluator threads (0: all cores)")->capture_default_str();
+  cmd->add_flag("--bf16", args->bf16, "evaluate the network in bf16 (oneDNN, CPUs with AVX512_BF16)");
   cmd->callback([args] { runBinPick(*args); });
 }
 

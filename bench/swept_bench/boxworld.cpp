@@ -26,15 +26,60 @@ struct BoxWorldArgs {
   bool boxes_as_meshes = false;
   uint64_t seed = 1;
   int threads = 0;
+  bool bf16 = false;
   int single_calls = 10;
   std::string disagreements;
+  int compare_modes = 0;
 };
+
+// The three exact-checker modes on the same motions: cost, and whether they agree. A motion the
+// discrete check calls free but the certified check does not collides (or comes within the margin)
+// between the paper's 200 steps.
+void compareModes(const BoxWorldArgs& a, const RobotModel& robot, const ExactCheckerOptions& options,
+                  const BoxWorldOptions& world, std::ofstream& log) {
+  struct Totals {
+    double seconds = 0;
+    long queries = 0, configurations = 0, free = 0;
+  } t[3];
+  long compared = 0, decision_disagrees = 0, between_steps = 0, undecided = 0;
+  for (int s = 0; compared < a.compare_modes && s < a.scenes; ++s) {
+    const BoxWorld w = makeBoxWorld(robot, a.seed + s, world);
+    ExactChecker checker(robot, w.scene, options);
+    for (size_t m = 0; m < w.motions.size() && compared < a.compare_modes; ++m, ++compared) {
+      ExactResult r[3];
+      for (int k = 0; k < 3; ++k) {
+        r[k] = checker.check(w.motions[m], static_cast<CheckMode>(k), a.margin);
+        t[k].seconds += r[k].seconds;
+        t[k].queries += r[k].fcl_queries;
+        t[k].configurations += r[k].configurations;
+        t[k].free += r[k].free;
+      }
+      const std::string where = w.scene.description + ", motion " + std::to_string(m);
+      if (r[1].free != r[0].free) {
+        ++decision_disagrees;
+        if (log.is_open()) log << checker.reproduction(w.motions[m], r[0].critical_s, where + ": decision disagrees with discrete") << "\n";
+      }
+      if (!r[2].decided) ++undecided;
+      if (r[0].free && !r[2].free && r[2].decided) {
+        ++between_steps;
+        if (log.is_open()) log << checker.reproduction(w.motions[m], r[2].critical_s, where + ": violation between the discrete steps") << "\n";
+      }
+    }
+  }
+  std::printf("\nExact-checker modes on the first %ld motions (same checker, margin %.1f mm)\n", compared, a.margin * 1e3);
+  std::printf("| mode | ms per motion | FCL queries per motion | configurations per motion | free |\n| --- | --- | --- | --- | --- |\n");
+  for (int k = 0; k < 3; ++k)
+    std::printf("| %s | %.2f | %.0f | %.1f | %ld |\n", toString(static_cast<CheckMode>(k)), t[k].seconds / compared * 1e3,
+                static_cast<double>(t[k].queries) / compared, static_cast<double>(t[k].configurations) / compared, t[k].free);
+  std::printf("decision disagrees with discrete: %ld; free at the discrete steps but not in continuous time: %ld; "
+              "certified undecided (budget): %ld\n", decision_disagrees, between_steps, undecided);
+}
 
 void runBoxWorld(const BoxWorldArgs& a) {
   using Clock = std::chrono::steady_clock;
   const RobotModel robot = RobotModel::fromUrdfFile(a.robot);
   const CheckMode mode = parseCheckMode(a.mode);
-  Predictor predictor = makePredictor(a.model, a.oracle, robot, "linear", a.threads);
+  Predictor predictor = makePredictor(a.model, a.oracle, robot, "linear", a.threads, a.bf16);
   if (predictor.evaluator == nullptr && mode == CheckMode::Decision)
     throw std::invalid_argument("--oracle needs a mode that gives a clearance (discrete or certified), got decision");
   BoxWorldOptions world;
@@ -44,6 +89,8 @@ void runBoxWorld(const BoxWorldArgs& a) {
   checker_options.boxes_as_meshes = a.boxes_as_meshes;
   std::ofstream log;
   if (!a.disagreements.empty()) log.open(a.disagreements);
+
+  if (a.compare_modes > 0) compareModes(a, robot, checker_options, world, log);
 
   std::vector<SceneRecord> scenes;
   std::string checker_description;
@@ -91,7 +138,7 @@ void runBoxWorld(const BoxWorldArgs& a) {
   std::printf("exact checker: %s mode, %s\n", toString(mode), checker_description.c_str());
   std::printf("  mean exact check %.2f ms per motion, %.0f FCL queries per motion\n", exact_total / c.motions * 1e3,
               static_cast<double>(queries) / c.motions);
-  std::printf("predictions: %s\n", predictor.evaluator ? predictor.evaluator->name().c_str() : "oracle");
+  std::printf("predictions: %s\n", predictor.evaluator ? "network" : "oracle");
   std::printf("  %s\n", predictor.description.c_str());
   if (predictor.evaluator) {
     double batch = 0, single = 0;
@@ -146,7 +193,11 @@ void addBoxWorldCommand(CLI::App& app) {
   cmd->add_flag("--box-meshes", args->boxes_as_meshes, "boxes as triangle meshes as in the paper (surfaces) instead of solids");
   cmd->add_option("--seed", args->seed, "seed of the first scene; scene i uses seed + i")->capture_default_str();
   cmd->add_option("--threads", args->threads, "evaluator threads (0: all cores)")->capture_default_str();
-  cmd->add_option("--disagreements", args->disagreements, "write every false negative as a paste-able reproduction");
+  cmd->add_flag("--bf16", args->bf16, "evaluate the network in bf16 (oneDNN, CPUs with AVX512_BF16)");
+  cmd->add_option("--disagreements", args->disagreements,
+                  "write every false negative and every disagreement between modes as a paste-able reproduction");
+  cmd->add_option("--compare-modes", args->compare_modes,
+                  "also run all three exact-checker modes on this many motions and compare them")->capture_default_str();
   cmd->callback([args] { runBoxWorld(*args); });
 }
 

@@ -1,5 +1,8 @@
 #include "experiment.hpp"
 
+#include "swept/cpu_evaluator.hpp"
+#include "swept/network.hpp"
+
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -66,18 +69,22 @@ ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, dou
 }
 
 Predictor makePredictor(const std::string& model, bool oracle, const RobotModel& robot, const std::string& motion_type,
-                        int threads) {
-  (void)robot;
-  (void)motion_type;
-  (void)threads;
+                        int threads, bool bf16) {
   if (oracle == !model.empty())
     throw std::invalid_argument("expected exactly one of --model FILE (a trained network) or --oracle, got " +
                                 std::string(oracle ? "both" : "neither"));
-  if (!model.empty())
-    throw std::invalid_argument("--model needs CpuEvaluator and Network::load, which this build does not have yet; "
-                                "use --oracle");
   Predictor p;
-  p.description = "oracle: the exact clearance as the prediction, no network time (the best any network could do)";
+  if (oracle) {
+    p.description = "oracle: the exact clearance as the prediction, no network time (the best any network could do)";
+    return p;
+  }
+  Network net = Network::load(model);
+  net.requireCompatible(robot.urdfHash(), motion_type);
+  const std::string card = "model " + model + " (" + std::to_string(net.blocks) + "x" + std::to_string(net.width) +
+                           (net.info.fp16_weights ? ", 16-bit file" : ", 32-bit file") + ", " + net.info.motion_type + ")";
+  p.evaluator = std::make_unique<CpuEvaluator>(std::move(net), bf16 ? CpuEvaluator::Precision::Bf16 : CpuEvaluator::Precision::Fp32,
+                                               threads);
+  p.description = card + " on " + p.evaluator->name();
   return p;
 }
 

@@ -57,10 +57,11 @@ struct Predictor {
   std::string description;
 };
 
-/// `--model FILE` (CPU evaluator on a trained network) or `--oracle`; exactly one must be given.
-/// Throws std::invalid_argument otherwise, or when the model does not fit the robot and motion type.
+/// `--model FILE` (CpuEvaluator on a trained network, fp32 or bf16) or `--oracle`; exactly one
+/// must be given. Throws std::invalid_argument otherwise, or when the model does not fit the robot
+/// and motion type.
 Predictor makePredictor(const std::string& model, bool oracle, const RobotModel& robot, const std::string& motion_type,
-                        int threads);
+                        int threads, bool bf16);
 
 /// Measures the network on one scene: predictions per motion (minimum over its rows), one batch
 /// call and `single_calls` single-motion calls for the timings. For the oracle, predictions are
