@@ -278,3 +278,26 @@ TEST(ExactChecker, BadInputThrowsAndSaysWhatWasExpected) {
   EXPECT_THROW(ExactChecker(robot, wallAt(0.9), cloud), std::invalid_argument);
   EXPECT_THROW(parseCheckMode("exact"), std::invalid_argument);
 }
+
+TEST(ExactChecker, ConvexSolidTestAndTheGrippersMeshesAreSolids) {
+  // The bin-picking bench relies on the gripper's detailed elements all being convex solids (so
+  // FCL sees solids, with penetration depth): the palm mesh must pass the test.
+  const auto robot = RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900_gripper.urdf");
+  int meshes = 0;
+  for (int li = 0; li < static_cast<int>(robot.links().size()); ++li)
+    for (const auto& ce : robot.collision(li, CollisionVariant::Detailed))
+      if (const auto* m = std::get_if<MeshPtr>(&ce.shape)) {
+        EXPECT_TRUE(isConvexSolid(**m, 1e-7)) << ce.name;
+        ++meshes;
+      }
+  EXPECT_EQ(meshes, 1);
+  TriangleMesh cube = convexHull({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}, {0, 0, 1}, {1, 0, 1}, {0, 1, 1}, {1, 1, 1}}, "cube");
+  EXPECT_TRUE(isConvexSolid(cube));
+  TriangleMesh dented = cube;
+  for (auto& v : dented.vertices)
+    if (v.isApprox(Eigen::Vector3d(1, 1, 1))) v = Eigen::Vector3d(0.6, 0.6, 0.6);  // pushes a corner in
+  EXPECT_FALSE(isConvexSolid(dented));
+  TriangleMesh open = cube;
+  open.triangles.pop_back();
+  EXPECT_FALSE(isConvexSolid(open));
+}
