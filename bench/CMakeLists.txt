@@ -6,9 +6,11 @@ target_compile_definitions(swept-microbench PRIVATE SWEPT_ASSETS_DIR="${SWEPT_AS
 # swept-bench: the paper's tables and the backend comparisons, one subcommand per file
 # (bench/README.md). Backends are compiled in where their libraries are: the CPU evaluator
 # (swept_core) always, Vulkan (swept_vk) where found.
-add_executable(swept-bench swept_bench/main.cpp swept_bench/cpu.cpp swept_bench/latency.cpp)
-target_link_libraries(swept-bench PRIVATE swept_core CLI11::CLI11 nlohmann_json::nlohmann_json)
-target_compile_definitions(swept-bench PRIVATE SWEPT_BENCH_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+add_executable(swept-bench swept_bench/main.cpp swept_bench/cpu.cpp swept_bench/latency.cpp
+  swept_bench/experiment.cpp swept_bench/boxworld.cpp swept_bench/binpick.cpp)
+target_link_libraries(swept-bench PRIVATE swept_core swept_plan CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_compile_definitions(swept-bench PRIVATE SWEPT_BENCH_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+  SWEPT_ASSETS_DIR="${SWEPT_ASSETS_DIR}")
 if(SWEPT_WITH_VULKAN)
   target_link_libraries(swept-bench PRIVATE swept_vk)
   target_compile_definitions(swept-bench PRIVATE SWEPT_BENCH_HAVE_VULKAN)

@@ -4,6 +4,7 @@
 add_library(swept_core
   src/geometry/shapes.cpp
   src/geometry/convex_hull.cpp
+  src/geometry/scene.cpp
   src/robot/mesh_loader.cpp
   src/robot/urdf_loader.cpp
   src/robot/robot_model.cpp
@@ -20,3 +21,16 @@ target_link_libraries(swept_core
   PRIVATE urdfdom::urdfdom_model console_bridge::console_bridge assimp::assimp Qhull::qhull_r
           nlohmann_json::nlohmann_json TBB::tbb DNNL::dnnl gomp)
 set_target_properties(swept_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# swept_exact: the FCL exact checker; FCL and octomap stay private (pImpl in exact_checker.hpp).
+find_package(fcl REQUIRED)
+find_package(octomap REQUIRED)
+add_library(swept_exact src/exact/exact_checker.cpp)
+target_include_directories(swept_exact PRIVATE ${OCTOMAP_INCLUDE_DIRS})
+target_link_libraries(swept_exact PUBLIC swept_core PRIVATE fcl ${OCTOMAP_LIBRARIES})
+set_target_properties(swept_exact PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# swept_plan: GCC-NN (the paper's Algorithm 1), the baseline, and the experiments' scene generators.
+add_library(swept_plan src/plan/gcc_nn.cpp src/plan/box_world.cpp src/plan/bin_picking.cpp)
+target_link_libraries(swept_plan PUBLIC swept_exact swept_core)
+set_target_properties(swept_plan PROPERTIES POSITION_INDEPENDENT_CODE ON)

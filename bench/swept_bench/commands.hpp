@@ -5,7 +5,9 @@
 namespace swept::bench {
 
 // Add one declaration per subcommand (and its call in main.cpp):
-void addCpuCommand(CLI::App& app);      // cpu.cpp: CpuEvaluator vs PyTorch, GFLOP/s and % of peak
-void addLatencyCommand(CLI::App& app);  // latency.cpp: the paper's Table III
+void addCpuCommand(CLI::App& app);        // cpu.cpp: CpuEvaluator vs PyTorch, GFLOP/s and % of peak
+void addLatencyCommand(CLI::App& app);    // latency.cpp: the paper's Table III
+void addBoxWorldCommand(CLI::App& app);   // boxworld.cpp: box world, classification and Table IV
+void addBinPickCommand(CLI::App& app);    // binpick.cpp: synthetic bin picking, Table V
 
 }  // namespace swept::bench

@@ -9,6 +9,8 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   swept::bench::addCpuCommand(app);
   swept::bench::addLatencyCommand(app);
+  swept::bench::addBoxWorldCommand(app);
+  swept::bench::addBinPickCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
