@@ -21,13 +21,14 @@ from model import SweptNet  # noqa: E402
 def median_time(fn, min_seconds=1.0, min_runs=5):
     for _ in range(2):
         fn()
-    times, start = [], time.perf_counter()
+    times, start, cpu0 = [], time.perf_counter(), time.process_time()
     while len(times) < min_runs or time.perf_counter() - start < min_seconds:
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
+    cpu = (time.process_time() - cpu0) / len(times)  # all threads of the process
     times.sort()
-    return times[len(times) // 2], len(times)
+    return times[len(times) // 2], cpu, len(times)
 
 
 def main():
@@ -49,8 +50,8 @@ def main():
             def run():
                 with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision == "bf16"):
                     return model(u)
-            t, runs = median_time(run, args.seconds)
-            print(json.dumps({"impl": f"torch {precision}", "points": n, "seconds": t, "runs": runs,
+            t, cpu, runs = median_time(run, args.seconds)
+            print(json.dumps({"impl": f"torch {precision}", "points": n, "seconds": t, "cpu_seconds": cpu, "runs": runs,
                               "threads": args.threads, "torch": torch.__version__}), flush=True)
 
 

@@ -13,6 +13,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <memory>
 #include <random>
 #include <sstream>
@@ -82,26 +83,36 @@ double measurePeak(Kernel kernel, double flops_per_iteration, int threads) {
   return total / 1e9;
 }
 
-template <class Fn>
-double medianSeconds(Fn fn, double min_seconds) {
-  fn();
-  fn();
-  std::vector<double> times;
-  const auto begin = Clock::now();
-  while (times.size() < 5 || std::chrono::duration<double>(Clock::now() - begin).count() < min_seconds) {
-    const auto t0 = Clock::now();
-    fn();
-    times.push_back(std::chrono::duration<double>(Clock::now() - t0).count());
-  }
-  std::sort(times.begin(), times.end());
-  return times[times.size() / 2];
+double processCpuSeconds() {
+  timespec t;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
 }
 
 struct Row {
   std::string impl;
   int points;
-  double seconds;
+  double seconds;      ///< median wall time per call
+  double cpu_seconds;  ///< mean CPU time of the whole process per call (all threads, spinning included)
 };
+
+template <class Fn>
+Row measure(const std::string& impl, int points, Fn fn, double min_seconds) {
+  fn();
+  fn();
+  std::vector<double> times;
+  const auto begin = Clock::now();
+  const double cpu0 = processCpuSeconds();
+  while (times.size() < 5 || std::chrono::duration<double>(Clock::now() - begin).count() < min_seconds) {
+    const auto t0 = Clock::now();
+    fn();
+    times.push_back(std::chrono::duration<double>(Clock::now() - t0).count());
+  }
+  const double cpu = (processCpuSeconds() - cpu0) / static_cast<double>(times.size());
+  std::sort(times.begin(), times.end());
+  std::fprintf(stderr, "  measured %s, %d points (%zu runs)\n", impl.c_str(), points, times.size());
+  return {impl, points, times[times.size() / 2], cpu};
+}
 
 std::vector<Row> runTorch(const std::string& script, const std::string& points, int threads, const Network& net,
                           double seconds) {
@@ -119,7 +130,8 @@ std::vector<Row> runTorch(const std::string& script, const std::string& points, 
   while (std::fgets(line, sizeof line, pipe.get())) {
     try {
       const auto j = nlohmann::json::parse(line);
-      rows.push_back({j.at("impl").get<std::string>(), j.at("points").get<int>(), j.at("seconds").get<double>()});
+      rows.push_back({j.at("impl").get<std::string>(), j.at("points").get<int>(), j.at("seconds").get<double>(),
+                      j.at("cpu_seconds").get<double>()});
     } catch (const std::exception&) {
       std::fprintf(stderr, "  (torch) %s", line);
     }
@@ -164,10 +176,10 @@ void run(const Options& o) {
     MotionBatch motion(1, 2 * net.dof);
     for (int j = 0; j < motion.cols(); ++j) motion(0, j) = 3.0f * u(rng);
     CpuEvaluator fp32(net, CpuEvaluator::Precision::Fp32, threads);
-    rows.push_back({"swept fp32", n, medianSeconds([&] { fp32.evaluate(points, motion); }, o.seconds)});
+    rows.push_back(measure("swept fp32", n, [&] { fp32.evaluate(points, motion); }, o.seconds));
     if (bf16) {
       CpuEvaluator b16(net, CpuEvaluator::Precision::Bf16, threads);
-      rows.push_back({"swept bf16", n, medianSeconds([&] { b16.evaluate(points, motion); }, o.seconds)});
+      rows.push_back(measure("swept bf16", n, [&] { b16.evaluate(points, motion); }, o.seconds));
       const auto a = fp32.evaluate(points, motion, {.all_distances = true});
       const auto b = b16.evaluate(points, motion, {.all_distances = true});
       double mean = 0, worst = 0;
@@ -183,11 +195,13 @@ void run(const Options& o) {
     }
   }
   if (o.torch) {
+    std::fprintf(stderr, "  running PyTorch (%s)...\n", o.torch_script.c_str());
     auto t = runTorch(o.torch_script, o.points, threads, net, o.seconds);
     rows.insert(rows.end(), t.begin(), t.end());
   }
 
-  std::printf("\n%-12s %7s %10s %9s %7s %10s\n", "impl", "points", "ms", "GFLOP/s", "% peak", "vs torch");
+  std::printf("\n%-12s %7s %10s %9s %7s %10s %12s\n", "impl", "points", "ms", "GFLOP/s", "% peak", "vs torch",
+              "GFLOP/cpu-s");
   for (const Row& r : rows) {
     const double gflops = net.flopsPerEvaluation() * r.points / r.seconds / 1e9;
     const bool is16 = r.impl.find("bf16") != std::string::npos;
@@ -203,9 +217,12 @@ void run(const Options& o) {
         }
       }
     }
-    std::printf("%-12s %7d %10.3f %9.1f %6.1f%% %10s\n", r.impl.c_str(), r.points, r.seconds * 1e3, gflops,
-                peak > 0 ? 100.0 * gflops / peak : 0.0, ratio.c_str());
+    std::printf("%-12s %7d %10.3f %9.1f %6.1f%% %10s %12.1f\n", r.impl.c_str(), r.points, r.seconds * 1e3, gflops,
+                peak > 0 ? 100.0 * gflops / peak : 0.0, ratio.c_str(),
+                net.flopsPerEvaluation() * r.points / r.cpu_seconds / 1e9);
   }
+  std::printf("(GFLOP/cpu-s: work per CPU-second of the whole process, spin-waits included; less\n"
+              " sensitive than wall time to other load on the machine)\n");
   if (!accuracy.empty()) {
     std::printf("\nbf16 accuracy cost (same points and motion, all distances):\n");
     for (const auto& line : accuracy) std::printf("%s\n", line.c_str());
