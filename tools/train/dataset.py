@@ -119,10 +119,13 @@ class SweptDataset:
     def normalization(self):
         """(offset, scale, source): u_n = (u - offset) * scale maps the sampling box and the joint
         limits to [-1, 1]. Read from the manifest's "sampling" block when it names them; otherwise
-        taken from the training split's extent (and `source` says so)."""
+        taken from the training split's extent (and `source` says so). swept-gen 0.1 writes the
+        box but not the joint limits, so q comes from the training motions' extent, which its
+        uniform draw within the sampling limits makes close to those limits."""
         sampling = self.manifest.get("sampling", {}) or {}
-        box = _find_pair(sampling, [("box_min", "box_max"), ("bounds_min", "bounds_max"), ("lower", "upper"),
-                                    ("min", "max")])
+        # swept-gen writes box_min_m / box_max_m; the others are accepted for hand-made datasets.
+        box = _find_pair(sampling, [("box_min_m", "box_max_m"), ("box_min", "box_max"), ("bounds_min", "bounds_max"),
+                                    ("lower", "upper"), ("min", "max")])
         if box is None and isinstance(sampling.get("box"), dict):
             box = _find_pair(sampling["box"], [("min", "max"), ("lower", "upper")])
         limits = _find_pair(sampling, [("joint_lower", "joint_upper"), ("q_min", "q_max"), ("joint_min", "joint_max")])
@@ -189,7 +192,7 @@ def write_synthetic(root: str, dof: int = 6, motions: int = 30, points_per_motio
             shards.append({"name": name, "split": split, "motions": m, "points": int(m * points_per_motion)})
     manifest = {"format": "swept-dataset", "version": 1, "robot": "synthetic", "robot_hash": "synthetic-0",
                 "motion_type": "linear", "dof": dof, "seed": seed,
-                "sampling": {"box_min": box_min.tolist(), "box_max": box_max.tolist(),
+                "sampling": {"box_min_m": box_min.tolist(), "box_max_m": box_max.tolist(),
                              "joint_lower": q_lo.tolist(), "joint_upper": q_hi.tolist(),
                              "points_per_motion": points_per_motion},
                 "split": split_fraction, "motions": motions, "points": int(sum(s["points"] for s in shards)),

@@ -2,13 +2,13 @@
 # One command for the GPU machine: generate a paper-sized dataset with build/bin/swept-gen, train
 # the paper's models with that machine's CUDA PyTorch 2.x, and print a table like Table II last.
 #
-#   tools/train/gpu.sh                 # the paper: 20,000 motions x ~4,500 points, LINEAR and
-#                                      # SPLINE, models 5x512 11x512 11x1024, 200 epochs (hours)
+#   tools/train/gpu.sh                 # the paper: 20,000 motions (swept-gen's default densities),
+#                                      # LINEAR and SPLINE, models 5x512 11x512 11x1024, 200 epochs (hours)
 #   QUICK=1 tools/train/gpu.sh         # a ~10 minute smoke run: 2,000 LINEAR motions, 5x512, 10 epochs
 #
-# Knobs (environment): MOTIONS, POINTS_PER_MOTION, MOTION_TYPES ("linear spline"), MODELS
-# ("5x512 11x512 11x1024"), EPOCHS, BATCH, SEED, THREADS, WORK (scratch dir, default /tmp/swept-gpu),
-# OUT (where results go; the device runner collects $OUT).
+# Knobs (environment): MOTIONS, MOTION_TYPES ("linear spline"), MODELS ("5x512 11x512 11x1024"),
+# EPOCHS, BATCH, SEED, THREADS, ROBOT (URDF), GEN_ARGS (extra swept-gen options, e.g. densities),
+# WORK (scratch dir, default /tmp/swept-gpu), OUT (where results go; the device runner collects $OUT).
 #
 # The machine has no package registry and no apt (PLATFORM.md): nothing is installed here. It needs
 # build/bin/swept-gen built to run without our Debian libraries (static, or its shared libraries
@@ -23,7 +23,8 @@ if [ "${QUICK:-0}" = 1 ]; then
   : "${MOTIONS:=2000}" "${MOTION_TYPES:=linear}" "${MODELS:=5x512}" "${EPOCHS:=10}"
 fi
 MOTIONS="${MOTIONS:-20000}"
-POINTS_PER_MOTION="${POINTS_PER_MOTION:-4500}"
+ROBOT="${ROBOT:-$repo/assets/robots/kr6r900/kr6r900.urdf}"
+GEN_ARGS="${GEN_ARGS:-}"
 MOTION_TYPES="${MOTION_TYPES:-linear spline}"
 MODELS="${MODELS:-5x512 11x512 11x1024}"
 EPOCHS="${EPOCHS:-200}"
@@ -55,10 +56,11 @@ t0=$(date +%s)
 for motion in $MOTION_TYPES; do
   data="$WORK/data-$motion"
   if [ ! -f "$data/manifest.json" ]; then
-    echo "gpu.sh: generating $MOTIONS $motion motions x ~$POINTS_PER_MOTION points into $data"
-    # swept-gen's options as its issue specifies them; check `swept-gen --help` if this changed.
-    "$gen" --motion-type "$motion" --motions "$MOTIONS" --points-per-motion "$POINTS_PER_MOTION" \
-      --seed "$SEED" --threads "$THREADS" --out "$data"
+    echo "gpu.sh: generating $MOTIONS $motion motions into $data"
+    # swept-gen 0.1's options (tools/gen/main.cpp); an interrupted run in $data resumes.
+    # shellcheck disable=SC2086
+    "$gen" --robot "$ROBOT" --motion "$motion" --motions "$MOTIONS" --seed "$SEED" --threads "$THREADS" \
+      --out "$data" $GEN_ARGS
   fi
   for arch in $MODELS; do
     blocks="${arch%x*}" width="${arch#*x}"
