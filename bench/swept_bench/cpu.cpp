@@ -117,7 +117,10 @@ Row measure(const std::string& impl, int points, Fn fn, double min_seconds) {
 std::vector<Row> runTorch(const std::string& script, const std::string& points, int threads, const Network& net,
                           double seconds) {
   std::ostringstream cmd;
-  cmd << "MALLOC_MMAP_THRESHOLD_=2000000000 /usr/bin/python3 " << script << " --points " << points << " --threads "
+  // OpenBLAS (pthread build) sizes its own pool from the cores unless told; torch.set_num_threads
+  // alone does not bound it, so "the same thread count" needs OPENBLAS_NUM_THREADS too.
+  cmd << "MALLOC_MMAP_THRESHOLD_=2000000000 OPENBLAS_NUM_THREADS=" << threads << " OMP_NUM_THREADS=" << threads
+      << " /usr/bin/python3 " << script << " --points " << points << " --threads "
       << threads << " --blocks " << net.blocks << " --width " << net.width << " --dof " << net.dof << " --seconds "
       << seconds;
   std::vector<Row> rows;
