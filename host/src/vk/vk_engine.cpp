@@ -338,8 +338,9 @@ struct VkEngine::Impl {
     const size_t budget = options.max_activation_bytes ? options.max_activation_bytes
                                                        : std::min<size_t>(size_t{1} << 30, heap / 4);
     const size_t row_bytes = n * store_bytes;
+    // Dispatches cover rows with one workgroup per 64 (block) or 16 (output) rows.
     size_t max_rows = std::min({budget / (2 * row_bytes), range / row_bytes,
-                                static_cast<size_t>(lim.maxComputeWorkGroupCount[0]) * kTileM});
+                                static_cast<size_t>(lim.maxComputeWorkGroupCount[0]) * kOutputRowsPerGroup});
     // Whole 64-row tiles, so the padded activation rows stay within the budget and the range.
     if (max_rows >= kRowAlignment) max_rows = max_rows / kRowAlignment * kRowAlignment;
     if (max_rows == 0) {
