@@ -13,6 +13,7 @@
 // Output buffers are poisoned (NaN / 0xffffffff) before every run: an unwritten element fails.
 // Batches are small because lavapipe runs about 5 GFLOP/s.
 #include <cmath>
+#include <ostream>
 #include <cstdlib>
 #include <random>
 #include <string>
@@ -75,6 +76,8 @@ std::string caseName(const ParityCase& c) {
   }
   return s;
 }
+
+void PrintTo(const ParityCase& c, std::ostream* os) { *os << caseName(c) << " (" << c.why << ")"; }
 
 // Widths 48 and 96 are not powers of two and not multiples of the 64-wide tile; 1000 x 3 = 3000
 // rows and 777 x 2 do not divide the 64-row tile either.
