@@ -12,7 +12,10 @@
 // (Mesa lavapipe) or a physical-device index. Precision falls back, with a warning in the log,
 // when the device lacks a feature: fp16 arithmetic -> fp16 storage -> fp32. A tensor-core path
 // (VK_NV_cooperative_matrix) replaces the portable block shader where available; set
-// SWEPT_VK_COOPMAT=0 or the option to keep the portable one. Conventions: swept/conventions.hpp.
+// SWEPT_VK_COOPMAT=0 or the option to keep the portable one. SWEPT_VK_DISABLE=fp16,storage16,
+// subgroup,coopmat (any subset) treats those device features as missing, to exercise a fallback.
+// Subgroup operations run on fp32 values only, so shaderSubgroupExtendedTypes is not required.
+// Conventions: swept/conventions.hpp.
 #include <cstddef>
 #include <memory>
 #include <stdexcept>
