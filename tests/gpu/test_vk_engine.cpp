@@ -285,6 +285,21 @@ TEST(VkEngine, BadInputIsRefusedAndTheEngineStaysUsable) {
   }
 }
 
+TEST(VkEngine, BatchBeyondTheStorageBufferRangeIsRefusedNamingIt) {
+  VkEngine engine(smallNet(), poisoned());
+  if (engine.info().device_type != "CPU") GTEST_SKIP() << "sized for lavapipe's 128 MiB maxStorageBufferRange";
+  // 350,000 points x 100 motions = 35 M distances = 140 MB > 128 MiB: refused before any work.
+  const PointCloud points = PointCloud::Constant(350000, 3, 0.5f);
+  const MotionBatch motions = randomMotions(100, 51);
+  try {
+    engine.evaluate(points, motions);
+    ADD_FAILURE() << "expected BatchTooLarge";
+  } catch (const BatchTooLarge& e) {
+    EXPECT_NE(std::string(e.what()).find("maxStorageBufferRange"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(engine.evaluate(randomCloud(10, 52), randomMotions(1, 53)).motions.size(), 1u);
+}
+
 TEST(VkEngine, DeviceRequestIsHonouredOrRefused) {
   VkEngineOptions options;
   options.device = "banana";
