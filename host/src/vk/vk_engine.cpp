@@ -164,6 +164,7 @@ struct VkEngine::Impl {
     sets = vk::DescriptorSets();
     for (ComputePipeline* p : {&prepare_points, &prepare_motions, &init_rows, &block, &output, &reduce}) *p = ComputePipeline();
     ctx.reset();
+    coop = false;
     const char* coop_env = std::getenv("SWEPT_VK_COOPMAT");
     const bool coop_allowed = options.cooperative_matrix && !(coop_env && std::string(coop_env) == "0");
     ctx = std::make_unique<vk::Context>(vk::ContextOptions{options.device, coop_allowed});
