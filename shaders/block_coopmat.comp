@@ -45,7 +45,10 @@ void main() {
   for (int i = 0; i < 2; ++i)
     for (int j = 0; j < 2; ++j)
       coopMatStoreNV(acc[i][j], c_tile, (sub_row - row0 + 16 * i) * TILE + (sub_col - col0 + 16 * j), TILE, false);
-  barrier();
+  // This module uses the Vulkan memory model (the cooperative-matrix extension needs it), where
+  // shared-memory writes are made available and visible to the workgroup explicitly.
+  controlBarrier(gl_ScopeWorkgroup, gl_ScopeWorkgroup, gl_StorageSemanticsShared,
+                 gl_SemanticsAcquireRelease | gl_SemanticsMakeAvailable | gl_SemanticsMakeVisible);
 
   for (uint e = gl_LocalInvocationID.x; e < TILE * TILE; e += gl_WorkGroupSize.x) {
     const uint row = row0 + e / TILE, col = col0 + e % TILE;
