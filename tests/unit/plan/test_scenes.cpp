@@ -83,6 +83,22 @@ TEST(BoxWorld, FollowsThePapersParametersAndIsDeterministic) {
   EXPECT_THROW(makeBoxWorld(kr6(), 1, BoxWorldOptions{.boxes = -1}), std::invalid_argument);
 }
 
+TEST(BoxWorld, StartIsCollisionFreeUnlessAskedOtherwise) {
+  // Seeds 1..8: with a uniform start several of these scenes start in collision (measured: about
+  // half of all seeds do; seed 4 has a box on the base), so the condition is exercised.
+  int redrawn = 0;
+  for (uint64_t seed = 1; seed <= 8; ++seed) {
+    const BoxWorld w = makeBoxWorld(kr6(), seed);
+    ExactChecker checker(kr6(), w.scene);
+    EXPECT_GT(checker.distance(w.start), 0.005) << seed;
+    BoxWorldOptions uniform;
+    uniform.collision_free_start = false;
+    const BoxWorld u = makeBoxWorld(kr6(), seed, uniform);
+    redrawn += u.start != w.start;
+  }
+  EXPECT_GT(redrawn, 0);
+}
+
 TEST(BinPicking, RayCastMatchesAHandComputedHit) {
   TriangleMesh cube = convexHull({{-0.5, -0.5, -0.5}, {0.5, -0.5, -0.5}, {-0.5, 0.5, -0.5}, {0.5, 0.5, -0.5},
                                   {-0.5, -0.5, 0.5}, {0.5, -0.5, 0.5}, {-0.5, 0.5, 0.5}, {0.5, 0.5, 0.5}},
