@@ -40,7 +40,8 @@ void runBinPick(const BinPickArgs& a) {
 
   std::vector<SceneRecord> into, out;
   std::string checker_description;
-  long motions = 0, parts = 0;
+  long motions = 0, parts = 0, failures = 0;
+  std::string first_failure;
   double exact_total = 0;
   const auto start = Clock::now();
   for (int s = 0; s < a.scenes; ++s) {
@@ -60,6 +61,8 @@ void runBinPick(const BinPickArgs& a) {
         rec.motions[m].exact_seconds = r.seconds;
         rec.motions[m].rows = 2;
         exact_total += r.seconds;
+        failures += r.fcl_failures;
+        if (r.fcl_failures > 0 && first_failure.empty()) first_failure = r.failure;
         ++motions;
       }
       predictScene(predictor, bp.scene.points, set, rec, a.single_calls);
@@ -73,7 +76,9 @@ void runBinPick(const BinPickArgs& a) {
               static_cast<double>(motions) / 2 / a.scenes, a.margin * 1e3, static_cast<unsigned long long>(a.seed),
               static_cast<unsigned long long>(a.seed + a.scenes - 1));
   std::printf("exact checker: %s mode, %s\n", toString(mode), checker_description.c_str());
-  std::printf("  mean exact check %.2f ms per motion (paper: 28 +- 4 ms)\n", exact_total / motions * 1e3);
+  std::printf("  mean exact check %.2f ms per motion (paper: 28 +- 4 ms); %ld FCL queries threw and counted as contacts\n",
+              exact_total / motions * 1e3, failures);
+  if (!first_failure.empty()) std::fprintf(stderr, "first FCL failure, in full:\n%s\n", first_failure.c_str());
   std::printf("predictions: %s\n  %s\n", predictor.evaluator ? "network" : "oracle",
               predictor.description.c_str());
   const Classification ci = classify(into, a.margin), co = classify(out, a.margin);

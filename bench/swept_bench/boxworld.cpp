@@ -94,7 +94,8 @@ void runBoxWorld(const BoxWorldArgs& a) {
 
   std::vector<SceneRecord> scenes;
   std::string checker_description;
-  long queries = 0, false_negatives_logged = 0;
+  long queries = 0, false_negatives_logged = 0, failures = 0;
+  std::string first_failure;
   const auto start = Clock::now();
   for (int s = 0; s < a.scenes; ++s) {
     const BoxWorld w = makeBoxWorld(robot, a.seed + s, world);
@@ -109,6 +110,8 @@ void runBoxWorld(const BoxWorldArgs& a) {
       mr.clearance = r.clearance.value_or(std::numeric_limits<double>::quiet_NaN());
       mr.exact_seconds = r.seconds;
       queries += r.fcl_queries;
+      failures += r.fcl_failures;
+      if (r.fcl_failures > 0 && first_failure.empty()) first_failure = r.failure;
     }
     predictScene(predictor, w.scene.points, w.motions, rec, a.single_calls);
     // A false negative (predicted free, not free) is the network's dangerous error: log it in full.
@@ -136,8 +139,9 @@ void runBoxWorld(const BoxWorldArgs& a) {
               a.goals, a.margin * 1e3, static_cast<unsigned long long>(a.seed),
               static_cast<unsigned long long>(a.seed + a.scenes - 1));
   std::printf("exact checker: %s mode, %s\n", toString(mode), checker_description.c_str());
-  std::printf("  mean exact check %.2f ms per motion, %.0f FCL queries per motion\n", exact_total / c.motions * 1e3,
-              static_cast<double>(queries) / c.motions);
+  std::printf("  mean exact check %.2f ms per motion, %.0f FCL queries per motion, %ld threw and counted as contacts\n",
+              exact_total / c.motions * 1e3, static_cast<double>(queries) / c.motions, failures);
+  if (!first_failure.empty()) std::fprintf(stderr, "first FCL failure, in full:\n%s\n", first_failure.c_str());
   std::printf("predictions: %s\n", predictor.evaluator ? "network" : "oracle");
   std::printf("  %s\n", predictor.description.c_str());
   if (predictor.evaluator) {

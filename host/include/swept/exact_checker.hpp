@@ -19,6 +19,9 @@
 //               ends exceed that bound plus the margin; otherwise it is bisected, down to a budget.
 //               The verdict holds for every s in [0, 1], not only at samples.
 //
+// FCL's libccd solver occasionally throws on convex pairs in shallow contact; such a query counts
+// as a contact (conservative) and is reported in ExactResult::fcl_failures with FCL's message.
+//
 // Conventions: swept/conventions.hpp. Signed distance is positive when apart; where FCL gives no
 // penetration depth (pairs involving a non-convex mesh or an octree) a contact reads as 0, which
 // the convention already calls a collision. Solid boxes, primitives and closed convex meshes
@@ -90,6 +93,12 @@ struct ExactResult {
   int configurations = 0;    ///< configurations placed and queried
   long fcl_queries = 0;      ///< narrow-phase fcl::distance / fcl::collide calls on object pairs
   double seconds = 0;        ///< wall time of the check, path construction included
+  /// FCL queries that threw (libccd's EPA on convex pairs in shallow contact). Each is answered
+  /// conservatively as a contact, so a failure can only turn free into not free, never the reverse.
+  long fcl_failures = 0;
+  /// The first failure: FCL's message (shapes and poses at full precision) and, for check(Motion),
+  /// a paste-able reproduction of the motion at the critical configuration.
+  std::string failure;
   Certificate certificate;   ///< Certified only
 };
 

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <exception>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
@@ -267,13 +268,53 @@ struct ExactChecker::Impl {
            static_cast<const ObjectInfo*>(b->getUserData())->depth_known;
   }
 
+  // FCL's libccd EPA sometimes throws (std::logic_error, "The origin is outside of the polytope")
+  // on convex pairs in shallow contact; its message carries both shapes and poses at full
+  // precision. We keep the first message, count them, and answer conservatively: a contact (0).
+  long failures = 0;
+  std::string first_failure;
+
+  void recordFailure(const char* what, const std::exception& e) {
+    if (failures++ == 0) first_failure = std::string(what) + ": " + e.what();
+  }
+
+  bool pairCollides(const fcl::CollisionObjectd* a, const fcl::CollisionObjectd* b) {
+    fcl::CollisionRequestd request;
+    request.gjk_solver_type = fcl::GST_LIBCCD;
+    request.num_max_contacts = 1;
+    fcl::CollisionResultd result;
+    ++queries;
+    try {
+      fcl::collide(a, b, request, result);
+    } catch (const std::exception& e) {
+      recordFailure("fcl::collide threw; counted as a collision", e);
+      return true;
+    }
+    return result.isCollision();
+  }
+
   double pairDistance(const fcl::CollisionObjectd* a, const fcl::CollisionObjectd* b) {
     fcl::DistanceRequestd request;
     request.gjk_solver_type = fcl::GST_LIBCCD;
     request.enable_signed_distance = true;
     fcl::DistanceResultd result;
-    double d = fcl::distance(a, b, request, result);
+    double d;
     ++queries;
+    try {
+      d = fcl::distance(a, b, request, result);
+    } catch (const std::exception& e) {
+      recordFailure("fcl::distance (signed) threw; read as a contact unless fcl::collide and an unsigned distance "
+                    "say the pair is apart", e);
+      if (pairCollides(a, b)) return 0;
+      request.enable_signed_distance = false;
+      fcl::DistanceResultd unsigned_result;
+      ++queries;
+      try {
+        d = fcl::distance(a, b, request, unsigned_result);
+      } catch (const std::exception&) {
+        return 0;
+      }
+    }
     // Without a penetration depth FCL reports a contact as -1 or as a denormal near 0.
     if (!depthKnown(a, b) && d < 1e-9) d = 0;
     return d;
@@ -303,13 +344,7 @@ struct ExactChecker::Impl {
 
   static bool collideCallback(fcl::CollisionObjectd* o1, fcl::CollisionObjectd* o2, void* data) {
     auto* q = static_cast<CollideQuery*>(data);
-    fcl::CollisionRequestd request;
-    request.gjk_solver_type = fcl::GST_LIBCCD;
-    request.num_max_contacts = 1;
-    fcl::CollisionResultd result;
-    fcl::collide(o1, o2, request, result);
-    ++q->self->queries;
-    if (result.isCollision()) q->hit = true;
+    if (q->self->pairCollides(o1, o2)) q->hit = true;
     return q->hit;
   }
 
@@ -505,6 +540,7 @@ ExactResult ExactChecker::check(const Motion& motion, CheckMode mode, double mar
     throw std::invalid_argument("ExactChecker::check: expected a finite margin >= 0 m, got " + std::to_string(margin));
   const Path path = Path::make(*impl_->robot, motion, impl_->options.path);
   ExactResult r = check(path, mode, margin);
+  if (r.fcl_failures > 0) r.failure += "\n" + reproduction(motion, r.critical_s, r.failure.substr(0, r.failure.find('\n')));
   r.seconds = std::chrono::duration<double>(Clock::now() - start).count();
   return r;
 }
@@ -521,6 +557,8 @@ ExactResult ExactChecker::check(const Path& path, CheckMode mode, double margin)
   r.margin = margin;
   impl_->queries = 0;
   impl_->configurations = 0;
+  impl_->failures = 0;
+  impl_->first_failure.clear();
   switch (mode) {
     case CheckMode::Discrete: impl_->discrete(path, r); break;
     case CheckMode::Decision: impl_->decision(path, r); break;
@@ -528,6 +566,8 @@ ExactResult ExactChecker::check(const Path& path, CheckMode mode, double margin)
   }
   r.fcl_queries = impl_->queries;
   r.configurations = impl_->configurations;
+  r.fcl_failures = impl_->failures;
+  r.failure = impl_->first_failure;
   r.seconds = std::chrono::duration<double>(Clock::now() - start).count();
   return r;
 }

@@ -301,3 +301,40 @@ TEST(ExactChecker, ConvexSolidTestAndTheGrippersMeshesAreSolids) {
   open.triangles.pop_back();
   EXPECT_FALSE(isConvexSolid(open));
 }
+
+TEST(ExactChecker, FaceToFaceContactWhereFclOnceThrewIsAContact) {
+  // A configuration met in the bin-picking bench: the gripper palm (a 12-vertex convex block) lies
+  // face to face on a part's boss (a 64-vertex hull), and libccd's EPA threw there ("the origin is
+  // outside of the polytope"). The poses are FCL's own printout, to full precision; here the palm
+  // sits at a slider's link origin and the boss at the relative pose, which is not bit-identical,
+  // so the throw itself may not recur: what must hold is that the checker never lets an exception
+  // out, calls the pair a contact, and reports any failure with FCL's message.
+  const char* xml = R"(<robot name="palm_slider">
+    <link name="base"/>
+    <joint name="x" type="prismatic"><parent link="base"/><child link="palm"/>
+      <axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="0" velocity="1"/></joint>
+    <link name="palm"><collision name="palm"><geometry>
+      <mesh filename=")" SWEPT_ASSETS_DIR R"(/robots/kr6r900/meshes/gripper_palm.stl"/></geometry></collision></link>
+  </robot>)";
+  const RobotModel robot = RobotModel::fromUrdfString(xml, "/tmp", "palm_slider.urdf");
+  Eigen::Matrix4d boss_pose, palm_pose;
+  boss_pose << -0.92188919606360131276, 0.38745362326503907102, 0, 0.59062979850562646877,
+      -0.38745362326503907102, -0.92188919606360131276, 0, 0.044502976157642759603, 0, 0, 1, 0.24749999999999999778,
+      0, 0, 0, 1;
+  palm_pose << 0.99992988450703901293, 0.011841708902878446755, -2.2619946637111569321e-18, 0.57968472648548852177,
+      0.011841708902878491858, -0.99992988450703867986, -2.1906136973487950121e-17, 0.12326638901191074027,
+      -4.948564006166519543e-17, 3.2420983359067627939e-17, -1.000000000000000222, 0.30999999999985639043, 0, 0, 0, 1;
+  Scene s;
+  MeshObstacle boss;
+  boss.mesh = std::make_shared<const TriangleMesh>(convexHull(surfaceSamples(Cylinder{0.02, 0.025}, 0.004), "boss"));
+  boss.X_WM = Pose(palm_pose.inverse() * boss_pose);
+  s.meshes.push_back(boss);
+  ExactChecker checker(robot, s);
+  for (double dx : {1e-3, 1e-4, 1e-5, 1e-6}) {  // sliding along the touching faces
+    ExactResult r;
+    ASSERT_NO_THROW(r = checker.check(LinearMotion{vec({-dx}), vec({dx})}, CheckMode::Discrete, 0.005));
+    EXPECT_FALSE(r.free);
+    if (r.fcl_failures > 0) EXPECT_NE(r.failure.find("X_FS1"), std::string::npos) << r.failure;
+    EXPECT_LE(*r.clearance, 1e-6) << "palm face on the boss top: touching";
+  }
+}
