@@ -334,7 +334,9 @@ TEST(ExactChecker, FaceToFaceContactWhereFclOnceThrewIsAContact) {
     ExactResult r;
     ASSERT_NO_THROW(r = checker.check(LinearMotion{vec({-dx}), vec({dx})}, CheckMode::Discrete, 0.005));
     EXPECT_FALSE(r.free);
-    if (r.fcl_failures > 0) EXPECT_NE(r.failure.find("X_FS1"), std::string::npos) << r.failure;
+    if (r.fcl_failures > 0) {
+      EXPECT_NE(r.failure.find("X_FS1"), std::string::npos) << r.failure;
+    }
     EXPECT_LE(*r.clearance, 1e-6) << "palm face on the boss top: touching";
   }
 }
