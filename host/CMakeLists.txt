@@ -2,6 +2,9 @@
 add_library(swept_core
   src/geometry/shapes.cpp
   src/geometry/convex_hull.cpp
+  src/geometry/shape_sdf.cpp
+  src/geometry/swept_sdf.cpp
+  src/geometry/swept_surface.cpp
   src/robot/mesh_loader.cpp
   src/robot/urdf_loader.cpp
   src/robot/robot_model.cpp

@@ -14,3 +14,6 @@ swept_test(test_robot
   SOURCES unit/robot/test_urdf.cpp unit/robot/test_kinematics.cpp unit/robot/test_convex.cpp
   LIBS swept_core)
 swept_test(test_motion SOURCES unit/motion/test_path.cpp LIBS swept_core)
+swept_test(test_geometry
+  SOURCES unit/geometry/test_shape_sdf.cpp unit/geometry/test_swept_sdf.cpp unit/geometry/test_swept_surface.cpp
+  LIBS swept_core)

@@ -9,7 +9,7 @@ packages=(
   libfcl-dev libccd-dev liboctomap-dev
   libtbb-dev libdnnl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  libcli11-dev nlohmann-json3-dev libspdlog-dev libnanoflann-dev
+  libcli11-dev nlohmann-json3-dev libspdlog-dev libnanoflann-dev libstb-dev
   libvulkan-dev mesa-vulkan-drivers vulkan-tools glslang-tools spirv-tools
   cyclonedds-dev cyclonedds-tools
   python3-torch python3-numpy python3-matplotlib libopenblas0-pthread

@@ -1,0 +1,65 @@
+#pragma once
+// Exact signed distance from a point to one collision shape, expressed in the shape's frame G
+// (p_GQ). Positive outside, negative inside, metres (swept/conventions.hpp).
+//  - Box, Cylinder, Sphere: closed forms, exact to rounding.
+//  - TriangleMesh: MeshSdf, exact point-to-triangle distance found through an AABB tree; the sign
+//    comes from the angle-weighted pseudonormal of the closest feature (Baerentzen & Aanaes 2005),
+//    which is exact for closed, consistently oriented meshes.
+#include <memory>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "swept/geometry.hpp"
+
+namespace swept {
+
+double signedDistance(const Box& box, const Eigen::Vector3d& p_GQ);
+double signedDistance(const Cylinder& cylinder, const Eigen::Vector3d& p_GQ);
+double signedDistance(const Sphere& sphere, const Eigen::Vector3d& p_GQ);
+
+/// Closest point on triangle (a, b, c) to p (Ericson, Real-Time Collision Detection 5.1.5).
+/// `feature` tells where it lies: 0..2 vertex a, b, c; 3..5 edge ab, bc, ca; 6 the interior.
+Eigen::Vector3d closestPointOnTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                                       const Eigen::Vector3d& c, int* feature = nullptr);
+
+/// Signed distance to a closed triangle mesh. Immutable after construction; safe to share between
+/// threads. Hand-written rather than taken from a library: FCL reports no depth for meshes
+/// (PLATFORM.md) and libigl is not packaged in Debian 12.
+class MeshSdf {
+ public:
+  /// Throws std::invalid_argument when the mesh is not closed (every edge shared by exactly two
+  /// oppositely oriented triangles): the sign would be meaningless.
+  explicit MeshSdf(MeshPtr mesh);
+  ~MeshSdf();
+  MeshSdf(MeshSdf&&) noexcept;
+  MeshSdf& operator=(MeshSdf&&) noexcept;
+
+  double signedDistance(const Eigen::Vector3d& p_GQ) const;
+  /// Unsigned distance, stopping early: returns a value >= `upper` as soon as the distance is
+  /// known to be at least `upper` (for callers that only need to know "farther than").
+  double distance(const Eigen::Vector3d& p_GQ, double upper = 1e300) const;
+  const TriangleMesh& mesh() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// A shape made ready for repeated distance queries (a mesh gets its MeshSdf built once).
+class ShapeSdf {
+ public:
+  explicit ShapeSdf(const Shape& shape);
+  double signedDistance(const Eigen::Vector3d& p_GQ) const;
+  /// Centre (in G) and radius of a sphere holding the whole shape.
+  const Eigen::Vector3d& boundCenter() const { return bound_center_; }
+  double boundRadius() const { return bound_radius_; }
+
+ private:
+  Shape shape_;
+  std::shared_ptr<const MeshSdf> mesh_;
+  Eigen::Vector3d bound_center_ = Eigen::Vector3d::Zero();
+  double bound_radius_ = 0;
+};
+
+}  // namespace swept

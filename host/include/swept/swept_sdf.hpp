@@ -1,0 +1,86 @@
+#pragma once
+// SweptSdf: the ground-truth signed distance from a point p_WQ to the volume swept by a robot's
+// collision geometry along a Path, for s continuous in [0, 1]. Conventions: swept/conventions.hpp.
+//
+// What the value is. Let f(x) = min over s in [0,1] and over every collision element e of
+// sd_e(x, q(s)), the signed distance to element e posed at q(s).
+//  - Outside the swept volume f is the exact distance to it. The value returned, d, satisfies
+//    f <= d <= f + tolerance (d is a distance actually attained at some s, and the search stops
+//    only when no s left can be more than `tolerance` lower).
+//  - Inside, f = -(the largest depth of x in any single element at any s). The true depth in the
+//    swept volume (distance to its boundary) D satisfies D >= -f: the label is never deeper than
+//    the truth; it is exact wherever the element holding x deepest reaches the swept boundary
+//    nearest to x, which is the common case near the surface (tests/unit/geometry measure the gap).
+//    The same tolerance bounds d - f inside.
+//  - The sign is certain: a positive value is returned only once the search has proved f > 0.
+//
+// How (the bound). Along one knot interval of the path q moves linearly by dq, so a point of link
+// l moves at most delta_l = sum over joints j above l of |dq_j| * R_lj, where R_lj bounds the
+// distance of l's geometry from joint j's axis (|dq_j| alone for prismatic joints). Each element's
+// signed distance at fixed x is therefore Lipschitz in s with that constant. Per motion, link
+// poses are tabulated at sub-steps fine enough that delta per sub-step <= 2 * tolerance; per link a
+// tree of bounding spheres over the knot intervals culls what cannot beat the best value so far,
+// and inside an interval a Lipschitz (Piyavskii) bisection over the sub-steps refines the minimum.
+#include <memory>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "swept/motion.hpp"
+#include "swept/robot_model.hpp"
+
+namespace swept {
+
+class SweptSdf {
+ public:
+  /// `tolerance` (m, > 0): the outside error bound. Throws std::invalid_argument for a bad
+  /// tolerance, a robot without collision geometry in that variant, or an open mesh element.
+  explicit SweptSdf(const RobotModel& model, CollisionVariant variant = CollisionVariant::Detailed,
+                    double tolerance = 5e-4);
+  ~SweptSdf();
+  SweptSdf(SweptSdf&&) noexcept;
+  SweptSdf& operator=(SweptSdf&&) noexcept;
+
+  const RobotModel& model() const;
+  double tolerance() const;
+
+  /// One motion made ready for queries: poses tabulated, bounding spheres built. Queries are const
+  /// and thread-safe; the SweptSdf it came from must outlive it.
+  class Sweep {
+   public:
+    Sweep();
+    ~Sweep();
+    Sweep(Sweep&&) noexcept;
+    Sweep& operator=(Sweep&&) noexcept;
+
+    /// Signed distance (m) to the swept volume, within the SweptSdf's tolerance.
+    double distance(const Eigen::Vector3d& p_WQ) const;
+    /// As above with a coarser tolerance (>= the SweptSdf's; smaller values are raised to it):
+    /// faster where only a few millimetres matter (surface extraction, pictures).
+    double distance(const Eigen::Vector3d& p_WQ, double tolerance) const;
+    /// +1 when the distance is proved > radius, -1 when proved < -radius, else 0. Far cheaper
+    /// than distance(): it stops at the first evidence (used to skip empty space).
+    int classify(const Eigen::Vector3d& p_WQ, double radius) const;
+    /// A box holding the whole swept volume.
+    const Eigen::AlignedBox3d& bounds() const;
+    /// Number of tabulated sub-steps along the path.
+    int substeps() const;
+    bool empty() const;
+
+   private:
+    friend class SweptSdf;
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+  };
+
+  /// Tabulates `path` into `sweep`, reusing its memory. Throws std::invalid_argument when the
+  /// path's dof differs from the robot's.
+  void prepare(const Path& path, Sweep& sweep) const;
+  Sweep prepare(const Path& path) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace swept

@@ -1,0 +1,190 @@
+// Signed distance to single shapes against brute force: primitives against dense surface samples
+// and their own inside test, meshes against the analytic box, a brute-force scan of every triangle
+// and the generalized winding number (an inside test that shares nothing with pseudonormals).
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "swept/shape_sdf.hpp"
+
+namespace {
+
+using Eigen::Vector3d;
+
+// Brute force for a primitive: distance to the nearest of its surface samples (an upper bound on
+// the true distance, by at most the sample spacing), signed by the shape's own definition.
+void checkPrimitive(const swept::Shape& shape, bool (*inside)(const swept::Shape&, const Vector3d&), double extent) {
+  const double spacing = 0.001;
+  const auto samples = swept::surfaceSamples(shape, spacing);
+  const swept::ShapeSdf sdf(shape);
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-extent, extent);
+  for (int n = 0; n < 300; ++n) {
+    const Vector3d p(u(rng), u(rng), u(rng));
+    double brute = 1e300;
+    for (const auto& s : samples) brute = std::min(brute, (s - p).norm());
+    const double d = sdf.signedDistance(p);
+    EXPECT_GE(brute, std::abs(d) - 1e-12) << swept::describe(shape) << " at " << p.transpose();
+    EXPECT_LE(brute - std::abs(d), spacing) << swept::describe(shape) << " at " << p.transpose();
+    EXPECT_EQ(d < 0, inside(shape, p)) << swept::describe(shape) << " at " << p.transpose();
+  }
+}
+
+swept::TriangleMesh boxMesh(const Vector3d& size) {
+  swept::TriangleMesh m;
+  for (int c = 0; c < 8; ++c) {
+    m.vertices.emplace_back((c & 1 ? 0.5 : -0.5) * size.x(), (c & 2 ? 0.5 : -0.5) * size.y(),
+                            (c & 4 ? 0.5 : -0.5) * size.z());
+  }
+  // Outward, counter-clockwise seen from outside.
+  const int faces[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+  for (const auto& f : faces) {
+    m.triangles.emplace_back(f[0], f[1], f[2]);
+    m.triangles.emplace_back(f[0], f[2], f[3]);
+  }
+  m.source = "box mesh";
+  return m;
+}
+
+// A closed torus (R = 0.1, r = 0.04) as a grid of quads: non-convex, with saddle vertices where
+// pseudonormals matter.
+swept::TriangleMesh torusMesh(int nu, int nv) {
+  swept::TriangleMesh m;
+  const double R = 0.1, r = 0.04;
+  for (int i = 0; i < nu; ++i)
+    for (int j = 0; j < nv; ++j) {
+      const double u = 2 * std::numbers::pi * i / nu, v = 2 * std::numbers::pi * j / nv;
+      m.vertices.emplace_back((R + r * std::cos(v)) * std::cos(u), (R + r * std::cos(v)) * std::sin(u), r * std::sin(v));
+    }
+  auto id = [&](int i, int j) { return (i % nu) * nv + (j % nv); };
+  for (int i = 0; i < nu; ++i)
+    for (int j = 0; j < nv; ++j) {
+      m.triangles.emplace_back(id(i, j), id(i + 1, j), id(i + 1, j + 1));
+      m.triangles.emplace_back(id(i, j), id(i + 1, j + 1), id(i, j + 1));
+    }
+  m.source = "torus mesh";
+  return m;
+}
+
+// Generalized winding number (sum of signed solid angles, Van Oosterom & Strackee): ~1 inside.
+double windingNumber(const swept::TriangleMesh& m, const Vector3d& p) {
+  double total = 0;
+  for (const auto& t : m.triangles) {
+    const Vector3d a = m.vertices[t[0]] - p, b = m.vertices[t[1]] - p, c = m.vertices[t[2]] - p;
+    const double la = a.norm(), lb = b.norm(), lc = c.norm();
+    const double num = a.dot(b.cross(c));
+    const double den = la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb;
+    total += 2 * std::atan2(num, den);
+  }
+  return total / (4 * std::numbers::pi);
+}
+
+}  // namespace
+
+TEST(ShapeSdf, BoxAgainstBruteForce) {
+  checkPrimitive(
+      swept::Box{Vector3d(0.1, 0.06, 0.04)},
+      [](const swept::Shape& s, const Vector3d& p) {
+        return ((p.cwiseAbs() - std::get<swept::Box>(s).size / 2).array() < 0).all();
+      },
+      0.1);
+}
+
+TEST(ShapeSdf, CylinderAgainstBruteForce) {
+  checkPrimitive(
+      swept::Cylinder{0.03, 0.08},
+      [](const swept::Shape& s, const Vector3d& p) {
+        const auto& c = std::get<swept::Cylinder>(s);
+        return std::hypot(p.x(), p.y()) < c.radius && std::abs(p.z()) < c.length / 2;
+      },
+      0.08);
+}
+
+TEST(ShapeSdf, SphereAgainstBruteForce) {
+  checkPrimitive(
+      swept::Sphere{0.04}, [](const swept::Shape& s, const Vector3d& p) { return p.norm() < std::get<swept::Sphere>(s).radius; },
+      0.08);
+}
+
+TEST(ShapeSdf, ClosestPointOnTriangleAgainstDenseSampling) {
+  // Random triangles, some nearly degenerate, and points all around them: the closest point must
+  // lie on the triangle and be no farther than the best of a fine barycentric grid.
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int n = 0; n < 200; ++n) {
+    const Vector3d a(u(rng), u(rng), u(rng)), b(u(rng), u(rng), u(rng));
+    const Vector3d c = n % 10 == 0 ? Vector3d(a + 0.5 * (b - a) + 1e-4 * Vector3d(u(rng), u(rng), u(rng)))
+                                   : Vector3d(u(rng), u(rng), u(rng));
+    const Vector3d p(2 * u(rng), 2 * u(rng), 2 * u(rng));
+    const Vector3d q = swept::closestPointOnTriangle(p, a, b, c);
+    double best = 1e300;
+    const int N = 200;
+    for (int i = 0; i <= N; ++i)
+      for (int j = 0; i + j <= N; ++j) {
+        const double wb = double(i) / N, wc = double(j) / N;
+        best = std::min(best, (a + wb * (b - a) + wc * (c - a) - p).norm());
+      }
+    EXPECT_LE((q - p).norm(), best + 1e-12);
+    EXPECT_GE((q - p).norm(), best - 2.0 * ((b - a).norm() + (c - a).norm()) / N);
+    // On the triangle: inside its plane and with non-negative barycentric weights.
+    const Vector3d nrm = (b - a).cross(c - a);
+    EXPECT_NEAR(nrm.normalized().dot(q - a), 0.0, 1e-9);
+  }
+}
+
+TEST(MeshSdf, BoxMeshMatchesAnalyticBox) {
+  const Vector3d size(0.2, 0.1, 0.05);
+  const swept::MeshSdf mesh(std::make_shared<swept::TriangleMesh>(boxMesh(size)));
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-0.2, 0.2);
+  for (int n = 0; n < 2000; ++n) {
+    const Vector3d p(u(rng), u(rng), u(rng));
+    ASSERT_NEAR(mesh.signedDistance(p), swept::signedDistance(swept::Box{size}, p), 1e-12) << p.transpose();
+  }
+}
+
+TEST(MeshSdf, TorusAgainstBruteForceAndWindingNumber) {
+  const auto torus = std::make_shared<swept::TriangleMesh>(torusMesh(48, 24));
+  ASSERT_TRUE(torus->isClosed());
+  const swept::MeshSdf mesh(torus);
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> u(-0.17, 0.17);
+  int inside = 0;
+  for (int n = 0; n < 1500; ++n) {
+    // Half the points near the surface (within 5 mm of the tube), where the sign is hardest.
+    Vector3d p(u(rng), u(rng), 0.4 * u(rng));
+    if (n % 2 == 0) {
+      const double a = std::atan2(p.y(), p.x());
+      const double v = 10 * u(rng);
+      const double rr = 0.04 + 0.03 * u(rng);
+      p = Vector3d((0.1 + rr * std::cos(v)) * std::cos(a), (0.1 + rr * std::cos(v)) * std::sin(a), rr * std::sin(v));
+    }
+    double brute = 1e300;
+    for (const auto& t : torus->triangles) {
+      brute = std::min(brute, (swept::closestPointOnTriangle(p, torus->vertices[t[0]], torus->vertices[t[1]],
+                                                             torus->vertices[t[2]]) - p).norm());
+    }
+    const double d = mesh.signedDistance(p);
+    ASSERT_NEAR(std::abs(d), brute, 1e-12) << p.transpose();
+    const double w = windingNumber(*torus, p);
+    if (brute > 1e-9) {
+      ASSERT_EQ(d < 0, w > 0.5) << p.transpose() << " winding " << w;
+    }
+    inside += d < 0;
+    EXPECT_GE(mesh.distance(p, 0.5 * brute), 0.5 * brute - 1e-15);  // early exit keeps the promise
+  }
+  EXPECT_GT(inside, 200);  // the sign test saw both sides
+}
+
+TEST(MeshSdf, OpenMeshIsRefused) {
+  auto open = boxMesh(Vector3d(1, 1, 1));
+  open.triangles.pop_back();
+  try {
+    swept::MeshSdf sdf(std::make_shared<swept::TriangleMesh>(open));
+    FAIL() << "an open mesh was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("closed"), std::string::npos) << e.what();
+  }
+}

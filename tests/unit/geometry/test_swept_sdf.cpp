@@ -1,0 +1,220 @@
+// SweptSdf against an independent brute force: the path sampled at 20,000 steps, every element of
+// every link posed by forward kinematics and measured with the single-shape distance. The
+// reference is itself off by at most half the largest per-step displacement (measured here from
+// consecutive poses, not from SweptSdf's lever bound), so the checks are
+//   ref - step_error <= d <= ref + tolerance   and the sign of d is the sign of ref.
+// Motions: random KR6 linear motions (fixed seeds) plus a short spline; points: uniform in the
+// sweep's bounds and, like the dataset, near the surface of the posed links (3 mm Gaussian).
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "swept/kinematics.hpp"
+#include "swept/shape_sdf.hpp"
+#include "swept/swept_sdf.hpp"
+
+namespace {
+
+using Eigen::Vector3d;
+
+const swept::RobotModel& kr6() {
+  static const auto m = swept::RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf");
+  return m;
+}
+
+Eigen::VectorXd randomQ(const swept::RobotModel& m, std::mt19937_64& rng) {
+  Eigen::VectorXd q(m.dof());
+  for (int i = 0; i < m.dof(); ++i) {
+    q[i] = std::uniform_real_distribution<double>(m.samplingLower()[i], m.samplingUpper()[i])(rng);
+  }
+  return q;
+}
+
+struct Posed {
+  swept::ShapeSdf shape;
+  std::vector<swept::Pose> X_GW;  // per step
+  Vector3d center_G;
+  double radius;
+};
+
+class BruteForce {
+ public:
+  BruteForce(const swept::RobotModel& model, const swept::Path& path, int steps) {
+    swept::FkWorkspace ws(model);
+    for (int li = 0; li < static_cast<int>(model.links().size()); ++li) {
+      for (const auto& ce : model.collision(li, swept::CollisionVariant::Detailed)) {
+        swept::ShapeSdf s(ce.shape);
+        elements_.push_back({s, {}, s.boundCenter(), s.boundRadius()});
+        link_.push_back(li);
+        X_LG_.push_back(ce.X_LG);
+      }
+    }
+    for (auto& e : elements_) e.X_GW.reserve(steps + 1);
+    for (int i = 0; i <= steps; ++i) {
+      swept::forwardKinematics(model, ws, path.at(static_cast<double>(i) / steps));
+      for (size_t e = 0; e < elements_.size(); ++e) {
+        elements_[e].X_GW.push_back((ws.X_WL[link_[e]] * X_LG_[e]).inverse());
+      }
+    }
+    // Largest displacement of any point of any element between consecutive steps: centre motion
+    // plus rotation angle times the bounding radius.
+    for (const auto& e : elements_) {
+      for (int i = 0; i < steps; ++i) {
+        const swept::Pose A = e.X_GW[i].inverse(), B = e.X_GW[i + 1].inverse();
+        const double dc = (B * e.center_G - A * e.center_G).norm();
+        const double angle = Eigen::AngleAxisd(B.linear() * A.linear().transpose()).angle();
+        step_motion_ = std::max(step_motion_, dc + angle * e.radius);
+      }
+    }
+  }
+  double operator()(const Vector3d& p) const {
+    double best = 1e300;
+    for (const auto& e : elements_) {
+      for (const auto& X : e.X_GW) best = std::min(best, e.shape.signedDistance(X * p));
+    }
+    return best;
+  }
+  // The reference's own error bound (half the largest step).
+  double error() const { return 0.5 * step_motion_; }
+  std::vector<Posed> elements_;
+
+ private:
+  std::vector<int> link_;
+  std::vector<swept::Pose> X_LG_;
+  double step_motion_ = 0;
+};
+
+std::vector<Vector3d> testPoints(const BruteForce& brute, const Eigen::AlignedBox3d& box, std::mt19937_64& rng, int n) {
+  std::vector<Vector3d> points;
+  std::uniform_real_distribution<double> u(0, 1);
+  std::normal_distribution<double> g(0, 0.003);
+  for (int i = 0; i < n; ++i) {
+    if (i % 3 == 0) {
+      points.push_back(box.min() + box.sizes().cwiseProduct(Vector3d(u(rng), u(rng), u(rng))));
+      continue;
+    }
+    // Near the surface of one element at one step: a surface sample moved by a Gaussian.
+    const auto& e = brute.elements_[rng() % brute.elements_.size()];
+    const auto& X = e.X_GW[rng() % e.X_GW.size()];
+    Vector3d dir(g(rng), g(rng), g(rng));
+    dir.normalize();
+    // Walk from the centre outward to the shape's surface (bisection on the sign).
+    double lo = 0, hi = 2 * e.radius + 0.01;
+    for (int it = 0; it < 50; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (e.shape.signedDistance(e.center_G + mid * dir) < 0 ? lo : hi) = mid;
+    }
+    const Vector3d p_G = e.center_G + lo * dir + Vector3d(g(rng), g(rng), g(rng));
+    points.push_back(X.inverse() * p_G);
+  }
+  return points;
+}
+
+struct Stats {
+  int points = 0, inside = 0;
+  double worst_over = 0;
+};
+
+void compare(const swept::Path& path, uint64_t seed, int n_points, Stats& stats) {
+  const swept::SweptSdf sdf(kr6());
+  const auto sweep = sdf.prepare(path);
+  const BruteForce brute(kr6(), path, 20000);
+  std::mt19937_64 rng(seed);
+  for (const Vector3d& p : testPoints(brute, sweep.bounds(), rng, n_points)) {
+    const double d = sweep.distance(p);
+    const double ref = brute(p);
+    ++stats.points;
+    stats.inside += ref < 0;
+    EXPECT_LE(d, ref + sdf.tolerance() + 1e-12) << "p = " << p.transpose().format(Eigen::FullPrecision);
+    EXPECT_GE(d, ref - brute.error() - 1e-12) << "p = " << p.transpose().format(Eigen::FullPrecision);
+    stats.worst_over = std::max(stats.worst_over, d - ref);
+    // A positive value means SweptSdf proved the point outside, so the reference (which is never
+    // below the true minimum) must agree; a clearly negative reference must give a negative value.
+    if (d > 0) {
+      EXPECT_GT(ref, 0) << "p = " << p.transpose().format(Eigen::FullPrecision);
+    }
+    if (ref < -1e-8) {
+      EXPECT_LT(d, 0) << "p = " << p.transpose().format(Eigen::FullPrecision);
+    }
+    if (std::abs(ref) > brute.error()) {
+      EXPECT_EQ(d < 0, ref < 0);
+    }
+    // The points the sweep says are outside lie within its bounds' reach.
+    if (!sweep.bounds().contains(p)) {
+      EXPECT_GT(d, 0);
+    }
+  }
+}
+
+}  // namespace
+
+TEST(SweptSdf, LinearMotionsAgainstBruteForce) {
+  std::mt19937_64 rng(2024);
+  Stats stats;
+  for (int m = 0; m < 3; ++m) {
+    const swept::LinearMotion motion{randomQ(kr6(), rng), randomQ(kr6(), rng)};
+    compare(swept::Path::make(kr6(), motion), 100 + m, 120, stats);
+  }
+  std::printf("linear: %d points (%d inside), largest d - ref %.3g m\n", stats.points, stats.inside, stats.worst_over);
+  EXPECT_GT(stats.inside, 30);  // the sign was tested on both sides
+}
+
+TEST(SweptSdf, SplineMotionAgainstBruteForce) {
+  Eigen::VectorXd q0(6), q1(6);
+  // The spline of tests/unit/motion: known feasible, away from singularities.
+  q0 << 0.0, -1.2, 1.6, 0.0, 0.9, 0.0;
+  q1 << 0.4, -1.0, 1.3, 0.2, 0.8, 0.3;
+  Stats stats;
+  compare(swept::Path::make(kr6(), swept::SplineMotion{q0, q1}), 7, 150, stats);
+  EXPECT_GT(stats.inside, 20);
+}
+
+TEST(SweptSdf, StandingStillIsTheRobotItself) {
+  // q0 == q1: the sweep is the robot at one configuration, so the value equals the plain minimum
+  // over elements (exactly: every tabulated pose is the same).
+  std::mt19937_64 rng(4);
+  const Eigen::VectorXd q = randomQ(kr6(), rng);
+  const auto path = swept::Path::make(kr6(), swept::LinearMotion{q, q});
+  const swept::SweptSdf sdf(kr6());
+  const auto sweep = sdf.prepare(path);
+  const BruteForce brute(kr6(), path, 1);
+  EXPECT_EQ(brute.error(), 0.0);
+  std::uniform_real_distribution<double> u(0, 1);
+  const auto box = sweep.bounds();
+  for (int i = 0; i < 500; ++i) {
+    const Vector3d p = box.min() + box.sizes().cwiseProduct(Vector3d(u(rng), u(rng), u(rng)));
+    ASSERT_NEAR(sweep.distance(p), brute(p), 1e-12);
+  }
+}
+
+TEST(SweptSdf, InsideLabelIsNeverDeeperThanTheTruth) {
+  // The stated inside bound: a ball of radius -d around an inside point lies in the swept volume.
+  // Checked by brute force on points of the ball's surface (shrunk by the reference's error).
+  std::mt19937_64 rng(77);
+  const swept::LinearMotion motion{randomQ(kr6(), rng), randomQ(kr6(), rng)};
+  const auto path = swept::Path::make(kr6(), motion);
+  const swept::SweptSdf sdf(kr6());
+  const auto sweep = sdf.prepare(path);
+  const BruteForce brute(kr6(), path, 4000);
+  std::normal_distribution<double> g(0, 1);
+  int checked = 0;
+  for (const Vector3d& p : testPoints(brute, sweep.bounds(), rng, 300)) {
+    const double d = sweep.distance(p);
+    if (d > -0.005) continue;
+    const double radius = -d - brute.error() - 1e-6;
+    for (int k = 0; k < 20; ++k) {
+      const Vector3d dir = Vector3d(g(rng), g(rng), g(rng)).normalized();
+      ASSERT_LE(brute(p + radius * dir), 1e-12) << "p = " << p.transpose() << " d = " << d;
+    }
+    ++checked;
+  }
+  EXPECT_GT(checked, 10);
+}
+
+TEST(SweptSdf, BadInputIsRefused) {
+  EXPECT_THROW(swept::SweptSdf(kr6(), swept::CollisionVariant::Detailed, 0.0), std::invalid_argument);
+  EXPECT_THROW(swept::SweptSdf(kr6(), swept::CollisionVariant::Detailed, -1.0), std::invalid_argument);
+  const swept::SweptSdf::Sweep empty;
+  EXPECT_THROW((void)empty.distance(Vector3d::Zero()), std::invalid_argument);
+}

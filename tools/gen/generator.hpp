@@ -1,0 +1,86 @@
+#pragma once
+// swept-gen's engine: motions drawn and labelled as in the paper, section V-D, written as shards of
+// .npy columns with a JSON manifest (the format is documented in tools/gen/README.md).
+#include <cstdint>
+#include <functional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "swept/motion.hpp"
+#include "swept/robot_model.hpp"
+#include "swept/swept_sdf.hpp"
+
+namespace swept::gen {
+
+inline constexpr const char* kVersion = "0.1.0";
+
+struct SamplingOptions {
+  double box_density = 0.25;       ///< uniform points per dm^3 in the fixed box
+  double surface_density = 0.2;    ///< surface points per cm^2 of swept surface
+  int gaussian_per_surface = 2;    ///< Gaussian points per surface point
+  double gaussian_sigma = 0.003;   ///< m
+  int segment_per_surface = 1;     ///< points on the segment to another random surface point
+  double surface_cell = 0.02;      ///< marching-tetrahedra grid spacing for the surface mesh (m)
+  double surface_tolerance = 0.002;  ///< SDF tolerance for that grid (m)
+  double sdf_tolerance = 5e-4;     ///< label tolerance outside (m)
+  Eigen::AlignedBox3d box;         ///< the fixed box (m); empty = robotBox()
+  int max_redraws = 10000;         ///< per motion, for infeasible splines
+};
+
+struct GenOptions {
+  std::string robot;  ///< URDF path
+  MotionType motion = MotionType::Linear;
+  int64_t motions = 0;
+  uint64_t seed = 0;
+  std::string out;
+  int shard_motions = 100;
+  int threads = 0;  ///< 0 = every core
+  bool quiet = false;
+  SamplingOptions sampling;
+};
+
+/// A box holding every configuration of the robot: the element bounding spheres over 20,000
+/// configurations drawn uniformly in the joint limits (fixed seed), grown by 5 cm. Empirical: a
+/// pose farther out than the samples plus 5 cm would need joint combinations the draw missed.
+Eigen::AlignedBox3d robotBox(const RobotModel& model);
+
+/// One labelled motion.
+struct MotionSample {
+  Eigen::VectorXd q0, q1;
+  int redraws = 0;
+  int64_t uniform = 0, surface = 0, gaussian = 0, segment = 0;  ///< counts, in this order in points
+  double surface_area = 0;                                      ///< m^2 of the swept mesh
+  std::vector<float> points;                                    ///< 3 per point
+  std::vector<float> distance;
+};
+
+/// The random stream of motion `index` under `seed`: independent of threads and of other motions.
+std::mt19937_64 motionRng(uint64_t seed, int64_t index);
+/// Draws (q0, q1) for motion `index` (redrawing infeasible splines) and returns its path.
+Path drawMotion(const RobotModel& model, MotionType type, std::mt19937_64& rng, int max_redraws, Eigen::VectorXd& q0,
+                Eigen::VectorXd& q1, int& redraws);
+/// Draws, samples and labels motion `index`. `sweep` is scratch reused between calls.
+MotionSample generateMotion(const SweptSdf& sdf, MotionType type, const SamplingOptions& sampling, uint64_t seed,
+                            int64_t index, SweptSdf::Sweep& sweep);
+
+struct RunSummary {
+  int64_t motions = 0, points = 0, infeasible_redraws = 0;
+  int64_t motions_done_now = 0, points_done_now = 0;  ///< this run (resumed shards excluded)
+  double seconds = 0;
+  int threads = 0;
+};
+
+/// The whole job: validates options (std::invalid_argument), resumes complete shards, writes the
+/// rest and the manifest. Throws std::runtime_error for an unwritable output.
+RunSummary runGenerator(const GenOptions& options);
+
+/// The preview of one motion: its swept mesh (PLY, grid `cell`) and a PNG of the SDF on the
+/// horizontal plane z = slice_z (NaN: the middle of the sweep), zero level drawn in black.
+void writePreview(const GenOptions& options, int64_t index, double cell, double slice_z, const std::string& ply,
+                  const std::string& png);
+
+}  // namespace swept::gen

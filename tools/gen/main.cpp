@@ -1,0 +1,88 @@
+// swept-gen: the ground-truth dataset of section V-D of the paper. See tools/gen/README.md.
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <sstream>
+
+#include <CLI/CLI.hpp>
+
+#include "generator.hpp"
+
+namespace {
+
+Eigen::AlignedBox3d parseBox(const std::string& text) {
+  std::stringstream in(text);
+  double v[6];
+  char comma;
+  for (int i = 0; i < 6; ++i) {
+    if (!(in >> v[i]) || (i < 5 && !(in >> comma && comma == ','))) {
+      throw std::invalid_argument("--box: expected xmin,ymin,zmin,xmax,ymax,zmax in metres, got '" + text + "'");
+    }
+  }
+  return Eigen::AlignedBox3d(Eigen::Vector3d(v[0], v[1], v[2]), Eigen::Vector3d(v[3], v[4], v[5]));
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"swept-gen: swept-volume signed distance datasets (paper section V-D)"};
+  swept::gen::GenOptions o;
+  std::string motion = "linear", box;
+  int64_t preview = -1;
+  double preview_cell = 0.01, slice_z = NAN;
+  app.add_option("--robot", o.robot, "URDF of the robot")->required();
+  app.add_option("--motion", motion, "linear | spline")->check(CLI::IsMember({"linear", "spline"}));
+  app.add_option("--motions", o.motions, "number of motions N")->required();
+  app.add_option("--seed", o.seed, "random seed: motion i is drawn from (seed, i)")->required();
+  app.add_option("--out", o.out, "output folder (created; an interrupted run there is resumed)")->required();
+  app.add_option("--shard-motions", o.shard_motions, "motions per shard")->capture_default_str();
+  app.add_option("--threads", o.threads, "worker threads, 0 = every core")->capture_default_str();
+  app.add_option("--box-density", o.sampling.box_density, "uniform points per dm^3 in the fixed box")->capture_default_str();
+  app.add_option("--surface-density", o.sampling.surface_density, "surface points per cm^2")->capture_default_str();
+  app.add_option("--gaussian-per-surface", o.sampling.gaussian_per_surface, "Gaussian points per surface point")
+      ->capture_default_str();
+  app.add_option("--sigma", o.sampling.gaussian_sigma, "Gaussian sigma (m)")->capture_default_str();
+  app.add_option("--segment-per-surface", o.sampling.segment_per_surface,
+                 "points on the segment to another surface point, per surface point")
+      ->capture_default_str();
+  app.add_option("--surface-cell", o.sampling.surface_cell, "surface mesh grid spacing (m)")->capture_default_str();
+  app.add_option("--surface-tolerance", o.sampling.surface_tolerance, "SDF tolerance on that grid (m)")
+      ->capture_default_str();
+  app.add_option("--tolerance", o.sampling.sdf_tolerance, "label tolerance outside the volume (m)")->capture_default_str();
+  app.add_option("--max-redraws", o.sampling.max_redraws, "give up after this many infeasible splines in a row")
+      ->capture_default_str();
+  app.add_option("--box", box, "fixed box xmin,ymin,zmin,xmax,ymax,zmax (m); default: from the robot's reach");
+  app.add_option("--preview", preview, "also write motion K's swept mesh (PLY) and an SDF slice (PNG) into --out");
+  app.add_option("--preview-cell", preview_cell, "grid spacing of the preview mesh (m)")->capture_default_str();
+  app.add_option("--slice-z", slice_z, "height of the preview slice (m); default: the middle of the sweep");
+  app.add_flag("--quiet", o.quiet, "no progress line");
+  CLI11_PARSE(app, argc, argv);
+  try {
+    o.motion = swept::parseMotionType(motion);
+    if (!box.empty()) o.sampling.box = parseBox(box);
+    if (preview >= 0) {
+      if (!(preview_cell > 0)) throw std::invalid_argument("--preview-cell: expected > 0");
+      std::filesystem::create_directories(o.out);
+      const std::string stem = o.out + "/preview-" + std::to_string(preview);
+      swept::gen::writePreview(o, preview, preview_cell, slice_z, stem + ".ply", stem + ".png");
+      std::printf("swept-gen: preview of motion %lld: %s.ply, %s.png\n", static_cast<long long>(preview), stem.c_str(),
+                  stem.c_str());
+    }
+    const auto s = swept::gen::runGenerator(o);
+    const double t = s.seconds > 0 ? s.seconds : 1e-9;
+    std::printf("swept-gen: %lld motions, %lld points (%lld motions and %lld points made now, the rest resumed), "
+                "%lld infeasible redraws; %.1f s on %d threads: %.2f motions/s, %.0f labels/s\n",
+                static_cast<long long>(s.motions), static_cast<long long>(s.points),
+                static_cast<long long>(s.motions_done_now), static_cast<long long>(s.points_done_now),
+                static_cast<long long>(s.infeasible_redraws), s.seconds, s.threads, s.motions_done_now / t,
+                s.points_done_now / t);
+    return 0;
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "swept-gen: error: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "swept-gen: error: %s\n", e.what());
+    return 1;
+  }
+}
