@@ -17,7 +17,17 @@ using Eigen::Vector3d;
 // the true distance, by at most the sample spacing), signed by the shape's own definition.
 void checkPrimitive(const swept::Shape& shape, bool (*inside)(const swept::Shape&, const Vector3d&), double extent) {
   const double spacing = 0.001;
-  const auto samples = swept::surfaceSamples(shape, spacing);
+  auto samples = swept::surfaceSamples(shape, spacing);
+  if (const auto* c = std::get_if<swept::Cylinder>(&shape)) {
+    // surfaceSamples gives a cylinder's rim rings and cap centres only; fill the caps.
+    for (double r = spacing / 2; r < c->radius; r += spacing / 2) {
+      const int n = static_cast<int>(std::ceil(2 * std::numbers::pi * r / (spacing / 2)));
+      for (int k = 0; k < n; ++k) {
+        const double a = 2 * std::numbers::pi * k / n;
+        for (double z : {-c->length / 2, c->length / 2}) samples.emplace_back(r * std::cos(a), r * std::sin(a), z);
+      }
+    }
+  }
   const swept::ShapeSdf sdf(shape);
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> u(-extent, extent);

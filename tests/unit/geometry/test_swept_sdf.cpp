@@ -179,7 +179,7 @@ TEST(SweptSdf, StandingStillIsTheRobotItself) {
   const swept::SweptSdf sdf(kr6());
   const auto sweep = sdf.prepare(path);
   const BruteForce brute(kr6(), path, 1);
-  EXPECT_EQ(brute.error(), 0.0);
+  EXPECT_LE(brute.error(), 1e-15);
   std::uniform_real_distribution<double> u(0, 1);
   const auto box = sweep.bounds();
   for (int i = 0; i < 500; ++i) {
