@@ -17,3 +17,6 @@ swept_test(test_motion SOURCES unit/motion/test_path.cpp LIBS swept_core)
 swept_test(test_geometry
   SOURCES unit/geometry/test_shape_sdf.cpp unit/geometry/test_swept_sdf.cpp unit/geometry/test_swept_surface.cpp
   LIBS swept_core)
+swept_test(test_gen SOURCES unit/gen/test_gen.cpp LIBS swept_gen nlohmann_json::nlohmann_json)
+target_compile_definitions(test_gen PRIVATE SWEPT_GEN_BIN="$<TARGET_FILE:swept-gen>")
+add_dependencies(test_gen swept-gen)

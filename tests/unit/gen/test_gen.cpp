@@ -1,0 +1,212 @@
+// swept-gen: sampling densities on a known shape (a sphere that does not move: volume, area and
+// signed distance known in closed form), bytes independent of the thread count, resume producing
+// the same bytes, the .npy files readable by numpy, and clear errors for bad flags and outputs.
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <numbers>
+#include <sstream>
+
+#include <map>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "generator.hpp"
+#include "npy.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const char* kBallUrdf = R"(<?xml version="1.0"?>
+<robot name="ball">
+  <link name="base"><collision><origin xyz="0.1 0 0.3"/><geometry><sphere radius="0.2"/></geometry></collision></link>
+  <joint name="j" type="revolute"><parent link="base"/><child link="arm"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="0" velocity="1"/></joint>
+  <link name="arm"/>
+</robot>)";
+
+fs::path scratch(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("swept_test_gen_" + name);
+  fs::remove_all(p);
+  return p;
+}
+
+std::string readAll(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// Every file of a dataset folder (names and bytes), the resume bookkeeping included.
+std::map<std::string, std::string> snapshot(const fs::path& dir) {
+  std::map<std::string, std::string> files;
+  for (const auto& e : fs::recursive_directory_iterator(dir)) {
+    if (e.is_regular_file()) files[fs::relative(e.path(), dir).string()] = readAll(e.path());
+  }
+  return files;
+}
+
+// Small but real KR6 runs: densities cut so that a motion takes a fraction of a second.
+swept::gen::GenOptions smallKr6Run(const fs::path& out, int threads) {
+  swept::gen::GenOptions o;
+  o.robot = SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf";
+  o.motions = 5;
+  o.seed = 42;
+  o.out = out.string();
+  o.shard_motions = 2;
+  o.threads = threads;
+  o.quiet = true;
+  o.sampling.box_density = 0.02;
+  o.sampling.surface_density = 0.01;
+  o.sampling.surface_cell = 0.04;
+  o.sampling.surface_tolerance = 0.004;
+  return o;
+}
+
+struct Run {
+  int status;
+  std::string output;
+};
+
+Run runBinary(const std::string& args) {
+  const std::string cmd = std::string(SWEPT_GEN_BIN) + " " + args + " 2>&1";
+  FILE* pipe = popen(cmd.c_str(), "r");
+  std::string out;
+  std::array<char, 512> buf;
+  while (fgets(buf.data(), buf.size(), pipe)) out += buf.data();
+  const int status = pclose(pipe);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+}  // namespace
+
+TEST(SweptGen, DensitiesOnASphere) {
+  const fs::path dir = scratch("ball");
+  fs::create_directories(dir);
+  const std::string urdf = (dir / "ball.urdf").string();
+  std::ofstream(urdf) << kBallUrdf;
+  const auto model = swept::RobotModel::fromUrdfFile(urdf);
+  const swept::SweptSdf sdf(model);
+  swept::gen::SamplingOptions s;  // the paper's densities
+  s.box = Eigen::AlignedBox3d(Eigen::Vector3d(-0.5, -0.5, -0.2), Eigen::Vector3d(0.5, 0.5, 0.8));  // 1000 dm^3
+  swept::SweptSdf::Sweep sweep;
+  const auto m = swept::gen::generateMotion(sdf, swept::MotionType::Linear, s, 3, 0, sweep);
+  EXPECT_EQ(m.uniform, 250);  // 0.25 per dm^3
+  const double area_cm2 = 4 * std::numbers::pi * 20.0 * 20.0;
+  EXPECT_NEAR(m.surface / (0.2 * area_cm2), 1.0, 0.10) << m.surface << " surface points";
+  EXPECT_EQ(m.gaussian, 2 * m.surface);
+  EXPECT_EQ(m.segment, m.surface);
+  ASSERT_EQ(static_cast<int64_t>(m.distance.size()), m.uniform + m.surface + m.gaussian + m.segment);
+  const Eigen::Vector3d centre(0.1, 0, 0.3);
+  auto point = [&](int64_t i) { return Eigen::Vector3d(m.points[3 * i], m.points[3 * i + 1], m.points[3 * i + 2]); };
+  // Labels: the sphere's signed distance, to float precision, for every point.
+  for (int64_t i = 0; i < static_cast<int64_t>(m.distance.size()); ++i) {
+    ASSERT_NEAR(m.distance[i], (point(i) - centre).norm() - 0.2, 2e-6) << i;
+  }
+  // Uniform points fill the box; surface points sit on the mesh (within the grid's error);
+  // Gaussian points spread with sigma per axis; segment points lie inside the (convex) sphere.
+  double spread = 0;
+  for (int64_t i = 0; i < m.surface; ++i) {
+    const int64_t si = m.uniform + i;
+    EXPECT_LT(std::abs(m.distance[si]), 0.002);
+    for (int g = 0; g < 2; ++g) spread += (point(m.uniform + m.surface + 2 * i + g) - point(si)).squaredNorm();
+    EXPECT_LT(m.distance[m.uniform + m.surface + m.gaussian + i], 0.002);
+  }
+  EXPECT_NEAR(std::sqrt(spread / (3.0 * m.gaussian)), 0.003, 0.0003);
+  fs::remove_all(dir);
+}
+
+TEST(SweptGen, SameBytesWhateverTheThreadCountAndOnResume) {
+  const fs::path one = scratch("t1"), two = scratch("t2");
+  const auto s1 = swept::gen::runGenerator(smallKr6Run(one, 1));
+  const auto s2 = swept::gen::runGenerator(smallKr6Run(two, 2));
+  EXPECT_EQ(s1.points, s2.points);
+  const auto a = snapshot(one), b = snapshot(two);
+  // 5 motions split 3/1/1; shards of 2: train [0,1] [2], val [3], test [4]; 6 files each.
+  EXPECT_EQ(a.size(), 2 + 4 * 6u) << "manifest, run record and 4 shards";
+  EXPECT_TRUE(a == b) << "thread count changed the bytes";
+
+  // Interrupt: drop a shard and the manifest, leave a half-written temporary shard behind.
+  fs::remove_all(two / "shard-00001");
+  fs::remove(two / "manifest.json");
+  fs::create_directories(two / ".tmp-shard-00001");
+  std::ofstream(two / ".tmp-shard-00001" / "points.npy") << "partial";
+  const auto resumed = swept::gen::runGenerator(smallKr6Run(two, 2));
+  EXPECT_EQ(resumed.motions_done_now, 1);  // only the missing shard's motion
+  EXPECT_TRUE(snapshot(two) == a) << "resume changed the bytes";
+
+  // Another seed in the same folder is refused instead of mixing datasets.
+  auto other = smallKr6Run(two, 2);
+  other.seed = 43;
+  EXPECT_THROW(swept::gen::runGenerator(other), std::invalid_argument);
+
+  // The manifest and the columns agree, in the fixed format.
+  std::ifstream in(one / "manifest.json");
+  const auto manifest = nlohmann::json::parse(in);
+  EXPECT_EQ(manifest["format"], "swept-dataset");
+  EXPECT_EQ(manifest["version"], 1);
+  EXPECT_EQ(manifest["motions"], 5);
+  int64_t points = 0;
+  for (const auto& shard : manifest["shards"]) {
+    const std::string name = shard["name"];
+    const auto h = swept::gen::readNpyHeader((one / name / "points.npy").string());
+    EXPECT_EQ(h.descr, "<f4");
+    ASSERT_EQ(h.shape.size(), 2u);
+    EXPECT_EQ(h.shape[0], shard["points"].get<int64_t>());
+    EXPECT_EQ(h.shape[1], 3);
+    EXPECT_EQ(swept::gen::readNpyHeader((one / name / "motions.npy").string()).shape,
+              (std::vector<int64_t>{shard["motions"].get<int64_t>(), 12}));
+    EXPECT_EQ(swept::gen::readNpyHeader((one / name / "motion_id.npy").string()).descr, "<i8");
+    points += shard["points"].get<int64_t>();
+  }
+  EXPECT_EQ(manifest["points"], points);
+  EXPECT_EQ(manifest["shards"][0]["split"], "train");
+  EXPECT_EQ(manifest["shards"][2]["split"], "val");
+  EXPECT_EQ(manifest["shards"][3]["split"], "test");
+
+  // numpy reads the columns as they are meant (when the training Python is on this machine).
+  if (fs::exists("/usr/bin/python3")) {
+    const std::string script = "import numpy as n; d='" + (one / "shard-00000").string() +
+                               "'; p=n.load(d+'/points.npy'); s=n.load(d+'/distance.npy'); m=n.load(d+'/motion.npy'); "
+                               "q=n.load(d+'/motions.npy'); i=n.load(d+'/motion_id.npy'); "
+                               "assert p.dtype==n.float32 and p.shape==(len(s),3) and s.dtype==n.float32; "
+                               "assert m.dtype==n.int32 and m.max()==len(q)-1 and q.shape[1]==12; "
+                               "assert i.dtype==n.int64 and list(i)==[0,1]";
+    EXPECT_EQ(std::system(("/usr/bin/python3 -c \"" + script + "\"").c_str()), 0);
+  }
+  fs::remove_all(one);
+  fs::remove_all(two);
+}
+
+TEST(SweptGen, BadFlagsAndOutputsGetClearErrors) {
+  const std::string robot = std::string("--robot ") + SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf";
+  const std::string out = scratch("flags").string();
+  auto r = runBinary(robot + " --motion circle --motions 1 --seed 1 --out " + out);
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("--motion"), std::string::npos) << r.output;
+  r = runBinary(robot + " --motions -1 --seed 1 --out " + out);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("--motions: expected a count >= 0, got -1"), std::string::npos) << r.output;
+  r = runBinary(robot + " --motions 1 --seed 1 --sigma 0 --out " + out);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("--sigma: expected a value > 0"), std::string::npos) << r.output;
+  r = runBinary(robot + " --motions 1 --seed 1 --box 1,2,3 --out " + out);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("--box: expected xmin,ymin,zmin,xmax,ymax,zmax"), std::string::npos) << r.output;
+  r = runBinary("--motions 1 --seed 1 --out " + out);
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("--robot"), std::string::npos) << r.output;
+  r = runBinary(robot + " --motions 1 --seed 1 --out /proc/swept-gen-cannot-write-here");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.output.find("cannot create the output folder '/proc/swept-gen-cannot-write-here'"), std::string::npos)
+      << r.output;
+  r = runBinary("--robot /nonexistent.urdf --motions 1 --seed 1 --out " + out);
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("/nonexistent.urdf"), std::string::npos) << r.output;
+  fs::remove_all(out);
+}
