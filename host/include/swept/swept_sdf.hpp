@@ -6,21 +6,27 @@
 // sd_e(x, q(s)), the signed distance to element e posed at q(s).
 //  - Outside the swept volume f is the exact distance to it. The value returned, d, satisfies
 //    f <= d <= f + tolerance (d is a distance actually attained at some s, and the search stops
-//    only when no s left can be more than `tolerance` lower).
+//    only when no s left can be more than `tolerance` lower), up to the float rounding of the
+//    pose table (below 1 um).
 //  - Inside, f = -(the largest depth of x in any single element at any s). The true depth in the
 //    swept volume (distance to its boundary) D satisfies D >= -f: the label is never deeper than
 //    the truth; it is exact wherever the element holding x deepest reaches the swept boundary
 //    nearest to x, which is the common case near the surface (tests/unit/geometry measure the gap).
 //    The same tolerance bounds d - f inside.
-//  - The sign is certain: a positive value is returned only once the search has proved f > 0.
+//  - The sign: wherever |f| > tolerance it follows from the bound. Within tolerance outside, a
+//    golden-section search in continuous s (forward kinematics on the spot) around the best
+//    sample settles it; tests compare it with a 20,000-step brute force at 100% agreement.
 //
 // How (the bound). Along one knot interval of the path q moves linearly by dq, so a point of link
 // l moves at most delta_l = sum over joints j above l of |dq_j| * R_lj, where R_lj bounds the
 // distance of l's geometry from joint j's axis (|dq_j| alone for prismatic joints). Each element's
 // signed distance at fixed x is therefore Lipschitz in s with that constant. Per motion, link
-// poses are tabulated at sub-steps fine enough that delta per sub-step <= 2 * tolerance; per link a
-// tree of bounding spheres over the knot intervals culls what cannot beat the best value so far,
-// and inside an interval a Lipschitz (Piyavskii) bisection over the sub-steps refines the minimum.
+// poses are tabulated at sub-steps fine enough that delta per sub-step <= 2 * tolerance (R_lj
+// pose-free: the chain's offsets summed); per sub-step the bound is then tightened with R_lj
+// measured at the tabulated pose (the link capsule's distance from the axis, plus the sub-step's
+// own bound). Per link, a tree of bounding spheres over chunks of 128 sub-steps, with capsule
+// leaves, culls what cannot beat the best value so far; inside a chunk a Lipschitz (Piyavskii)
+// bisection over the sub-steps refines the minimum until no span can be tolerance lower.
 #include <memory>
 
 #include <Eigen/Core>

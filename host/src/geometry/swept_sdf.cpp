@@ -31,7 +31,16 @@ struct Element {
   Eigen::Vector3d param = Eigen::Vector3d::Zero();  // box: half sizes; cylinder: (r, half length); sphere: (r)
   std::shared_ptr<const MeshSdf> mesh;
   Pose X_LG = Pose::Identity();
+  Eigen::Matrix<double, 3, 4> X_GL = Eigen::Matrix<double, 3, 4>::Zero();  // link frame -> element frame
   int link = -1;
+};
+
+// World -> link frame at one sample, in float and padded to one cache line: the pose table is
+// the hot data of every query and must stay small (float rounding is ~0.1 um at 1 m).
+struct alignas(64) LinkPoseF {
+  float r[9];  // row-major rotation R_LW
+  float t[3];  // p_L = R_LW p_W + t
+  float pad[4];
 };
 
 // A link that carries geometry, with what its motion bound needs.
@@ -45,6 +54,13 @@ struct GeoLink {
   Eigen::Vector3d a_L = Eigen::Vector3d::Zero(), b_L = Eigen::Vector3d::Zero();
   double rho = 0;
   std::vector<std::pair<int, double>> levers;  // (configuration index, lever arm R_lj in m, 1 for prismatic)
+  struct Axis {
+    int q_index;
+    int frame;  // the joint's child link: its frame is the joint frame
+    Eigen::Vector3d axis;
+    bool prismatic;
+  };
+  std::vector<Axis> axes;  // the same joints, for the lever arms measured at each pose
 };
 
 inline double elementDistance(const Element& e, const Eigen::Vector3d& p_GQ) {
@@ -109,7 +125,7 @@ struct SweptSdf::Sweep::Impl {
   int chunks = 0;                         // tree leaves per link: runs of kChunk sub-steps
   int P = 1;                              // power of two >= chunks
   std::vector<double> sample_s;           // path parameter of every sample
-  std::vector<Transform34> X_GW;          // elements x samples: world -> element frame
+  std::vector<LinkPoseF> X_LW;            // links x samples: world -> link frame
   // L x S1: motion bound summed from sample 0 (m): no point of link l moves more than
   // reach[l][b] - reach[l][a] between samples a and b.
   std::vector<double> reach;
@@ -127,10 +143,14 @@ struct SweptSdf::Sweep::Impl {
     STAT(g_link_evals);
     const GeoLink& gl = sdf->links[slot];
     double best = std::numeric_limits<double>::infinity();
+    const LinkPoseF& X = X_LW[static_cast<size_t>(slot) * S1 + sample];
+    const float x = static_cast<float>(p.x()), y = static_cast<float>(p.y()), z = static_cast<float>(p.z());
+    const Eigen::Vector3d p_L(X.r[0] * x + X.r[1] * y + X.r[2] * z + X.t[0], X.r[3] * x + X.r[4] * y + X.r[5] * z + X.t[1],
+                              X.r[6] * x + X.r[7] * y + X.r[8] * z + X.t[2]);
     for (int e = gl.first_element; e < gl.first_element + gl.element_count; ++e) {
-      const Transform34& M = X_GW[static_cast<size_t>(e) * S1 + sample];
-      const Eigen::Vector3d p_G = M.leftCols<3>() * p + M.col(3);
-      best = std::min(best, elementDistance(sdf->elements[e], p_G));
+      const Element& el = sdf->elements[e];
+      const Eigen::Vector3d p_G = el.X_GL.leftCols<3>() * p_L + el.X_GL.col(3);
+      best = std::min(best, elementDistance(el, p_G));
     }
     return best;
   }
@@ -349,6 +369,7 @@ SweptSdf::SweptSdf(const RobotModel& model, CollisionVariant variant, double tol
       Element e;
       e.link = li;
       e.X_LG = ce.X_LG;
+      e.X_GL = inverseOf(ce.X_LG);
       if (const auto* box = std::get_if<Box>(&ce.shape)) {
         e.kind = Kind::Box;
         e.param = box->size / 2;
@@ -410,7 +431,10 @@ SweptSdf::SweptSdf(const RobotModel& model, CollisionVariant variant, double tol
     double reach = gl.center_L.norm() + gl.radius;
     for (int cur = li; links[cur].parent_joint >= 0;) {
       const Joint& j = model.joints()[links[cur].parent_joint];
-      if (j.q_index >= 0) gl.levers.emplace_back(j.q_index, j.type == JointType::Prismatic ? 1.0 : reach);
+      if (j.q_index >= 0) {
+        gl.levers.emplace_back(j.q_index, j.type == JointType::Prismatic ? 1.0 : reach);
+        gl.axes.push_back({j.q_index, cur, j.axis, j.type == JointType::Prismatic});
+      }
       reach += j.X_PJ.translation().norm();
       if (j.type == JointType::Prismatic) reach += std::max(std::abs(j.lower), std::abs(j.upper));
       cur = j.parent;
@@ -476,7 +500,7 @@ void SweptSdf::prepare(const Path& path, Sweep& sweep) const {
   const int K = path.steps();
   w.E = static_cast<int>(impl_->elements.size());
   w.L = static_cast<int>(impl_->links.size());
-  const int L = w.L, E = w.E;
+  const int L = w.L;
   const double tol = impl_->tolerance;
 
   // Sub-steps per knot interval, so that no point moves more than 2 tol in one: the bisection
@@ -498,7 +522,7 @@ void SweptSdf::prepare(const Path& path, Sweep& sweep) const {
   const int S1 = first[K] + 1;
   w.S1 = S1;
   w.sample_s.resize(S1);
-  w.X_GW.resize(static_cast<size_t>(S1) * E);
+  w.X_LW.resize(static_cast<size_t>(S1) * L);
   w.reach.assign(static_cast<size_t>(L) * S1, 0.0);
   std::vector<Eigen::Vector3d> ends_a(static_cast<size_t>(L) * S1), ends_b(static_cast<size_t>(L) * S1);
   if (!w.ws) w.ws.emplace(model);
@@ -516,19 +540,39 @@ void SweptSdf::prepare(const Path& path, Sweep& sweep) const {
         w.sample_s[sample] = w.knot_s[K];
       }
       forwardKinematics(model, *w.ws, q);
-      for (int e = 0; e < E; ++e) {
-        const Element& el = impl_->elements[e];
-        w.X_GW[static_cast<size_t>(e) * S1 + sample] = inverseOf(w.ws->X_WL[el.link] * el.X_LG);
+      for (int l = 0; l < L; ++l) {
+        const Transform34 M = inverseOf(w.ws->X_WL[impl_->links[l].link]);
+        LinkPoseF& X = w.X_LW[static_cast<size_t>(l) * S1 + sample];
+        for (int r = 0; r < 3; ++r) {
+          for (int c = 0; c < 3; ++c) X.r[3 * r + c] = static_cast<float>(M(r, c));
+          X.t[r] = static_cast<float>(M(r, 3));
+        }
       }
       for (int l = 0; l < L; ++l) {
         const GeoLink& gl = impl_->links[l];
         const size_t at = static_cast<size_t>(l) * S1 + sample;
         ends_a[at] = w.ws->X_WL[gl.link] * gl.a_L;
         ends_b[at] = w.ws->X_WL[gl.link] * gl.b_L;
-        if (sample > 0) {
-          const int kk = k < K ? k : K - 1;
-          const int prev_k = i > 0 ? kk : k - 1;  // the sub-step ending here belongs to interval prev_k
-          w.reach[at] = w.reach[at - 1] + delta[static_cast<size_t>(l) * K + prev_k] / substeps[prev_k];
+        if (k < K) {
+          // The motion bound of the coming sub-step, with lever arms measured at this pose: the
+          // capsule's distance from joint j's axis (largest at an end, distance to a line being
+          // convex), grown by the link's whole sub-step bound, which covers how far that distance
+          // can change before the next sample. Never above the pose-free bound.
+          const double global = delta[static_cast<size_t>(l) * K + k] / n;
+          double tight = 0;
+          for (const auto& ax : gl.axes) {
+            const double dq = std::abs(w.knots(ax.q_index, k + 1) - w.knots(ax.q_index, k)) / n;
+            if (ax.prismatic) {
+              tight += dq;
+              continue;
+            }
+            const Pose& X_WJ = w.ws->X_WL[ax.frame];
+            const Eigen::Vector3d o = X_WJ.translation(), u = X_WJ.linear() * ax.axis;
+            auto lineDistance = [&](const Eigen::Vector3d& x) { return (x - o - (x - o).dot(u) * u).norm(); };
+            const double arm = std::max(lineDistance(ends_a[at]), lineDistance(ends_b[at])) + gl.rho + global;
+            tight += dq * arm;
+          }
+          w.reach[at + 1] = w.reach[at] + std::min(tight, global);
         }
       }
     }

@@ -126,8 +126,9 @@ void compare(const swept::Path& path, uint64_t seed, int n_points, Stats& stats)
     const double ref = brute(p);
     ++stats.points;
     stats.inside += ref < 0;
-    EXPECT_LE(d, ref + sdf.tolerance() + 1e-12) << "p = " << p.transpose().format(Eigen::FullPrecision);
-    EXPECT_GE(d, ref - brute.error() - 1e-12) << "p = " << p.transpose().format(Eigen::FullPrecision);
+    // 1e-6: the float rounding of SweptSdf's pose table.
+    EXPECT_LE(d, ref + sdf.tolerance() + 1e-6) << "p = " << p.transpose().format(Eigen::FullPrecision);
+    EXPECT_GE(d, ref - brute.error() - 1e-6) << "p = " << p.transpose().format(Eigen::FullPrecision);
     stats.worst_over = std::max(stats.worst_over, d - ref);
     // A positive value means SweptSdf proved the point outside, so the reference (which is never
     // below the true minimum) must agree; a clearly negative reference must give a negative value.
@@ -172,7 +173,7 @@ TEST(SweptSdf, SplineMotionAgainstBruteForce) {
 
 TEST(SweptSdf, StandingStillIsTheRobotItself) {
   // q0 == q1: the sweep is the robot at one configuration, so the value equals the plain minimum
-  // over elements (exactly: every tabulated pose is the same).
+  // over elements (to the float rounding of the pose table: every tabulated pose is the same).
   std::mt19937_64 rng(4);
   const Eigen::VectorXd q = randomQ(kr6(), rng);
   const auto path = swept::Path::make(kr6(), swept::LinearMotion{q, q});
@@ -184,7 +185,7 @@ TEST(SweptSdf, StandingStillIsTheRobotItself) {
   const auto box = sweep.bounds();
   for (int i = 0; i < 500; ++i) {
     const Vector3d p = box.min() + box.sizes().cwiseProduct(Vector3d(u(rng), u(rng), u(rng)));
-    ASSERT_NEAR(sweep.distance(p), brute(p), 1e-12);
+    ASSERT_NEAR(sweep.distance(p), brute(p), 1e-6);  // the pose table is float: ~0.1 um at 1 m
   }
 }
 

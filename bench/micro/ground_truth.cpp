@@ -1,0 +1,79 @@
+// Ground-truth labelling throughput. Why it exists: swept-gen must label >= 45,000 points/s
+// (10 KR6 LINEAR motions/s) on the 2-core machine; these benches say where the time goes.
+//  - BM_GenerateMotion: one whole motion as swept-gen makes it (draw, sweep, surface mesh,
+//    sampling at the paper's densities, labels); counters labels/s and motions/s; Threads(2) is
+//    the generator's setting on this machine.
+//  - BM_SweptSdfQuery: one label, for points drawn like the dataset's (uniform in the robot box,
+//    on the swept surface, Gaussian around it).
+//  - BM_SweptSurface: the surface mesh alone at the generator's default grid.
+#include <random>
+
+#include <benchmark/benchmark.h>
+
+#include "generator.hpp"
+#include "swept/swept_surface.hpp"
+
+namespace {
+
+const swept::RobotModel& kr6() {
+  static const swept::RobotModel model =
+      swept::RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf");
+  return model;
+}
+
+const swept::SweptSdf& kr6Sdf() {
+  static const swept::SweptSdf sdf(kr6());
+  return sdf;
+}
+
+swept::gen::SamplingOptions paperSampling() {
+  static const Eigen::AlignedBox3d box = swept::gen::robotBox(kr6());
+  swept::gen::SamplingOptions s;
+  s.box = box;
+  return s;
+}
+
+void BM_GenerateMotion(benchmark::State& state) {
+  const auto sampling = paperSampling();
+  swept::SweptSdf::Sweep sweep;
+  int64_t index = 1000 * state.thread_index();
+  int64_t labels = 0;
+  for (auto _ : state) {
+    const auto m = swept::gen::generateMotion(kr6Sdf(), swept::MotionType::Linear, sampling, 7, index++, sweep);
+    labels += static_cast<int64_t>(m.distance.size());
+  }
+  state.counters["labels/s"] = benchmark::Counter(static_cast<double>(labels), benchmark::Counter::kIsRate);
+  state.counters["motions/s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["labels/motion"] = static_cast<double>(labels) / static_cast<double>(state.iterations());
+}
+BENCHMARK(BM_GenerateMotion)->Unit(benchmark::kMillisecond)->Threads(1)->Threads(2)->UseRealTime()->MinTime(5.0);
+
+void BM_SweptSdfQuery(benchmark::State& state) {
+  // One motion's dataset points (all kinds, in their natural proportions), labelled in a loop.
+  const auto sampling = paperSampling();
+  swept::SweptSdf::Sweep sweep;
+  const auto m = swept::gen::generateMotion(kr6Sdf(), swept::MotionType::Linear, sampling, 7, 3, sweep);
+  size_t i = 0;
+  const size_t n = m.distance.size();
+  for (auto _ : state) {
+    const Eigen::Vector3d p(m.points[3 * i], m.points[3 * i + 1], m.points[3 * i + 2]);
+    benchmark::DoNotOptimize(sweep.distance(p));
+    i = (i + 1) % n;
+  }
+  state.counters["labels/s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_SweptSdfQuery)->Unit(benchmark::kMicrosecond);
+
+void BM_SweptSurface(benchmark::State& state) {
+  Eigen::VectorXd q0(6), q1(6);
+  q0 << -0.8, -1.4, 1.8, 0.5, 0.9, -1.0;
+  q1 << 0.6, -0.9, 1.2, -0.4, -0.6, 1.5;
+  const auto sweep = kr6Sdf().prepare(swept::Path::make(kr6(), swept::LinearMotion{q0, q1}));
+  const swept::gen::SamplingOptions s;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(swept::sweptSurface(sweep, {.cell = s.surface_cell, .tolerance = s.surface_tolerance}));
+  }
+}
+BENCHMARK(BM_SweptSurface)->Unit(benchmark::kMillisecond);
+
+}  // namespace
