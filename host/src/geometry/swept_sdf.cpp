@@ -507,12 +507,30 @@ void SweptSdf::prepare(const Path& path, Sweep& sweep) const {
   // then ends within tol. delta[l][k]: the bound for link l over knot interval k.
   std::vector<double> delta(static_cast<size_t>(L) * K);
   std::vector<int> substeps(K), first(K + 1, 0);
+  if (!w.ws) w.ws.emplace(model);
   for (int k = 0; k < K; ++k) {
     const Eigen::VectorXd dq = w.knots.col(k + 1) - w.knots.col(k);
+    forwardKinematics(model, *w.ws, w.knots.col(k));
     double worst = 0;
     for (int l = 0; l < L; ++l) {
-      double d = 0;
-      for (const auto& [qi, lever] : impl_->links[l].levers) d += std::abs(dq[qi]) * lever;
+      const GeoLink& gl = impl_->links[l];
+      double global = 0;
+      for (const auto& [qi, lever] : gl.levers) global += std::abs(dq[qi]) * lever;
+      // Tightened with the lever arms at the knot's pose: an arm can grow by at most the link's
+      // own motion bound over the interval (relative motion below the joint is part of it).
+      const Eigen::Vector3d a = w.ws->X_WL[gl.link] * gl.a_L, b = w.ws->X_WL[gl.link] * gl.b_L;
+      double tight = 0;
+      for (const auto& ax : gl.axes) {
+        if (ax.prismatic) {
+          tight += std::abs(dq[ax.q_index]);
+          continue;
+        }
+        const Pose& X_WJ = w.ws->X_WL[ax.frame];
+        const Eigen::Vector3d o = X_WJ.translation(), u = X_WJ.linear() * ax.axis;
+        auto lineDistance = [&](const Eigen::Vector3d& x) { return (x - o - (x - o).dot(u) * u).norm(); };
+        tight += std::abs(dq[ax.q_index]) * (std::max(lineDistance(a), lineDistance(b)) + gl.rho + global);
+      }
+      const double d = std::min(global, tight);
       delta[static_cast<size_t>(l) * K + k] = d;
       worst = std::max(worst, d);
     }
@@ -525,7 +543,6 @@ void SweptSdf::prepare(const Path& path, Sweep& sweep) const {
   w.X_LW.resize(static_cast<size_t>(S1) * L);
   w.reach.assign(static_cast<size_t>(L) * S1, 0.0);
   std::vector<Eigen::Vector3d> ends_a(static_cast<size_t>(L) * S1), ends_b(static_cast<size_t>(L) * S1);
-  if (!w.ws) w.ws.emplace(model);
   Eigen::VectorXd q(model.dof());
   for (int k = 0; k <= K; ++k) {
     const int n = k < K ? substeps[k] : 1;
