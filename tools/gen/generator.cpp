@@ -1,5 +1,6 @@
 #include "generator.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -266,6 +267,21 @@ MotionSample generateMotion(const SweptSdf& sdf, MotionType type, const Sampling
   out.distance.resize(points.size());
   for (size_t i = 0; i < points.size(); ++i) {
     for (int a = 0; a < 3; ++a) out.points[3 * i + a] = static_cast<float>(points[i][a]);
+  }
+  // Label in Morton order of 2 cm cells: neighbouring points read the same rows of the sweep's
+  // pose table, which then stay in cache. Each label depends on its point only, so the order
+  // changes no byte.
+  std::vector<std::pair<uint64_t, uint32_t>> order(points.size());
+  for (size_t i = 0; i < points.size(); ++i) {
+    uint64_t code = 0;
+    for (int a = 0; a < 3; ++a) {
+      const auto cell = static_cast<uint64_t>(std::clamp((points[i][a] + 10.0) / 0.02, 0.0, 2097151.0));
+      for (int bit = 0; bit < 21; ++bit) code |= ((cell >> bit) & 1u) << (3 * bit + a);
+    }
+    order[i] = {code, static_cast<uint32_t>(i)};
+  }
+  std::sort(order.begin(), order.end());
+  for (const auto& [code, i] : order) {
     // Label the point as stored (float), so that label and point agree exactly.
     const Eigen::Vector3d stored(out.points[3 * i], out.points[3 * i + 1], out.points[3 * i + 2]);
     out.distance[i] = static_cast<float>(sweep.distance(stored));

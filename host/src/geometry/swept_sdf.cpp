@@ -15,6 +15,7 @@
 
 namespace swept {
 
+// Search counters for profiling (compile with -DSWEPT_SDF_STATS); compiled out otherwise.
 #ifdef SWEPT_SDF_STATS
 long g_link_evals = 0, g_leaves = 0, g_s_evals = 0, g_nodes = 0;
 #define STAT(x) ++(x)
