@@ -1,5 +1,5 @@
-// swept-demo: the main job on the shipped default. Today it shows what exists: the robot from its
-// URDF, sampled motions of each type and their discretization; it says plainly what is not built.
+// swept-demo: the first half of the README's demo: the robot from its URDF, sampled motions of each
+// type and their discretization. tools/swept demo then runs the box world on the shipped model.
 #include <cstdio>
 #include <iostream>
 #include <random>
@@ -66,9 +66,7 @@ int main(int argc, char** argv) {
     }
 
     std::printf(
-        "\nNot built yet: the swept-volume ground truth and dataset generator, the trained network and\n"
-        "its CPU evaluator, the Vulkan engine, the FCL exact checker and GCC-NN. As they land, this demo\n"
-        "grows into the box-world run of the paper.\n");
+        "\nNext (tools/swept demo runs it): the paper's box world on the shipped model, exact checks by FCL.\n");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "swept-demo: %s\n", e.what());
     return 1;
