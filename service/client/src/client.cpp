@@ -1,0 +1,215 @@
+#include "swept_client/client.hpp"
+
+#include <unistd.h>
+
+#include <atomic>
+#include <condition_variable>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <random>
+#include <thread>
+
+#include "dds_support.hpp"
+#include "wire_convert.hpp"
+
+namespace swept::service {
+
+using dds_support::check;
+using dds_support::Entity;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+std::string defaultClientId() {
+  char host[65] = {0};
+  gethostname(host, sizeof host - 1);
+  std::random_device rd;
+  const std::string id = std::string(host).substr(0, 40) + "/" + std::to_string(getpid()) + "/" +
+                         std::to_string(rd() % 1000000);
+  return id;
+}
+}  // namespace
+
+struct Client::Impl {
+  ClientOptions options;
+  Entity participant;
+  dds_entity_t request_writer = 0, reply_reader = 0;
+  dds_entity_t waitset = 0, stop_guard = 0;
+  dds_support::Guid reply_guid{};
+  std::thread receiver;
+  std::atomic<uint64_t> next_request_id{1};
+
+  std::mutex mutex;
+  std::condition_variable arrived;
+  std::map<uint64_t, std::optional<Answer>> pending;  // only ids of calls still waiting
+
+  void receive() {
+    constexpr int kBatch = 16;
+    void* samples[kBatch];
+    dds_sample_info_t infos[kBatch];
+    dds_attach_t triggered[2];
+    for (;;) {
+      const dds_return_t n_triggered = dds_waitset_wait(waitset, triggered, 2, DDS_SECS(1));
+      bool stop = false;
+      if (dds_read_guardcondition(stop_guard, &stop) == DDS_RETCODE_OK && stop) return;
+      if (n_triggered < 0) return;
+      for (;;) {
+        for (auto& s : samples) s = nullptr;
+        const dds_return_t n = dds_take(reply_reader, samples, infos, kBatch, kBatch);
+        if (n <= 0) break;
+        for (dds_return_t i = 0; i < n; ++i) {
+          if (!infos[i].valid_data) continue;
+          const auto& reply = *static_cast<const swept_wire_Reply*>(samples[i]);
+          if (std::string_view(reply.client_id) != options.client_id) continue;  // another client's
+          std::lock_guard lock(mutex);
+          auto it = pending.find(reply.request_id);
+          if (it != pending.end()) {
+            it->second = wire::answerFromWire(reply);
+            arrived.notify_all();
+          }
+        }
+        dds_return_loan(reply_reader, samples, n);
+      }
+    }
+  }
+};
+
+Client::Client(ClientOptions options) : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  m.options = std::move(options);
+  if (m.options.client_id.empty()) m.options.client_id = defaultClientId();
+  if (m.options.client_id.size() > wire::kMaxIdLength) {
+    throw std::invalid_argument("client id: expected at most 64 characters, got " +
+                                std::to_string(m.options.client_id.size()));
+  }
+  m.participant = Entity(check(dds_create_participant(m.options.domain, nullptr, nullptr), "dds_create_participant"));
+  const dds_entity_t pp = m.participant.get();
+  const dds_entity_t request_topic =
+      check(dds_create_topic(pp, &swept_wire_Request_desc, wire::kRequestTopic, nullptr, nullptr), "dds_create_topic");
+  const dds_entity_t reply_topic =
+      check(dds_create_topic(pp, &swept_wire_Reply_desc, wire::kReplyTopic, nullptr, nullptr), "dds_create_topic");
+  dds_qos_t* pqos = dds_support::partitionQos(m.options.partition);
+  const dds_entity_t publisher = check(dds_create_publisher(pp, pqos, nullptr), "dds_create_publisher");
+  const dds_entity_t subscriber = check(dds_create_subscriber(pp, pqos, nullptr), "dds_create_subscriber");
+  dds_delete_qos(pqos);
+  dds_qos_t* wqos = dds_support::topicQos(dds_support::kRequestSamples);
+  m.request_writer = check(dds_create_writer(publisher, request_topic, wqos, nullptr), "dds_create_writer");
+  dds_delete_qos(wqos);
+  dds_qos_t* rqos = dds_support::topicQos(dds_support::kReplySamples);
+  m.reply_reader = check(dds_create_reader(subscriber, reply_topic, rqos, nullptr), "dds_create_reader");
+  dds_delete_qos(rqos);
+  m.reply_guid = dds_support::guidOf(m.reply_reader);
+
+  m.waitset = check(dds_create_waitset(pp), "dds_create_waitset");
+  const dds_entity_t readcond = check(dds_create_readcondition(m.reply_reader, DDS_ANY_STATE), "dds_create_readcondition");
+  m.stop_guard = check(dds_create_guardcondition(pp), "dds_create_guardcondition");
+  check(dds_waitset_attach(m.waitset, readcond, 0), "dds_waitset_attach");
+  check(dds_waitset_attach(m.waitset, m.stop_guard, 1), "dds_waitset_attach");
+  m.receiver = std::thread([&m] { m.receive(); });
+  waitForService(m.options.connect_timeout);
+}
+
+Client::~Client() {
+  dds_set_guardcondition(impl_->stop_guard, true);
+  if (impl_->receiver.joinable()) impl_->receiver.join();
+}
+
+bool Client::waitForService(std::chrono::milliseconds timeout) {
+  const auto until = Clock::now() + timeout;
+  for (;;) {
+    dds_publication_matched_status_t pub{};
+    dds_subscription_matched_status_t sub{};
+    dds_get_publication_matched_status(impl_->request_writer, &pub);
+    dds_get_subscription_matched_status(impl_->reply_reader, &sub);
+    if (pub.current_count > 0 && sub.current_count > 0) return true;
+    if (Clock::now() >= until) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+}
+
+const std::string& Client::clientId() const { return impl_->options.client_id; }
+
+Answer Client::call(const Call& call, std::chrono::milliseconds timeout) {
+  Impl& m = *impl_;
+  if (timeout.count() <= 0) timeout = m.options.request_timeout;
+  RequestHeader header;
+  header.client_id = m.options.client_id;
+  header.request_id = m.next_request_id++;
+  header.reply_reader_guid = m.reply_guid;
+  header.timeout_ms = static_cast<uint32_t>(timeout.count());
+  std::optional<wire::WireRequest> request;
+  try {
+    request.emplace(header, call);
+  } catch (const std::invalid_argument& e) {
+    return refusal(call, {StatusCode::InvalidArgument, e.what()});
+  }
+  {
+    std::lock_guard lock(m.mutex);
+    m.pending[header.request_id];
+  }
+  const dds_return_t rc = dds_write(m.request_writer, &request->sample());
+  std::unique_lock lock(m.mutex);
+  auto it = m.pending.find(header.request_id);
+  if (rc < 0) {
+    m.pending.erase(it);
+    return refusal(call, {StatusCode::NoReply, std::string("writing the request failed: ") + dds_strretcode(rc)});
+  }
+  const bool got = m.arrived.wait_until(lock, Clock::now() + timeout + m.options.reply_grace,
+                                        [&] { return it->second.has_value(); });
+  if (!got) {
+    m.pending.erase(it);
+    return refusal(call, {StatusCode::NoReply,
+                          "no reply from sweptd within " + std::to_string((timeout + m.options.reply_grace).count()) +
+                              " ms (is it running, in domain " + std::to_string(m.options.domain) + " and partition '" +
+                              m.options.partition + "'?)"});
+  }
+  Answer answer = std::move(*it->second);
+  m.pending.erase(it);
+  if (answer.index() != call.index() && statusOf(answer).ok()) {
+    return refusal(call, {StatusCode::Internal, "reply of another kind than the request"});
+  }
+  if (answer.index() != call.index()) return refusal(call, statusOf(answer));
+  return answer;
+}
+
+SceneAnswer Client::uploadScene(const std::string& scene_id, const SceneSpec& scene, bool replace) {
+  return std::get<SceneAnswer>(call(SceneCall{scene_id, replace ? SceneOp::Replace : SceneOp::Upload, scene}));
+}
+
+SceneAnswer Client::dropScene(const std::string& scene_id) {
+  return std::get<SceneAnswer>(call(SceneCall{scene_id, SceneOp::Drop, {}}));
+}
+
+EvaluateAnswer Client::evaluate(const std::string& scene_id, const std::vector<MotionSpec>& motions,
+                                const std::string& model) {
+  return std::get<EvaluateAnswer>(call(EvaluateCall{scene_id, model, motions}));
+}
+
+EvaluateAnswer Client::evaluate(const std::string& scene_id, const std::vector<Motion>& motions,
+                                const std::string& model) {
+  std::vector<MotionSpec> specs;
+  specs.reserve(motions.size());
+  for (const auto& m : motions) specs.push_back(MotionSpec::from(m));
+  return evaluate(scene_id, specs, model);
+}
+
+FindFreeAnswer Client::findFirstFree(const std::string& scene_id, const std::vector<MotionSpec>& motions,
+                                     double margin, const std::string& model) {
+  return std::get<FindFreeAnswer>(call(FindFreeCall{scene_id, model, motions, margin}));
+}
+
+FindFreeAnswer Client::findFirstFree(const std::string& scene_id, const std::vector<Motion>& motions,
+                                     double margin, const std::string& model) {
+  std::vector<MotionSpec> specs;
+  specs.reserve(motions.size());
+  for (const auto& m : motions) specs.push_back(MotionSpec::from(m));
+  return findFirstFree(scene_id, specs, margin, model);
+}
+
+InfoAnswer Client::info() { return std::get<InfoAnswer>(call(InfoCall{})); }
+
+std::vector<float> flattenPoints(const PointCloud& cloud) {
+  return std::vector<float>(cloud.data(), cloud.data() + cloud.size());
+}
+
+}  // namespace swept::service

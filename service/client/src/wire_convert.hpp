@@ -1,0 +1,53 @@
+#pragma once
+// Conversion between the generated DDS types (swept.h from proto/swept.idl) and the plain C++
+// messages of swept_client/messages.hpp. Private to the client library and sweptd.
+//
+// Writing: a Wire* object holds the generated struct plus whatever arrays it points into; the
+// sequences borrow the C++ vectors' buffers (no copy of points or joint values), so the C++ call
+// or answer must outlive the Wire object. Reading copies everything out of the (loaned) sample.
+#include <memory>
+#include <vector>
+
+#include "swept.h"
+#include "swept_client/messages.hpp"
+
+namespace swept::service::wire {
+
+inline constexpr const char* kRequestTopic = "swept_Request";
+inline constexpr const char* kReplyTopic = "swept_Reply";
+/// Longest id the wire carries (string<64> in the IDL).
+inline constexpr size_t kMaxIdLength = 64;
+
+class WireRequest {
+ public:
+  /// Throws std::invalid_argument for what the wire cannot carry: ids over 64 characters,
+  /// sequences over 2^32 elements.
+  WireRequest(const RequestHeader& header, const Call& call);
+  const swept_wire_Request& sample() const { return sample_; }
+
+ private:
+  swept_wire_Request sample_{};
+  std::vector<swept_wire_SceneBox> boxes_;
+  std::vector<swept_wire_SceneMesh> meshes_;
+  std::vector<swept_wire_Motion> motions_;
+  std::vector<std::vector<swept_wire_Segment>> segments_;
+};
+
+class WireReply {
+ public:
+  WireReply(const std::string& client_id, uint64_t request_id, const Answer& answer);
+  const swept_wire_Reply& sample() const { return sample_; }
+
+ private:
+  swept_wire_Reply sample_{};
+  std::vector<swept_wire_MotionClearance> clearances_;
+  std::vector<swept_wire_ModelInfo> models_;
+};
+
+/// Copies a received request. A field the C++ side cannot represent (an enum value outside the
+/// IDL's, a union discriminator of another version) throws std::invalid_argument naming it.
+Call callFromWire(const swept_wire_Request& sample);
+RequestHeader headerFromWire(const swept_wire_RequestHeader& header);
+Answer answerFromWire(const swept_wire_Reply& sample);
+
+}  // namespace swept::service::wire

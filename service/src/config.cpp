@@ -1,0 +1,156 @@
+#include "config.hpp"
+
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+
+#include <nlohmann/json.hpp>
+
+namespace swept::service {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+struct Reader {
+  std::string origin;
+  std::string base_dir;
+
+  [[noreturn]] void fail(const std::string& key, const std::string& what) const {
+    throw std::invalid_argument(origin + ": " + key + ": " + what);
+  }
+  void onlyKeys(const json& j, const std::string& where, std::set<std::string> allowed) const {
+    if (!j.is_object()) fail(where, std::string("expected an object, got ") + j.type_name());
+    for (const auto& [k, v] : j.items()) {
+      if (!allowed.count(k)) {
+        std::string list;
+        for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+        fail(where.empty() ? k : where + "." + k, "unknown key (expected one of: " + list + ")");
+      }
+    }
+  }
+  std::string string(const json& j, const std::string& key) const {
+    if (!j.is_string()) fail(key, std::string("expected a string, got ") + j.type_name());
+    return j.get<std::string>();
+  }
+  std::string path(const json& j, const std::string& key) const {
+    const fs::path p(string(j, key));
+    return p.is_absolute() ? p.string() : (fs::path(base_dir) / p).lexically_normal().string();
+  }
+  uint64_t unsignedValue(const json& j, const std::string& key, uint64_t lo, uint64_t hi) const {
+    if (!j.is_number_integer()) fail(key, std::string("expected an integer, got ") + j.dump());
+    if (j.is_number_unsigned() ? false : j.get<int64_t>() < 0) fail(key, "expected >= " + std::to_string(lo) + ", got " + j.dump());
+    const uint64_t v = j.get<uint64_t>();
+    if (v < lo || v > hi) fail(key, "expected " + std::to_string(lo) + ".." + std::to_string(hi) + ", got " + j.dump());
+    return v;
+  }
+};
+
+}  // namespace
+
+DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::string& base_dir, const std::string& origin) {
+  Reader r{origin, base_dir};
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::parse_error& e) {
+    throw std::invalid_argument(origin + ": expected JSON: " + e.what());
+  }
+  DaemonConfig c;
+  r.onlyKeys(j, "", {"models", "backend", "device", "cpu_threads", "limits", "dds", "log_level"});
+  if (!j.contains("models") || !j["models"].is_array() || j["models"].empty()) {
+    r.fail("models", "expected a non-empty array of {\"file\", \"robot\", \"name\"}");
+  }
+  std::set<std::string> names;
+  for (size_t i = 0; i < j["models"].size(); ++i) {
+    const json& m = j["models"][i];
+    const std::string key = "models[" + std::to_string(i) + "]";
+    r.onlyKeys(m, key, {"name", "file", "robot"});
+    if (!m.contains("file")) r.fail(key + ".file", "missing (the .safetensors network file)");
+    if (!m.contains("robot")) r.fail(key + ".robot", "missing (the URDF the model was trained for)");
+    ModelConfig mc;
+    mc.file = r.path(m["file"], key + ".file");
+    mc.robot_urdf = r.path(m["robot"], key + ".robot");
+    mc.name = m.contains("name") ? r.string(m["name"], key + ".name") : fs::path(mc.file).stem().string();
+    if (mc.name.empty() || mc.name.size() > 64) r.fail(key + ".name", "expected 1..64 characters, got '" + mc.name + "'");
+    if (!names.insert(mc.name).second) r.fail(key + ".name", "'" + mc.name + "' is used by two models");
+    c.models.push_back(mc);
+  }
+  if (j.contains("backend")) {
+    c.backend = r.string(j["backend"], "backend");
+    if (c.backend != "cpu" && c.backend != "vulkan" && c.backend != "auto") {
+      r.fail("backend", "expected \"cpu\", \"vulkan\" or \"auto\", got \"" + c.backend + "\"");
+    }
+  }
+  if (j.contains("device")) c.device = r.string(j["device"], "device");
+  if (j.contains("cpu_threads")) c.cpu_threads = static_cast<int>(r.unsignedValue(j["cpu_threads"], "cpu_threads", 0, 1024));
+  if (j.contains("log_level")) {
+    c.log_level = r.string(j["log_level"], "log_level");
+    static const std::set<std::string> levels{"trace", "debug", "info", "warn", "error", "off"};
+    if (!levels.count(c.log_level)) r.fail("log_level", "expected trace, debug, info, warn, error or off, got " + c.log_level);
+  }
+  if (j.contains("limits")) {
+    const json& l = j["limits"];
+    r.onlyKeys(l, "limits", {"points_per_scene", "motions_per_request", "segments_per_motion", "scenes",
+                             "scene_memory_mb", "queue_depth", "queue_per_client", "default_timeout_ms",
+                             "max_timeout_ms"});
+    auto u32 = [&](const char* key, uint32_t& out, uint64_t lo, uint64_t hi) {
+      if (l.contains(key)) out = static_cast<uint32_t>(r.unsignedValue(l[key], std::string("limits.") + key, lo, hi));
+    };
+    // Upper bounds keep every count within the wire's 32-bit sequences and a sample under ~1 GB.
+    u32("points_per_scene", c.limits.points_per_scene, 1, 50'000'000);
+    u32("motions_per_request", c.limits.motions_per_request, 1, 1'000'000);
+    u32("segments_per_motion", c.limits.segments_per_motion, 1, 10'000);
+    u32("scenes", c.limits.scenes, 1, 100'000);
+    u32("queue_depth", c.limits.queue_depth, 1, 1'000'000);
+    u32("queue_per_client", c.limits.queue_per_client, 1, 1'000'000);
+    u32("default_timeout_ms", c.limits.default_timeout_ms, 1, 3'600'000);
+    u32("max_timeout_ms", c.limits.max_timeout_ms, 1, 3'600'000);
+    if (l.contains("scene_memory_mb")) {
+      c.limits.scene_memory_bytes = r.unsignedValue(l["scene_memory_mb"], "limits.scene_memory_mb", 1, 1u << 20) << 20;
+    }
+  }
+  if (j.contains("dds")) {
+    const json& d = j["dds"];
+    r.onlyKeys(d, "dds", {"domain", "partition"});
+    // 232 is the largest domain id the DDSI port mapping allows with default port parameters.
+    if (d.contains("domain")) c.dds.domain = static_cast<uint32_t>(r.unsignedValue(d["domain"], "dds.domain", 0, 232));
+    if (d.contains("partition")) {
+      c.dds.partition = r.string(d["partition"], "dds.partition");
+      if (c.dds.partition.empty() || c.dds.partition.find_first_of("*?[]\\") != std::string::npos) {
+        r.fail("dds.partition", "expected a non-empty name without wildcards (*?[]\\), got \"" + c.dds.partition + "\"");
+      }
+    }
+  }
+  return c;
+}
+
+DaemonConfig DaemonConfig::fromFile(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::invalid_argument(path + ": cannot read the config file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return fromJsonText(ss.str(), fs::absolute(path).parent_path().string(), path);
+}
+
+DaemonConfig DaemonConfig::shippedDefaults(const std::string& assets_dir) {
+  // The models we ship for the KR 6 R900 (assets/models/*.md are their model cards).
+  const fs::path models = fs::path(assets_dir) / "models";
+  const fs::path robot = fs::path(assets_dir) / "robots" / "kr6r900" / "kr6r900.urdf";
+  DaemonConfig c;
+  for (const char* stem : {"kr6r900_linear", "kr6r900_spline"}) {
+    const fs::path file = models / (std::string(stem) + ".safetensors");
+    if (fs::exists(file)) c.models.push_back({stem, file.string(), robot.string()});
+  }
+  if (c.models.empty()) {
+    throw std::invalid_argument("no shipped model: expected " + (models / "kr6r900_linear.safetensors").string() +
+                                " (or kr6r900_spline.safetensors) to exist; train one (tools/train) or pass "
+                                "--config FILE naming a model");
+  }
+  return c;
+}
+
+}  // namespace swept::service

@@ -1,0 +1,53 @@
+#pragma once
+// sweptd's configuration: a JSON file (see service/README.md for every key), or the defaults
+// that `sweptd` with no flags starts with. Unknown keys are errors, so that a typo never silently
+// runs a cell with default limits.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace swept::service {
+
+struct ModelConfig {
+  std::string name;        ///< what requests call it; defaults to the file's stem
+  std::string file;        ///< .safetensors
+  std::string robot_urdf;  ///< the robot it was trained for
+};
+
+struct Limits {
+  uint32_t points_per_scene = 200'000;
+  uint32_t motions_per_request = 4096;
+  uint32_t segments_per_motion = 64;
+  uint32_t scenes = 64;                          ///< all clients together
+  uint64_t scene_memory_bytes = 512ull << 20;    ///< all clients together
+  uint32_t queue_depth = 256;                    ///< requests waiting, all clients
+  uint32_t queue_per_client = 64;                ///< requests waiting, one client
+  uint32_t default_timeout_ms = 10'000;          ///< deadline of a request that names none
+  uint32_t max_timeout_ms = 600'000;
+};
+
+struct DdsConfig {
+  uint32_t domain = 0;
+  std::string partition = "swept";
+};
+
+struct DaemonConfig {
+  std::vector<ModelConfig> models;
+  std::string backend = "auto";  ///< "cpu", "vulkan" or "auto" (vulkan when a GPU is there)
+  std::string device;            ///< vulkan: a substring of the device name; empty: the first GPU
+  int cpu_threads = 0;           ///< 0: every core
+  Limits limits;
+  DdsConfig dds;
+  std::string log_level = "info";
+
+  /// Parses a JSON config file. Relative paths in it resolve against the file's folder. Throws
+  /// std::invalid_argument naming the file and key: unreadable, malformed JSON, unknown key, value
+  /// of the wrong type or out of range, no models.
+  static DaemonConfig fromFile(const std::string& path);
+  static DaemonConfig fromJsonText(const std::string& text, const std::string& base_dir, const std::string& origin);
+  /// What `sweptd` with no flags runs: the shipped model(s) under `assets_dir`/models for the KR6,
+  /// backend auto. Throws std::invalid_argument saying which file is missing when none is shipped.
+  static DaemonConfig shippedDefaults(const std::string& assets_dir);
+};
+
+}  // namespace swept::service

@@ -1,0 +1,55 @@
+#pragma once
+// SceneCache: the scenes clients uploaded, keyed by (client id, scene id) so that one client can
+// neither see, replace nor drop another's. Bounded in count and bytes over all clients; a scene
+// that does not fit is refused (RESOURCE_EXHAUSTED) rather than evicting another client's scene,
+// which would break that client's next request. Thread-safe; scenes are immutable and shared, so a
+// request in progress keeps its scene even when the client replaces or drops it meanwhile.
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "swept/evaluator.hpp"
+#include "swept_client/messages.hpp"
+
+namespace swept::service {
+
+struct ServiceScene {
+  PointCloud cloud;  ///< the network's view, p_WQ (m)
+  /// The exact checker's view as uploaded (points left empty: they are `cloud`).
+  std::vector<SceneBoxSpec> boxes;
+  std::vector<SceneMeshSpec> meshes;
+  bool cloud_for_exact = false;
+  double cloud_resolution = 0;
+  uint64_t bytes = 0;  ///< what it costs the cache
+};
+
+class SceneCache {
+ public:
+  SceneCache(uint32_t max_scenes, uint64_t max_bytes) : max_scenes_(max_scenes), max_bytes_(max_bytes) {}
+
+  /// Stores the scene. Upload refuses an id that is cached (AlreadyExists); Replace swaps it.
+  /// Refuses with ResourceExhausted when the count or byte limit would be passed.
+  Status put(const std::string& client, const std::string& id, std::shared_ptr<const ServiceScene> scene, bool replace);
+  Status drop(const std::string& client, const std::string& id);
+  std::shared_ptr<const ServiceScene> find(const std::string& client, const std::string& id) const;
+  /// "a, b, c" (or "none") for error messages.
+  std::string idsOf(const std::string& client) const;
+  uint32_t countOf(const std::string& client) const;
+  uint32_t count() const;
+  uint64_t bytes() const;
+  uint64_t byteLimit() const { return max_bytes_; }
+
+ private:
+  using Key = std::pair<std::string, std::string>;
+  const uint32_t max_scenes_;
+  const uint64_t max_bytes_;
+  mutable std::mutex mutex_;
+  std::map<Key, std::shared_ptr<const ServiceScene>> scenes_;
+  uint64_t bytes_ = 0;
+};
+
+}  // namespace swept::service
