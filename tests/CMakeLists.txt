@@ -14,3 +14,9 @@ swept_test(test_robot
   SOURCES unit/robot/test_urdf.cpp unit/robot/test_kinematics.cpp unit/robot/test_convex.cpp
   LIBS swept_core)
 swept_test(test_motion SOURCES unit/motion/test_path.cpp LIBS swept_core)
+
+if(TARGET swept_service)
+  swept_test(test_service_parts SOURCES unit/service/test_service_parts.cpp LIBS swept_service)
+  target_include_directories(test_service_parts PRIVATE ${CMAKE_SOURCE_DIR}/service/client/src)
+  target_link_libraries(test_service_parts PRIVATE swept_proto)
+endif()

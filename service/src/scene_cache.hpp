@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "swept/evaluator.hpp"
+#include "config.hpp"
 #include "swept_client/messages.hpp"
 
 namespace swept::service {
@@ -26,6 +27,12 @@ struct ServiceScene {
   double cloud_resolution = 0;
   uint64_t bytes = 0;  ///< what it costs the cache
 };
+
+/// Builds the cached form of an uploaded scene; throws std::invalid_argument for empty or
+/// oversize clouds, non-finite values, a point count that is not a multiple of 3, bad boxes or
+/// meshes (naming the element).
+std::shared_ptr<ServiceScene> buildScene(const SceneSpec& spec, const Limits& limits);
+
 
 class SceneCache {
  public:

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "evaluator_factory.hpp"
+#include "request_errors.hpp"
 #include "swept/error.hpp"
 
 namespace swept::service {
@@ -18,43 +19,7 @@ using Clock = std::chrono::steady_clock;
 
 double msSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
-/// An unknown scene or model: answered NOT_FOUND rather than INVALID_ARGUMENT.
-class NotFoundError : public std::invalid_argument {
- public:
-  using std::invalid_argument::invalid_argument;
-};
-/// A configured limit was passed: RESOURCE_EXHAUSTED.
-class LimitError : public std::invalid_argument {
- public:
-  using std::invalid_argument::invalid_argument;
-};
-
-std::string str(double v) {
-  std::ostringstream os;
-  os.precision(17);
-  os << v;
-  return os.str();
-}
-
-void requireFinite(double v, const std::string& what) {
-  if (!std::isfinite(v)) throw std::invalid_argument(what + ": expected a finite value, got " + str(v));
-}
-
 Eigen::VectorXd toVector(const std::vector<double>& v) { return Eigen::Map<const Eigen::VectorXd>(v.data(), v.size()); }
-
-void validatePose(const WirePose& p, const std::string& what) {
-  for (int i = 0; i < 3; ++i) requireFinite(p.position[i], what + " position[" + std::to_string(i) + "]");
-  double n2 = 0;
-  for (int i = 0; i < 4; ++i) {
-    requireFinite(p.orientation[i], what + " orientation[" + std::to_string(i) + "]");
-    n2 += p.orientation[i] * p.orientation[i];
-  }
-  // A quaternion typed with 6-digit precision has a norm within ~1e-6 of 1; farther off is a bug.
-  if (std::abs(std::sqrt(n2) - 1.0) > 1e-3) {
-    throw std::invalid_argument(what + " orientation: expected a unit quaternion (x, y, z, w), got norm " +
-                                str(std::sqrt(n2)));
-  }
-}
 
 std::string modelNames(const std::vector<LoadedModel>& models) {
   std::string list;
@@ -76,77 +41,6 @@ double measuredMae(const std::string& training_json) {
     if (j.contains(key) && j[key].is_number()) return j[key].get<double>() / 1000.0;
   }
   return -1;
-}
-
-std::shared_ptr<ServiceScene> buildScene(const SceneSpec& spec, const Limits& limits) {
-  auto scene = std::make_shared<ServiceScene>();
-  const size_t values = spec.points.size();
-  if (values == 0) throw std::invalid_argument("scene points: expected at least 1 point, got an empty cloud");
-  if (values % 3 != 0) {
-    throw std::invalid_argument("scene points: expected x, y, z per point (a multiple of 3 values), got " +
-                                std::to_string(values) + " values");
-  }
-  const size_t n = values / 3;
-  if (n > limits.points_per_scene) {
-    throw LimitError("scene points: expected at most " + std::to_string(limits.points_per_scene) +
-                     " points (limits.points_per_scene), got " + std::to_string(n));
-  }
-  for (size_t i = 0; i < values; ++i) {
-    if (!std::isfinite(spec.points[i])) {
-      throw std::invalid_argument("scene point " + std::to_string(i / 3) + " coordinate " + std::to_string(i % 3) +
-                                  ": expected a finite value, got " + str(spec.points[i]));
-    }
-  }
-  scene->cloud = Eigen::Map<const PointCloud>(spec.points.data(), static_cast<Eigen::Index>(n), 3);
-  uint64_t bytes = values * sizeof(float);
-  for (size_t b = 0; b < spec.boxes.size(); ++b) {
-    const std::string what = "scene box " + std::to_string(b);
-    validatePose(spec.boxes[b].X_WG, what);
-    for (int i = 0; i < 3; ++i) {
-      const double s = spec.boxes[b].size[i];
-      if (!std::isfinite(s) || !(s > 0)) {
-        throw std::invalid_argument(what + " size[" + std::to_string(i) + "]: expected a finite length > 0 m, got " + str(s));
-      }
-    }
-    bytes += sizeof(SceneBoxSpec);
-  }
-  for (size_t k = 0; k < spec.meshes.size(); ++k) {
-    const auto& m = spec.meshes[k];
-    const std::string what = "scene mesh " + std::to_string(k);
-    validatePose(m.X_WG, what);
-    if (m.vertices.empty() || m.vertices.size() % 3 != 0) {
-      throw std::invalid_argument(what + " vertices: expected x, y, z per vertex (a non-zero multiple of 3 values), got " +
-                                  std::to_string(m.vertices.size()));
-    }
-    if (m.triangles.empty() || m.triangles.size() % 3 != 0) {
-      throw std::invalid_argument(what + " triangles: expected three indices per triangle (a non-zero multiple of 3), got " +
-                                  std::to_string(m.triangles.size()));
-    }
-    for (size_t i = 0; i < m.vertices.size(); ++i) {
-      if (!std::isfinite(m.vertices[i])) {
-        throw std::invalid_argument(what + " vertex " + std::to_string(i / 3) + ": expected finite coordinates, got " +
-                                    str(m.vertices[i]));
-      }
-    }
-    const size_t nv = m.vertices.size() / 3;
-    for (size_t i = 0; i < m.triangles.size(); ++i) {
-      if (m.triangles[i] >= nv) {
-        throw std::invalid_argument(what + " triangle " + std::to_string(i / 3) + ": expected vertex indices < " +
-                                    std::to_string(nv) + ", got " + std::to_string(m.triangles[i]));
-      }
-    }
-    bytes += (m.vertices.size() + m.triangles.size()) * 4;
-  }
-  if (spec.cloud_for_exact && (!std::isfinite(spec.cloud_resolution) || !(spec.cloud_resolution > 0))) {
-    throw std::invalid_argument("scene cloud_resolution: expected a finite octree leaf size > 0 m, got " +
-                                str(spec.cloud_resolution));
-  }
-  scene->boxes = spec.boxes;
-  scene->meshes = spec.meshes;
-  scene->cloud_for_exact = spec.cloud_for_exact;
-  scene->cloud_resolution = spec.cloud_resolution;
-  scene->bytes = bytes;
-  return scene;
 }
 
 ServiceCore::ServiceCore(DaemonConfig config)

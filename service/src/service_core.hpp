@@ -63,11 +63,6 @@ class ServiceCore {
   std::chrono::steady_clock::time_point started_;
 };
 
-/// Builds the cached form of an uploaded scene; throws std::invalid_argument for empty or
-/// oversize clouds, non-finite values, a point count that is not a multiple of 3, bad boxes or
-/// meshes (naming the element).
-std::shared_ptr<ServiceScene> buildScene(const SceneSpec& spec, const Limits& limits);
-
 /// The measured mean absolute error (m) recorded in a network file's training JSON, or -1.
 double measuredMae(const std::string& training_json);
 

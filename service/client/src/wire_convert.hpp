@@ -23,6 +23,8 @@ class WireRequest {
   /// Throws std::invalid_argument for what the wire cannot carry: ids over 64 characters,
   /// sequences over 2^32 elements.
   WireRequest(const RequestHeader& header, const Call& call);
+  /// A temporary call would leave the sample pointing into freed memory.
+  WireRequest(const RequestHeader& header, Call&& call) = delete;
   const swept_wire_Request& sample() const { return sample_; }
 
  private:
@@ -36,6 +38,7 @@ class WireRequest {
 class WireReply {
  public:
   WireReply(const std::string& client_id, uint64_t request_id, const Answer& answer);
+  WireReply(const std::string& client_id, uint64_t request_id, Answer&& answer) = delete;
   const swept_wire_Reply& sample() const { return sample_; }
 
  private:
