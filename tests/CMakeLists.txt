@@ -20,3 +20,13 @@ if(TARGET swept_service)
   target_include_directories(test_service_parts PRIVATE ${CMAKE_SOURCE_DIR}/service/client/src)
   target_link_libraries(test_service_parts PRIVATE swept_proto)
 endif()
+
+if(TARGET sweptd)
+  # Integration: sweptd and clients over DDS, confined to loopback by run_isolated.sh (a fresh
+  # network namespace where unshare works), which gtest_discover_tests uses as the launcher.
+  swept_test(test_service_integration SOURCES integration/test_service.cpp LIBS swept_service)
+  target_compile_definitions(test_service_integration PRIVATE SWEPTD_PATH="$<TARGET_FILE:sweptd>")
+  set_target_properties(test_service_integration PROPERTIES
+    CROSSCOMPILING_EMULATOR ${CMAKE_CURRENT_SOURCE_DIR}/integration/run_isolated.sh)
+  add_dependencies(test_service_integration sweptd)
+endif()
