@@ -38,10 +38,14 @@ endif()
 
 if(TARGET sweptd)
   # Integration: sweptd and clients over DDS, confined to loopback by run_isolated.sh (a fresh
-  # network namespace where unshare works), which gtest_discover_tests uses as the launcher.
-  swept_test(test_service_integration SOURCES integration/test_service.cpp LIBS swept_service)
-  target_compile_definitions(test_service_integration PRIVATE SWEPTD_PATH="$<TARGET_FILE:sweptd>")
+  # network namespace where unshare works). Not swept_test(): the launcher must be set before
+  # gtest_discover_tests reads it.
+  add_executable(test_service_integration integration/test_service.cpp)
+  target_link_libraries(test_service_integration PRIVATE swept_service GTest::gtest GTest::gtest_main)
+  target_compile_definitions(test_service_integration PRIVATE
+    SWEPT_ASSETS_DIR="${SWEPT_ASSETS_DIR}" SWEPTD_PATH="$<TARGET_FILE:sweptd>")
   set_target_properties(test_service_integration PROPERTIES
     CROSSCOMPILING_EMULATOR ${CMAKE_CURRENT_SOURCE_DIR}/integration/run_isolated.sh)
   add_dependencies(test_service_integration sweptd)
+  gtest_discover_tests(test_service_integration DISCOVERY_TIMEOUT 60)
 endif()

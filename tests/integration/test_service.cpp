@@ -7,6 +7,7 @@
 // requireCompatible passes as it would for a trained model; random clouds around the robot and
 // random configurations within the joint limits, fixed seeds. Networks are small (width 32, two
 // blocks) so that the suite stays fast; the wire and the daemon do not care about the size.
+#include <fcntl.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -60,7 +61,7 @@ Network randomNetwork(const std::string& motion_type, uint64_t seed, int width =
   net.info.robot = kr6().name();
   net.info.robot_hash = kr6().urdfHash();
   net.info.motion_type = motion_type;
-  net.info.training = R"({"epochs": 0, "measured_mae_m": 0.0042, "note": "random weights for tests"})";
+  net.info.training = R"({"epochs": 0, "test_mae_mm": 4.2, "note": "random weights for tests, record shaped as tools/train writes it"})";
   return net;
 }
 
@@ -90,6 +91,12 @@ std::vector<float> randomCloud(int n, uint64_t seed) {
   std::vector<float> p;
   for (int i = 0; i < n; ++i) p.insert(p.end(), {xy(rng), xy(rng), z(rng)});
   return p;
+}
+
+SceneSpec cloudScene(std::vector<float> points) {
+  SceneSpec s;
+  s.points = std::move(points);
+  return s;
 }
 
 std::vector<double> randomQ(std::mt19937_64& rng) {
@@ -207,7 +214,7 @@ TEST_F(ServiceTest, ConcurrentClientsGetTheInProcessLibrarysAnswers) {
   // And the library's float evaluator against the double-precision oracle, through the service.
   Client client(clientOptions(partition_, "oracle"));
   const std::vector<float> cloud = randomCloud(40, 7);
-  ASSERT_TRUE(client.uploadScene("small", {cloud}).status.ok());
+  ASSERT_TRUE(client.uploadScene("small", cloudScene(cloud)).status.ok());
   const auto motions = randomMotions(3, 8);
   const auto a = client.evaluate("small", motions);
   ASSERT_TRUE(a.status.ok()) << a.status.message;
@@ -228,7 +235,7 @@ TEST_F(ServiceTest, EveryBadInputGetsAnErrorNamingItAndDisturbsNoOneElse) {
   auto good = std::async(std::launch::async, [&] {
     Client client(clientOptions(partition_, "good"));
     const std::vector<float> cloud = randomCloud(200, 3);
-    EXPECT_TRUE(client.uploadScene("cell", {cloud}).status.ok());
+    EXPECT_TRUE(client.uploadScene("cell", cloudScene(cloud)).status.ok());
     Reference ref;
     int rounds = 0;
     while (!stop || rounds < 3) {
@@ -241,7 +248,7 @@ TEST_F(ServiceTest, EveryBadInputGetsAnErrorNamingItAndDisturbsNoOneElse) {
 
   Client bad(clientOptions(partition_, "bad"));
   const std::vector<float> cloud = randomCloud(100, 4);
-  ASSERT_TRUE(bad.uploadScene("cell", {cloud}).status.ok());
+  ASSERT_TRUE(bad.uploadScene("cell", cloudScene(cloud)).status.ok());
   const std::vector<double> q0{0, -1.5, 1.5, 0, 0.5, 0}, q1{0.5, -1.2, 1.2, 0.3, -0.5, 1};
   auto linear = [](std::vector<double> a, std::vector<double> b) {
     return MotionSpec{MotionType::Linear, {{MotionType::Linear, std::move(a), std::move(b)}}};
@@ -262,17 +269,17 @@ TEST_F(ServiceTest, EveryBadInputGetsAnErrorNamingItAndDisturbsNoOneElse) {
   nan_cloud[7] = std::numeric_limits<float>::quiet_NaN();
   const std::vector<Case> cases = {
       {"NaN joint", EvaluateCall{"cell", "", {linear(q0, with(2, nan))}}, StatusCode::InvalidArgument,
-       "motion 0: q1[2] (A3): expected a finite value"},
+       "motion 0: q1[2] (joint_a3): expected a finite value"},
       {"infinite joint", EvaluateCall{"cell", "", {linear(with(4, inf), q1)}}, StatusCode::InvalidArgument,
-       "motion 0: q0[4] (A5): expected a finite value"},
+       "motion 0: q0[4] (joint_a5): expected a finite value"},
       {"wrong joint count", EvaluateCall{"cell", "", {linear(q0, q1), linear({0, 0, 0, 0, 0}, q1)}},
        StatusCode::InvalidArgument, "motion 1: q0: expected 6 joint values for robot 'kr6r900', got 5"},
       {"joint outside limits", EvaluateCall{"cell", "", {linear(q0, with(0, 3.5))}}, StatusCode::InvalidArgument,
-       "motion 0: q1[0] (A1) = 3.5 rad is outside its limits"},
+       "motion 0: q1[0] (joint_a1) = 3.5 rad is outside its limits"},
       {"empty cloud", SceneCall{"empty", SceneOp::Upload, {}}, StatusCode::InvalidArgument, "empty cloud"},
-      {"oversize cloud", SceneCall{"big", SceneOp::Upload, {randomCloud(4001, 5)}}, StatusCode::ResourceExhausted,
+      {"oversize cloud", SceneCall{"big", SceneOp::Upload, cloudScene(randomCloud(4001, 5))}, StatusCode::ResourceExhausted,
        "expected at most 4000 points (limits.points_per_scene), got 4001"},
-      {"NaN in cloud", SceneCall{"nan", SceneOp::Upload, {nan_cloud}}, StatusCode::InvalidArgument,
+      {"NaN in cloud", SceneCall{"nan", SceneOp::Upload, cloudScene(nan_cloud)}, StatusCode::InvalidArgument,
        "scene point 2 coordinate 1: expected a finite value"},
       {"unknown scene", EvaluateCall{"nowhere", "", {linear(q0, q1)}}, StatusCode::NotFound,
        "scene 'nowhere' is not cached for this client (cached: cell)"},
@@ -301,7 +308,7 @@ TEST_F(ServiceTest, EveryBadInputGetsAnErrorNamingItAndDisturbsNoOneElse) {
        StatusCode::ResourceExhausted, "expected at most 64 per request"},
       {"scene id too long", EvaluateCall{std::string(70, 's'), "", {linear(q0, q1)}}, StatusCode::InvalidArgument,
        "scene id: expected at most 64 characters"},
-      {"upload over an existing id", SceneCall{"cell", SceneOp::Upload, {cloud}}, StatusCode::AlreadyExists,
+      {"upload over an existing id", SceneCall{"cell", SceneOp::Upload, cloudScene(cloud)}, StatusCode::AlreadyExists,
        "already cached"},
       {"drop of an unknown scene", SceneCall{"nowhere", SceneOp::Drop, {}}, StatusCode::NotFound, "not cached"},
   };
@@ -322,21 +329,21 @@ TEST_F(ServiceTest, EveryBadInputGetsAnErrorNamingItAndDisturbsNoOneElse) {
 TEST_F(ServiceTest, SceneCacheLimitsAndInfo) {
   Client client(clientOptions(partition_, "scenes"));
   const auto cloud = randomCloud(1000, 6);  // 12,000 bytes
-  EXPECT_TRUE(client.uploadScene("a", {cloud}).status.ok());
-  const SceneAnswer replaced = client.uploadScene("a", {randomCloud(500, 7)}, /*replace=*/true);
+  EXPECT_TRUE(client.uploadScene("a", cloudScene(cloud)).status.ok());
+  const SceneAnswer replaced = client.uploadScene("a", cloudScene(randomCloud(500, 7)), /*replace=*/true);
   EXPECT_TRUE(replaced.status.ok());
   EXPECT_EQ(replaced.points, 500u);
   EXPECT_EQ(replaced.scenes_cached, 1u);
   // 200,000 bytes hold 16 clouds of 1,000 points but the count limit (6) comes first.
-  for (int i = 0; i < 5; ++i) ASSERT_TRUE(client.uploadScene("s" + std::to_string(i), {cloud}).status.ok());
-  const SceneAnswer full = client.uploadScene("one-more", {cloud});
+  for (int i = 0; i < 5; ++i) ASSERT_TRUE(client.uploadScene("s" + std::to_string(i), cloudScene(cloud)).status.ok());
+  const SceneAnswer full = client.uploadScene("one-more", cloudScene(cloud));
   EXPECT_EQ(full.status.code, StatusCode::ResourceExhausted);
   EXPECT_NE(full.status.message.find("limit of 6 scenes"), std::string::npos) << full.status.message;
   for (int i = 0; i < 5; ++i) ASSERT_TRUE(client.dropScene("s" + std::to_string(i)).status.ok());
-  const SceneAnswer heavy = client.uploadScene("heavy", {randomCloud(4000, 8)});  // 48,000 bytes: fits
+  const SceneAnswer heavy = client.uploadScene("heavy", cloudScene(randomCloud(4000, 8)));  // 48,000 bytes: fits
   EXPECT_TRUE(heavy.status.ok()) << heavy.status.message;
-  for (int i = 0; i < 3; ++i) ASSERT_TRUE(client.uploadScene("h" + std::to_string(i), {randomCloud(4000, 9)}).status.ok());
-  const SceneAnswer over = client.uploadScene("h3", {randomCloud(4000, 10)});  // 6,000 + 4 x 48,000 + 48,000 > 200,000
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(client.uploadScene("h" + std::to_string(i), cloudScene(randomCloud(4000, 9))).status.ok());
+  const SceneAnswer over = client.uploadScene("h3", cloudScene(randomCloud(4000, 10)));  // 6,000 + 4 x 48,000 + 48,000 > 200,000
   EXPECT_EQ(over.status.code, StatusCode::ResourceExhausted);
   EXPECT_NE(over.status.message.find("bytes"), std::string::npos) << over.status.message;
 
@@ -365,7 +372,7 @@ TEST_F(ServiceTest, ParticipantOutsideThePartitionGetsNoAnswers) {
   EXPECT_FALSE(intruder.waitForService(0ms));
   const InfoAnswer no = intruder.info();
   EXPECT_EQ(no.status.code, StatusCode::NoReply) << no.status.message;
-  const SceneAnswer up = intruder.uploadScene("cell", {randomCloud(10, 1)});
+  const SceneAnswer up = intruder.uploadScene("cell", cloudScene(randomCloud(10, 1)));
   EXPECT_EQ(up.status.code, StatusCode::NoReply);
   // The daemon never heard of it: only the insider's own info request was served.
   Client insider(clientOptions(partition_, "insider"));
@@ -377,7 +384,7 @@ TEST_F(ServiceTest, ParticipantOutsideThePartitionGetsNoAnswers) {
 
 TEST_F(ServiceTest, RequestPastItsDeadlineGetsATimeoutStatus) {
   Client client(clientOptions(partition_, "hurried"));
-  ASSERT_TRUE(client.uploadScene("cell", {randomCloud(4000, 11)}).status.ok());
+  ASSERT_TRUE(client.uploadScene("cell", cloudScene(randomCloud(4000, 11))).status.ok());
   // 4,000 points x 64 motions x ~3,500 multiply-adds: ~0.9 GMAC, far more than 1 ms on any CPU.
   const auto motions = randomMotions(64, 12);
   const Answer late = client.call(EvaluateCall{"cell", "", motions}, 1ms);
@@ -461,7 +468,7 @@ TEST(Sweptd, SigtermAnswersWorkInFlightAndRefusesQueuedWorkThenExitsCleanly) {
   options.request_timeout = 120s;
   Client client(options);
   ASSERT_TRUE(client.waitForService(20s)) << readAll(c.log);
-  ASSERT_TRUE(client.uploadScene("cell", {randomCloud(4000, 13)}).status.ok());
+  ASSERT_TRUE(client.uploadScene("cell", cloudScene(randomCloud(4000, 13))).status.ok());
   // One request big enough to be in flight when the signal comes (4,000 x 1,024 evaluations,
   // ~65 GMAC: seconds on one core), two behind it in the same client's queue.
   std::vector<MotionSpec> linear_only;
