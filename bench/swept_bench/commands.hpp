@@ -6,5 +6,6 @@ namespace swept::bench {
 
 // Add one declaration per subcommand (and its call in main.cpp):
 // void addLatencyCommand(CLI::App& app);    // latency.cpp: the paper's Table III
+void addServiceCommand(CLI::App& app);       // service.cpp: sweptd round trips, throughput, soak
 
 }  // namespace swept::bench

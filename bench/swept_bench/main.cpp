@@ -8,6 +8,9 @@ int main(int argc, char** argv) {
   CLI::App app{"swept-bench: the paper's tables (latency, accuracy, box world, bin picking), measured here"};
   app.require_subcommand(1);
   // swept::bench::addLatencyCommand(app);
+#ifdef SWEPT_BENCH_HAVE_SERVICE
+  swept::bench::addServiceCommand(app);
+#endif
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

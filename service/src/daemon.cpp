@@ -121,8 +121,9 @@ struct Daemon::Impl {
     }
     ++served;
     const Status& st = statusOf(answer);
-    log->info("request client={} id={} kind={} {} queue_ms={:.3f} compute_ms={:.3f} total_ms={:.3f} status={}{}{}",
-              header.client_id, header.request_id, kindName(call), sizes(call), queue_ms, compute_ms,
+    const std::string size_fields = sizes(call);
+    log->info("request client={} id={} kind={}{}{} queue_ms={:.3f} compute_ms={:.3f} total_ms={:.3f} status={}{}{}",
+              header.client_id, header.request_id, kindName(call), size_fields.empty() ? "" : " ", size_fields, queue_ms, compute_ms,
               msBetween(received, Clock::now()), toString(st.code),
               st.message.empty() ? "" : " message=\"" + st.message + "\"",
               rc < 0 ? std::string(" write_error=") + dds_strretcode(rc) : "");

@@ -20,8 +20,6 @@ void requireFinite(double v, const std::string& what) {
   if (!std::isfinite(v)) throw std::invalid_argument(what + ": expected a finite value, got " + str(v));
 }
 
-Eigen::VectorXd toVector(const std::vector<double>& v) { return Eigen::Map<const Eigen::VectorXd>(v.data(), v.size()); }
-
 void validatePose(const WirePose& p, const std::string& what) {
   for (int i = 0; i < 3; ++i) requireFinite(p.position[i], what + " position[" + std::to_string(i) + "]");
   double n2 = 0;

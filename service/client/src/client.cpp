@@ -105,6 +105,10 @@ Client::Client(ClientOptions options) : impl_(std::make_unique<Impl>()) {
   m.stop_guard = check(dds_create_guardcondition(pp), "dds_create_guardcondition");
   check(dds_waitset_attach(m.waitset, readcond, 0), "dds_waitset_attach");
   check(dds_waitset_attach(m.waitset, m.stop_guard, 1), "dds_waitset_attach");
+  // Request ids start at the wall clock in microseconds, so that two runs under the same client id
+  // (two swept-client invocations on one host) never reuse an id and take each other's replies.
+  m.next_request_id = static_cast<uint64_t>(
+      std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::system_clock::now().time_since_epoch()).count());
   m.receiver = std::thread([&m] { m.receive(); });
   waitForService(m.options.connect_timeout);
 }
