@@ -25,6 +25,12 @@ target_link_libraries(swept_service
   PUBLIC swept_core swept_client spdlog::spdlog
   PRIVATE swept_proto nlohmann_json::nlohmann_json)
 
+if(TARGET swept_plan)
+  target_sources(swept_service PRIVATE src/exact_service.cpp)
+  target_link_libraries(swept_service PUBLIC swept_plan)
+  target_compile_definitions(swept_service PRIVATE SWEPT_SERVICE_HAVE_GCC=1)
+endif()
+
 add_executable(sweptd src/sweptd_main.cpp)
 target_link_libraries(sweptd PRIVATE swept_service CLI11::CLI11)
 target_compile_definitions(sweptd PRIVATE SWEPT_ASSETS_DIR="${SWEPT_ASSETS_DIR}")

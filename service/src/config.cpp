@@ -60,7 +60,7 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
     throw std::invalid_argument(origin + ": expected JSON: " + e.what());
   }
   DaemonConfig c;
-  r.onlyKeys(j, "", {"models", "backend", "device", "cpu_threads", "limits", "dds", "log_level"});
+  r.onlyKeys(j, "", {"models", "backend", "device", "cpu_threads", "limits", "exact", "dds", "log_level"});
   if (!j.contains("models") || !j["models"].is_array() || j["models"].empty()) {
     r.fail("models", "expected a non-empty array of {\"file\", \"robot\", \"name\"}");
   }
@@ -112,6 +112,23 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
     if (l.contains("scene_memory_mb")) {
       c.limits.scene_memory_bytes = r.unsignedValue(l["scene_memory_mb"], "limits.scene_memory_mb", 1, 1u << 20) << 20;
     }
+  }
+  if (j.contains("exact")) {
+    const json& e = j["exact"];
+    r.onlyKeys(e, "exact", {"mode", "robot_geometry", "steps"});
+    if (e.contains("mode")) {
+      c.exact.mode = r.string(e["mode"], "exact.mode");
+      if (c.exact.mode != "discrete" && c.exact.mode != "decision" && c.exact.mode != "certified") {
+        r.fail("exact.mode", "expected \"discrete\", \"decision\" or \"certified\", got \"" + c.exact.mode + "\"");
+      }
+    }
+    if (e.contains("robot_geometry")) {
+      c.exact.robot_geometry = r.string(e["robot_geometry"], "exact.robot_geometry");
+      if (c.exact.robot_geometry != "detailed" && c.exact.robot_geometry != "convex") {
+        r.fail("exact.robot_geometry", "expected \"detailed\" or \"convex\", got \"" + c.exact.robot_geometry + "\"");
+      }
+    }
+    if (e.contains("steps")) c.exact.steps = static_cast<int>(r.unsignedValue(e["steps"], "exact.steps", 1, 100'000));
   }
   if (j.contains("dds")) {
     const json& d = j["dds"];

@@ -31,12 +31,20 @@ struct DdsConfig {
   std::string partition = "swept";
 };
 
+/// How FindFirstFree's exact checker works (swept/exact_checker.hpp).
+struct ExactConfig {
+  std::string mode = "discrete";           ///< "discrete" (clearance at steps), "decision", "certified"
+  std::string robot_geometry = "detailed";  ///< "detailed" or "convex"
+  int steps = 200;                          ///< the paper's discretization
+};
+
 struct DaemonConfig {
   std::vector<ModelConfig> models;
   std::string backend = "auto";  ///< "cpu", "vulkan" or "auto" (vulkan when a GPU is there)
   std::string device;            ///< vulkan: a substring of the device name; empty: the first GPU
   int cpu_threads = 0;           ///< 0: every core
   Limits limits;
+  ExactConfig exact;
   DdsConfig dds;
   std::string log_level = "info";
 

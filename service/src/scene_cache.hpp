@@ -18,6 +18,8 @@
 
 namespace swept::service {
 
+struct SceneCheckers;  // exact_service.hpp
+
 struct ServiceScene {
   PointCloud cloud;  ///< the network's view, p_WQ (m)
   /// The exact checker's view as uploaded (points left empty: they are `cloud`).
@@ -25,7 +27,9 @@ struct ServiceScene {
   std::vector<SceneMeshSpec> meshes;
   bool cloud_for_exact = false;
   double cloud_resolution = 0;
-  uint64_t bytes = 0;  ///< what it costs the cache
+  /// FCL checkers for FindFirstFree, one per robot; null when the scene has no exact geometry.
+  std::shared_ptr<SceneCheckers> exact;
+  uint64_t bytes = 0;  ///< what it costs the cache (the checkers' FCL objects estimated)
 };
 
 /// Builds the cached form of an uploaded scene; throws std::invalid_argument for empty or

@@ -9,6 +9,10 @@
 #include <nlohmann/json.hpp>
 
 #include "evaluator_factory.hpp"
+#if SWEPT_SERVICE_HAVE_GCC
+#include "exact_service.hpp"
+#include "swept/gcc_nn.hpp"
+#endif
 #include "request_errors.hpp"
 #include "swept/error.hpp"
 
@@ -113,7 +117,9 @@ InfoAnswer ServiceCore::info() const {
   InfoAnswer a;
   for (const auto& m : models_) a.models.push_back(m.description);
   a.device = models_.front().evaluator->name();
-  a.exact_checker = "";
+#if SWEPT_SERVICE_HAVE_GCC
+  a.exact_checker = describeExact(config_.exact);
+#endif
   a.scenes_cached = scenes_.count();
   a.scene_bytes = scenes_.bytes();
   a.scene_bytes_limit = scenes_.byteLimit();
@@ -128,6 +134,12 @@ SceneAnswer ServiceCore::scene(const std::string& client, const SceneCall& call)
   SceneAnswer a;
   a.status = call.op == SceneOp::Drop ? scenes_.drop(client, call.scene_id) : [&] {
     auto built = buildScene(call.scene, config_.limits);
+#if SWEPT_SERVICE_HAVE_GCC
+    std::vector<const RobotModel*> robots;
+    for (const auto& m : models_) robots.push_back(m.robot.get());
+    built->exact = buildCheckers(*built, robots, config_.exact);
+    if (built->exact) built->bytes += built->exact->bytes_estimate;
+#endif
     a.points = static_cast<uint32_t>(built->cloud.rows());
     a.bytes = built->bytes;
     return scenes_.put(client, call.scene_id, std::move(built), call.op == SceneOp::Replace);
@@ -272,13 +284,74 @@ EvaluateAnswer ServiceCore::evaluate(const std::string& client, const EvaluateCa
 }
 
 FindFreeAnswer ServiceCore::findFirstFree(const std::string& client, const FindFreeCall& call) {
+  const auto t0 = Clock::now();
   const auto scene = scenes_.find(client, call.scene_id);
   if (!scene) {
     throw NotFoundError("scene '" + call.scene_id + "' is not cached for this client (cached: " + scenes_.idsOf(client) + ")");
   }
-  resolveMotions(call.motions, call.model);
-  // TODO(gcc-nn): replaced by GccNn once gcc_nn.hpp lands.
-  return withStatus<FindFreeAnswer>({StatusCode::Internal, "find_first_free: GCC-NN is not in this build yet"});
+  if (!std::isfinite(call.margin) || call.margin < 0) {
+    throw std::invalid_argument("margin: expected a finite value >= 0 m, got " + std::to_string(call.margin));
+  }
+  const auto segment_models = resolveMotions(call.motions, call.model);
+#if !SWEPT_SERVICE_HAVE_GCC
+  (void)t0;
+  return withStatus<FindFreeAnswer>({StatusCode::Internal, "find_first_free: this build has no GCC-NN (swept_plan)"});
+#else
+  const RobotModel* robot = models_[segment_models[0][0]].robot.get();
+  std::vector<Motion> motions;
+  std::vector<ClearanceEvaluator*> row_evaluator;  // networkRows order: motion by motion, segment by segment
+  for (size_t m = 0; m < call.motions.size(); ++m) {
+    const MotionSpec& spec = call.motions[m];
+    if (models_[segment_models[m][0]].robot.get() != robot) {
+      throw std::invalid_argument("motion " + std::to_string(m) + ": every motion of a FindFirstFree request must be for one robot; got '" +
+                                  robot->name() + "' and '" + models_[segment_models[m][0]].robot->name() + "'");
+    }
+    std::vector<Segment> segments;
+    for (size_t s = 0; s < spec.segments.size(); ++s) {
+      const SegmentSpec& seg = spec.segments[s];
+      if (seg.type == MotionType::Linear) {
+        segments.push_back(LinearMotion{toVector(seg.q0), toVector(seg.q1)});
+      } else {
+        segments.push_back(SplineMotion{toVector(seg.q0), toVector(seg.q1)});
+      }
+      row_evaluator.push_back(models_[segment_models[m][s]].evaluator.get());
+    }
+    if (spec.type == MotionType::Composite) {
+      motions.push_back(CompositeMotion{std::move(segments)});
+    } else if (spec.type == MotionType::Linear) {
+      motions.push_back(std::get<LinearMotion>(segments.front()));
+    } else {
+      motions.push_back(std::get<SplineMotion>(segments.front()));
+    }
+  }
+  ExactChecker* checker = scene->exact ? scene->exact->forRobot(robot) : nullptr;
+  if (!checker) {
+    throw std::invalid_argument("scene '" + call.scene_id +
+                                "': FindFirstFree needs geometry for the exact checker; upload boxes, meshes or "
+                                "cloud_for_exact with it");
+  }
+  SegmentRouter router(std::move(row_evaluator));
+  GccOptions options;
+  options.margin = call.margin;
+  options.mode = parseCheckMode(config_.exact.mode);
+  options.network = NetworkCallMode::Batch;
+  GccNn gcc(*checker, router, options);
+  const GccOutcome outcome = gcc.run(motions, scene->cloud);
+  FindFreeAnswer a;
+  a.found = outcome.motion.has_value();
+  if (a.found) {
+    a.motion_index = static_cast<uint32_t>(*outcome.motion);
+    // Decision mode proves "> margin" without measuring a clearance: NaN says so.
+    a.exact_clearance = outcome.clearance.value_or(std::numeric_limits<double>::quiet_NaN());
+    a.predicted_clearance = gcc.predictions()[*outcome.motion];
+  }
+  a.exact_checks = static_cast<uint32_t>(outcome.exact_checks);
+  a.motions_evaluated = static_cast<uint32_t>(outcome.network_checks);
+  a.network_ms = outcome.network_seconds * 1e3;
+  a.exact_ms = outcome.exact_seconds * 1e3;
+  a.timings.compute_ms = msSince(t0);
+  return a;
+#endif
 }
 
 }  // namespace swept::service

@@ -1,0 +1,109 @@
+#include "exact_service.hpp"
+
+#include <algorithm>
+#include <stdexcept>
+
+#include "scene_cache.hpp"
+#include "swept/scene.hpp"
+
+namespace swept::service {
+
+ExactChecker* SceneCheckers::forRobot(const RobotModel* robot) const {
+  for (const auto& [r, checker] : checkers) {
+    if (r == robot) return checker.get();
+  }
+  return nullptr;
+}
+
+ExactCheckerOptions checkerOptions(const ExactConfig& config) {
+  ExactCheckerOptions o;
+  o.robot_geometry = config.robot_geometry == "convex" ? CollisionVariant::Convex : CollisionVariant::Detailed;
+  o.steps = config.steps;
+  return o;
+}
+
+std::string describeExact(const ExactConfig& config) {
+  return "fcl " + config.mode + " (" + std::to_string(config.steps) + " steps), " + config.robot_geometry + " robot";
+}
+
+namespace {
+Pose poseOf(const WirePose& p) {
+  Pose X = Pose::Identity();
+  X.translation() = Eigen::Vector3d(p.position[0], p.position[1], p.position[2]);
+  // Normalized: buildScene accepted quaternions within 1e-3 of unit length.
+  X.linear() = Eigen::Quaterniond(p.orientation[3], p.orientation[0], p.orientation[1], p.orientation[2])
+                   .normalized()
+                   .toRotationMatrix();
+  return X;
+}
+}  // namespace
+
+std::shared_ptr<SceneCheckers> buildCheckers(const ServiceScene& scene, const std::vector<const RobotModel*>& robots,
+                                             const ExactConfig& config) {
+  const bool obstacles = !scene.boxes.empty() || !scene.meshes.empty();
+  if (!obstacles && !scene.cloud_for_exact) return nullptr;
+  if (obstacles && scene.cloud_for_exact) {
+    throw std::invalid_argument("scene: expected boxes/meshes or cloud_for_exact for the exact checker, got both");
+  }
+  Scene exact_scene;
+  uint64_t bytes = 0;
+  for (const auto& b : scene.boxes) exact_scene.boxes.push_back({poseOf(b.X_WG), {b.size[0], b.size[1], b.size[2]}});
+  for (size_t k = 0; k < scene.meshes.size(); ++k) {
+    const auto& m = scene.meshes[k];
+    auto mesh = std::make_shared<TriangleMesh>();
+    for (size_t i = 0; i + 2 < m.vertices.size(); i += 3) mesh->vertices.emplace_back(m.vertices[i], m.vertices[i + 1], m.vertices[i + 2]);
+    for (size_t i = 0; i + 2 < m.triangles.size(); i += 3) {
+      mesh->triangles.emplace_back(static_cast<int>(m.triangles[i]), static_cast<int>(m.triangles[i + 1]),
+                                   static_cast<int>(m.triangles[i + 2]));
+    }
+    mesh->source = "uploaded mesh " + std::to_string(k);
+    // FCL's BVH keeps vertices, triangles and about two bounding volumes per triangle.
+    bytes += mesh->vertices.size() * 24 + mesh->triangles.size() * (12 + 2 * 64);
+    exact_scene.meshes.push_back({mesh, poseOf(m.X_WG), mesh->source});
+  }
+  exact_scene.points = scene.cloud;
+  exact_scene.description = "uploaded";
+  ExactCheckerOptions options = checkerOptions(config);
+  if (scene.cloud_for_exact) {
+    options.scene_geometry = SceneGeometry::PointCloud;
+    options.octree_resolution = scene.cloud_resolution;
+    // octomap: about one 80-byte node per occupied leaf and its ancestors.
+    bytes += static_cast<uint64_t>(scene.cloud.rows()) * 160;
+  }
+  auto checkers = std::make_shared<SceneCheckers>();
+  for (const RobotModel* robot : robots) {
+    if (checkers->forRobot(robot)) continue;
+    checkers->checkers.emplace_back(robot, std::make_unique<ExactChecker>(*robot, exact_scene, options));
+    checkers->bytes_estimate += bytes;
+  }
+  return checkers;
+}
+
+EvaluateResult SegmentRouter::evaluate(const PointCloud& points, const MotionBatch& motions, const EvaluateOptions& options) {
+  if (options.all_distances) throw std::invalid_argument("SegmentRouter: all_distances is not supported");
+  if (static_cast<size_t>(motions.rows()) != row_evaluator_.size()) {
+    throw std::runtime_error("SegmentRouter: expected " + std::to_string(row_evaluator_.size()) + " rows, got " +
+                             std::to_string(motions.rows()));
+  }
+  EvaluateResult out;
+  out.motions.resize(row_evaluator_.size());
+  std::vector<ClearanceEvaluator*> distinct;
+  for (auto* e : row_evaluator_) {
+    if (std::find(distinct.begin(), distinct.end(), e) == distinct.end()) distinct.push_back(e);
+  }
+  for (ClearanceEvaluator* e : distinct) {
+    std::vector<Eigen::Index> rows;
+    for (size_t r = 0; r < row_evaluator_.size(); ++r) {
+      if (row_evaluator_[r] == e) rows.push_back(static_cast<Eigen::Index>(r));
+    }
+    MotionBatch part(static_cast<Eigen::Index>(rows.size()), motions.cols());
+    for (size_t i = 0; i < rows.size(); ++i) part.row(i) = motions.row(rows[i]);
+    const EvaluateResult r = e->evaluate(points, part);
+    for (size_t i = 0; i < rows.size(); ++i) out.motions[rows[i]] = r.motions[i];
+  }
+  return out;
+}
+
+std::string SegmentRouter::name() const { return row_evaluator_.empty() ? "router" : row_evaluator_.front()->name(); }
+
+}  // namespace swept::service
