@@ -47,5 +47,8 @@ if(TARGET sweptd)
   set_target_properties(test_service_integration PROPERTIES
     CROSSCOMPILING_EMULATOR ${CMAKE_CURRENT_SOURCE_DIR}/integration/run_isolated.sh)
   add_dependencies(test_service_integration sweptd)
+  if(TARGET swept_plan)
+    target_compile_definitions(test_service_integration PRIVATE SWEPT_SERVICE_HAVE_GCC=1)
+  endif()
   gtest_discover_tests(test_service_integration DISCOVERY_TIMEOUT 60)
 endif()

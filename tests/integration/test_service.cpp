@@ -497,3 +497,116 @@ TEST(Sweptd, SigtermAnswersWorkInFlightAndRefusesQueuedWorkThenExitsCleanly) {
   EXPECT_NE(log.find("kind=evaluate scene=cell motions=1024 segments=1024"), std::string::npos) << log;
   EXPECT_NE(log.find("status=shutting_down"), std::string::npos) << log;
 }
+
+#if SWEPT_SERVICE_HAVE_GCC
+#include "swept/exact_checker.hpp"
+#include "swept/gcc_nn.hpp"
+#include "swept/scene.hpp"
+
+namespace {
+
+// Three boxes around the KR6 (base at the origin, stretched along +x at q = 0): a table under
+// the reach, a wall at x = 0.75 and a pillar behind; random motions then split into free and not.
+std::vector<SceneBoxSpec> cellBoxes() {
+  std::vector<SceneBoxSpec> boxes(3);
+  boxes[0].X_WG.position = {0.5, 0, -0.05};
+  boxes[0].size = {0.6, 0.6, 0.1};
+  boxes[1].X_WG.position = {0.75, 0, 0.5};
+  boxes[1].size = {0.1, 1.5, 1.0};
+  boxes[2].X_WG.position = {-0.5, 0.4, 0.5};
+  boxes[2].X_WG.orientation = {0, 0, std::sin(0.3), std::cos(0.3)};
+  boxes[2].size = {0.2, 0.2, 1.0};
+  return boxes;
+}
+
+Scene libraryScene(const std::vector<SceneBoxSpec>& boxes, const std::vector<float>& cloud) {
+  Scene s;
+  for (const auto& b : boxes) {
+    Pose X = Pose::Identity();
+    X.translation() = Eigen::Vector3d(b.X_WG.position[0], b.X_WG.position[1], b.X_WG.position[2]);
+    X.linear() = Eigen::Quaterniond(b.X_WG.orientation[3], b.X_WG.orientation[0], b.X_WG.orientation[1], b.X_WG.orientation[2])
+                     .toRotationMatrix();
+    s.boxes.push_back({X, Eigen::Vector3d(b.size[0], b.size[1], b.size[2])});
+  }
+  s.points = Eigen::Map<const PointCloud>(cloud.data(), static_cast<Eigen::Index>(cloud.size() / 3), 3);
+  return s;
+}
+
+Motion toMotion(const MotionSpec& spec) {
+  auto seg = [](const SegmentSpec& s) -> Segment {
+    const Eigen::VectorXd q0 = Eigen::Map<const Eigen::VectorXd>(s.q0.data(), s.q0.size());
+    const Eigen::VectorXd q1 = Eigen::Map<const Eigen::VectorXd>(s.q1.data(), s.q1.size());
+    if (s.type == MotionType::Linear) return LinearMotion{q0, q1};
+    return SplineMotion{q0, q1};
+  };
+  if (spec.type == MotionType::Composite) {
+    CompositeMotion c;
+    for (const auto& s : spec.segments) c.segments.push_back(seg(s));
+    return c;
+  }
+  const Segment s = seg(spec.segments[0]);
+  if (spec.type == MotionType::Linear) return std::get<LinearMotion>(s);
+  return std::get<SplineMotion>(s);
+}
+
+}  // namespace
+
+TEST_F(ServiceTest, FindFirstFreeIsTheLibrarysGccNnAndTheExactCheckerAgrees) {
+  Client client(clientOptions(partition_, "planner"));
+  const std::vector<float> cloud = randomCloud(300, 21);
+  SceneSpec scene;
+  scene.points = cloud;
+  scene.boxes = cellBoxes();
+  const SceneAnswer up = client.uploadScene("cell", scene);
+  ASSERT_TRUE(up.status.ok()) << up.status.message;
+  const Scene lib_scene = libraryScene(scene.boxes, cloud);
+  ExactChecker exact(kr6(), lib_scene);
+  // Linear motions only on the library side's single evaluator; seeds chosen so that the set holds
+  // both free and colliding motions for the 5 mm margin.
+  std::vector<MotionSpec> specs;
+  for (const auto& m : randomMotions(30, 22)) {
+    if (m.type == MotionType::Linear) specs.push_back(m);
+  }
+  std::vector<Motion> motions;
+  for (const auto& s : specs) motions.push_back(toMotion(s));
+  CpuEvaluator lin(randomNetwork("linear", 11), CpuEvaluator::Precision::Fp32, 1);
+  for (const double margin : {0.005, 0.2, 10.0}) {  // 10 m: nothing is free
+    GccOptions options;
+    options.margin = margin;
+    GccNn library(exact, lin, options);
+    const GccOutcome expected = library.run(motions, lib_scene.points);
+    const FindFreeAnswer a = client.findFirstFree("cell", specs, margin);
+    ASSERT_TRUE(a.status.ok()) << a.status.message;
+    ASSERT_EQ(a.found, expected.motion.has_value()) << "margin " << margin;
+    EXPECT_EQ(a.exact_checks, static_cast<uint32_t>(expected.exact_checks));
+    if (a.found) {
+      EXPECT_EQ(a.motion_index, static_cast<uint32_t>(*expected.motion));
+      EXPECT_DOUBLE_EQ(a.exact_clearance, *expected.clearance);
+      // Independently: the answer is free by the exact checker's own discrete check.
+      const ExactResult check = exact.check(motions[a.motion_index], CheckMode::Discrete, margin);
+      EXPECT_TRUE(check.free);
+      EXPECT_GT(*check.clearance, margin);
+    } else {
+      for (const auto& m : motions) EXPECT_FALSE(exact.check(m, CheckMode::Discrete, margin).free);
+    }
+  }
+  // A composite mixing linear and spline segments goes to both models.
+  const auto mixed = randomMotions(3, 23);
+  const FindFreeAnswer m = client.findFirstFree("cell", mixed, 0.0);
+  EXPECT_TRUE(m.status.ok()) << m.status.message;
+
+  // Bad input of its own.
+  EXPECT_EQ(client.findFirstFree("cell", specs, -0.01).status.code, StatusCode::InvalidArgument);
+  EXPECT_NE(client.findFirstFree("cell", specs, std::nan("")).status.message.find("margin: expected a finite value >= 0"),
+            std::string::npos);
+  ASSERT_TRUE(client.uploadScene("cloud-only", cloudScene(cloud)).status.ok());
+  const FindFreeAnswer none = client.findFirstFree("cloud-only", specs, 0.005);
+  EXPECT_EQ(none.status.code, StatusCode::InvalidArgument);
+  EXPECT_NE(none.status.message.find("needs geometry for the exact checker"), std::string::npos) << none.status.message;
+  SceneSpec both = scene;
+  both.cloud_for_exact = true;
+  const SceneAnswer refused = client.uploadScene("both", both);
+  EXPECT_EQ(refused.status.code, StatusCode::InvalidArgument);
+  EXPECT_NE(refused.status.message.find("got both"), std::string::npos) << refused.status.message;
+}
+#endif
