@@ -31,6 +31,11 @@ if(TARGET swept_plan)
   target_compile_definitions(swept_service PRIVATE SWEPT_SERVICE_HAVE_GCC=1)
 endif()
 
+if(TARGET swept_vk)
+  target_link_libraries(swept_service PRIVATE swept_vk)
+  target_compile_definitions(swept_service PRIVATE SWEPT_SERVICE_HAVE_VK=1)
+endif()
+
 add_executable(sweptd src/sweptd_main.cpp)
 target_link_libraries(sweptd PRIVATE swept_service CLI11::CLI11)
 target_compile_definitions(sweptd PRIVATE SWEPT_ASSETS_DIR="${SWEPT_ASSETS_DIR}")
