@@ -50,6 +50,15 @@ set_target_properties(DNNL::dnnl PROPERTIES IMPORTED_LOCATION ${DNNL_LIBRARY}
   INTERFACE_INCLUDE_DIRECTORIES ${DNNL_INCLUDE_DIR})
 find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
+# Vulkan is optional: without it everything but swept_vk (and its tests and bench backend) builds.
+find_package(Vulkan)
+find_program(SWEPT_GLSLANG_VALIDATOR glslangValidator)
+if(Vulkan_FOUND AND SWEPT_GLSLANG_VALIDATOR)
+  set(SWEPT_WITH_VULKAN ON)
+else()
+  set(SWEPT_WITH_VULKAN OFF)
+  message(STATUS "swept: Vulkan or glslangValidator not found; building without swept_vk")
+endif()
 # DDS is needed only by the service (proto/, service/); everything else builds without it.
 find_package(CycloneDDS QUIET)
 
@@ -58,6 +67,10 @@ set(SWEPT_TEST_DATA_DIR ${CMAKE_SOURCE_DIR}/tests/data)
 
 enable_testing()
 add_subdirectory(host)
+if(SWEPT_WITH_VULKAN)
+  add_subdirectory(shaders)
+  add_subdirectory(host/src/vk)
+endif()
 add_subdirectory(tools)
 if(CycloneDDS_FOUND)
   add_subdirectory(proto)

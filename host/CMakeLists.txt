@@ -1,9 +1,10 @@
 # swept_core: robot, motion, geometry and network; depends on Eigen, urdfdom, assimp, qhull,
-# nlohmann-json (network files), TBB (CpuEvaluator's threads) and oneDNN (its bf16 GEMMs; gomp for
-# omp_set_num_threads, see cpu_evaluator_bf16.cpp).
+# nlohmann-json (network files), TBB (CpuEvaluator's threads) and oneDNN (its block GEMMs; gomp for
+# omp_set_num_threads, see dnnl_block_gemm.cpp).
 add_library(swept_core
   src/geometry/shapes.cpp
   src/geometry/convex_hull.cpp
+  src/geometry/scene.cpp
   src/robot/mesh_loader.cpp
   src/robot/urdf_loader.cpp
   src/robot/robot_model.cpp
@@ -12,7 +13,7 @@ add_library(swept_core
   src/net/network.cpp
   src/net/network_io.cpp
   src/net/cpu_evaluator.cpp
-  src/net/cpu_evaluator_bf16.cpp
+  src/net/dnnl_block_gemm.cpp
 )
 target_include_directories(swept_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(swept_core
@@ -20,3 +21,16 @@ target_link_libraries(swept_core
   PRIVATE urdfdom::urdfdom_model console_bridge::console_bridge assimp::assimp Qhull::qhull_r
           nlohmann_json::nlohmann_json TBB::tbb DNNL::dnnl gomp)
 set_target_properties(swept_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# swept_exact: the FCL exact checker; FCL and octomap stay private (pImpl in exact_checker.hpp).
+find_package(fcl REQUIRED)
+find_package(octomap REQUIRED)
+add_library(swept_exact src/exact/exact_checker.cpp)
+target_include_directories(swept_exact PRIVATE ${OCTOMAP_INCLUDE_DIRS})
+target_link_libraries(swept_exact PUBLIC swept_core PRIVATE fcl ${OCTOMAP_LIBRARIES})
+set_target_properties(swept_exact PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# swept_plan: GCC-NN (the paper's Algorithm 1), the baseline, and the experiments' scene generators.
+add_library(swept_plan src/plan/gcc_nn.cpp src/plan/box_world.cpp src/plan/bin_picking.cpp)
+target_link_libraries(swept_plan PUBLIC swept_exact swept_core)
+set_target_properties(swept_plan PROPERTIES POSITION_INDEPENDENT_CODE ON)

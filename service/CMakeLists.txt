@@ -16,20 +16,15 @@ add_library(swept_service
   src/scene_cache.cpp
   src/service_core.cpp
   src/evaluator_factory.cpp
+  src/exact_service.cpp
   src/daemon.cpp
 )
 target_include_directories(swept_service
   PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/client/src)
 target_link_libraries(swept_service
-  PUBLIC swept_core swept_client spdlog::spdlog
+  PUBLIC swept_core swept_plan swept_client spdlog::spdlog
   PRIVATE swept_proto nlohmann_json::nlohmann_json)
-
-if(TARGET swept_plan)
-  target_sources(swept_service PRIVATE src/exact_service.cpp)
-  target_link_libraries(swept_service PUBLIC swept_plan)
-  target_compile_definitions(swept_service PRIVATE SWEPT_SERVICE_HAVE_GCC=1)
-endif()
 
 if(TARGET swept_vk)
   target_link_libraries(swept_service PRIVATE swept_vk)

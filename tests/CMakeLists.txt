@@ -14,6 +14,8 @@ swept_test(test_robot
   SOURCES unit/robot/test_urdf.cpp unit/robot/test_kinematics.cpp unit/robot/test_convex.cpp
   LIBS swept_core)
 swept_test(test_motion SOURCES unit/motion/test_path.cpp LIBS swept_core)
+swept_test(test_exact SOURCES unit/exact/test_exact_checker.cpp LIBS swept_exact)
+swept_test(test_plan SOURCES unit/plan/test_gcc_nn.cpp unit/plan/test_scenes.cpp LIBS swept_plan)
 swept_test(test_net
   SOURCES unit/net/test_network_io.cpp unit/net/test_cpu_evaluator.cpp
   LIBS swept_core nlohmann_json::nlohmann_json)
@@ -29,6 +31,9 @@ set_tests_properties(train_pipeline PROPERTIES FIXTURES_SETUP net_fresh_export)
 add_test(NAME net_golden_fresh COMMAND test_net_golden)
 set_tests_properties(net_golden_fresh PROPERTIES FIXTURES_REQUIRED net_fresh_export
   ENVIRONMENT SWEPT_GOLDEN_DIR=${SWEPT_FRESH_GOLDEN})
+if(SWEPT_WITH_VULKAN)
+  add_subdirectory(gpu)
+endif()
 
 if(TARGET swept_service)
   swept_test(test_service_parts SOURCES unit/service/test_service_parts.cpp LIBS swept_service)
@@ -47,8 +52,5 @@ if(TARGET sweptd)
   set_target_properties(test_service_integration PROPERTIES
     CROSSCOMPILING_EMULATOR ${CMAKE_CURRENT_SOURCE_DIR}/integration/run_isolated.sh)
   add_dependencies(test_service_integration sweptd)
-  if(TARGET swept_plan)
-    target_compile_definitions(test_service_integration PRIVATE SWEPT_SERVICE_HAVE_GCC=1)
-  endif()
   gtest_discover_tests(test_service_integration DISCOVERY_TIMEOUT 60)
 endif()

@@ -7,7 +7,10 @@
 int main(int argc, char** argv) {
   CLI::App app{"swept-bench: the paper's tables (latency, accuracy, box world, bin picking), measured here"};
   app.require_subcommand(1);
-  // swept::bench::addLatencyCommand(app);
+  swept::bench::addCpuCommand(app);
+  swept::bench::addLatencyCommand(app);
+  swept::bench::addBoxWorldCommand(app);
+  swept::bench::addBinPickCommand(app);
 #ifdef SWEPT_BENCH_HAVE_SERVICE
   swept::bench::addServiceCommand(app);
 #endif

@@ -9,10 +9,8 @@
 #include <nlohmann/json.hpp>
 
 #include "evaluator_factory.hpp"
-#if SWEPT_SERVICE_HAVE_GCC
 #include "exact_service.hpp"
 #include "swept/gcc_nn.hpp"
-#endif
 #include "request_errors.hpp"
 #include "swept/error.hpp"
 
@@ -117,9 +115,7 @@ InfoAnswer ServiceCore::info() const {
   InfoAnswer a;
   for (const auto& m : models_) a.models.push_back(m.description);
   a.device = models_.front().evaluator->name();
-#if SWEPT_SERVICE_HAVE_GCC
   a.exact_checker = describeExact(config_.exact);
-#endif
   a.scenes_cached = scenes_.count();
   a.scene_bytes = scenes_.bytes();
   a.scene_bytes_limit = scenes_.byteLimit();
@@ -134,12 +130,10 @@ SceneAnswer ServiceCore::scene(const std::string& client, const SceneCall& call)
   SceneAnswer a;
   a.status = call.op == SceneOp::Drop ? scenes_.drop(client, call.scene_id) : [&] {
     auto built = buildScene(call.scene, config_.limits);
-#if SWEPT_SERVICE_HAVE_GCC
     std::vector<const RobotModel*> robots;
     for (const auto& m : models_) robots.push_back(m.robot.get());
     built->exact = buildCheckers(*built, robots, config_.exact);
     if (built->exact) built->bytes += built->exact->bytes_estimate;
-#endif
     a.points = static_cast<uint32_t>(built->cloud.rows());
     a.bytes = built->bytes;
     return scenes_.put(client, call.scene_id, std::move(built), call.op == SceneOp::Replace);
@@ -293,10 +287,6 @@ FindFreeAnswer ServiceCore::findFirstFree(const std::string& client, const FindF
     throw std::invalid_argument("margin: expected a finite value >= 0 m, got " + std::to_string(call.margin));
   }
   const auto segment_models = resolveMotions(call.motions, call.model);
-#if !SWEPT_SERVICE_HAVE_GCC
-  (void)t0;
-  return withStatus<FindFreeAnswer>({StatusCode::Internal, "find_first_free: this build has no GCC-NN (swept_plan)"});
-#else
   const RobotModel* robot = models_[segment_models[0][0]].robot.get();
   std::vector<Motion> motions;
   std::vector<ClearanceEvaluator*> row_evaluator;  // networkRows order: motion by motion, segment by segment
@@ -351,7 +341,6 @@ FindFreeAnswer ServiceCore::findFirstFree(const std::string& client, const FindF
   a.exact_ms = outcome.exact_seconds * 1e3;
   a.timings.compute_ms = msSince(t0);
   return a;
-#endif
 }
 
 }  // namespace swept::service

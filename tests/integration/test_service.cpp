@@ -498,7 +498,6 @@ TEST(Sweptd, SigtermAnswersWorkInFlightAndRefusesQueuedWorkThenExitsCleanly) {
   EXPECT_NE(log.find("status=shutting_down"), std::string::npos) << log;
 }
 
-#if SWEPT_SERVICE_HAVE_GCC
 #include "swept/exact_checker.hpp"
 #include "swept/gcc_nn.hpp"
 #include "swept/scene.hpp"
@@ -609,4 +608,3 @@ TEST_F(ServiceTest, FindFirstFreeIsTheLibrarysGccNnAndTheExactCheckerAgrees) {
   EXPECT_EQ(refused.status.code, StatusCode::InvalidArgument);
   EXPECT_NE(refused.status.message.find("got both"), std::string::npos) << refused.status.message;
 }
-#endif

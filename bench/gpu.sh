@@ -1,0 +1,116 @@
+#!/usr/bin/env bash
+# bench/gpu.sh: the Vulkan engine on the GPU machine (NVIDIA H100/H200), in one prepared run.
+#
+# That machine has no package registry and none of our Debian libraries (PLATFORM.md), and our
+# build needs Eigen, spdlog, CLI11, GTest, glslang and the Vulkan headers, so we build HERE and
+# carry the binaries with the shared libraries they need (oneDNN, TBB, gomp, spdlog, fmt and the
+# Vulkan loader; glibc and libstdc++ come from the GPU machine's newer Ubuntu), found through
+# LD_LIBRARY_PATH. Two halves:
+#
+#   bench/gpu.sh prepare   here: a portable Release build (no -march=native: the GPU machine's
+#                          CPU differs) of the GPU tests and swept-bench, packed into .gpu/
+#                          (ignored by git) as one tar.xz of about 10 MiB.
+#   bench/gpu.sh run       there, from the repository root, with .gpu carried:
+#                            run(command="bench/gpu.sh run", carry=[".gpu"], timeout_s=540)
+#                          finds the NVIDIA Vulkan driver, runs the feature tests and the parity
+#                          tests on the GPU (cooperative-matrix path where the device has it, then
+#                          the portable path), then prints Table III. Logs go to $OUT when set.
+#
+# Knobs (environment): GPU_SH_DEVICE (default gpu; "cpu" dry-runs on lavapipe here),
+# GPU_SH_LATENCY_ARGS (swept-bench latency flags; default the whole table, 100 runs, at most 3 s
+# per cell) and GPU_SH_PORTABLE_ARGS (the same for the portable-shader rerun of 5x512fp16).
+# Dry run here (about a minute on lavapipe):
+#   VK_DRIVER_FILES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json GPU_SH_DEVICE=cpu \
+#   GPU_SH_LATENCY_ARGS="--rows 5x512fp16 --points 300 --motions 1,3 --reps 2 --warmup 0 --max-seconds 1" \
+#   GPU_SH_PORTABLE_ARGS="--rows 5x512fp16 --points 300 --motions 1 --reps 2 --warmup 0" bench/gpu.sh run
+set -uo pipefail
+
+root=$(cd "$(dirname "$0")/.." && pwd)
+pack=$root/.gpu
+
+prepare() {
+  set -e
+  cd "$root"
+  # --as-needed: only the libraries a binary uses become its dependencies (swept_core's robot and
+  # mesh libraries are linked but unused by these three).
+  cmake -S . -B build-gpu -G Ninja -DCMAKE_BUILD_TYPE=Release -DSWEPT_NATIVE=OFF \
+    -DCMAKE_EXE_LINKER_FLAGS=-Wl,--as-needed >/dev/null
+  cmake --build build-gpu -j2 --target test_vk_features test_vk_engine swept-bench
+  local stage
+  stage=$(mktemp -d)
+  mkdir -p "$stage/bin" "$stage/lib"
+  for b in test_vk_features test_vk_engine swept-bench; do
+    cp build-gpu/bin/$b "$stage/bin/"
+    strip "$stage/bin/$b"
+  done
+  # Every shared library outside glibc and the GCC runtime, by soname (oneDNN for the cpu
+  # backend, TBB, gomp, spdlog, fmt, the Vulkan loader).
+  for lib in $(ldd "$stage"/bin/* | awk '/=>/ {print $3}' | sort -u); do
+    case $(basename "$lib") in
+      libc.so*|libm.so*|libdl.so*|libpthread.so*|librt.so*|ld-linux*|libstdc++.so*|libgcc_s.so*) ;;
+      *) cp -L "$lib" "$stage/lib/$(basename "$lib")" ;;
+    esac
+  done
+  git -C "$root" rev-parse HEAD >"$stage/commit"
+  git -C "$root" status --porcelain | grep -q . && echo "(uncommitted changes)" >>"$stage/commit"
+  rm -rf "$pack"
+  mkdir -p "$pack"
+  tar -C "$stage" -cJf "$pack/swept-gpu.tar.xz" .  # xz: oneDNN alone is 40 MB, 64 MiB travel
+  echo "packed $(du -sh "$stage" | cut -f1) as $(du -h "$pack/swept-gpu.tar.xz" | cut -f1) into $pack (commit $(head -1 "$stage/commit")):"
+  ls "$stage/bin" "$stage/lib"
+  rm -rf "$stage"
+}
+
+run() {
+  cd "$root"
+  [[ -f $pack/swept-gpu.tar.xz ]] || { echo "gpu.sh: $pack is missing: run 'bench/gpu.sh prepare' here and carry .gpu"; exit 2; }
+  local bin=/tmp/swept-gpu
+  rm -rf "$bin" && mkdir -p "$bin" && tar -C "$bin" -xJf "$pack/swept-gpu.tar.xz"
+  local log=${OUT:-/tmp}/gpu-sh
+  mkdir -p "$log"
+  export LD_LIBRARY_PATH=$bin/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}
+  export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
+  export SWEPT_VK_DEVICE=${GPU_SH_DEVICE:-gpu}
+  if [[ -z ${VK_DRIVER_FILES:-} && $SWEPT_VK_DEVICE != cpu ]]; then
+    for icd in /usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json /usr/share/vulkan/icd.d/nvidia_icd.json \
+               /etc/vulkan/icd.d/nvidia_icd.json; do
+      [[ -f $icd ]] && { export VK_DRIVER_FILES=$icd; break; }
+    done
+  fi
+  echo "gpu.sh: binaries of commit $(cat "$bin/commit"); VK_DRIVER_FILES=${VK_DRIVER_FILES:-<loader default>}"
+  nvidia-smi -L 2>/dev/null || echo "(no nvidia-smi)"
+
+  local status=()
+  step() {  # step <name> <timeout s> <command...>: runs, logs, records pass/fail, never aborts
+    local name=$1 limit=$2
+    shift 2
+    echo "=== $name"
+    local t0=$SECONDS
+    timeout "$limit" "$@" >"$log/$name.log" 2>&1
+    local rc=$?
+    tail -n 40 "$log/$name.log"
+    status+=("$name: $([[ $rc == 0 ]] && echo pass || echo "FAIL (rc $rc)") in $((SECONDS - t0)) s")
+  }
+  step features 60 "$bin/bin/test_vk_features"
+  step parity 120 "$bin/bin/test_vk_engine"
+  step parity-portable 120 env SWEPT_VK_COOPMAT=0 "$bin/bin/test_vk_engine"
+  local table_args=${GPU_SH_LATENCY_ARGS:---reps 100 --warmup 10 --max-seconds 3}
+  local portable_args=${GPU_SH_PORTABLE_ARGS:---rows 5x512fp16 --reps 100 --warmup 10 --max-seconds 3}
+  # shellcheck disable=SC2086
+  step latency 200 "$bin/bin/swept-bench" latency --backends vulkan $table_args
+  # The portable fp16 block shader beside the cooperative-matrix one.
+  # shellcheck disable=SC2086
+  step latency-portable 60 "$bin/bin/swept-bench" latency --backends vulkan --no-coopmat $portable_args
+  echo "=== summary"
+  printf '%s\n' "${status[@]}"
+  echo
+  sed -n '/^## Latency/,$p' "$log/latency.log"
+  echo "portable block shader:"
+  grep '^| vulkan' "$log/latency-portable.log" || true
+}
+
+case ${1:-} in
+  prepare) prepare ;;
+  run) run ;;
+  *) echo "usage: bench/gpu.sh prepare|run   (see the header of this script)"; exit 2 ;;
+esac
