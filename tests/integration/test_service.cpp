@@ -569,6 +569,10 @@ TEST_F(ServiceTest, FindFirstFreeIsTheLibrarysGccNnAndTheExactCheckerAgrees) {
   std::vector<Motion> motions;
   for (const auto& s : specs) motions.push_back(toMotion(s));
   CpuEvaluator lin(randomNetwork("linear", 11), CpuEvaluator::Precision::Fp32, 1);
+  int colliding = 0;
+  for (const auto& m : motions) colliding += exact.check(m, CheckMode::Discrete, 0.005).free ? 0 : 1;
+  ASSERT_GT(colliding, 0) << "the set must hold colliding motions, or GCC-NN's order is not exercised";
+  ASSERT_LT(colliding, static_cast<int>(motions.size()));
   for (const double margin : {0.005, 0.2, 10.0}) {  // 10 m: nothing is free
     GccOptions options;
     options.margin = margin;
@@ -577,6 +581,8 @@ TEST_F(ServiceTest, FindFirstFreeIsTheLibrarysGccNnAndTheExactCheckerAgrees) {
     const FindFreeAnswer a = client.findFirstFree("cell", specs, margin);
     ASSERT_TRUE(a.status.ok()) << a.status.message;
     ASSERT_EQ(a.found, expected.motion.has_value()) << "margin " << margin;
+    if (margin == 0.005) EXPECT_TRUE(a.found);
+    if (margin == 10.0) EXPECT_FALSE(a.found);
     EXPECT_EQ(a.exact_checks, static_cast<uint32_t>(expected.exact_checks));
     if (a.found) {
       EXPECT_EQ(a.motion_index, static_cast<uint32_t>(*expected.motion));
