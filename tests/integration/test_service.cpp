@@ -614,3 +614,32 @@ TEST_F(ServiceTest, FindFirstFreeIsTheLibrarysGccNnAndTheExactCheckerAgrees) {
   EXPECT_EQ(refused.status.code, StatusCode::InvalidArgument);
   EXPECT_NE(refused.status.message.find("got both"), std::string::npos) << refused.status.message;
 }
+
+#if SWEPT_SERVICE_HAVE_VK
+#include "swept/vk_engine.hpp"
+
+// The backend is a config choice: the same calls through a Vulkan-backed core (lavapipe here)
+// answer as the CPU-backed one, within the fp16 tolerance tests/gpu uses (0.5 mm).
+TEST(ServiceBackends, VulkanBackendAnswersAsTheCpuBackend) {
+  bool has_cpu_device = false;
+  for (const std::string& d : VkEngine::listDevices()) has_cpu_device |= d.find("(CPU") != std::string::npos;
+  if (!has_cpu_device) GTEST_SKIP() << "no CPU Vulkan device (lavapipe) here";
+  DaemonConfig cpu_config = testConfig("unused");
+  DaemonConfig vk_config = cpu_config;
+  vk_config.backend = "vulkan";
+  vk_config.device = "cpu";
+  ServiceCore cpu(cpu_config), vk(vk_config);
+  EXPECT_NE(vk.info().device.find("vulkan"), std::string::npos) << vk.info().device;
+  // 200 points x 6 motions: small, since lavapipe is slow and JIT-compiles on first use.
+  const Call upload = SceneCall{"cell", SceneOp::Upload, cloudScene(randomCloud(200, 31))};
+  ASSERT_TRUE(statusOf(cpu.handle("c", upload)).ok());
+  ASSERT_TRUE(statusOf(vk.handle("c", upload)).ok());
+  const Call evaluate = EvaluateCall{"cell", "", randomMotions(6, 32)};
+  const auto a = std::get<EvaluateAnswer>(cpu.handle("c", evaluate));
+  const auto b = std::get<EvaluateAnswer>(vk.handle("c", evaluate));
+  ASSERT_TRUE(a.status.ok()) << a.status.message;
+  ASSERT_TRUE(b.status.ok()) << b.status.message;
+  ASSERT_EQ(a.motions.size(), b.motions.size());
+  for (size_t k = 0; k < a.motions.size(); ++k) EXPECT_NEAR(a.motions[k].clearance, b.motions[k].clearance, 0.5e-3) << "motion " << k;
+}
+#endif
