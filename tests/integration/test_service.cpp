@@ -581,8 +581,12 @@ TEST_F(ServiceTest, FindFirstFreeIsTheLibrarysGccNnAndTheExactCheckerAgrees) {
     const FindFreeAnswer a = client.findFirstFree("cell", specs, margin);
     ASSERT_TRUE(a.status.ok()) << a.status.message;
     ASSERT_EQ(a.found, expected.motion.has_value()) << "margin " << margin;
-    if (margin == 0.005) EXPECT_TRUE(a.found);
-    if (margin == 10.0) EXPECT_FALSE(a.found);
+    if (margin == 0.005) {
+      EXPECT_TRUE(a.found);
+    }
+    if (margin == 10.0) {
+      EXPECT_FALSE(a.found);
+    }
     EXPECT_EQ(a.exact_checks, static_cast<uint32_t>(expected.exact_checks));
     if (a.found) {
       EXPECT_EQ(a.motion_index, static_cast<uint32_t>(*expected.motion));
@@ -618,12 +622,19 @@ TEST_F(ServiceTest, FindFirstFreeIsTheLibrarysGccNnAndTheExactCheckerAgrees) {
 #if SWEPT_SERVICE_HAVE_VK
 #include "swept/vk_engine.hpp"
 
+
 // The backend is a config choice: the same calls through a Vulkan-backed core (lavapipe here)
 // answer as the CPU-backed one, within the fp16 tolerance tests/gpu uses (0.5 mm).
 TEST(ServiceBackends, VulkanBackendAnswersAsTheCpuBackend) {
   bool has_cpu_device = false;
   for (const std::string& d : VkEngine::listDevices()) has_cpu_device |= d.find("(CPU") != std::string::npos;
   if (!has_cpu_device) GTEST_SKIP() << "no CPU Vulkan device (lavapipe) here";
+#if defined(__SANITIZE_ADDRESS__)
+  // Mesa's lavapipe leaks small buffers per device inside the driver (LeakSanitizer reports them
+  // from an unloaded module, so they cannot be suppressed); the service's own memory errors are
+  // covered by every other test here under ASan.
+  GTEST_SKIP() << "lavapipe's own leaks fail LeakSanitizer";
+#endif
   DaemonConfig cpu_config = testConfig("unused");
   DaemonConfig vk_config = cpu_config;
   vk_config.backend = "vulkan";
