@@ -34,6 +34,12 @@ set_tests_properties(net_golden_fresh PROPERTIES FIXTURES_REQUIRED net_fresh_exp
 if(SWEPT_WITH_VULKAN)
   add_subdirectory(gpu)
 endif()
+swept_test(test_geometry
+  SOURCES unit/geometry/test_shape_sdf.cpp unit/geometry/test_swept_sdf.cpp unit/geometry/test_swept_surface.cpp
+  LIBS swept_core)
+swept_test(test_gen SOURCES unit/gen/test_gen.cpp LIBS swept_gen nlohmann_json::nlohmann_json)
+target_compile_definitions(test_gen PRIVATE SWEPT_GEN_BIN="$<TARGET_FILE:swept-gen>")
+add_dependencies(test_gen swept-gen)
 
 if(TARGET swept_service)
   swept_test(test_service_parts SOURCES unit/service/test_service_parts.cpp LIBS swept_service)

@@ -13,6 +13,7 @@
 // Output buffers are poisoned (NaN / 0xffffffff) before every run: an unwritten element fails.
 // Batches are small because lavapipe runs about 5 GFLOP/s.
 #include <cmath>
+#include <ostream>
 #include <cstdlib>
 #include <random>
 #include <string>
@@ -75,6 +76,8 @@ std::string caseName(const ParityCase& c) {
   }
   return s;
 }
+
+void PrintTo(const ParityCase& c, std::ostream* os) { *os << caseName(c) << " (" << c.why << ")"; }
 
 // Widths 48 and 96 are not powers of two and not multiples of the 64-wide tile; 1000 x 3 = 3000
 // rows and 777 x 2 do not divide the 64-row tile either.
@@ -280,6 +283,21 @@ TEST(VkEngine, BadInputIsRefusedAndTheEngineStaysUsable) {
     EXPECT_EQ(after.motions[k].point, before.motions[k].point);
     EXPECT_EQ(after.motions[k].distance, before.motions[k].distance);
   }
+}
+
+TEST(VkEngine, BatchBeyondTheStorageBufferRangeIsRefusedNamingIt) {
+  VkEngine engine(smallNet(), poisoned());
+  if (engine.info().device_type != "CPU") GTEST_SKIP() << "sized for lavapipe's 128 MiB maxStorageBufferRange";
+  // 350,000 points x 100 motions = 35 M distances = 140 MB > 128 MiB: refused before any work.
+  const PointCloud points = PointCloud::Constant(350000, 3, 0.5f);
+  const MotionBatch motions = randomMotions(100, 51);
+  try {
+    engine.evaluate(points, motions);
+    ADD_FAILURE() << "expected BatchTooLarge";
+  } catch (const BatchTooLarge& e) {
+    EXPECT_NE(std::string(e.what()).find("maxStorageBufferRange"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(engine.evaluate(randomCloud(10, 52), randomMotions(1, 53)).motions.size(), 1u);
 }
 
 TEST(VkEngine, DeviceRequestIsHonouredOrRefused) {
