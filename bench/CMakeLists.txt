@@ -15,3 +15,10 @@ if(SWEPT_WITH_VULKAN)
   target_link_libraries(swept-bench PRIVATE swept_vk)
   target_compile_definitions(swept-bench PRIVATE SWEPT_BENCH_HAVE_VULKAN)
 endif()
+if(TARGET swept_service)
+  # The service bench needs DDS, which is optional (top-level CMakeLists.txt).
+  target_sources(swept-bench PRIVATE swept_bench/service.cpp)
+  target_link_libraries(swept-bench PRIVATE swept_service)
+  target_compile_definitions(swept-bench PRIVATE SWEPT_BENCH_HAVE_SERVICE=1 SWEPT_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  add_dependencies(swept-bench sweptd)  # runs it as a child process
+endif()

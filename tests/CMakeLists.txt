@@ -40,3 +40,27 @@ swept_test(test_geometry
 swept_test(test_gen SOURCES unit/gen/test_gen.cpp LIBS swept_gen nlohmann_json::nlohmann_json)
 target_compile_definitions(test_gen PRIVATE SWEPT_GEN_BIN="$<TARGET_FILE:swept-gen>")
 add_dependencies(test_gen swept-gen)
+
+if(TARGET swept_service)
+  swept_test(test_service_parts SOURCES unit/service/test_service_parts.cpp LIBS swept_service)
+  target_include_directories(test_service_parts PRIVATE ${CMAKE_SOURCE_DIR}/service/client/src)
+  target_link_libraries(test_service_parts PRIVATE swept_proto)
+endif()
+
+if(TARGET sweptd)
+  # Integration: sweptd and clients over DDS, confined to loopback by run_isolated.sh (a fresh
+  # network namespace where unshare works). Not swept_test(): the launcher must be set before
+  # gtest_discover_tests reads it.
+  add_executable(test_service_integration integration/test_service.cpp)
+  target_link_libraries(test_service_integration PRIVATE swept_service GTest::gtest GTest::gtest_main)
+  target_compile_definitions(test_service_integration PRIVATE
+    SWEPT_ASSETS_DIR="${SWEPT_ASSETS_DIR}" SWEPTD_PATH="$<TARGET_FILE:sweptd>")
+  set_target_properties(test_service_integration PROPERTIES
+    CROSSCOMPILING_EMULATOR ${CMAKE_CURRENT_SOURCE_DIR}/integration/run_isolated.sh)
+  add_dependencies(test_service_integration sweptd)
+  if(TARGET swept_vk)
+    target_link_libraries(test_service_integration PRIVATE swept_vk)
+    target_compile_definitions(test_service_integration PRIVATE SWEPT_SERVICE_HAVE_VK=1)
+  endif()
+  gtest_discover_tests(test_service_integration DISCOVERY_TIMEOUT 60)
+endif()

@@ -11,6 +11,9 @@ int main(int argc, char** argv) {
   swept::bench::addLatencyCommand(app);
   swept::bench::addBoxWorldCommand(app);
   swept::bench::addBinPickCommand(app);
+#ifdef SWEPT_BENCH_HAVE_SERVICE
+  swept::bench::addServiceCommand(app);
+#endif
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
