@@ -7,8 +7,11 @@ target_compile_definitions(swept-microbench PRIVATE SWEPT_ASSETS_DIR="${SWEPT_AS
 # (bench/README.md). Backends are compiled in where their libraries are: the CPU evaluator
 # (swept_core) always, Vulkan (swept_vk) where found.
 add_executable(swept-bench swept_bench/main.cpp swept_bench/cpu.cpp swept_bench/latency.cpp
-  swept_bench/experiment.cpp swept_bench/boxworld.cpp swept_bench/binpick.cpp)
-target_link_libraries(swept-bench PRIVATE swept_core swept_plan CLI11::CLI11 nlohmann_json::nlohmann_json)
+  swept_bench/experiment.cpp swept_bench/boxworld.cpp swept_bench/binpick.cpp swept_bench/accuracy.cpp)
+# The accuracy numbers are a library so tests check them on hand-made inputs.
+add_library(swept_accuracy STATIC swept_bench/accuracy_metrics.cpp)
+target_include_directories(swept_accuracy PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/swept_bench)
+target_link_libraries(swept-bench PRIVATE swept_core swept_plan swept_gen swept_accuracy CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_definitions(swept-bench PRIVATE SWEPT_BENCH_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
   SWEPT_ASSETS_DIR="${SWEPT_ASSETS_DIR}")
 if(SWEPT_WITH_VULKAN)

@@ -40,3 +40,7 @@ swept_test(test_geometry
 swept_test(test_gen SOURCES unit/gen/test_gen.cpp LIBS swept_gen nlohmann_json::nlohmann_json)
 target_compile_definitions(test_gen PRIVATE SWEPT_GEN_BIN="$<TARGET_FILE:swept-gen>")
 add_dependencies(test_gen swept-gen)
+swept_test(test_mesh SOURCES unit/mesh/test_swept_mesh.cpp LIBS swept_meshtool swept_gen)
+target_compile_definitions(test_mesh PRIVATE SWEPT_MESH_BIN="$<TARGET_FILE:swept-mesh>")
+add_dependencies(test_mesh swept-mesh)
+swept_test(test_accuracy SOURCES unit/bench/test_accuracy.cpp LIBS swept_accuracy)

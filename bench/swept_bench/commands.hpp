@@ -9,5 +9,6 @@ void addCpuCommand(CLI::App& app);        // cpu.cpp: CpuEvaluator vs PyTorch, G
 void addLatencyCommand(CLI::App& app);    // latency.cpp: the paper's Table III
 void addBoxWorldCommand(CLI::App& app);   // boxworld.cpp: box world, classification and Table IV
 void addBinPickCommand(CLI::App& app);    // binpick.cpp: synthetic bin picking, Table V
+void addAccuracyCommand(CLI::App& app);   // accuracy.cpp: the paper's Table II and classification on a test split
 
 }  // namespace swept::bench

@@ -11,6 +11,7 @@ int main(int argc, char** argv) {
   swept::bench::addLatencyCommand(app);
   swept::bench::addBoxWorldCommand(app);
   swept::bench::addBinPickCommand(app);
+  swept::bench::addAccuracyCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

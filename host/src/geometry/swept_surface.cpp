@@ -5,21 +5,75 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <functional>
 #include <unordered_map>
 
 namespace swept {
 
 namespace {
 
-class Extractor {
+// Where the field's values come from, and which octree nodes may hold the surface. A Field has
+// origin(), cell(), dims() (cells per axis), value(i, j, k) at a corner and mayCross(i, j, k, level)
+// for the node of 2^level cells at cell (i, j, k).
+class SweepField {
  public:
-  Extractor(const SweptSdf::Sweep& sweep, const SurfaceOptions& options) : sweep_(sweep), options_(options) {
+  SweepField(const SweptSdf::Sweep& sweep, const SurfaceOptions& options) : sweep_(sweep), options_(options) {
     const Eigen::AlignedBox3d& b = sweep.bounds();
     // One cell of padding beyond the bounds: the outermost corners are outside, so the surface
     // never reaches the edge of the grid and comes out closed.
     origin_ = b.min() - Eigen::Vector3d::Constant(options.cell);
     const Eigen::Vector3d size = b.sizes() + Eigen::Vector3d::Constant(2 * options.cell);
     for (int a = 0; a < 3; ++a) dims_[a] = std::max(1, static_cast<int>(std::ceil(size[a] / options.cell)));
+  }
+  const Eigen::Vector3d& origin() const { return origin_; }
+  double cell() const { return options_.cell; }
+  const std::array<int, 3>& dims() const { return dims_; }
+  double value(int i, int j, int k) {
+    const int64_t id = (static_cast<int64_t>(k) * (dims_[1] + 1) + j) * (dims_[0] + 1) + i;
+    auto it = values_.find(id);
+    if (it != values_.end()) return it->second;
+    const double f = sweep_.distance(origin_ + options_.cell * Eigen::Vector3d(i, j, k), options_.tolerance);
+    values_.emplace(id, f);
+    return f;
+  }
+  // The field is 1-Lipschitz: no zero in the cube when its centre is farther from the surface
+  // than the half diagonal.
+  bool mayCross(int i, int j, int k, int level) const {
+    const double half = 0.5 * (1 << level) * options_.cell;
+    const Eigen::Vector3d centre = origin_ + options_.cell * Eigen::Vector3d(i, j, k) + Eigen::Vector3d::Constant(half);
+    return sweep_.classify(centre, half * std::sqrt(3.0)) == 0;
+  }
+
+ private:
+  const SweptSdf::Sweep& sweep_;
+  SurfaceOptions options_;
+  Eigen::Vector3d origin_;
+  std::array<int, 3> dims_{};
+  std::unordered_map<int64_t, double> values_;
+};
+
+// Every value given: nothing is assumed of the field (a network's output need not be
+// 1-Lipschitz), so every cell is visited.
+class GridField {
+ public:
+  explicit GridField(const SdfGrid& grid) : grid_(grid) {
+    for (int a = 0; a < 3; ++a) dims_[a] = grid.corners[a] - 1;
+  }
+  const Eigen::Vector3d& origin() const { return grid_.origin; }
+  double cell() const { return grid_.cell; }
+  const std::array<int, 3>& dims() const { return dims_; }
+  double value(int i, int j, int k) const { return grid_.values[grid_.index(i, j, k)]; }
+  bool mayCross(int, int, int, int) const { return true; }
+
+ private:
+  const SdfGrid& grid_;
+  std::array<int, 3> dims_{};
+};
+
+template <class Field>
+class Extractor {
+ public:
+  explicit Extractor(Field& field) : field_(field), dims_(field.dims()) {
     int m = 0;
     while ((1 << m) < std::max({dims_[0], dims_[1], dims_[2]})) ++m;
     root_level_ = m;
@@ -32,29 +86,16 @@ class Extractor {
 
  private:
   Eigen::Vector3d cornerPosition(int i, int j, int k) const {
-    return origin_ + options_.cell * Eigen::Vector3d(i, j, k);
+    return field_.origin() + field_.cell() * Eigen::Vector3d(i, j, k);
   }
   int64_t cornerId(int i, int j, int k) const {
     return (static_cast<int64_t>(k) * (dims_[1] + 1) + j) * (dims_[0] + 1) + i;
-  }
-  double cornerValue(int i, int j, int k) {
-    const int64_t id = cornerId(i, j, k);
-    auto it = values_.find(id);
-    if (it != values_.end()) return it->second;
-    const double f = sweep_.distance(cornerPosition(i, j, k), options_.tolerance);
-    values_.emplace(id, f);
-    return f;
   }
 
   // An octree node: the cube of 2^level cells starting at cell (i, j, k).
   void visit(int i, int j, int k, int level) {
     if (i >= dims_[0] || j >= dims_[1] || k >= dims_[2]) return;
-    const int n = 1 << level;
-    const double half = 0.5 * n * options_.cell;
-    const Eigen::Vector3d centre = cornerPosition(i, j, k) + Eigen::Vector3d::Constant(half);
-    // The field is 1-Lipschitz: no zero in the cube when the centre is farther from the surface
-    // than the half diagonal.
-    if (sweep_.classify(centre, half * std::sqrt(3.0)) != 0) return;
+    if (!field_.mayCross(i, j, k, level)) return;
     if (level == 1) {
       for (int c = 0; c < 8; ++c) cell(i + (c & 1), j + ((c >> 1) & 1), k + ((c >> 2) & 1));
       return;
@@ -63,7 +104,7 @@ class Extractor {
       cell(i, j, k);
       return;
     }
-    const int h = n / 2;
+    const int h = 1 << (level - 1);
     for (int c = 0; c < 8; ++c) visit(i + (c & 1) * h, j + ((c >> 1) & 1) * h, k + ((c >> 2) & 1) * h, level - 1);
   }
 
@@ -76,7 +117,7 @@ class Extractor {
     for (int c = 0; c < 8; ++c) {
       const int ci = i + (c & 1), cj = j + ((c >> 1) & 1), ck = k + ((c >> 2) & 1);
       id[c] = cornerId(ci, cj, ck);
-      f[c] = cornerValue(ci, cj, ck);
+      f[c] = field_.value(ci, cj, ck);
       x[c] = cornerPosition(ci, cj, ck);
       (f[c] < 0 ? any_in : any_out) = true;
     }
@@ -138,12 +179,9 @@ class Extractor {
     return index;
   }
 
-  const SweptSdf::Sweep& sweep_;
-  SurfaceOptions options_;
-  Eigen::Vector3d origin_;
+  Field& field_;
   std::array<int, 3> dims_{};
   int root_level_ = 0;
-  std::unordered_map<int64_t, double> values_;
   std::unordered_map<int64_t, int> edges_;
   TriangleMesh mesh_;
 };
@@ -158,9 +196,63 @@ TriangleMesh sweptSurface(const SweptSdf::Sweep& sweep, const SurfaceOptions& op
     throw std::invalid_argument("sweptSurface: expected a tolerance > 0 m, got " + std::to_string(options.tolerance));
   }
   if (sweep.empty()) throw std::invalid_argument("sweptSurface: expected a prepared sweep, got an empty one");
-  TriangleMesh mesh = Extractor(sweep, options).run();
+  SweepField field(sweep, options);
+  TriangleMesh mesh = Extractor<SweepField>(field).run();
   mesh.source = "swept surface (marching tetrahedra, cell " + std::to_string(options.cell) + " m)";
   return mesh;
+}
+
+SdfGrid SdfGrid::covering(const Eigen::AlignedBox3d& box, double cell) {
+  if (!(cell > 0) || !std::isfinite(cell)) {
+    throw std::invalid_argument("SdfGrid: expected a cell size > 0 m, got " + std::to_string(cell));
+  }
+  if (box.isEmpty() || !box.min().allFinite() || !box.max().allFinite()) {
+    throw std::invalid_argument("SdfGrid: expected a finite, non-empty box");
+  }
+  SdfGrid grid;
+  grid.origin = box.min();
+  grid.cell = cell;
+  for (int a = 0; a < 3; ++a) {
+    const double cells = std::ceil(box.sizes()[a] / cell - 1e-9);
+    if (cells > 1e5) throw std::invalid_argument("SdfGrid: more than 1e5 cells along an axis, cell " + std::to_string(cell));
+    grid.corners[a] = std::max(2, static_cast<int>(cells) + 1);
+  }
+  return grid;
+}
+
+void SdfGrid::closeAtBoundary() {
+  for (int k = 0; k < corners[2]; ++k)
+    for (int j = 0; j < corners[1]; ++j)
+      for (int i = 0; i < corners[0]; ++i) {
+        const bool boundary = i == 0 || j == 0 || k == 0 || i == corners[0] - 1 || j == corners[1] - 1 || k == corners[2] - 1;
+        float& v = values[index(i, j, k)];
+        if (boundary && v < 0) v = 0;
+      }
+}
+
+TriangleMesh isoSurface(const SdfGrid& grid) {
+  if (std::min({grid.corners[0], grid.corners[1], grid.corners[2]}) < 2 || !(grid.cell > 0)) {
+    throw std::invalid_argument("isoSurface: expected a grid of at least 2 corners per axis and a cell > 0");
+  }
+  if (static_cast<int64_t>(grid.values.size()) != grid.size()) {
+    throw std::invalid_argument("isoSurface: expected " + std::to_string(grid.size()) + " grid values, got " +
+                                std::to_string(grid.values.size()));
+  }
+  GridField field(grid);
+  TriangleMesh mesh = Extractor<const GridField>(field).run();
+  mesh.source = "iso-surface (marching tetrahedra, cell " + std::to_string(grid.cell) + " m)";
+  return mesh;
+}
+
+TriangleMesh isoSurface(const std::function<double(const Eigen::Vector3d&)>& sdf, const Eigen::AlignedBox3d& box,
+                        double cell) {
+  SdfGrid grid = SdfGrid::covering(box, cell);
+  grid.values.resize(static_cast<size_t>(grid.size()));
+  for (int k = 0; k < grid.corners[2]; ++k)
+    for (int j = 0; j < grid.corners[1]; ++j)
+      for (int i = 0; i < grid.corners[0]; ++i) grid.values[grid.index(i, j, k)] = static_cast<float>(sdf(grid.point(i, j, k)));
+  grid.closeAtBoundary();
+  return isoSurface(grid);
 }
 
 double surfaceArea(const TriangleMesh& mesh) {
