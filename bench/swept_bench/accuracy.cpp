@@ -136,12 +136,13 @@ void runAccuracy(const AccuracyArgs& a) {
   for (const auto& r : results) {
     for (int k = 0; k < 2; ++k) {
       const MarginCounts& c = k == 0 ? r.per_motion : r.per_point;
-      std::printf("| %s | %s | %lld | %lld | %.1f %% | %.1f %% | %.1f %% |\n", r.name.c_str(), k == 0 ? "motion" : "point",
-                  static_cast<long long>(c.total), static_cast<long long>(c.labelledFree()), 100 * c.accuracy(),
+      std::printf("| %s | %s | %lld | %lld (%.1f %%) | %.1f %% | %.1f %% | %.1f %% |\n", r.name.c_str(),
+                  k == 0 ? "motion" : "point", static_cast<long long>(c.total), static_cast<long long>(c.labelledFree()),
+                  c.total ? 100.0 * c.labelledFree() / c.total : 0.0, 100 * c.accuracy(),
                   100 * c.falsePositiveRate(), 100 * c.falseNegativeRate());
     }
   }
-  std::printf("| paper 5x512 16 bit (box world, 10,000 motions, not a test split) | motion | 10000 | 25.2 %% | 93.1 %% | 6.3 %% | 0.6 %% |\n");
+  std::printf("| paper 5x512 16 bit (box world, 10,000 motions, not a test split) | motion | 10000 | 2520 (25.2 %%) | 93.1 %% | 6.3 %% | 0.6 %% |\n");
   std::printf("\nper motion: the minimum predicted distance over the motion's test points against the minimum label. "
               "The dataset samples points inside every swept volume (surface Gaussians), so every motion is labelled "
               "a collision and only false negatives can occur per motion; the per-point rows are the informative ones. "

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <exception>
+#include <filesystem>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -57,6 +58,9 @@ void run(const Args& a) {
   if (!(a.cell > 0)) throw std::invalid_argument("--cell: expected > 0 m, got " + std::to_string(a.cell));
   if (!(a.pad >= 0)) throw std::invalid_argument("--pad: expected >= 0 m, got " + std::to_string(a.pad));
   if (a.samples < 1) throw std::invalid_argument("--samples: expected >= 1, got " + std::to_string(a.samples));
+  // The output folder first: a typo should not cost the whole grid evaluation.
+  const std::filesystem::path out_dir = std::filesystem::path(a.out).parent_path();
+  if (!out_dir.empty()) std::filesystem::create_directories(out_dir);
   const swept::RobotModel robot = swept::RobotModel::fromUrdfFile(a.robot);
   swept::Network net = swept::Network::load(a.model);
   const int dof = robot.dof();
@@ -162,11 +166,8 @@ void run(const Args& a) {
                 static_cast<long long>(to_network.samples), to_network.mean * 1e3, to_network.max * 1e3);
   }
 
-  Eigen::AlignedBox3d frame = swept::mesh::meshBounds(truth);
-  frame.extend(frame.min() - 0.05 * frame.sizes());
-  frame.extend(frame.max() + 0.05 * frame.sizes());
   const auto image = swept::mesh::renderSideBySide({{&truth, swept::mesh::kTruthGrey}, {&predicted, swept::mesh::kNetworkRed}},
-                                                   a.image_size, a.image_size, frame);
+                                                   a.image_size, a.image_size, truth);
   swept::mesh::writePng(image, a.out + ".png");
   std::printf("wrote %s-truth.ply, %s-network.ply, %s.png (truth grey left, network red right)\n", a.out.c_str(),
               a.out.c_str(), a.out.c_str());

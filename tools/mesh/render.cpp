@@ -12,20 +12,13 @@
 
 namespace swept::mesh {
 
-Eigen::AlignedBox3d meshBounds(const TriangleMesh& mesh) {
-  Eigen::AlignedBox3d box;
-  for (const auto& v : mesh.vertices) box.extend(v);
-  return box;
-}
-
-Image renderSideBySide(const std::vector<Panel>& panels, int panel_width, int panel_height,
-                       const Eigen::AlignedBox3d& frame) {
+Image renderSideBySide(const std::vector<Panel>& panels, int panel_width, int panel_height, const TriangleMesh& fit_to) {
   if (panels.empty()) throw std::invalid_argument("renderSideBySide: expected at least one panel, got none");
   if (panel_width < 8 || panel_height < 8) {
     throw std::invalid_argument("renderSideBySide: expected panels of at least 8x8 pixels, got " +
                                 std::to_string(panel_width) + "x" + std::to_string(panel_height));
   }
-  if (frame.isEmpty()) throw std::invalid_argument("renderSideBySide: expected a non-empty frame box");
+  if (fit_to.vertices.empty()) throw std::invalid_argument("renderSideBySide: expected a mesh to fit the view to, got one without vertices");
   for (const auto& p : panels)
     if (!p.mesh) throw std::invalid_argument("renderSideBySide: a panel has no mesh");
 
@@ -35,13 +28,10 @@ Image renderSideBySide(const std::vector<Panel>& panels, int panel_width, int pa
   const Eigen::Vector3d up = right.cross(-toward_camera);
   // Light from above left of the eye, so faces facing the viewer differ by their slope.
   const Eigen::Vector3d light = (toward_camera + 0.6 * up - 0.4 * right).normalized();
-  const Eigen::Vector3d centre = frame.center();
-  double half_w = 0, half_h = 0;
-  for (int c = 0; c < 8; ++c) {
-    const Eigen::Vector3d d = frame.corner(static_cast<Eigen::AlignedBox3d::CornerType>(c)) - centre;
-    half_w = std::max(half_w, std::abs(d.dot(right)));
-    half_h = std::max(half_h, std::abs(d.dot(up)));
-  }
+  Eigen::AlignedBox2d extent;
+  for (const auto& v : fit_to.vertices) extent.extend(Eigen::Vector2d(v.dot(right), v.dot(up)));
+  const double half_w = 0.5 * extent.sizes().x(), half_h = 0.5 * extent.sizes().y();
+  const Eigen::Vector3d centre = extent.center().x() * right + extent.center().y() * up;
   const double scale = 0.92 * std::min(0.5 * panel_width / std::max(half_w, 1e-9), 0.5 * panel_height / std::max(half_h, 1e-9));
 
   Image image;

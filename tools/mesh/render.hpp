@@ -31,16 +31,13 @@ struct Panel {
 };
 
 /// Renders each panel's mesh into its own panel_width x panel_height tile, left to right, all
-/// with the same camera: looking at `frame` from the fixed 3/4 direction (front right, above),
-/// scaled so `frame` fills the tile. Throws std::invalid_argument for a tile under 8 pixels, no
-/// panels, a null mesh or an empty frame.
-Image renderSideBySide(const std::vector<Panel>& panels, int panel_width, int panel_height,
-                       const Eigen::AlignedBox3d& frame);
+/// with the same camera: the fixed 3/4 direction (front right, above), centred and scaled so the
+/// projection of `fit_to`'s vertices fills the tile (parts of other meshes beyond it are cut).
+/// Throws std::invalid_argument for a tile under 8 pixels, no panels, a null mesh or a `fit_to`
+/// without vertices.
+Image renderSideBySide(const std::vector<Panel>& panels, int panel_width, int panel_height, const TriangleMesh& fit_to);
 
 /// Throws std::runtime_error naming the file when it cannot be written.
 void writePng(const Image& image, const std::string& path);
-
-/// The box holding a mesh's vertices (empty for a mesh without any).
-Eigen::AlignedBox3d meshBounds(const TriangleMesh& mesh);
 
 }  // namespace swept::mesh

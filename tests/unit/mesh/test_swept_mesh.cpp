@@ -131,8 +131,7 @@ TEST(NetworkGrid, MatchesTheDoublePrecisionReference) {
 
 TEST(Render, WritesAPngOfTheRightSizeWithBothColours) {
   const auto a = sphereMesh(0.3, 0.03), b = sphereMesh(0.25, 0.03);
-  Eigen::AlignedBox3d frame = swept::mesh::meshBounds(a);
-  const auto image = swept::mesh::renderSideBySide({{&a, swept::mesh::kTruthGrey}, {&b, swept::mesh::kNetworkRed}}, 64, 48, frame);
+  const auto image = swept::mesh::renderSideBySide({{&a, swept::mesh::kTruthGrey}, {&b, swept::mesh::kNetworkRed}}, 64, 48, a);
   const fs::path png = scratch("render") / "two.png";
   swept::mesh::writePng(image, png.string());
   int w = 0, h = 0, channels = 0;
@@ -156,7 +155,8 @@ TEST(Render, WritesAPngOfTheRightSizeWithBothColours) {
   EXPECT_GT(red_right, 300);
   EXPECT_EQ(red_left, 0);
   EXPECT_GT(background, 0);
-  EXPECT_THROW(swept::mesh::renderSideBySide({}, 64, 48, frame), std::invalid_argument);
+  EXPECT_THROW(swept::mesh::renderSideBySide({}, 64, 48, a), std::invalid_argument);
+  EXPECT_THROW(swept::mesh::renderSideBySide({{&a, swept::mesh::kTruthGrey}}, 64, 48, swept::TriangleMesh{}), std::invalid_argument);
 }
 
 TEST(SweptMeshTool, RefusesAModelMadeForAnotherRobot) {
