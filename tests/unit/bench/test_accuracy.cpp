@@ -1,10 +1,18 @@
 // swept-bench accuracy's numbers on hand-made inputs whose answers are worked out by hand below.
 #include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "accuracy_metrics.hpp"
+#include "dataset.hpp"
+#include "npy.hpp"
+#include "swept/network.hpp"
 
 TEST(Accuracy, HandMadeMotionsGiveTheirMaeAndCounts) {
   swept::bench::AccuracyAccumulator acc(0.005);
@@ -27,6 +35,7 @@ TEST(Accuracy, HandMadeMotionsGiveTheirMaeAndCounts) {
   EXPECT_EQ(p.true_neg, 2);
   EXPECT_EQ(p.false_pos, 1);
   EXPECT_EQ(p.false_neg, 1);
+  EXPECT_EQ(p.labelledFree(), 3);  // labels 12, 8, 30 mm
   EXPECT_DOUBLE_EQ(p.accuracy(), 0.6);
   EXPECT_DOUBLE_EQ(p.falsePositiveRate(), 0.2);
   EXPECT_DOUBLE_EQ(p.falseNegativeRate(), 0.2);
@@ -52,4 +61,107 @@ TEST(Accuracy, RejectsBadInput) {
   EXPECT_THROW(acc.addMotion(pred.data(), label.data(), 0), std::invalid_argument);
   EXPECT_EQ(acc.errors().count, 0);  // the rejected motion left nothing behind
   EXPECT_EQ(acc.perPoint().total, 0);
+}
+
+// The whole bench on a hand-written dataset: a network whose output is exactly z (m) and a test
+// split holding the two motions above with z set to the predictions, so the printed table must
+// show the numbers worked out there. A train shard with wild labels must be ignored.
+namespace {
+
+namespace fs = std::filesystem;
+
+void writeShard(const fs::path& dir, const std::vector<float>& z, const std::vector<float>& label,
+                const std::vector<int32_t>& motion, int motions) {
+  fs::create_directories(dir);
+  std::vector<float> points;
+  for (float v : z) points.insert(points.end(), {0.1f, -0.2f, v});
+  const auto n = static_cast<int64_t>(z.size());
+  swept::gen::writeNpy((dir / "points.npy").string(), "<f4", {n, 3}, points.data(), points.size() * 4);
+  swept::gen::writeNpy((dir / "distance.npy").string(), "<f4", {n}, label.data(), label.size() * 4);
+  swept::gen::writeNpy((dir / "motion.npy").string(), "<i4", {n}, motion.data(), motion.size() * 4);
+  std::vector<float> q(static_cast<size_t>(motions) * 12, 0.25f);
+  swept::gen::writeNpy((dir / "motions.npy").string(), "<f4", {motions, 12}, q.data(), q.size() * 4);
+}
+
+fs::path writeDataset(const std::string& name, const std::string& robot_hash) {
+  const fs::path dir = fs::temp_directory_path() / ("swept-accuracy-test-" + name);
+  fs::remove_all(dir);
+  writeShard(dir / "shard-00000", {0.5f, -0.5f}, {-0.5f, 0.5f}, {0, 0}, 1);
+  writeShard(dir / "shard-00001", {0.010f, 0.002f, -0.001f, 0.020f, 0.007f}, {0.012f, 0.008f, -0.003f, 0.004f, 0.030f},
+             {0, 0, 0, 1, 1}, 2);
+  const nlohmann::json manifest = {
+      {"format", "swept-dataset"}, {"version", 1}, {"robot", "test"}, {"robot_hash", robot_hash}, {"motion_type", "linear"},
+      {"dof", 6}, {"motions", 3}, {"points", 7},
+      {"shards", {{{"name", "shard-00000"}, {"split", "train"}, {"motions", 1}, {"points", 2}},
+                  {{"name", "shard-00001"}, {"split", "test"}, {"motions", 2}, {"points", 5}}}}};
+  std::ofstream(dir / "manifest.json") << manifest.dump(2);
+  return dir;
+}
+
+// distance = z: the first hidden unit carries z (undoing the input normalization), blocks add 0.
+std::string writeZNetwork(const std::string& robot_hash) {
+  swept::Network net = swept::Network::random(6, 4, 1, 5);
+  net.info.robot = "test";
+  net.info.robot_hash = robot_hash;
+  net.info.motion_type = "linear";
+  net.input.weight.setZero();
+  net.input.bias.setZero();
+  net.input.weight(0, 2) = 1.0f / net.input_scale[2];
+  net.input.bias[0] = net.input_offset[2];
+  net.block[0].weight.setZero();
+  net.block[0].bias.setZero();
+  net.output.weight.setZero();
+  net.output.weight(0, 0) = 1.0f / net.output_scale;
+  net.output.bias.setZero();
+  const std::string path = (fs::temp_directory_path() / "swept-accuracy-z.safetensors").string();
+  net.save(path);
+  return path;
+}
+
+std::string run(const std::string& args, int& status) {
+  FILE* pipe = popen((std::string(SWEPT_BENCH_BIN) + " accuracy " + args + " 2>&1").c_str(), "r");
+  std::string out;
+  char buffer[4096];
+  while (size_t n = fread(buffer, 1, sizeof buffer, pipe)) out.append(buffer, n);
+  status = pclose(pipe);
+  return out;
+}
+
+}  // namespace
+
+TEST(AccuracyBench, PrintsTheHandWorkedNumbersForAKnownNetwork) {
+  const std::string model = writeZNetwork("hash-a");
+  const fs::path data = writeDataset("match", "hash-a");
+  int status = 0;
+  const std::string out = run("--model " + model + " --linear-data " + data.string() + " --threads 1", status);
+  ASSERT_EQ(status, 0) << out;
+  EXPECT_NE(out.find("| 9.80 +- 8.35 | 23.00 | - | - | 5 |"), std::string::npos) << out;
+  EXPECT_NE(out.find("| point | 5 | 3 (60.0 %) | 60.0 % | 20.0 % | 20.0 % |"), std::string::npos) << out;
+  EXPECT_NE(out.find("| motion | 2 | 0 (0.0 %) | 50.0 % | 0.0 % | 50.0 % |"), std::string::npos) << out;
+  EXPECT_NE(out.find("ETA"), std::string::npos) << out;
+}
+
+TEST(AccuracyBench, RefusesAModelForAnotherRobot) {
+  const std::string model = writeZNetwork("hash-a");
+  const fs::path data = writeDataset("mismatch", "hash-b");
+  int status = 0;
+  const std::string out = run("--model " + model + " --linear-data " + data.string(), status);
+  EXPECT_NE(status, 0);
+  EXPECT_NE(out.find("refused"), std::string::npos) << out;
+  EXPECT_NE(out.find("hash-b"), std::string::npos) << out;
+}
+
+TEST(AccuracyBench, DatasetColumnsOfTheWrongTypeAreRefused) {
+  const fs::path data = writeDataset("dtype", "hash-a");
+  const std::vector<float> wrong(5, 0.0f);
+  swept::gen::writeNpy((data / "shard-00001" / "motion.npy").string(), "<f4", {5}, wrong.data(), 20);
+  const auto manifest = swept::gen::readManifest(data.string());
+  ASSERT_EQ(manifest.shards.size(), 2u);
+  try {
+    swept::gen::readShard(manifest, manifest.shards[1]);
+    FAIL() << "a float motion column was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("expected <i4 (5), got <f4 (5)"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(swept::gen::readManifest((data / "nothing-here").string()), std::invalid_argument);
 }
