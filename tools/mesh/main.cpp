@@ -78,8 +78,8 @@ void run(const Args& a) {
     }
     const auto test = swept::gen::splitMotions(manifest, "test");
     if (a.test_motion >= static_cast<int64_t>(test.size())) {
-      throw std::invalid_argument("--test-motion: expected 0.." + std::to_string(test.size()) + " (exclusive), got " +
-                                  std::to_string(a.test_motion));
+      throw std::invalid_argument("--test-motion: expected an index below " + std::to_string(test.size()) +
+                                  " (the test split's motions), got " + std::to_string(a.test_motion));
     }
     const auto& row = test[static_cast<size_t>(a.test_motion)];
     q0 = Eigen::Map<const Eigen::VectorXf>(row.data(), dof).cast<double>();

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <numbers>
 #include <string>
 
@@ -16,6 +17,7 @@
 #include <stb/stb_image.h>
 
 #include "mesh_compare.hpp"
+#include "npy.hpp"
 #include "network_grid.hpp"
 #include "render.hpp"
 #include "swept/network.hpp"
@@ -189,4 +191,32 @@ TEST(SweptMeshTool, RunsEndToEndWithARandomKr6Network) {
   EXPECT_EQ(w, 192);
   EXPECT_EQ(h, 96);
   std::printf("%s", run.output.c_str());
+}
+
+TEST(SweptMeshTool, TakesTheKthTestMotionOfADataset) {
+  // A hand-written dataset (manifest + one test shard of two motions; the tool reads only
+  // motions.npy): motion 1 of the test split must be the one meshed, motion 2 does not exist.
+  const auto robot = swept::RobotModel::fromUrdfFile(kKr6);
+  const fs::path dir = scratch("dataset");
+  fs::create_directories(dir / "shard-00000");
+  const std::vector<float> q = {0, -1.5f, 1.5f, 0, 0, 0, 0.1f, -1.5f, 1.5f, 0, 0, 0,
+                                0.25f, -1.25f, 1.5f, 0, 0.5f, 0, -0.25f, -1.0f, 1.0f, 0, 0.5f, 0};
+  swept::gen::writeNpy((dir / "shard-00000" / "motions.npy").string(), "<f4", {2, 12}, q.data(), q.size() * 4);
+  std::ofstream(dir / "manifest.json") << R"({"format": "swept-dataset", "version": 1, "robot": "kr6r900", "robot_hash": ")"
+                                       << robot.urdfHash()
+                                       << R"(", "motion_type": "linear", "dof": 6, "motions": 2, "points": 0,
+    "shards": [{"name": "shard-00000", "split": "test", "motions": 2, "points": 0}]})";
+  swept::Network net = swept::Network::random(6, 8, 1, 3);
+  net.info.robot_hash = robot.urdfHash();
+  net.info.motion_type = "linear";
+  net.save((dir / "random.safetensors").string());
+  const std::string common = "--model " + (dir / "random.safetensors").string() + " --robot " + kKr6 + " --dataset " +
+                             dir.string() + " --cell 0.08 --samples 100 --image-size 32 --out " + (dir / "m").string();
+  const auto run = runTool(common + " --test-motion 1");
+  ASSERT_EQ(run.status, 0) << run.output;
+  EXPECT_NE(run.output.find("q0 = [0.25, -1.25, 1.5, 0, 0.5, 0]"), std::string::npos) << run.output;
+  EXPECT_NE(run.output.find("q1 = [-0.25, -1, 1, 0, 0.5, 0]"), std::string::npos) << run.output;
+  const auto beyond = runTool(common + " --test-motion 2");
+  EXPECT_NE(beyond.status, 0);
+  EXPECT_NE(beyond.output.find("--test-motion: expected an index below 2"), std::string::npos) << beyond.output;
 }
