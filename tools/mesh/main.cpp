@@ -123,15 +123,7 @@ void run(const Args& a) {
   });
   const double grid_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   std::fprintf(stderr, "\n");
-  int64_t cut = 0;
-  for (int k = 0; k < grid.corners[2]; ++k)
-    for (int j = 0; j < grid.corners[1]; ++j)
-      for (int i = 0; i < grid.corners[0]; ++i) {
-        const bool boundary = i == 0 || j == 0 || k == 0 || i == grid.corners[0] - 1 || j == grid.corners[1] - 1 ||
-                              k == grid.corners[2] - 1;
-        if (boundary && grid.values[grid.index(i, j, k)] < 0) ++cut;
-      }
-  grid.closeAtBoundary();
+  const int64_t cut = grid.closeAtBoundary();  // a volume reaching past the box is capped there
   const swept::TriangleMesh predicted = swept::isoSurface(grid);
 
   swept::writePly(truth, a.out + "-truth.ply");

@@ -45,8 +45,9 @@ struct SdfGrid {
   Eigen::Vector3d point(int i, int j, int k) const { return origin + cell * Eigen::Vector3d(i, j, k); }
   /// Raises negative values on the outermost layer of corners to 0 (outside, by the convention
   /// that 0 is not inside the mesh), so the extracted surface is closed: a volume the grid cuts
-  /// is capped at the grid's faces.
-  void closeAtBoundary();
+  /// is capped at the grid's faces. Returns how many values it raised. Throws
+  /// std::invalid_argument when values.size() does not match the corners.
+  int64_t closeAtBoundary();
 };
 
 /// The zero level of a sampled field by marching tetrahedra, as sweptSurface. Closed when no

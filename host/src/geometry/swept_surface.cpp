@@ -220,14 +220,23 @@ SdfGrid SdfGrid::covering(const Eigen::AlignedBox3d& box, double cell) {
   return grid;
 }
 
-void SdfGrid::closeAtBoundary() {
+int64_t SdfGrid::closeAtBoundary() {
+  if (static_cast<int64_t>(values.size()) != size()) {
+    throw std::invalid_argument("SdfGrid::closeAtBoundary: expected " + std::to_string(size()) + " values, got " +
+                                std::to_string(values.size()));
+  }
+  int64_t raised = 0;
   for (int k = 0; k < corners[2]; ++k)
     for (int j = 0; j < corners[1]; ++j)
       for (int i = 0; i < corners[0]; ++i) {
         const bool boundary = i == 0 || j == 0 || k == 0 || i == corners[0] - 1 || j == corners[1] - 1 || k == corners[2] - 1;
         float& v = values[index(i, j, k)];
-        if (boundary && v < 0) v = 0;
+        if (boundary && v < 0) {
+          v = 0;
+          ++raised;
+        }
       }
+  return raised;
 }
 
 TriangleMesh isoSurface(const SdfGrid& grid) {

@@ -89,6 +89,10 @@ TEST(IsoSurface, RejectsValuesThatDoNotMatchTheGrid) {
   swept::SdfGrid grid = swept::SdfGrid::covering(Eigen::AlignedBox3d(Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones()), 0.5);
   grid.values.assign(5, 1.0f);
   EXPECT_THROW(swept::isoSurface(grid), std::invalid_argument);
+  EXPECT_THROW(grid.closeAtBoundary(), std::invalid_argument);
+  grid.values.assign(27, -1.0f);  // 3 x 3 x 3 corners, all inside: 26 on the boundary, 1 not
+  EXPECT_EQ(grid.closeAtBoundary(), 26);
+  EXPECT_EQ(grid.values[grid.index(1, 1, 1)], -1.0f);
   EXPECT_THROW(swept::SdfGrid::covering(Eigen::AlignedBox3d(Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones()), 0.0),
                std::invalid_argument);
 }
