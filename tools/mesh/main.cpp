@@ -58,6 +58,8 @@ void run(const Args& a) {
   if (!(a.cell > 0)) throw std::invalid_argument("--cell: expected > 0 m, got " + std::to_string(a.cell));
   if (!(a.pad >= 0)) throw std::invalid_argument("--pad: expected >= 0 m, got " + std::to_string(a.pad));
   if (a.samples < 1) throw std::invalid_argument("--samples: expected >= 1, got " + std::to_string(a.samples));
+  if (a.image_size < 8) throw std::invalid_argument("--image-size: expected >= 8 pixels, got " + std::to_string(a.image_size));
+  if (a.threads < 0) throw std::invalid_argument("--threads: expected >= 0 (0 = every core), got " + std::to_string(a.threads));
   // The output folder first: a typo should not cost the whole grid evaluation.
   const std::filesystem::path out_dir = std::filesystem::path(a.out).parent_path();
   if (!out_dir.empty()) std::filesystem::create_directories(out_dir);
