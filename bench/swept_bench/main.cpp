@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
 #ifdef SWEPT_BENCH_HAVE_SERVICE
   swept::bench::addServiceCommand(app);
 #endif
+  swept::bench::addAccuracyCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -42,22 +42,6 @@ void checkPrimitive(const swept::Shape& shape, bool (*inside)(const swept::Shape
   }
 }
 
-swept::TriangleMesh boxMesh(const Vector3d& size) {
-  swept::TriangleMesh m;
-  for (int c = 0; c < 8; ++c) {
-    m.vertices.emplace_back((c & 1 ? 0.5 : -0.5) * size.x(), (c & 2 ? 0.5 : -0.5) * size.y(),
-                            (c & 4 ? 0.5 : -0.5) * size.z());
-  }
-  // Outward, counter-clockwise seen from outside.
-  const int faces[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
-  for (const auto& f : faces) {
-    m.triangles.emplace_back(f[0], f[1], f[2]);
-    m.triangles.emplace_back(f[0], f[2], f[3]);
-  }
-  m.source = "box mesh";
-  return m;
-}
-
 // A closed torus (R = 0.1, r = 0.04) as a grid of quads: non-convex, with saddle vertices where
 // pseudonormals matter.
 swept::TriangleMesh torusMesh(int nu, int nv) {
@@ -146,7 +130,7 @@ TEST(ShapeSdf, ClosestPointOnTriangleAgainstDenseSampling) {
 
 TEST(MeshSdf, BoxMeshMatchesAnalyticBox) {
   const Vector3d size(0.2, 0.1, 0.05);
-  const swept::MeshSdf mesh(std::make_shared<swept::TriangleMesh>(boxMesh(size)));
+  const swept::MeshSdf mesh(std::make_shared<swept::TriangleMesh>(swept::boxMesh(size)));
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<double> u(-0.2, 0.2);
   for (int n = 0; n < 2000; ++n) {
@@ -189,7 +173,7 @@ TEST(MeshSdf, TorusAgainstBruteForceAndWindingNumber) {
 }
 
 TEST(MeshSdf, OpenMeshIsRefused) {
-  auto open = boxMesh(Vector3d(1, 1, 1));
+  auto open = swept::boxMesh(Vector3d(1, 1, 1));
   open.triangles.pop_back();
   try {
     swept::MeshSdf sdf(std::make_shared<swept::TriangleMesh>(open));
