@@ -118,6 +118,11 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--steps-per-epoch", type=int, default=0, help="cap on steps per epoch (0: the whole split)")
     ap.add_argument("--val-points", type=int, default=0, help="cap on validation points per epoch (0: all)")
+    ap.add_argument("--max-minutes", type=float, default=0,
+                    help="time budget: start no epoch that would end past it (0: none)")
+    ap.add_argument("--finish", action="store_true",
+                    help="train no more: evaluate, plot and export the best checkpoint and log.csv already in --out "
+                         "(for a run that was stopped)")
     ap.add_argument("--no-export", action="store_true")
     args = ap.parse_args(argv)
 
@@ -165,7 +170,20 @@ def main(argv=None):
                       "normalization": norm_source}
     t_start = time.time()
     last_print = t_start
-    for epoch in range(1, args.epochs + 1):
+    if args.finish:
+        with open(os.path.join(args.out, "log.csv")) as f:
+            log_rows = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+        for row in log_rows:
+            row["epoch"] = int(row["epoch"])
+        best = min(log_rows, key=lambda r: r["val_loss_mm"])
+        best_val, best_epoch = best["val_loss_mm"], best["epoch"]
+        print(f"finish: {len(log_rows)} epochs in {args.out}/log.csv, best epoch {best_epoch}", flush=True)
+    for epoch in range(1, 0 if args.finish else args.epochs + 1):
+        if args.max_minutes and epoch > 1:
+            mean_epoch = (time.time() - t_start) / (epoch - 1)
+            if time.time() - t_start + mean_epoch > args.max_minutes * 60:
+                print(f"time budget of {args.max_minutes:g} min reached after {epoch - 1} epochs", flush=True)
+                break
         t_epoch = time.time()
         model.train()
         perm = torch.randperm(len(train), generator=generator).to(device)
@@ -208,7 +226,7 @@ def main(argv=None):
             w = csv.DictWriter(f, fieldnames=list(log_rows[0].keys()))
             w.writeheader()
             w.writerows(log_rows)
-    wall = time.time() - t_start
+    wall = sum(row["seconds"] for row in log_rows) if args.finish else time.time() - t_start
     plot(log_rows, os.path.join(args.out, "loss.png"))
 
     model, ckpt = exporter.load_checkpoint(ckpt_path)
@@ -216,7 +234,7 @@ def main(argv=None):
     test_errors = evaluate(model, test, device, "fp32", max(batch, 8192)).double().numpy()
     results = {"test_mae_mm": float(test_errors.mean()), "test_std_mm": float(test_errors.std()),
                "test_p99_mm": float(np.percentile(test_errors, 99)), "test_points": int(len(test_errors)),
-               "best_epoch": best_epoch, "best_val_loss_mm": best_val, "epochs": args.epochs,
+               "best_epoch": best_epoch, "best_val_loss_mm": best_val, "epochs": len(log_rows),
                "wall_seconds": wall, "precision": precision, "device": device.type, "threads": args.threads,
                "architecture": f"{args.blocks}x{args.width}", "batch": batch, "steps_per_epoch": steps,
                "loss": "L1 on signed distance in mm", "command": " ".join([sys.executable] + sys.argv),

@@ -51,6 +51,10 @@ struct CollisionElement {
   std::string name;              ///< URDF collision name, or "<link>/<index>"
 };
 
+/// A box as a closed triangle mesh (12 triangles, counter-clockwise seen from outside), centred at
+/// the origin like Box.
+TriangleMesh boxMesh(const Eigen::Vector3d& size);
+
 /// Human-readable one-line description of a shape ("box 0.1x0.2x0.3", "mesh link1.stl (812 tris)").
 std::string describe(const Shape& shape);
 

@@ -77,20 +77,6 @@ std::pair<std::shared_ptr<fcl::CollisionGeometryd>, bool> meshGeometry(const Tri
   return {bvhGeometry(mesh), false};
 }
 
-TriangleMesh boxMesh(const Eigen::Vector3d& size) {
-  TriangleMesh m;
-  const Eigen::Vector3d h = size / 2;
-  for (int i = 0; i < 8; ++i) m.vertices.emplace_back(i & 1 ? h.x() : -h.x(), i & 2 ? h.y() : -h.y(), i & 4 ? h.z() : -h.z());
-  // Two triangles per face, counter-clockwise seen from outside.
-  const int quads[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
-  for (const auto& q : quads) {
-    m.triangles.emplace_back(q[0], q[1], q[2]);
-    m.triangles.emplace_back(q[0], q[2], q[3]);
-  }
-  m.source = "box mesh";
-  return m;
-}
-
 // Farthest point of a shape from the origin of the link frame, for the Certified bound.
 double shapeReach(const Shape& shape, const Pose& X_LG) {
   const double centre = X_LG.translation().norm();

@@ -13,19 +13,6 @@ namespace swept {
 
 namespace {
 
-TriangleMesh boxMesh(const Eigen::Vector3d& size) {
-  TriangleMesh m;
-  const Eigen::Vector3d h = size / 2;
-  for (int i = 0; i < 8; ++i) m.vertices.emplace_back(i & 1 ? h.x() : -h.x(), i & 2 ? h.y() : -h.y(), i & 4 ? h.z() : -h.z());
-  const int quads[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
-  for (const auto& q : quads) {
-    m.triangles.emplace_back(q[0], q[1], q[2]);
-    m.triangles.emplace_back(q[0], q[2], q[3]);
-  }
-  m.source = "box";
-  return m;
-}
-
 // Something the camera can see: a mesh in the world, with its world bounding box for culling.
 struct Visible {
   const TriangleMesh* mesh;
