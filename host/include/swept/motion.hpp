@@ -65,7 +65,7 @@ class Path {
  public:
   /// Validates every configuration (count, finite, within limits; via points must chain) and
   /// builds the path. Throws std::invalid_argument for bad input and InfeasibleMotion when a spline
-  /// cannot be followed.
+  /// cannot be followed (for a composite, its reason names the segment and its s is that segment's).
   static Path make(const RobotModel& model, const Motion& motion, const PathOptions& options = {});
   /// As make, but returns nullopt (and the reason, if `why` is given) for an infeasible motion.
   /// Bad input still throws.

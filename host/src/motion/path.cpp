@@ -173,8 +173,9 @@ Path Path::make(const RobotModel& model, const Motion& motion, const PathOptions
       parts.push_back(segmentKnots(model, segments[i], options));
     } catch (const InfeasibleMotion& e) {
       if (!composite) throw;
-      // Map the failing s of the segment to the composite's s by the steps known so far.
-      throw InfeasibleMotion("segment " + std::to_string(i) + ": " + e.reason(), e.s());
+      // The composite's s depends on the step counts of segments not yet built, so the failure
+      // carries the segment's own s, and the reason names the segment.
+      throw InfeasibleMotion("segment " + std::to_string(i) + " (s is that segment's): " + e.reason(), e.s());
     }
     total += static_cast<int>(parts.back().cols()) - 1;
   }
