@@ -18,7 +18,8 @@
 #
 # Knobs (environment): GPU_SH_DEVICE (default gpu; "cpu" dry-runs on lavapipe here),
 # GPU_SH_LATENCY_ARGS (swept-bench latency flags; default the whole table, 100 runs, at most 3 s
-# per cell) and GPU_SH_PORTABLE_ARGS (the same for the portable-shader rerun of 5x512fp16).
+# per cell), GPU_SH_PORTABLE_ARGS (the same for the portable-shader rerun of 5x512fp16) and
+# GPU_SH_BOXWORLD_ARGS / GPU_SH_BINPICK_ARGS (the experiments with --evaluator vulkan).
 # Dry run here (about a minute on lavapipe):
 #   VK_DRIVER_FILES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json GPU_SH_DEVICE=cpu \
 #   GPU_SH_LATENCY_ARGS="--rows 5x512fp16 --points 300 --motions 1,3 --reps 2 --warmup 0 --max-seconds 1" \
@@ -35,11 +36,12 @@ prepare() {
   # mesh libraries are linked but unused by these three).
   cmake -S . -B build-gpu -G Ninja -DCMAKE_BUILD_TYPE=Release -DSWEPT_NATIVE=OFF \
     -DCMAKE_EXE_LINKER_FLAGS=-Wl,--as-needed >/dev/null
-  cmake --build build-gpu -j2 --target test_vk_features test_vk_engine swept-bench
+  cmake --build build-gpu -j2 --target test_vk_features test_vk_engine swept-bench swept-gen
   local stage
   stage=$(mktemp -d)
   mkdir -p "$stage/bin" "$stage/lib"
-  for b in test_vk_features test_vk_engine swept-bench; do
+  # swept-gen travels too: tools/train/gpu.sh generates its dataset there from this pack.
+  for b in test_vk_features test_vk_engine swept-bench swept-gen; do
     cp build-gpu/bin/$b "$stage/bin/"
     strip "$stage/bin/$b"
   done
@@ -101,12 +103,26 @@ run() {
   # The portable fp16 block shader beside the cooperative-matrix one.
   # shellcheck disable=SC2086
   step latency-portable 60 "$bin/bin/swept-bench" latency --backends vulkan --no-coopmat $portable_args
+  # The paper's two experiments with the network on the GPU (quick: the device time is short).
+  local box_args=${GPU_SH_BOXWORLD_ARGS:---scenes 10 --fp16}
+  local bin_args=${GPU_SH_BINPICK_ARGS:---scenes 5 --fp16}
+  # shellcheck disable=SC2086
+  step boxworld 150 "$bin/bin/swept-bench" boxworld --model assets/models/kr6r900_linear.safetensors \
+    --evaluator vulkan $box_args
+  if [[ -f assets/models/kr6r900_gripper_spline.safetensors ]]; then
+    # shellcheck disable=SC2086
+    step binpick 150 "$bin/bin/swept-bench" binpick --model assets/models/kr6r900_gripper_spline.safetensors \
+      --evaluator vulkan $bin_args
+  fi
   echo "=== summary"
   printf '%s\n' "${status[@]}"
   echo
   sed -n '/^## Latency/,$p' "$log/latency.log"
   echo "portable block shader:"
   grep '^| vulkan' "$log/latency-portable.log" || true
+  for t in boxworld binpick; do
+    [[ -f $log/$t.log ]] && { echo; echo "$t:"; sed -n '/^Box world\|^Bin picking/,$p' "$log/$t.log"; }
+  done
 }
 
 case ${1:-} in

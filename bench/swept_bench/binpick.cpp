@@ -23,8 +23,7 @@ struct BinPickArgs {
   std::string mode = "discrete";
   bool convex = false;
   uint64_t seed = 1;
-  int threads = 0;
-  bool bf16 = false;
+  PredictorOptions predictor;
   int single_calls = 10;
 };
 
@@ -32,7 +31,7 @@ void runBinPick(const BinPickArgs& a) {
   using Clock = std::chrono::steady_clock;
   const RobotModel robot = RobotModel::fromUrdfFile(a.robot);
   const CheckMode mode = parseCheckMode(a.mode);
-  Predictor predictor = makePredictor(a.model, a.oracle, robot, "spline", a.threads, a.bf16);
+  Predictor predictor = makePredictor(a.model, a.oracle, robot, "spline", a.predictor);
   if (predictor.evaluator == nullptr && mode == CheckMode::Decision)
     throw std::invalid_argument("--oracle needs a mode that gives a clearance (discrete or certified), got decision");
   ExactCheckerOptions checker_options;
@@ -131,8 +130,7 @@ void addBinPickCommand(CLI::App& app) {
   cmd->add_option("--mode", args->mode, "exact checker mode: discrete (the paper's), decision or certified")->capture_default_str();
   cmd->add_flag("--convex", args->convex, "check the robot's convex variant (one hull per link)");
   cmd->add_option("--seed", args->seed, "seed of the first scene; scene i uses seed + i")->capture_default_str();
-  cmd->add_option("--threads", args->threads, "evaluator threads (0: all cores)")->capture_default_str();
-  cmd->add_flag("--bf16", args->bf16, "evaluate the network in bf16 (oneDNN, CPUs with AVX512_BF16)");
+  addPredictorOptions(*cmd, args->predictor);
   cmd->callback([args] { runBinPick(*args); });
 }
 

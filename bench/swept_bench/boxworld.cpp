@@ -25,8 +25,7 @@ struct BoxWorldArgs {
   bool convex = false;
   bool boxes_as_meshes = false;
   uint64_t seed = 1;
-  int threads = 0;
-  bool bf16 = false;
+  PredictorOptions predictor;
   int single_calls = 10;
   std::string disagreements;
   int compare_modes = 0;
@@ -79,7 +78,7 @@ void runBoxWorld(const BoxWorldArgs& a) {
   using Clock = std::chrono::steady_clock;
   const RobotModel robot = RobotModel::fromUrdfFile(a.robot);
   const CheckMode mode = parseCheckMode(a.mode);
-  Predictor predictor = makePredictor(a.model, a.oracle, robot, "linear", a.threads, a.bf16);
+  Predictor predictor = makePredictor(a.model, a.oracle, robot, "linear", a.predictor);
   if (predictor.evaluator == nullptr && mode == CheckMode::Decision)
     throw std::invalid_argument("--oracle needs a mode that gives a clearance (discrete or certified), got decision");
   BoxWorldOptions world;
@@ -196,8 +195,7 @@ void addBoxWorldCommand(CLI::App& app) {
   cmd->add_flag("--convex", args->convex, "check the robot's convex variant instead of its detailed geometry");
   cmd->add_flag("--box-meshes", args->boxes_as_meshes, "boxes as triangle meshes as in the paper (surfaces) instead of solids");
   cmd->add_option("--seed", args->seed, "seed of the first scene; scene i uses seed + i")->capture_default_str();
-  cmd->add_option("--threads", args->threads, "evaluator threads (0: all cores)")->capture_default_str();
-  cmd->add_flag("--bf16", args->bf16, "evaluate the network in bf16 (oneDNN, CPUs with AVX512_BF16)");
+  addPredictorOptions(*cmd, args->predictor);
   cmd->add_option("--disagreements", args->disagreements,
                   "write every false negative and every disagreement between modes as a paste-able reproduction");
   cmd->add_option("--compare-modes", args->compare_modes,

@@ -2,6 +2,9 @@
 
 #include "swept/cpu_evaluator.hpp"
 #include "swept/network.hpp"
+#ifdef SWEPT_BENCH_HAVE_VULKAN
+#include "swept/vk_engine.hpp"
+#endif
 
 #include <chrono>
 #include <cmath>
@@ -68,11 +71,29 @@ ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, dou
   return st;
 }
 
+void addPredictorOptions(CLI::App& cmd, PredictorOptions& o) {
+  cmd.add_option("--evaluator", o.evaluator, "where the network runs: cpu (CpuEvaluator) or vulkan (VkEngine)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"cpu", "vulkan"}));
+  cmd.add_option("--threads", o.threads, "CPU evaluator threads (0: all cores)")->capture_default_str();
+  cmd.add_flag("--bf16", o.bf16, "CPU evaluator in bf16 (oneDNN, CPUs with AVX512_BF16)");
+  cmd.add_flag("--fp16", o.fp16, "Vulkan engine in fp16 arithmetic (the paper's 16 bit)");
+  cmd.add_option("--vk-device", o.vk_device, "Vulkan device: gpu, cpu (lavapipe), auto or an index; default SWEPT_VK_DEVICE");
+}
+
 Predictor makePredictor(const std::string& model, bool oracle, const RobotModel& robot, const std::string& motion_type,
-                        int threads, bool bf16) {
+                        const PredictorOptions& o) {
   if (oracle == !model.empty())
     throw std::invalid_argument("expected exactly one of --model FILE (a trained network) or --oracle, got " +
                                 std::string(oracle ? "both" : "neither"));
+  if (o.evaluator != "cpu" && o.evaluator != "vulkan")
+    throw std::invalid_argument("--evaluator: expected cpu or vulkan, got '" + o.evaluator + "'");
+  if (o.bf16 && o.evaluator != "cpu")
+    throw std::invalid_argument("--bf16 is the CPU evaluator's 16-bit format; for --evaluator vulkan use --fp16");
+  if (o.fp16 && o.evaluator != "vulkan")
+    throw std::invalid_argument("--fp16 is for --evaluator vulkan; the CPU evaluator's 16-bit format is --bf16");
+  if (!o.vk_device.empty() && o.evaluator != "vulkan")
+    throw std::invalid_argument("--vk-device '" + o.vk_device + "' is for --evaluator vulkan, got --evaluator " + o.evaluator);
   Predictor p;
   if (oracle) {
     p.description = "oracle: the exact clearance as the prediction, no network time (the best any network could do)";
@@ -82,8 +103,19 @@ Predictor makePredictor(const std::string& model, bool oracle, const RobotModel&
   net.requireCompatible(robot.urdfHash(), motion_type);
   const std::string card = "model " + model + " (" + std::to_string(net.blocks) + "x" + std::to_string(net.width) +
                            (net.info.fp16_weights ? ", 16-bit file" : ", 32-bit file") + ", " + net.info.motion_type + ")";
-  p.evaluator = std::make_unique<CpuEvaluator>(std::move(net), bf16 ? CpuEvaluator::Precision::Bf16 : CpuEvaluator::Precision::Fp32,
-                                               threads);
+  if (o.evaluator == "vulkan") {
+#ifdef SWEPT_BENCH_HAVE_VULKAN
+    VkEngineOptions v;
+    v.device = o.vk_device;
+    v.precision = o.fp16 ? VkPrecision::Fp16 : VkPrecision::Fp32;
+    p.evaluator = std::make_unique<VkEngine>(net, v);
+#else
+    throw std::invalid_argument("--evaluator vulkan: this swept-bench was built without Vulkan (see CMakeLists.txt)");
+#endif
+  } else {
+    p.evaluator = std::make_unique<CpuEvaluator>(std::move(net), o.bf16 ? CpuEvaluator::Precision::Bf16
+                                                                        : CpuEvaluator::Precision::Fp32, o.threads);
+  }
   p.description = card + " on " + p.evaluator->name();
   return p;
 }

@@ -13,6 +13,8 @@
 #include <string>
 #include <vector>
 
+#include <CLI/CLI.hpp>
+
 #include "swept/evaluator.hpp"
 #include "swept/exact_checker.hpp"
 #include "swept/gcc_nn.hpp"
@@ -57,11 +59,24 @@ struct Predictor {
   std::string description;
 };
 
-/// `--model FILE` (CpuEvaluator on a trained network, fp32 or bf16) or `--oracle`; exactly one
-/// must be given. Throws std::invalid_argument otherwise, or when the model does not fit the robot
-/// and motion type.
+/// How the benches evaluate a network: the CPU (CpuEvaluator, fp32 or bf16) or Vulkan (VkEngine
+/// on a GPU or lavapipe, fp32 or fp16). The tables name the evaluator and its device.
+struct PredictorOptions {
+  std::string evaluator = "cpu";  ///< "cpu" | "vulkan"
+  int threads = 0;                ///< CPU threads (0: all cores)
+  bool bf16 = false;              ///< CPU only: bf16 (oneDNN, AVX512_BF16)
+  bool fp16 = false;              ///< Vulkan only: fp16 arithmetic (the paper's "16 bit")
+  std::string vk_device;          ///< Vulkan only: "gpu", "cpu", "auto" or an index; empty: SWEPT_VK_DEVICE
+};
+
+/// Adds --evaluator, --threads, --bf16, --fp16 and --vk-device to a bench command.
+void addPredictorOptions(CLI::App& cmd, PredictorOptions& options);
+
+/// `--model FILE` (a trained network on the chosen evaluator) or `--oracle`; exactly one must be
+/// given. Throws std::invalid_argument otherwise, for a precision flag the evaluator does not have,
+/// for "vulkan" in a build without it, or when the model does not fit the robot and motion type.
 Predictor makePredictor(const std::string& model, bool oracle, const RobotModel& robot, const std::string& motion_type,
-                        int threads, bool bf16);
+                        const PredictorOptions& options);
 
 /// Measures the network on one scene: predictions per motion (minimum over its rows), one batch
 /// call and `single_calls` single-motion calls for the timings. For the oracle, predictions are

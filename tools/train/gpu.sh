@@ -11,9 +11,10 @@
 # WORK (scratch dir, default /tmp/swept-gpu), OUT (where results go; the device runner collects $OUT).
 #
 # The machine has no package registry and no apt (PLATFORM.md): nothing is installed here. It needs
-# build/bin/swept-gen built to run without our Debian libraries (static, or its shared libraries
-# carried beside it with an $ORIGIN rpath) and a python3 with torch and numpy; matplotlib is
-# optional there (train.py only needs it for loss.png). The dataset is generated here because a
+# swept-gen built without our Debian libraries on that machine: `bench/gpu.sh prepare` (here) packs
+# it with its shared libraries into .gpu, which this script unpacks when build/bin/swept-gen is not
+# there (SWEPT_GEN overrides both); and a python3 with torch and numpy; matplotlib is optional
+# there (train.py only needs it for loss.png). The dataset is generated here because a
 # paper-sized one (~90 M points, ~2 GB) cannot travel. At most 8 files of 16 MiB come back, so
 # $OUT gets the summary, the logs and the 5x512 exports, not the big models.
 set -euo pipefail
@@ -36,9 +37,18 @@ OUT="${OUT:-$WORK/out}"
 PYTHON="${PYTHON:-python3}"
 mkdir -p "$WORK" "$OUT"
 
-gen="$repo/build/bin/swept-gen"
+# swept-gen: a build here, else the one bench/gpu.sh prepare packed into .gpu (carried with
+# run(..., carry=[".gpu"])), with its libraries beside it.
+gen="${SWEPT_GEN:-$repo/build/bin/swept-gen}"
+if [ ! -x "$gen" ] && [ -f "$repo/.gpu/swept-gpu.tar.xz" ]; then
+  pack="$WORK/pack"
+  rm -rf "$pack" && mkdir -p "$pack" && tar -C "$pack" -xJf "$repo/.gpu/swept-gpu.tar.xz"
+  export LD_LIBRARY_PATH="$pack/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+  gen="$pack/bin/swept-gen"
+  echo "gpu.sh: swept-gen from .gpu (commit $(head -1 "$pack/commit"))"
+fi
 if [ ! -x "$gen" ]; then
-  echo "gpu.sh: $gen is missing: build it (statically, or with its libraries carried) before the run" >&2
+  echo "gpu.sh: $gen is missing: build it here, or run 'bench/gpu.sh prepare' and carry .gpu" >&2
   exit 2
 fi
 if ! "$gen" --help >/dev/null 2>&1; then
