@@ -93,7 +93,7 @@ struct ExactResult {
   int configurations = 0;    ///< configurations placed and queried
   long fcl_queries = 0;      ///< narrow-phase fcl::distance / fcl::collide calls on object pairs
   double seconds = 0;        ///< wall time of the check, path construction included
-  /// FCL queries that threw (libccd's EPA on convex pairs in shallow contact). Each is answered
+  /// FCL queries that threw (libccd on degenerate convex pairs; no signed-distance EPA is ever run). Each is answered
   /// conservatively as a contact, so a failure can only turn free into not free, never the reverse.
   long fcl_failures = 0;
   /// The first failure: FCL's message (shapes and poses at full precision) and, for check(Motion),

@@ -254,9 +254,8 @@ struct ExactChecker::Impl {
            static_cast<const ObjectInfo*>(b->getUserData())->depth_known;
   }
 
-  // FCL's libccd EPA sometimes throws (std::logic_error, "The origin is outside of the polytope")
-  // on convex pairs in shallow contact; its message carries both shapes and poses at full
-  // precision. We keep the first message, count them, and answer conservatively: a contact (0).
+  // FCL failures that throw (std::logic_error from libccd, with both shapes and poses at full
+  // precision): we keep the first message, count them, and answer conservatively (a contact).
   long failures = 0;
   std::string first_failure;
 
@@ -279,31 +278,49 @@ struct ExactChecker::Impl {
     return result.isCollision();
   }
 
+  // Penetration depth of a pair known to collide, from fcl::collide's contact (libccd's MPR, or
+  // FCL's dedicated routine for primitive pairs such as box-box). MPR's depth is measured along the
+  // direction it converges to, so it can exceed the minimal translational depth slightly; only its
+  // sign decides anything (a collision), the value is reported as the clearance.
+  double pairPenetration(const fcl::CollisionObjectd* a, const fcl::CollisionObjectd* b) {
+    fcl::CollisionRequestd request;
+    request.gjk_solver_type = fcl::GST_LIBCCD;
+    request.num_max_contacts = 1;
+    request.enable_contact = true;
+    fcl::CollisionResultd result;
+    ++queries;
+    try {
+      fcl::collide(a, b, request, result);
+    } catch (const std::exception& e) {
+      recordFailure("fcl::collide (with contact) threw; depth read as 0", e);
+      return 0;
+    }
+    if (!result.isCollision() || result.numContacts() == 0) return 0;
+    return std::max(0.0, result.getContact(0).penetration_depth);
+  }
+
+  // No signed-distance query is ever made: in FCL 0.7 it runs FCL's own EPA, which on Debian's
+  // build (assertions on) aborts the whole process on some penetrating convex pairs, box-box
+  // included ("Assertion isOutsidePolytopeFace failed" in ComputeVisiblePatch; FCL issues 322 and
+  // 578; seen here in the bin-picking scene of seed 21). Instead: a boolean collide (GJK, no EPA)
+  // decides contact; pairs apart get the unsigned GJK distance; pairs in contact the negative
+  // penetration depth where FCL sees both as solids, else 0.
   double pairDistance(const fcl::CollisionObjectd* a, const fcl::CollisionObjectd* b) {
+    if (pairCollides(a, b)) return depthKnown(a, b) ? -pairPenetration(a, b) : 0.0;
     fcl::DistanceRequestd request;
     request.gjk_solver_type = fcl::GST_LIBCCD;
-    request.enable_signed_distance = true;
+    request.enable_signed_distance = false;
     fcl::DistanceResultd result;
     double d;
     ++queries;
     try {
       d = fcl::distance(a, b, request, result);
     } catch (const std::exception& e) {
-      recordFailure("fcl::distance (signed) threw; read as a contact unless fcl::collide and an unsigned distance "
-                    "say the pair is apart", e);
-      if (pairCollides(a, b)) return 0;
-      request.enable_signed_distance = false;
-      fcl::DistanceResultd unsigned_result;
-      ++queries;
-      try {
-        d = fcl::distance(a, b, request, unsigned_result);
-      } catch (const std::exception&) {
-        return 0;
-      }
+      recordFailure("fcl::distance (unsigned) threw for a pair fcl::collide called apart; read as a contact", e);
+      return 0;
     }
-    // Without a penetration depth FCL reports a contact as -1 or as a denormal near 0.
-    if (!depthKnown(a, b) && d < 1e-9) d = 0;
-    return d;
+    // Apart by collide, but GJK within its tolerance: FCL reports -1 or a denormal; that is touching.
+    return d < 1e-9 ? 0.0 : d;
   }
 
   struct DistanceQuery {

@@ -123,8 +123,9 @@ TEST(ExactChecker, DecisionAndCertifiedAgreeWithClosedFormAroundTheMargin) {
 TEST(ExactChecker, CertifiedCatchesACollisionBetweenSamplesThatDiscreteMisses) {
   // The tip sweeps an arc of 1 m radius; 200 steps over 2.8 rad are 14 mm apart. A 2 mm slab
   // crossing the arc sits at the angle half-way between samples 100 and 101: the nearest samples
-  // are 7 mm from its mid-plane, so the discrete check calls the motion free for a 1 mm margin
-  // although the 5 mm sphere passes right through the slab.
+  // are 1 m x sin(7 mrad) = 6.99994 mm from its mid-plane, so their clearance is 0.99994 mm (minus
+  // the slab's 1 mm and the sphere's 5 mm) and the discrete check calls the motion free for a
+  // 0.9 mm margin although the 5 mm sphere passes right through the slab.
   const RobotModel robot = swinger();
   const double a0 = -1.4, a1 = 1.4;
   const double mid = a0 + (a1 - a0) * 100.5 / 200;
@@ -136,16 +137,18 @@ TEST(ExactChecker, CertifiedCatchesACollisionBetweenSamplesThatDiscreteMisses) {
   s.boxes.push_back(slab);
   ExactChecker checker(robot, s);
   const Motion m = LinearMotion{vec({a0}), vec({a1})};
-  const ExactResult d = checker.check(m, CheckMode::Discrete, 0.001);
+  const double margin = 0.0009;
+  const ExactResult d = checker.check(m, CheckMode::Discrete, margin);
   EXPECT_TRUE(d.free) << "the samples straddle the slab: clearance " << *d.clearance;
-  const ExactResult c = checker.check(m, CheckMode::Certified, 0.001);
+  EXPECT_NEAR(*d.clearance, 0.00099994, 1e-7) << "sphere-box distance is exact";
+  const ExactResult c = checker.check(m, CheckMode::Certified, margin);
   EXPECT_FALSE(c.free);
   EXPECT_TRUE(c.decided);
   ASSERT_GT(c.critical_s, 100.0 / 200);
   ASSERT_LT(c.critical_s, 101.0 / 200);
   // The violation it reports is real: at that angle the tip is within the margin of the slab.
   const double angle = a0 + (a1 - a0) * c.critical_s;
-  EXPECT_LE(checker.distance(vec({angle})), 0.001);
+  EXPECT_LE(checker.distance(vec({angle})), margin);
 }
 
 TEST(ExactChecker, LeverArmsBoundEveryElementPointsDisplacement) {

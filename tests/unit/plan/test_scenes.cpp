@@ -160,3 +160,28 @@ TEST(BinPicking, CloudIsVisibleSurfaceAndGraspsHaveTheFourSplineStructure) {
     EXPECT_GT(checker.distance(s1.q1), 0.005);
   }
 }
+
+// Regression: in this scene (the 21st of `swept-bench binpick`) FCL 0.7's signed-distance EPA
+// aborted the process ("Assertion isOutsidePolytopeFace failed"; Debian builds FCL with assertions
+// on). ExactChecker no longer makes signed-distance queries; every motion of the scene must now be
+// checked without an FCL failure, and the discrete (distance) and decision (collide) modes, which
+// reach FCL through different queries, must agree on every verdict.
+TEST(BinPicking, ExactCheckerSurvivesTheSceneWhereFclsEpaAborted) {
+  const BinPicking bp = makeBinPicking(kr6Gripper(), 21);
+  ExactCheckerOptions options;
+  options.robot_geometry = CollisionVariant::Detailed;
+  ExactChecker checker(kr6Gripper(), bp.scene, options);
+  int colliding = 0;
+  for (const auto& g : bp.grasps)
+    for (const Motion* m : {&g.into_bin, &g.out_of_bin}) {
+      const ExactResult discrete = checker.check(*m, CheckMode::Discrete, 0.005);
+      const ExactResult decision = checker.check(*m, CheckMode::Decision, 0.005);
+      EXPECT_EQ(discrete.fcl_failures, 0) << discrete.failure;
+      EXPECT_EQ(decision.fcl_failures, 0) << decision.failure;
+      EXPECT_EQ(discrete.free, decision.free) << "grasp of part " << g.part;
+      ASSERT_TRUE(discrete.clearance.has_value());
+      EXPECT_EQ(discrete.free, *discrete.clearance > 0.005);
+      colliding += !discrete.free;
+    }
+  EXPECT_GT(colliding, 0) << "the scene is meant to have colliding grasps (parts packed in a bin)";
+}
