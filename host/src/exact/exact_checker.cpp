@@ -263,50 +263,37 @@ struct ExactChecker::Impl {
     if (failures++ == 0) first_failure = std::string(what) + ": " + e.what();
   }
 
-  bool pairCollides(const fcl::CollisionObjectd* a, const fcl::CollisionObjectd* b) {
+  // Boolean collide (GJK). With `depth`, the contact is asked for too and *depth is set to the
+  // penetration depth (0 when apart): libccd's MPR, or FCL's dedicated routine for primitive pairs
+  // such as box-box. MPR's depth is measured along the direction it converges to, so it can exceed
+  // the minimal translational depth slightly; only its sign decides anything (a collision).
+  bool pairCollides(const fcl::CollisionObjectd* a, const fcl::CollisionObjectd* b, double* depth = nullptr) {
     fcl::CollisionRequestd request;
     request.gjk_solver_type = fcl::GST_LIBCCD;
     request.num_max_contacts = 1;
+    request.enable_contact = depth != nullptr;
     fcl::CollisionResultd result;
+    if (depth) *depth = 0;
     ++queries;
     try {
       fcl::collide(a, b, request, result);
     } catch (const std::exception& e) {
-      recordFailure("fcl::collide threw; counted as a collision", e);
+      recordFailure("fcl::collide threw; counted as a collision (depth 0)", e);
       return true;
     }
+    if (depth && result.numContacts() > 0) *depth = std::max(0.0, result.getContact(0).penetration_depth);
     return result.isCollision();
-  }
-
-  // Penetration depth of a pair known to collide, from fcl::collide's contact (libccd's MPR, or
-  // FCL's dedicated routine for primitive pairs such as box-box). MPR's depth is measured along the
-  // direction it converges to, so it can exceed the minimal translational depth slightly; only its
-  // sign decides anything (a collision), the value is reported as the clearance.
-  double pairPenetration(const fcl::CollisionObjectd* a, const fcl::CollisionObjectd* b) {
-    fcl::CollisionRequestd request;
-    request.gjk_solver_type = fcl::GST_LIBCCD;
-    request.num_max_contacts = 1;
-    request.enable_contact = true;
-    fcl::CollisionResultd result;
-    ++queries;
-    try {
-      fcl::collide(a, b, request, result);
-    } catch (const std::exception& e) {
-      recordFailure("fcl::collide (with contact) threw; depth read as 0", e);
-      return 0;
-    }
-    if (!result.isCollision() || result.numContacts() == 0) return 0;
-    return std::max(0.0, result.getContact(0).penetration_depth);
   }
 
   // No signed-distance query is ever made: in FCL 0.7 it runs FCL's own EPA, which on Debian's
   // build (assertions on) aborts the whole process on some penetrating convex pairs, box-box
   // included ("Assertion isOutsidePolytopeFace failed" in ComputeVisiblePatch; FCL issues 322 and
   // 578; seen here in the bin-picking scene of seed 21). Instead: a boolean collide (GJK, no EPA)
-  // decides contact; pairs apart get the unsigned GJK distance; pairs in contact the negative
-  // penetration depth where FCL sees both as solids, else 0.
+  // decides contact (asking for the contact where FCL sees both as solids); pairs apart get the
+  // unsigned GJK distance; pairs in contact the negative penetration depth, or 0 without solids.
   double pairDistance(const fcl::CollisionObjectd* a, const fcl::CollisionObjectd* b) {
-    if (pairCollides(a, b)) return depthKnown(a, b) ? -pairPenetration(a, b) : 0.0;
+    double depth = 0;
+    if (pairCollides(a, b, depthKnown(a, b) ? &depth : nullptr)) return -depth;
     fcl::DistanceRequestd request;
     request.gjk_solver_type = fcl::GST_LIBCCD;
     request.enable_signed_distance = false;
