@@ -72,13 +72,16 @@ set(swept_py_env
 # -p no:cacheprovider: no .pytest_cache in the source tree.
 set(swept_pytest ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider)
 add_test(NAME python_bindings
-  COMMAND ${swept_pytest} ${CMAKE_SOURCE_DIR}/tests/python --ignore=${CMAKE_SOURCE_DIR}/tests/python/test_client.py)
+  COMMAND ${swept_pytest} ${CMAKE_SOURCE_DIR}/tests/python --ignore=${CMAKE_SOURCE_DIR}/tests/python/test_client.py
+          --ignore=${CMAKE_SOURCE_DIR}/tests/python/test_examples.py)
 set_tests_properties(python_bindings PROPERTIES ENVIRONMENT "${swept_py_env}" TIMEOUT 300)
 if(TARGET sweptd)
   set(swept_isolated ${CMAKE_SOURCE_DIR}/tests/integration/run_isolated.sh)
   add_test(NAME python_client
     COMMAND ${swept_isolated} ${swept_pytest} ${CMAKE_SOURCE_DIR}/tests/python/test_client.py)
-  set_tests_properties(python_client PROPERTIES ENVIRONMENT "${swept_py_env};SWEPT_OUT_DIR=${CMAKE_BINARY_DIR}/python-out" TIMEOUT 300)
+  add_test(NAME python_examples
+    COMMAND ${swept_isolated} ${swept_pytest} ${CMAKE_SOURCE_DIR}/tests/python/test_examples.py)
+  set_tests_properties(python_client python_examples PROPERTIES ENVIRONMENT "${swept_py_env};SWEPT_OUT_DIR=${CMAKE_BINARY_DIR}/python-out" TIMEOUT 300)
 endif()
 # The package as `cmake --install` lays it out, imported from a scratch prefix.
 add_test(NAME python_install
