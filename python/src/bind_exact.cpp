@@ -25,7 +25,12 @@ py::array_t<float> cloudArray(const PointCloud& c) {
 
 MeshPtr toMesh(const py::object& vertices_obj, const py::object& triangles_obj, const std::string& source) {
   const auto v = bulkArray<double>(vertices_obj, "vertices", 2, 3, "(V, 3)");
-  const auto t = bulkArray<int64_t>(triangles_obj, "triangles", 2, 3, "(T, 3)");
+  // Triangles of any integer dtype (int32 from Scene.meshes, int64 from NumPy's defaults); the
+  // index range is checked below.
+  py::object tri = triangles_obj;
+  if (py::isinstance<py::array>(tri) && std::string("iu").find(py::reinterpret_borrow<py::array>(tri).dtype().kind()) != std::string::npos)
+    tri = py::module_::import("numpy").attr("ascontiguousarray")(tri, "int64");
+  const auto t = bulkArray<int64_t>(tri, "triangles", 2, 3, "(T, 3)");
   auto mesh = std::make_shared<TriangleMesh>();
   mesh->source = source;
   for (py::ssize_t i = 0; i < v.shape(0); ++i) mesh->vertices.emplace_back(v.at(i, 0), v.at(i, 1), v.at(i, 2));
@@ -99,7 +104,7 @@ Scene(points=None, description=""), then add_box / add_mesh / add_mesh_file. Pos
             s.meshes.push_back({toMesh(vertices, triangles, name.empty() ? "python mesh" : name), toPose(pose, "pose"), name});
           },
           py::arg("vertices"), py::arg("triangles"), py::arg("pose") = py::none(), py::arg("name") = "",
-          R"doc(A triangle mesh: vertices (V, 3) float64, triangles (T, 3) int64 (counter-clockwise from outside),
+          R"doc(A triangle mesh: vertices (V, 3) float64, triangles (T, 3) of an integer dtype (counter-clockwise from outside),
 placed by pose X_WM. A closed convex mesh is a solid; any other mesh a surface only.)doc")
       .def(
           "add_mesh_file",
@@ -112,6 +117,7 @@ placed by pose X_WM. A closed convex mesh is a solid; any other mesh a surface o
       .def_property(
           "points", [](const Scene& s) { return cloudArray(s.points); },
           [](Scene& s, const py::object& p) { s.points = toCloud(p, "points"); },
+          // A copy, not a view: assigning a new cloud frees the old buffer, which a view would outlive.
           "The point cloud p_WQ, (N, 3) float32 (a copy; assign to replace it).")
       .def_readwrite("description", &Scene::description)
       .def_property_readonly(

@@ -65,7 +65,17 @@ safetensors file: input (x, y, z, q0[dof], q1[dof]) in SI units, output the sign
             return Network::load(path);
           },
           py::arg("path"), "Loads a .safetensors network file; ValueError naming the file and what is wrong.")
-      .def_static("random", &Network::random, py::arg("dof"), py::arg("width"), py::arg("blocks"), py::arg("seed"),
+      .def_static(
+          "random",
+          [](int dof, int width, int blocks, uint64_t seed) {
+            // Checked here: Network::random trusts its sizes (it is a test helper in C++).
+            if (dof < 1 || width < 1 || blocks < 0)
+              throw std::invalid_argument("Network.random: expected dof >= 1, width >= 1, blocks >= 0, got dof=" +
+                                          std::to_string(dof) + " width=" + std::to_string(width) +
+                                          " blocks=" + std::to_string(blocks));
+            return Network::random(dof, width, blocks, seed);
+          },
+          py::arg("dof"), py::arg("width"), py::arg("blocks"), py::arg("seed"),
                   "Random weights for tests and benches, deterministic in seed.")
       .def("save", &Network::save, py::arg("path"), py::arg("fp16") = false, "Writes a safetensors file (F32, or F16).")
       .def("validate", &Network::validate)

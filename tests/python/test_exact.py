@@ -134,6 +134,12 @@ def test_scene_and_checker_errors(kr6):
         swept.Scene().add_mesh(np.zeros((3, 3)), np.array([[0, 1, 7]]))
     with pytest.raises(TypeError, match="float64"):
         swept.Scene().add_mesh(np.zeros((3, 3), np.float32), np.array([[0, 1, 2]]))
+    with pytest.raises(TypeError, match="triangles: expected a int64"):
+        swept.Scene().add_mesh(np.zeros((3, 3)), np.array([[0, 1, 2]], np.float64))
+    # Triangles as Scene.meshes returns them (int32) are taken back.
+    again = swept.Scene()
+    again.add_mesh(np.zeros((3, 3)) + np.eye(3), np.array([[0, 1, 2]], np.int32))
+    assert again.meshes[0][1].tolist() == [[0, 1, 2]]
     with pytest.raises(TypeError, match="points: expected a float32"):
         swept.Scene(points=np.zeros((3, 3)))
     good = swept.Scene()

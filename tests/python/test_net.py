@@ -127,6 +127,13 @@ def test_evaluate_array_errors(kr6, small_net):
         swept.CpuEvaluator(net, "fp8")
 
 
+def test_network_random_refuses_bad_sizes():
+    with pytest.raises(ValueError, match="dof >= 1"):
+        swept.Network.random(-1, 8, 1, 1)
+    with pytest.raises(ValueError, match="width=0"):
+        swept.Network.random(6, 0, 1, 1)
+
+
 def test_network_files_refused_with_the_cpp_message(tmp_path):
     with pytest.raises(ValueError, match="missing.safetensors"):
         swept.Network.load(str(tmp_path / "missing.safetensors"))
