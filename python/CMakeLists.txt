@@ -69,6 +69,14 @@ set(swept_py_env
   SWEPT_SOURCE_DIR=${CMAKE_SOURCE_DIR}
   PYTHONDONTWRITEBYTECODE=1
   MPLBACKEND=Agg)
+# Under the Asan build type the module is instrumented, and Python itself is not: the sanitizer
+# runtimes must be loaded first (LD_PRELOAD), and the interpreter's own never-freed allocations are
+# not ours to report.
+if(CMAKE_BUILD_TYPE STREQUAL "Asan")
+  execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so OUTPUT_VARIABLE swept_libasan OUTPUT_STRIP_TRAILING_WHITESPACE)
+  execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libubsan.so OUTPUT_VARIABLE swept_libubsan OUTPUT_STRIP_TRAILING_WHITESPACE)
+  list(APPEND swept_py_env "LD_PRELOAD=${swept_libasan}:${swept_libubsan}" ASAN_OPTIONS=detect_leaks=0)
+endif()
 # -p no:cacheprovider: no .pytest_cache in the source tree.
 set(swept_pytest ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider)
 add_test(NAME python_bindings
@@ -87,3 +95,4 @@ endif()
 add_test(NAME python_install
   COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DPREFIX=${CMAKE_BINARY_DIR}/python-install-test
           -DPYTHON=${Python3_EXECUTABLE} -DSUBDIR=${SWEPT_PYTHON_INSTALL_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/install_test.cmake)
+set_tests_properties(python_install PROPERTIES ENVIRONMENT "${swept_py_env}")

@@ -1,5 +1,7 @@
 // The extension module swept._swept; python/swept/__init__.py re-exports it as `swept`.
 #include <exception>
+#include <new>
+#include <stdexcept>
 
 #include "common.hpp"
 #include "swept/error.hpp"
@@ -42,6 +44,27 @@ with .reason and .s); a refused service request swept.ServiceError (.code, .mess
 Threads: long calls (URDF loading, swept SDF, evaluate, exact checks, GCC-NN, client calls)
 release the GIL. As in C++, one CpuEvaluator, ExactChecker or GccNn must not be used from two
 threads at once; VkEngine and Client serialize calls themselves.)doc";
+
+  // The contract (ARCHITECTURE.md, Errors): std::invalid_argument is bad input -> ValueError, any
+  // other C++ exception RuntimeError, with the C++ message. pybind11 alone would turn
+  // std::out_of_range into IndexError and std::length_error into ValueError. Registered first,
+  // so it is tried after the more specific translators below; pybind11's own exceptions (our
+  // TypeError / ValueError checks) and bad_alloc (MemoryError) pass through to its defaults.
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const py::builtin_exception&) {
+      throw;
+    } catch (const py::error_already_set&) {
+      throw;
+    } catch (const std::bad_alloc&) {
+      throw;
+    } catch (const std::invalid_argument& e) {
+      PyErr_SetString(PyExc_ValueError, e.what());
+    } catch (const std::exception& e) {
+      PyErr_SetString(PyExc_RuntimeError, e.what());
+    }
+  });
 
   g_infeasible_motion = PyErr_NewExceptionWithDoc(
       "swept.InfeasibleMotion",
