@@ -65,8 +65,8 @@ struct ShardPlan {
   int64_t first = 0, count = 0;  // global motion indices [first, first + count)
 };
 
-std::vector<ShardPlan> planShards(int64_t motions, int shard_motions) {
-  const int64_t train = std::llround(0.6 * motions), val = std::llround(0.25 * motions);
+std::vector<ShardPlan> planShards(int64_t motions, int shard_motions, const std::array<double, 3>& splits) {
+  const int64_t train = std::llround(splits[0] * motions), val = std::llround(splits[1] * motions);
   const int64_t sizes[3] = {train, val, motions - train - val};
   const char* names[3] = {"train", "val", "test"};
   std::vector<ShardPlan> plan;
@@ -129,6 +129,16 @@ void validate(const GenOptions& o) {
   positive(s.sdf_tolerance, "--tolerance");
   if (s.max_redraws < 1) bad("--max-redraws: expected >= 1, got " + std::to_string(s.max_redraws));
   if (!s.box.isEmpty() && (s.box.sizes().array() <= 0).any()) bad("--box: expected min < max on every axis");
+  double sum = 0;
+  for (double f : o.splits) {
+    if (!(f >= 0) || !std::isfinite(f)) bad("--splits: expected three shares >= 0 (train,val,test), got " + std::to_string(f));
+    sum += f;
+  }
+  if (std::abs(sum - 1) > 1e-9) bad("--splits: expected train,val,test shares that sum to 1, got a sum of " + std::to_string(sum));
+  if (o.shard_first < 0) bad("--shards: expected a first shard >= 0, got " + std::to_string(o.shard_first));
+  if (o.shard_end >= 0 && o.shard_end <= o.shard_first) {
+    bad("--shards: expected FIRST:END with END > FIRST, got " + std::to_string(o.shard_first) + ":" + std::to_string(o.shard_end));
+  }
 }
 
 std::string formatSeconds(double s) {
@@ -306,6 +316,7 @@ RunSummary runGenerator(const GenOptions& options_in) {
   // The parameters of the run: a resumed run must have the same, or it would mix datasets.
   json params = {{"robot_hash", model.urdfHash()}, {"motion_type", toString(o.motion)}, {"motions", o.motions},
                  {"seed", o.seed}, {"shard_motions", o.shard_motions}, {"sampling", samplingJson(o.sampling, o.sampling.box)},
+                 {"splits", o.splits},
                  {"generator", std::string("swept-gen ") + kVersion}};
   const fs::path params_path = dir / ".swept-gen-run.json";
   if (fs::exists(params_path)) {
@@ -330,7 +341,13 @@ RunSummary runGenerator(const GenOptions& options_in) {
     if (entry.path().filename().string().rfind(".tmp-", 0) == 0) fs::remove_all(entry.path());
   }
 
-  const auto plan = planShards(o.motions, o.shard_motions);
+  const auto plan = planShards(o.motions, o.shard_motions, o.splits);
+  const int plan_end = static_cast<int>(plan.size());
+  if (o.shard_first > 0 && o.shard_first >= plan_end) {
+    throw std::invalid_argument("--shards: the dataset has shards 0:" + std::to_string(plan_end) + ", got a first shard of " +
+                                std::to_string(o.shard_first));
+  }
+  const int shard_end = o.shard_end < 0 ? plan_end : std::min(o.shard_end, plan_end);
   struct ShardState {
     std::vector<MotionSample> samples;
     std::atomic<int64_t> remaining{0};
@@ -353,7 +370,7 @@ RunSummary runGenerator(const GenOptions& options_in) {
         st->redraws = info.at("infeasible_redraws").get<int64_t>();
       }
     }
-    if (!st->done) {
+    if (!st->done && p.index >= o.shard_first && p.index < shard_end) {
       st->samples.resize(static_cast<size_t>(p.count));
       st->remaining = p.count;
       for (int64_t m = 0; m < p.count; ++m) todo.emplace_back(p.index, m);
@@ -428,7 +445,9 @@ RunSummary runGenerator(const GenOptions& options_in) {
     shards.push_back({{"name", p.name}, {"split", p.split}, {"motions", p.count}, {"points", st.points}});
     summary.points += st.points;
     summary.infeasible_redraws += st.redraws;
+    summary.shards_present += st.done;
   }
+  summary.shards = plan_end;
   summary.motions = o.motions;
   summary.motions_done_now = done_motions;
   summary.points_done_now = done_points;
@@ -441,19 +460,22 @@ RunSummary runGenerator(const GenOptions& options_in) {
                    {"dof", dof},
                    {"seed", o.seed},
                    {"sampling", samplingJson(o.sampling, o.sampling.box)},
-                   {"split", {{"train", 0.6}, {"val", 0.25}, {"test", 0.15}}},
+                   {"split", {{"train", o.splits[0]}, {"val", o.splits[1]}, {"test", o.splits[2]}}},
                    {"motions", o.motions},
                    {"points", summary.points},
                    {"infeasible_redraws", summary.infeasible_redraws},
                    {"shards", shards},
                    {"generator", std::string("swept-gen ") + kVersion}};
-  {
+  // Part of a dataset (--shards): no manifest until every shard is there, so that no reader takes
+  // a partial dataset for a whole one.
+  if (summary.shards_present == summary.shards) {
     const fs::path tmp = dir / ".tmp-manifest.json";
     std::ofstream out(tmp);
     out << manifest.dump(2) << "\n";
     out.close();
     if (!out) throw std::runtime_error("cannot write '" + tmp.string() + "'");
     fs::rename(tmp, dir / "manifest.json");
+    summary.manifest_written = true;
   }
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;

@@ -1,6 +1,7 @@
 #pragma once
 // swept-gen's engine: motions drawn and labelled as in the paper, section V-D, written as shards of
 // .npy columns with a JSON manifest (the format is documented in tools/gen/README.md).
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <random>
@@ -40,6 +41,14 @@ struct GenOptions {
   int shard_motions = 100;
   int threads = 0;  ///< 0 = every core
   bool quiet = false;
+  /// Shares of the motions in the train, val and test splits, in that order (each >= 0, sum 1).
+  /// {0, 0, 1} makes a test-only dataset: a Table II test set on seeds no training run used.
+  std::array<double, 3> splits{0.6, 0.25, 0.15};
+  /// Only shards [shard_first, shard_end) of the plan (shard_end < 0: to the last). A job that
+  /// makes part of a dataset writes its shards but no manifest while shards are missing; a run
+  /// over the folder holding every shard (same parameters) writes the manifest. So many jobs can
+  /// make one dataset: motion i depends only on (seed, i), never on the job that drew it.
+  int shard_first = 0, shard_end = -1;
   SamplingOptions sampling;
 };
 
@@ -72,6 +81,8 @@ struct RunSummary {
   int64_t motions_done_now = 0, points_done_now = 0;  ///< this run (resumed shards excluded)
   double seconds = 0;
   int threads = 0;
+  int shards = 0, shards_present = 0;  ///< of the plan; the manifest is written when they are equal
+  bool manifest_written = false;
 };
 
 /// The whole job: validates options (std::invalid_argument), resumes complete shards, writes the

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <iostream>
 #include <sstream>
+#include <tuple>
 
 #include <CLI/CLI.hpp>
 
@@ -23,12 +24,36 @@ Eigen::AlignedBox3d parseBox(const std::string& text) {
   return Eigen::AlignedBox3d(Eigen::Vector3d(v[0], v[1], v[2]), Eigen::Vector3d(v[3], v[4], v[5]));
 }
 
+std::array<double, 3> parseSplits(const std::string& text) {
+  std::stringstream in(text);
+  std::array<double, 3> v{};
+  char comma;
+  for (int i = 0; i < 3; ++i) {
+    if (!(in >> v[i]) || (i < 2 && !(in >> comma && comma == ','))) {
+      throw std::invalid_argument("--splits: expected train,val,test shares (for example 0.6,0.25,0.15), got '" + text + "'");
+    }
+  }
+  if (in >> comma) throw std::invalid_argument("--splits: expected three shares, got '" + text + "'");
+  return v;
+}
+
+std::pair<int, int> parseShards(const std::string& text) {
+  std::stringstream in(text);
+  long first = -1, end = -1;
+  char colon;
+  if (!(in >> first >> colon) || colon != ':' || !(in >> end) || (in >> colon) || first < 0 || end <= first ||
+      end > 1000000000) {
+    throw std::invalid_argument("--shards: expected FIRST:END with 0 <= FIRST < END (shards FIRST..END-1), got '" + text + "'");
+  }
+  return {static_cast<int>(first), static_cast<int>(end)};
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"swept-gen: swept-volume signed distance datasets (paper section V-D)"};
   swept::gen::GenOptions o;
-  std::string motion = "linear", box;
+  std::string motion = "linear", box, splits, shards;
   int64_t preview = -1;
   double preview_cell = 0.01, slice_z = NAN;
   app.add_option("--robot", o.robot, "URDF of the robot")->required();
@@ -57,10 +82,16 @@ int main(int argc, char** argv) {
   app.add_option("--preview-cell", preview_cell, "grid spacing of the preview mesh (m)")->capture_default_str();
   app.add_option("--slice-z", slice_z, "height of the preview slice (m); default: the middle of the sweep");
   app.add_flag("--quiet", o.quiet, "no progress line");
+  app.add_option("--splits", splits, "train,val,test shares of the motions (default 0.6,0.25,0.15; 0,0,1: a test-only set)");
+  app.add_option("--shards", shards,
+                 "FIRST:END: make only shards FIRST..END-1 (one job of many; a last run over the folder with every "
+                 "shard writes the manifest)");
   CLI11_PARSE(app, argc, argv);
   try {
     o.motion = swept::parseMotionType(motion);
     if (!box.empty()) o.sampling.box = parseBox(box);
+    if (!splits.empty()) o.splits = parseSplits(splits);
+    if (!shards.empty()) std::tie(o.shard_first, o.shard_end) = parseShards(shards);
     if (preview >= 0) {
       if (!(preview_cell > 0)) throw std::invalid_argument("--preview-cell: expected > 0");
       std::filesystem::create_directories(o.out);
@@ -77,6 +108,11 @@ int main(int argc, char** argv) {
                 static_cast<long long>(s.motions_done_now), static_cast<long long>(s.points_done_now),
                 static_cast<long long>(s.infeasible_redraws), s.seconds, s.threads, s.motions_done_now / t,
                 s.points_done_now / t);
+    if (!s.manifest_written) {
+      std::printf("swept-gen: %d of %d shards are in %s; no manifest yet: run again over the folder with every shard "
+                  "(same parameters) to write it\n",
+                  s.shards_present, s.shards, o.out.c_str());
+    }
     return 0;
   } catch (const std::invalid_argument& e) {
     std::fprintf(stderr, "swept-gen: error: %s\n", e.what());

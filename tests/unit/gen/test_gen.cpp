@@ -183,6 +183,60 @@ TEST(SweptGen, SameBytesWhateverTheThreadCountAndOnResume) {
   fs::remove_all(two);
 }
 
+// Many jobs, one dataset (issue 12): each job makes a shard range into one folder; only the run
+// that finds every shard writes the manifest, and the bytes are those of a single run.
+TEST(SweptGen, ShardRangesFromSeveralJobsGiveTheBytesOfOneRun) {
+  const fs::path whole = scratch("whole"), parts = scratch("parts");
+  swept::gen::runGenerator(smallKr6Run(whole, 2));
+  auto job = smallKr6Run(parts, 1);
+  job.shard_first = 0;
+  job.shard_end = 2;
+  const auto first = swept::gen::runGenerator(job);
+  EXPECT_EQ(first.shards, 4);
+  EXPECT_EQ(first.shards_present, 2);
+  EXPECT_FALSE(first.manifest_written);
+  EXPECT_FALSE(fs::exists(parts / "manifest.json")) << "a partial dataset must not look whole";
+  EXPECT_EQ(first.motions_done_now, 3);  // shards 0 and 1 hold motions 0, 1 and 2
+  job.shard_first = 2;
+  job.shard_end = -1;
+  const auto last = swept::gen::runGenerator(job);
+  EXPECT_TRUE(last.manifest_written);
+  EXPECT_EQ(last.motions_done_now, 2);
+  EXPECT_TRUE(snapshot(parts) == snapshot(whole)) << "shard ranges changed the bytes";
+
+  // A shard range past the plan is refused with the plan's size.
+  job.shard_first = 7;
+  job.shard_end = 9;
+  try {
+    swept::gen::runGenerator(job);
+    ADD_FAILURE() << "expected --shards 7:9 of 4 shards to be refused";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("the dataset has shards 0:4"), std::string::npos) << e.what();
+  }
+  fs::remove_all(whole);
+  fs::remove_all(parts);
+}
+
+// A test-only set (--splits 0,0,1): every shard is in the test split, and its motions are those a
+// default run with the same seed draws (motion i depends only on the seed and i).
+TEST(SweptGen, TestOnlySplitKeepsTheMotionsOfTheSeed) {
+  const fs::path dir = scratch("testonly"), ref = scratch("testonly_ref");
+  auto o = smallKr6Run(dir, 2);
+  o.splits = {0, 0, 1};
+  swept::gen::runGenerator(o);
+  std::ifstream in(dir / "manifest.json");
+  const auto manifest = nlohmann::json::parse(in);
+  ASSERT_EQ(manifest["shards"].size(), 3u);  // 5 test motions in shards of 2
+  for (const auto& shard : manifest["shards"]) EXPECT_EQ(shard["split"], "test");
+  EXPECT_EQ(manifest["split"]["test"], 1.0);
+  swept::gen::runGenerator(smallKr6Run(ref, 2));
+  // Default plan: shard-00000 holds motions 0 and 1 in both runs.
+  EXPECT_EQ(readAll(dir / "shard-00000" / "motions.npy"), readAll(ref / "shard-00000" / "motions.npy"));
+  EXPECT_EQ(readAll(dir / "shard-00000" / "distance.npy"), readAll(ref / "shard-00000" / "distance.npy"));
+  fs::remove_all(dir);
+  fs::remove_all(ref);
+}
+
 TEST(SweptGen, BadFlagsAndOutputsGetClearErrors) {
   const std::string robot = std::string("--robot ") + SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf";
   const std::string out = scratch("flags").string();
@@ -205,6 +259,15 @@ TEST(SweptGen, BadFlagsAndOutputsGetClearErrors) {
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.output.find("cannot create the output folder '/proc/swept-gen-cannot-write-here'"), std::string::npos)
       << r.output;
+  r = runBinary(robot + " --motions 1 --seed 1 --splits 0.5,0.5,0.5 --out " + out);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("--splits: expected train,val,test shares that sum to 1"), std::string::npos) << r.output;
+  r = runBinary(robot + " --motions 1 --seed 1 --splits 1,0 --out " + out);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("--splits: expected train,val,test shares"), std::string::npos) << r.output;
+  r = runBinary(robot + " --motions 1 --seed 1 --shards 3:1 --out " + out);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("--shards: expected FIRST:END with 0 <= FIRST < END"), std::string::npos) << r.output;
   r = runBinary("--robot /nonexistent.urdf --motions 1 --seed 1 --out " + out);
   EXPECT_NE(r.status, 0);
   EXPECT_NE(r.output.find("/nonexistent.urdf"), std::string::npos) << r.output;
