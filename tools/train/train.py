@@ -19,6 +19,15 @@ evaluated in fp32, the precision the exported model runs in.
 
 Writes RUN_DIR/log.csv (one row per epoch), RUN_DIR/loss.png, best.pt, results.json and, unless
 --no-export, model.safetensors, model-fp16.safetensors and golden.json (see export.py).
+
+Data-parallel: started by torchrun (`torchrun --standalone --nproc_per_node N tools/train/train.py ...`),
+every process takes 1/N of each global batch of --batch points (the same permutation everywhere, so
+the global batches are those of a single process), and DistributedDataParallel averages the
+gradients: gloo on CPU, NCCL on CUDA (one GPU per process). Rank 0 alone validates, checkpoints,
+logs and exports, and broadcasts what every rank must agree on (validation loss, stop). On CUDA the
+BatchNorm layers become SyncBatchNorm, so N GPUs compute what one would; on CPU (gloo has no
+SyncBatchNorm) each process normalizes its own share of the batch, which makes the result differ
+slightly from a single process (test_train.py states the tolerance it checks).
 """
 import argparse
 import csv
@@ -63,6 +72,49 @@ def autocast(device: torch.device, precision: str):
 def fmt_seconds(s: float) -> str:
     s = int(max(s, 0))
     return f"{s // 3600}h{s % 3600 // 60:02d}m{s % 60:02d}s" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
+
+
+class Distributed:
+    """World size, rank and the collective calls the training loop needs; a no-op for one process."""
+
+    def __init__(self, device_arg: str):
+        self.world = int(os.environ.get("WORLD_SIZE", "1"))
+        self.rank = int(os.environ.get("RANK", "0"))
+        self.local_rank = int(os.environ.get("LOCAL_RANK", "0"))
+        cuda = torch.cuda.is_available() and device_arg in ("auto", "cuda")
+        if self.world > 1:
+            import torch.distributed as dist
+            self.dist = dist
+            dist.init_process_group(backend="nccl" if cuda else "gloo")
+            if cuda:
+                torch.cuda.set_device(self.local_rank)
+        self.device = torch.device(f"cuda:{self.local_rank}" if cuda and self.world > 1 else
+                                   ("cuda" if cuda else "cpu") if device_arg == "auto" else device_arg)
+
+    @property
+    def main(self) -> bool:
+        return self.rank == 0
+
+    def broadcast(self, value: float) -> float:
+        """Rank 0's value on every rank."""
+        if self.world == 1:
+            return value
+        t = torch.tensor([value], dtype=torch.float64, device=self.device)
+        self.dist.broadcast(t, 0)
+        return float(t.item())
+
+    def wrap(self, model):
+        if self.world == 1:
+            return model
+        if self.device.type == "cuda":
+            model = torch.nn.SyncBatchNorm.convert_sync_batchnorm(model)
+        return torch.nn.parallel.DistributedDataParallel(
+            model, device_ids=[self.local_rank] if self.device.type == "cuda" else None)
+
+    def close(self):
+        if self.world > 1:
+            self.dist.barrier()
+            self.dist.destroy_process_group()
 
 
 def evaluate(model, split, device, precision, batch, max_points=None):
@@ -129,8 +181,14 @@ def main(argv=None):
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     np.random.seed(args.seed)
-    device = torch.device(("cuda" if torch.cuda.is_available() else "cpu") if args.device == "auto" else args.device)
+    ddp = Distributed(args.device)
+    device = ddp.device
     precision = choose_precision(args.precision, device)
+    if args.batch % ddp.world:
+        raise SystemExit(f"train: --batch {args.batch} must be a multiple of the {ddp.world} processes")
+    if args.finish and ddp.world > 1:
+        raise SystemExit("train: --finish runs in one process, not under torchrun")
+    log = print if ddp.main else (lambda *a, **k: None)
     os.makedirs(args.out, exist_ok=True)
 
     t_load = time.time()
@@ -140,7 +198,7 @@ def main(argv=None):
     if len(train) < 2 or len(val) == 0 or len(test) == 0:
         raise SystemExit(f"train: dataset {args.data} needs train, val and test points "
                          f"(has {len(train)}, {len(val)}, {len(test)})")
-    print(f"data: {len(train)} train / {len(val)} val / {len(test)} test points, robot {ds.robot}, "
+    log(f"data: {len(train)} train / {len(val)} val / {len(test)} test points, robot {ds.robot}, "
           f"{ds.motion_type}, loaded in {time.time() - t_load:.1f} s; normalization from {norm_source}", flush=True)
 
     model = SweptNet(ds.dof, args.blocks, args.width, offset, scale).to(device)
@@ -148,15 +206,22 @@ def main(argv=None):
     # Adam's ~lr-sized steps a zero-mean start spends thousands of steps only learning that offset.
     with torch.no_grad():
         model.output.bias.fill_(float(train.distance.median()) / OUTPUT_SCALE)
-    optimizer = torch.optim.Adam(model.parameters(), lr=args.lr, betas=(0.9, 0.999))
+    # Every rank seeded the same, so every rank starts from the same weights (DDP also broadcasts
+    # rank 0's at wrap time); `net` is what trains, `model` the plain module we evaluate and save.
+    net = ddp.wrap(model)
+    if ddp.world > 1:
+        model = net.module  # on CUDA its BatchNorms are now SyncBatchNorms, with the same state keys
+    optimizer = torch.optim.Adam(net.parameters(), lr=args.lr, betas=(0.9, 0.999))
     scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimizer, mode="min", factor=0.1, patience=args.patience)
     scaler = torch.cuda.amp.GradScaler(enabled=(precision == "fp16" and device.type == "cuda"))
     loss_fn = torch.nn.L1Loss()
-    print(f"model: {args.blocks}x{args.width}, {sum(p.numel() for p in model.parameters())} parameters, "
-          f"{device.type} {precision}, {args.threads} threads, batch {args.batch}", flush=True)
+    log(f"model: {args.blocks}x{args.width}, {sum(p.numel() for p in model.parameters())} parameters, "
+        f"{device.type} {precision}, {args.threads} threads, batch {args.batch}"
+        f"{f' over {ddp.world} processes' if ddp.world > 1 else ''}", flush=True)
 
     steps = len(train) // args.batch if len(train) >= args.batch else 1
     batch = min(args.batch, len(train))
+    batch -= batch % ddp.world  # each rank takes an equal share
     if args.steps_per_epoch:
         steps = min(steps, args.steps_per_epoch)
     val_points = args.val_points or None
@@ -177,22 +242,22 @@ def main(argv=None):
             row["epoch"] = int(row["epoch"])
         best = min(log_rows, key=lambda r: r["val_loss_mm"])
         best_val, best_epoch = best["val_loss_mm"], best["epoch"]
-        print(f"finish: {len(log_rows)} epochs in {args.out}/log.csv, best epoch {best_epoch}", flush=True)
+        log(f"finish: {len(log_rows)} epochs in {args.out}/log.csv, best epoch {best_epoch}", flush=True)
     for epoch in range(1, 0 if args.finish else args.epochs + 1):
         if args.max_minutes and epoch > 1:
             mean_epoch = (time.time() - t_start) / (epoch - 1)
-            if time.time() - t_start + mean_epoch > args.max_minutes * 60:
-                print(f"time budget of {args.max_minutes:g} min reached after {epoch - 1} epochs", flush=True)
+            if ddp.broadcast(float(time.time() - t_start + mean_epoch > args.max_minutes * 60)):
+                log(f"time budget of {args.max_minutes:g} min reached after {epoch - 1} epochs", flush=True)
                 break
         t_epoch = time.time()
-        model.train()
+        net.train()
         perm = torch.randperm(len(train), generator=generator).to(device)
         loss_sum = torch.zeros((), device=device)
         for step in range(steps):
-            index = perm[step * batch:(step + 1) * batch]
+            index = perm[step * batch:(step + 1) * batch][ddp.rank::ddp.world]
             u, target = train.inputs(index), train.distance[index] / OUTPUT_SCALE
             with autocast(device, precision):
-                pred = model(u)
+                pred = net(u)
             loss = loss_fn(pred.float(), target)
             optimizer.zero_grad(set_to_none=True)
             scaler.scale(loss).backward()
@@ -200,16 +265,21 @@ def main(argv=None):
             scaler.update()
             loss_sum += loss.detach()
             now = time.time()
-            if now - last_print > 30:
+            if ddp.main and now - last_print > 30:
                 done = (epoch - 1) * steps + step + 1
                 eta = (now - t_start) / done * (args.epochs * steps - done)
                 print(f"  epoch {epoch} step {step + 1}/{steps} loss {loss.item():.3f} mm, ETA {fmt_seconds(eta)}", flush=True)
                 last_print = now
+        if ddp.world > 1:
+            ddp.dist.all_reduce(loss_sum)
+            loss_sum /= ddp.world
         train_loss = loss_sum.item() / steps
-        val_errors = evaluate(model, val, device, precision, max(batch, 8192), val_points)
-        val_loss = val_errors.mean().item()
+        val_loss = ddp.broadcast(evaluate(model, val, device, precision, max(batch, 8192), val_points).mean().item()
+                                 if ddp.main else 0.0)
         scheduler.step(val_loss)
         lr = optimizer.param_groups[0]["lr"]
+        if not ddp.main:
+            continue
         if val_loss < best_val:
             best_val, best_epoch = val_loss, epoch
             torch.save({"model": model.state_dict(), "architecture": model.architecture(), "epoch": epoch,
@@ -227,6 +297,9 @@ def main(argv=None):
             w.writeheader()
             w.writerows(log_rows)
     wall = sum(row["seconds"] for row in log_rows) if args.finish else time.time() - t_start
+    if not ddp.main:
+        ddp.close()
+        return None
     plot(log_rows, os.path.join(args.out, "loss.png"))
 
     model, ckpt = exporter.load_checkpoint(ckpt_path)
@@ -236,6 +309,7 @@ def main(argv=None):
                "test_p99_mm": float(np.percentile(test_errors, 99)), "test_points": int(len(test_errors)),
                "best_epoch": best_epoch, "best_val_loss_mm": best_val, "epochs": len(log_rows),
                "wall_seconds": wall, "precision": precision, "device": device.type, "threads": args.threads,
+               "processes": ddp.world,
                "architecture": f"{args.blocks}x{args.width}", "batch": batch, "steps_per_epoch": steps,
                "loss": "L1 on signed distance in mm", "command": " ".join([sys.executable] + sys.argv),
                "torch": torch.__version__, "dataset": dataset_record}
@@ -256,6 +330,7 @@ def main(argv=None):
         exporter.write_golden(model, os.path.join(args.out, "golden.json"), test.points[sel].cpu().numpy(),
                               test.motions[:k].cpu().numpy(), "model.safetensors")
         print(f"export: {args.out}/model.safetensors, model-fp16.safetensors, golden.json", flush=True)
+    ddp.close()
     return results
 
 
