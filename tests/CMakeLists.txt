@@ -26,6 +26,7 @@ swept_test(test_net_golden SOURCES unit/net/test_golden.cpp LIBS swept_core nloh
 set(SWEPT_TRAIN_DIR ${CMAKE_SOURCE_DIR}/tools/train)
 set(SWEPT_FRESH_GOLDEN ${CMAKE_BINARY_DIR}/tests/net-golden-fresh)
 add_test(NAME train_export COMMAND /usr/bin/python3 ${SWEPT_TRAIN_DIR}/test_export.py)
+add_test(NAME train_gpu_dry_run COMMAND ${SWEPT_TRAIN_DIR}/test_gpu_dry_run.sh $<TARGET_FILE:swept-gen>)
 add_test(NAME train_distributed COMMAND /usr/bin/python3 ${SWEPT_TRAIN_DIR}/test_distributed.py)
 add_test(NAME train_pipeline COMMAND /usr/bin/python3 ${SWEPT_TRAIN_DIR}/test_train.py --out ${SWEPT_FRESH_GOLDEN})
 set_tests_properties(train_pipeline PROPERTIES FIXTURES_SETUP net_fresh_export)
