@@ -1,6 +1,7 @@
 // swept-client: talks to sweptd from a shell, as a cell controller would (service/README.md).
-// Scenes are cached per client id; the default id "swept-client@<host>" is the same for every run
-// on a host, so `upload` in one run and `evaluate` in the next see the same scene.
+// sweptd caches scenes per client participant (one run of swept-client is one participant), so
+// `evaluate`/`find-free` take `--cloud` (and the exact-geometry flags) to upload the scene in the
+// same run; `upload` alone checks that a scene is accepted.
 #include <unistd.h>
 
 #include <cstdio>
@@ -48,7 +49,13 @@ int main(int argc, char** argv) {
   int timeout_ms = 10000;
   app.add_option("--domain", options.domain, "DDS domain of the daemon")->capture_default_str();
   app.add_option("--partition", options.partition, "DDS partition of the daemon")->capture_default_str();
-  app.add_option("--client-id", options.client_id, "client id (scenes are cached per client id)")->capture_default_str();
+  app.add_option("--client-id", options.client_id, "client id (a label in sweptd's log)")->capture_default_str();
+  std::string security_dir, identity = "controller";
+  app.add_option("--security-dir", security_dir,
+                 "DDS Security: the cell folder tools/dds-security.sh made (else security is off)")
+      ->check(CLI::ExistingDirectory);
+  app.add_option("--identity", identity, "DDS Security: this controller's identity in the cell folder")
+      ->capture_default_str();
   app.add_option("--timeout-ms", timeout_ms, "request deadline")->capture_default_str();
 
   std::string scene_id = "default", cloud_path, boxes_path, motions_path, model;
@@ -73,12 +80,16 @@ int main(int argc, char** argv) {
     sub->add_option("motions", motions_path, "motions file (.csv or .json)")->required()->check(CLI::ExistingFile);
     sub->add_option("--model", model, "model name (default: by motion type)");
     sub->add_option("--cloud", cloud_path, "upload this cloud as the scene first (replacing it)")->check(CLI::ExistingFile);
+    sub->add_option("--boxes", boxes_path, "with --cloud: JSON boxes for the exact checker")->check(CLI::ExistingFile);
+    sub->add_option("--mesh", mesh_paths, "with --cloud: mesh files for the exact checker, in W")->check(CLI::ExistingFile);
+    sub->add_option("--exact-cloud", exact_cloud, "with --cloud: the exact checker's octree leaf size (m)");
   }
   find_free->add_option("--margin", margin, "free means exact clearance > margin (m)")->required();
   CLI11_PARSE(app, argc, argv);
 
   try {
     options.request_timeout = std::chrono::milliseconds(timeout_ms);
+    if (!security_dir.empty()) options.security = DdsSecurityFiles::fromCellDir(security_dir, identity);
     Client client(options);
     if (info->parsed()) {
       const InfoAnswer a = client.info();

@@ -132,7 +132,7 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
   }
   if (j.contains("dds")) {
     const json& d = j["dds"];
-    r.onlyKeys(d, "dds", {"domain", "partition"});
+    r.onlyKeys(d, "dds", {"domain", "partition", "security", "max_message_mb"});
     // 232 is the largest domain id the DDSI port mapping allows with default port parameters.
     if (d.contains("domain")) c.dds.domain = static_cast<uint32_t>(r.unsignedValue(d["domain"], "dds.domain", 0, 232));
     if (d.contains("partition")) {
@@ -140,6 +140,31 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
       if (c.dds.partition.empty() || c.dds.partition.find_first_of("*?[]\\") != std::string::npos) {
         r.fail("dds.partition", "expected a non-empty name without wildcards (*?[]\\), got \"" + c.dds.partition + "\"");
       }
+    }
+    if (d.contains("max_message_mb")) {
+      c.dds.max_message_mb = static_cast<uint32_t>(r.unsignedValue(d["max_message_mb"], "dds.max_message_mb", 1, 2047));
+    }
+    if (d.contains("security")) {
+      // Either the layout tools/dds-security.sh makes ({"cell_dir", "identity"}) or the six files.
+      const json& s = d["security"];
+      r.onlyKeys(s, "dds.security", {"cell_dir", "identity", "identity_ca", "identity_certificate", "private_key",
+                                     "permissions_ca", "governance", "permissions"});
+      DdsSecurityFiles& f = c.dds.security;
+      if (s.contains("cell_dir")) {
+        const std::string name = s.contains("identity") ? r.string(s["identity"], "dds.security.identity") : "sweptd";
+        f = DdsSecurityFiles::fromCellDir(r.path(s["cell_dir"], "dds.security.cell_dir"), name);
+      }
+      auto file = [&](const char* key, std::string& out) {
+        if (s.contains(key)) out = r.path(s[key], std::string("dds.security.") + key);
+        if (out.empty()) r.fail(std::string("dds.security.") + key, "missing (or give cell_dir)");
+        if (!fs::exists(out)) r.fail(std::string("dds.security.") + key, "no such file: " + out);
+      };
+      file("identity_ca", f.identity_ca);
+      file("identity_certificate", f.identity_certificate);
+      file("private_key", f.private_key);
+      file("permissions_ca", f.permissions_ca);
+      file("governance", f.governance);
+      file("permissions", f.permissions);
     }
   }
   return c;

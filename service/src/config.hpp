@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "swept_client/security.hpp"
+
 namespace swept::service {
 
 struct ModelConfig {
@@ -29,6 +31,12 @@ struct Limits {
 struct DdsConfig {
   uint32_t domain = 0;
   std::string partition = "swept";
+  /// DDS Security (authentication, access control, encryption); off when empty, and sweptd then
+  /// logs a warning at start (service/README.md, "Security").
+  DdsSecurityFiles security;
+  /// Cyclone drops a received sample larger than this before reassembling it (MaxSampleSize), so
+  /// that an oversize scene costs neither memory nor deserialisation.
+  uint32_t max_message_mb = 64;
 };
 
 /// How FindFirstFree's exact checker works (swept/exact_checker.hpp).

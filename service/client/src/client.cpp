@@ -8,6 +8,7 @@
 #include <mutex>
 #include <optional>
 #include <random>
+#include <set>
 #include <thread>
 
 #include "dds_support.hpp"
@@ -33,6 +34,8 @@ std::string defaultClientId() {
 struct Client::Impl {
   ClientOptions options;
   Entity participant;
+  dds_support::Guid participant_guid{};
+  std::string reply_partition;
   dds_entity_t request_writer = 0, reply_reader = 0;
   dds_entity_t waitset = 0, stop_guard = 0;
   dds_support::Guid reply_guid{};
@@ -42,6 +45,32 @@ struct Client::Impl {
   std::mutex mutex;
   std::condition_variable arrived;
   std::map<uint64_t, std::optional<Answer>> pending;  // only ids of calls still waiting
+
+  // Whether a reply from `writer` may be acted on: "" when yes, else why not. The daemon is the
+  // participant that reads our requests and writes our replies. With DDS Security every matched
+  // participant was authenticated and its permissions allowed it; without, anyone can publish in
+  // our reply partition (even with a wildcard), so a reply counts only while exactly one
+  // participant publishes replies to us and it reads our requests.
+  std::string trust(dds_instance_handle_t writer) {
+    dds_support::MatchedEndpoint w;
+    if (!dds_support::matchedEndpoint(reply_reader, writer, true, w)) return "a reply from a writer no longer matched";
+    std::set<dds_support::Guid> repliers, servers;
+    for (const auto& e : dds_support::matchedEndpoints(reply_reader, true)) repliers.insert(e.participant);
+    for (const auto& e : dds_support::matchedEndpoints(request_writer, false)) servers.insert(e.participant);
+    const std::string who = dds_support::participantId(w.participant);
+    if (!options.security.enabled() && repliers.size() > 1) {
+      std::string list;
+      for (const auto& g : repliers) list += (list.empty() ? "" : " and ") + dds_support::participantId(g);
+      return "refusing every reply: " + std::to_string(repliers.size()) + " participants publish swept_Reply in this "
+             "client's reply partition '" + reply_partition + "' (" + list + ") and DDS Security is off, so none is "
+             "authenticated as sweptd";
+    }
+    if (!servers.count(w.participant)) {
+      return "refusing a reply from participant " + who + ": it does not read this client's requests, so it is not the "
+             "sweptd this client talks to";
+    }
+    return "";
+  }
 
   void receive() {
     constexpr int kBatch = 16;
@@ -60,10 +89,18 @@ struct Client::Impl {
         for (dds_return_t i = 0; i < n; ++i) {
           if (!infos[i].valid_data) continue;
           const auto& reply = *static_cast<const swept_wire_Reply*>(samples[i]);
-          if (std::string_view(reply.client_id) != options.client_id) continue;  // another client's
+          const std::string distrust = trust(infos[i].publication_handle);
           std::lock_guard lock(mutex);
+          if (!distrust.empty()) {
+            // Not acted on: every waiting call fails with the reason, not only the one it names.
+            for (auto& [id, answer] : pending) {
+              if (!answer) answer = refusal(InfoCall{}, {StatusCode::NoReply, distrust});
+            }
+            arrived.notify_all();
+            continue;
+          }
           auto it = pending.find(reply.request_id);
-          if (it != pending.end()) {
+          if (it != pending.end() && !it->second) {
             it->second = wire::answerFromWire(reply);
             arrived.notify_all();
           }
@@ -82,16 +119,25 @@ Client::Client(ClientOptions options) : impl_(std::make_unique<Impl>()) {
     throw std::invalid_argument("client id: expected at most 64 characters, got " +
                                 std::to_string(m.options.client_id.size()));
   }
-  m.participant = Entity(check(dds_create_participant(m.options.domain, nullptr, nullptr), "dds_create_participant"));
+  if (!dds_support::isExactPartitionName(m.options.partition)) {
+    throw std::invalid_argument("partition: expected a name without wildcards (*?[]\\), got '" + m.options.partition +
+                                "' (Cyclone would match it as a pattern; sweptd refuses such clients)");
+  }
+  m.participant = Entity(dds_support::createParticipant(m.options.domain, m.options.security));
   const dds_entity_t pp = m.participant.get();
+  m.participant_guid = dds_support::guidOf(pp);
+  m.reply_partition = dds_support::replyPartition(m.options.partition, m.participant_guid);
   const dds_entity_t request_topic =
       check(dds_create_topic(pp, &swept_wire_Request_desc, wire::kRequestTopic, nullptr, nullptr), "dds_create_topic");
   const dds_entity_t reply_topic =
       check(dds_create_topic(pp, &swept_wire_Reply_desc, wire::kReplyTopic, nullptr, nullptr), "dds_create_topic");
+  // Requests in the daemon's partition; replies in our own, which only sweptd writes to.
   dds_qos_t* pqos = dds_support::partitionQos(m.options.partition);
   const dds_entity_t publisher = check(dds_create_publisher(pp, pqos, nullptr), "dds_create_publisher");
-  const dds_entity_t subscriber = check(dds_create_subscriber(pp, pqos, nullptr), "dds_create_subscriber");
   dds_delete_qos(pqos);
+  dds_qos_t* sqos = dds_support::partitionQos(m.reply_partition);
+  const dds_entity_t subscriber = check(dds_create_subscriber(pp, sqos, nullptr), "dds_create_subscriber");
+  dds_delete_qos(sqos);
   dds_qos_t* wqos = dds_support::topicQos(dds_support::kRequestSamples);
   m.request_writer = check(dds_create_writer(publisher, request_topic, wqos, nullptr), "dds_create_writer");
   dds_delete_qos(wqos);
@@ -132,6 +178,30 @@ bool Client::waitForService(std::chrono::milliseconds timeout) {
 }
 
 const std::string& Client::clientId() const { return impl_->options.client_id; }
+std::string Client::participantId() const { return dds_support::participantId(impl_->participant_guid); }
+std::string Client::replyPartition() const { return impl_->reply_partition; }
+
+namespace {
+// What a request costs on the wire, roughly (the big parts: points, meshes, motions).
+uint64_t approximateBytes(const Call& call) {
+  uint64_t bytes = 256;
+  auto motions = [&](const std::vector<MotionSpec>& ms) {
+    for (const auto& m : ms) {
+      bytes += 16;
+      for (const auto& s : m.segments) bytes += 16 + 8 * (s.q0.size() + s.q1.size());
+    }
+  };
+  if (const auto* s = std::get_if<SceneCall>(&call)) {
+    bytes += 4 * s->scene.points.size() + 80 * s->scene.boxes.size();
+    for (const auto& m : s->scene.meshes) bytes += 64 + 4 * (m.vertices.size() + m.triangles.size());
+  } else if (const auto* e = std::get_if<EvaluateCall>(&call)) {
+    motions(e->motions);
+  } else if (const auto* f = std::get_if<FindFreeCall>(&call)) {
+    motions(f->motions);
+  }
+  return bytes;
+}
+}  // namespace
 
 Answer Client::call(const Call& call, std::chrono::milliseconds timeout) {
   Impl& m = *impl_;
@@ -141,6 +211,12 @@ Answer Client::call(const Call& call, std::chrono::milliseconds timeout) {
   header.request_id = m.next_request_id++;
   header.reply_reader_guid = m.reply_guid;
   header.timeout_ms = static_cast<uint32_t>(timeout.count());
+  if (const uint64_t bytes = approximateBytes(call); bytes > (static_cast<uint64_t>(m.options.max_message_mb) << 20)) {
+    return refusal(call, {StatusCode::ResourceExhausted,
+                          "request: expected at most " + std::to_string(m.options.max_message_mb) + " MB on the wire "
+                          "(sweptd drops larger messages unread: its dds.max_message_mb), got about " +
+                              std::to_string(bytes >> 20) + " MB"});
+  }
   std::optional<wire::WireRequest> request;
   try {
     request.emplace(header, call);

@@ -2,6 +2,8 @@
 // swept::service::Client: what a cell controller links to talk to sweptd over DDS. One Client is
 // one DDS participant in the daemon's domain and partition; it is safe to call from several threads
 // at once (replies are matched to calls by request id). No DDS header is included here.
+// sweptd knows a client by its DDS participant: scenes uploaded through one Client are that
+// Client's, for as long as it exists.
 //
 //   swept::service::Client client({.partition = "cell-7"});
 //   client.uploadScene("bin", scene);                  // once
@@ -18,6 +20,7 @@
 #include "swept/evaluator.hpp"
 #include "swept/motion.hpp"
 #include "swept_client/messages.hpp"
+#include "swept_client/security.hpp"
 
 namespace swept::service {
 
@@ -32,6 +35,13 @@ struct ClientOptions {
   /// Deadline sent with each request; the client waits this long plus `reply_grace` for a reply.
   std::chrono::milliseconds request_timeout{10000};
   std::chrono::milliseconds reply_grace{2000};
+  /// DDS Security files of this controller (tools/dds-security.sh makes them); off when empty.
+  /// Without it a reply is accepted only while exactly one participant publishes replies in this
+  /// client's reply partition and that participant reads its requests (service/README.md, Security).
+  DdsSecurityFiles security;
+  /// A request larger than this is refused here: sweptd's Cyclone drops it unread (its
+  /// dds.max_message_mb, 64 by default), which would otherwise look like a lost reply.
+  uint32_t max_message_mb = 64;
 };
 
 class Client {
@@ -62,6 +72,11 @@ class Client {
   Answer call(const Call& call, std::chrono::milliseconds timeout = std::chrono::milliseconds{0});
 
   const std::string& clientId() const;
+  /// This client's identity as sweptd sees it: its participant's GUID prefix in hex (24 digits).
+  /// Scenes belong to it (not to clientId(), which is a label in sweptd's log).
+  std::string participantId() const;
+  /// The partition sweptd's replies to this client travel in.
+  std::string replyPartition() const;
 
  private:
   struct Impl;
