@@ -63,6 +63,19 @@ if(TARGET sweptd)
     target_compile_definitions(test_service_integration PRIVATE SWEPT_SERVICE_HAVE_VK=1)
   endif()
   gtest_discover_tests(test_service_integration DISCOVERY_TIMEOUT 60)
+
+  # Hostile participants and DDS Security (service/README.md's security table, a test per row).
+  add_executable(test_service_attacks integration/test_service_attacks.cpp)
+  target_link_libraries(test_service_attacks PRIVATE swept_service swept_proto GTest::gtest GTest::gtest_main)
+  target_include_directories(test_service_attacks PRIVATE ${CMAKE_SOURCE_DIR}/service/client/src)
+  target_compile_definitions(test_service_attacks PRIVATE
+    SWEPT_ASSETS_DIR="${SWEPT_ASSETS_DIR}" SWEPTD_PATH="$<TARGET_FILE:sweptd>"
+    SWEPT_SECURITY_SCRIPT="${CMAKE_SOURCE_DIR}/tools/dds-security.sh"
+    SWEPT_SELF_PATH="$<TARGET_FILE:test_service_attacks>")
+  set_target_properties(test_service_attacks PROPERTIES
+    CROSSCOMPILING_EMULATOR ${CMAKE_CURRENT_SOURCE_DIR}/integration/run_isolated.sh)
+  add_dependencies(test_service_attacks sweptd)
+  gtest_discover_tests(test_service_attacks DISCOVERY_TIMEOUT 60)
 endif()
 swept_test(test_mesh SOURCES unit/mesh/test_swept_mesh.cpp LIBS swept_meshtool swept_gen)
 target_compile_definitions(test_mesh PRIVATE SWEPT_MESH_BIN="$<TARGET_FILE:swept-mesh>")
