@@ -13,6 +13,7 @@ packages=(
   libvulkan-dev mesa-vulkan-drivers vulkan-tools glslang-tools spirv-tools
   cyclonedds-dev cyclonedds-tools
   python3-torch python3-numpy python3-matplotlib libopenblas0-pthread
+  openssl iproute2 util-linux
 )
 
 missing=()

@@ -397,7 +397,11 @@ TEST_F(Attacks, StalledReaderAndGarbageReplyGuidsCostOnlyTheirSender) {
   ASSERT_TRUE(Raw::matched(w, false, 5s));
   ASSERT_TRUE(Raw::matched(r, true, 5s));
   ASSERT_TRUE(Raw::matched(gw, false, 5s));
-  for (uint64_t i = 1; i <= 40; ++i) sendRaw(w, {"stalled", i, {}, 5000}, Call{InfoCall{}});
+  // It floods too: its own scene, then 200 evaluations (64 queue, the rest refused at once).
+  sendRaw(w, {"stalled", 1, {}, 5000}, Call{SceneCall{"s", SceneOp::Upload, cloudScene(randomCloud(200, 8))}});
+  const std::vector<MotionSpec> flood_motions = someMotions(16);
+  for (uint64_t i = 2; i <= 40; ++i) sendRaw(w, {"stalled", i, {}, 5000}, Call{InfoCall{}});
+  for (uint64_t i = 41; i <= 240; ++i) sendRaw(w, {"stalled", i, {}, 5000}, Call{EvaluateCall{"s", "", flood_motions}});
   std::array<uint8_t, 16> garbage;
   garbage.fill(0xab);
   for (uint64_t i = 1; i <= 10; ++i) {
@@ -409,6 +413,8 @@ TEST_F(Attacks, StalledReaderAndGarbageReplyGuidsCostOnlyTheirSender) {
     ASSERT_TRUE(a.status.ok()) << a.status.message;
   }
   const double ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+  std::printf("honest client: 5 evaluations (200 points x 8 motions) in %.1f ms beside a stalled flooding client and "
+              "10 garbage reply GUIDs\n", ms);
   // Five evaluations of 200 points x 8 motions take a few ms each; 1 s leaves room for a loaded
   // machine and is 20x below what one blocked write cost before.
   EXPECT_LT(ms, 1000) << "the honest client waited behind the stalled and the ghost clients";
