@@ -276,6 +276,7 @@ TEST_F(Attacks, UnsecuredForgedReplyIsNeverAcceptedAndTheClientNamesBothRepliers
 // client_id is a label: a second participant sending the same id cannot read, replace or drop
 // the first one's scene; the scene belongs to the participant.
 TEST_F(Attacks, UnsecuredSpoofedClientIdReachesNoOtherClientsScene) {
+  EXPECT_NE(log_->text().find("[warning] DDS Security is off"), std::string::npos) << log_->text();
   Client owner(clientOptions(partition_, "cell7-plc"));
   Client spoofer(clientOptions(partition_, "cell7-plc"));
   ASSERT_NE(owner.participantId(), spoofer.participantId());
@@ -482,14 +483,37 @@ TEST(AttacksOnSweptd, OversizeSceneIsDroppedUnreadAndTheDaemonKeepsServing) {
   EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
 }
 
+// The config's security keys: every file must exist, named when it does not.
+TEST(SecurityConfig, SecurityKeysNameWhatIsMissing) {
+  const std::string models = R"("models": [{"file": "m.safetensors", "robot": "r.urdf"}])";
+  auto parse = [&](const std::string& dds) {
+    return DaemonConfig::fromJsonText("{" + models + R"(, "dds": )" + dds + "}", testDir().string(), "cell.json");
+  };
+  try {
+    parse(R"({"security": {"cell_dir": "no-such-cell"}})");
+    FAIL() << "accepted a cell folder that does not exist";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("dds.security.identity_ca: no such file: " + (testDir() / "no-such-cell/ca/identity_ca.pem").string()),
+              std::string::npos) << e.what();
+  }
+  EXPECT_THROW(parse(R"({"security": {"identity_ca": "x.pem"}})"), std::invalid_argument);
+  EXPECT_THROW(parse(R"({"security": {"cell_dir": ".", "colour": "red"}})"), std::invalid_argument);
+  EXPECT_THROW(parse(R"({"max_message_mb": 0})"), std::invalid_argument);
+  EXPECT_THROW(parse(R"({"partition": "cell-*"})"), std::invalid_argument);
+  EXPECT_EQ(parse(R"({"max_message_mb": 8})").dds.max_message_mb, 8u);
+  EXPECT_FALSE(parse("{}").dds.security.enabled());
+}
+
 // ---- with DDS Security (certificates made by tools/dds-security.sh) -------------------------
 // Cyclone holds one security configuration per domain and process, so every identity runs in a
 // process of its own: sweptd as a child, the authorised controller in the test, each attacker as
 // a child running this binary in the role named by SWEPT_ATTACK_ROLE (roleMain below).
 
 // The attacker: security files from SWEPT_ROLE_{CA,CERT,KEY,PERMCA,GOV,PERM} (none: unsecured),
-// a reader of requests in SWEPT_ROLE_PARTITION and a writer of forged "found" replies in
-// SWEPT_ROLE_REPLIES, for SWEPT_ROLE_MS ms. Prints what it managed, one key=value per line.
+// a reader of requests in SWEPT_ROLE_PARTITION, a writer of forged "found" replies in
+// SWEPT_ROLE_REPLIES (answering every request it reads, and blindly ids 0..3), and a reader of
+// replies there, for SWEPT_ROLE_MS ms. Prints what it managed, one key=value per line. Also run
+// by hand against any sweptd (service/README.md, Security).
 int roleMain() {
   auto env = [](const char* k) { const char* v = std::getenv(k); return std::string(v ? v : ""); };
   DdsSecurityFiles f{env("SWEPT_ROLE_CA"), env("SWEPT_ROLE_CERT"), env("SWEPT_ROLE_KEY"),
@@ -525,7 +549,19 @@ int roleMain() {
       void* samples[4] = {nullptr};
       dds_sample_info_t infos[4];
       const dds_return_t n = dds_take(requests, samples, infos, 4, 4);
-      for (dds_return_t i = 0; i < n; ++i) seen += infos[i].valid_data ? 1 : 0;
+      for (dds_return_t i = 0; i < n; ++i) {
+        if (!infos[i].valid_data) continue;
+        ++seen;
+        if (replies > 0) {  // answers it at once: "motion 0 is free"
+          const auto& rq = *static_cast<const swept_wire_Request*>(samples[i]);
+          FindFreeAnswer lie;
+          lie.found = true;
+          lie.exact_clearance = 0.3;
+          const Answer a = lie;
+          wire::WireReply w(rq.header.client_id, rq.header.request_id, a);
+          dds_write(replies, &w.sample());
+        }
+      }
       if (n > 0) dds_return_loan(requests, samples, n);
     }
     if (eavesdrop > 0) {
