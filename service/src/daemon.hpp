@@ -1,9 +1,14 @@
 #pragma once
-// Daemon: sweptd's DDS side. One participant in the configured domain, one publisher and one
-// subscriber in the configured partition, the request reader and reply writer of proto/swept.idl.
-// A receiver thread takes requests off DDS into a FairQueue (answering Info at once, and refusing
-// at once what cannot be queued); one worker thread serves the queue through ServiceCore and writes
-// the replies. Every request gets exactly one reply and one log line.
+// Daemon: sweptd's DDS side. One participant in the configured domain (secured when the config
+// has dds.security), the request reader of proto/swept.idl in the configured partition, and one
+// reply writer per client in that client's own partition (<partition>.reply.<participant id>).
+// A client is the participant that wrote the request (from the sample's publication handle), not
+// the client_id it sends. A receiver thread takes requests off DDS into a FairQueue keyed by that
+// participant (answering Info at once, and refusing at once what cannot be queued: bad ids,
+// wildcard partitions, full queues; ignoring duplicate request ids); one worker thread serves the
+// queue through ServiceCore; a replier thread holds the replies whose reader is not matched yet
+// (up to 2 s), so that no client's reader can make the worker wait. Every request gets at most one
+// reply and exactly one log line.
 #include <cstdint>
 #include <memory>
 

@@ -466,6 +466,7 @@ TEST(AttacksOnSweptd, OversizeSceneIsDroppedUnreadAndTheDaemonKeepsServing) {
     const SceneAnswer big = client.uploadScene("big", cloudScene(std::vector<float>(3 * 2'000'000, 0.5f)));  // 24 MB
     EXPECT_EQ(big.status.code, StatusCode::NoReply) << big.status.message;
     const long after = rssKb();
+    std::printf("sweptd peak RSS %ld kB before a 24 MB scene over dds.max_message_mb 2, %ld kB after\n", before, after);
     EXPECT_LT(after - before, 20'000) << "peak RSS grew by " << (after - before) << " kB";
     const InfoAnswer info = client.info();
     ASSERT_TRUE(info.status.ok()) << info.status.message;
