@@ -767,9 +767,9 @@ TEST_F(SecuredCell, AuthorisedControllerCannotForgeOrReadAnotherControllersRepli
   ASSERT_TRUE(plc.waitForService(10s)) << readAllFile(sweptd_log_);
   ASSERT_TRUE(plc.uploadScene("bin", cloudScene(randomCloud(100, 6))).status.ok());
   bool withheld = false;
-  auto kv = attacker(files("cell", "plc2"), plc.replyPartition(), 2500, [&] {
-    std::this_thread::sleep_for(500ms);  // its reader's secured discovery
-    withheld = plc.evaluate("bin", someMotions(1)).status.code == StatusCode::NoReply;
+  auto kv = attacker(files("cell", "plc2"), plc.replyPartition(), 3000, [&] {
+    // Served until the spy's reader has been discovered (secured: some 100 ms), then withheld.
+    withheld = waitUntil([&] { return plc.evaluate("bin", someMotions(1)).status.code == StatusCode::NoReply; }, 3s);
   });
   EXPECT_EQ(kv["participant"], "created");
   EXPECT_EQ(kv["reply_writer"], "denied");
