@@ -14,6 +14,7 @@ packages=(
   cyclonedds-dev cyclonedds-tools
   python3-torch python3-numpy python3-matplotlib libopenblas0-pthread
   python3-dev pybind11-dev python3-pybind11 python3-pytest
+  openssl iproute2 util-linux
 )
 
 missing=()
