@@ -45,6 +45,8 @@ if(TARGET swept_service)
   swept_test(test_service_parts SOURCES unit/service/test_service_parts.cpp LIBS swept_service)
   target_include_directories(test_service_parts PRIVATE ${CMAKE_SOURCE_DIR}/service/client/src)
   target_link_libraries(test_service_parts PRIVATE swept_proto)
+  # ServiceCore without DDS: exact scenes that cannot lie, validation, extreme inputs.
+  swept_test(test_service_core SOURCES unit/service/test_exact_scenes.cpp LIBS swept_service)
 endif()
 
 if(TARGET sweptd)

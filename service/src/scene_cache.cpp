@@ -1,6 +1,7 @@
 #include "scene_cache.hpp"
 
 #include "request_errors.hpp"
+#include "swept/exact_checker.hpp"
 
 #include <cmath>
 #include <sstream>
@@ -16,12 +17,28 @@ std::string str(double v) {
   return os.str();
 }
 
+// A configured limit, as written in the source (1e-06, 10000).
+std::string limit(double v) {
+  std::ostringstream os;
+  os << v;
+  return os.str();
+}
+
 void requireFinite(double v, const std::string& what) {
   if (!std::isfinite(v)) throw std::invalid_argument(what + ": expected a finite value, got " + str(v));
 }
 
+// Coordinates the exact checker represents faithfully (ExactLimits::kMaxCoordinate).
+void requireInExtent(double v, const std::string& what) {
+  requireFinite(v, what);
+  if (!(std::abs(v) <= ExactLimits::kMaxCoordinate)) {
+    throw std::invalid_argument(what + ": expected a coordinate within +-" + limit(ExactLimits::kMaxCoordinate) + " m, got " +
+                                str(v));
+  }
+}
+
 void validatePose(const WirePose& p, const std::string& what) {
-  for (int i = 0; i < 3; ++i) requireFinite(p.position[i], what + " position[" + std::to_string(i) + "]");
+  for (int i = 0; i < 3; ++i) requireInExtent(p.position[i], what + " position[" + std::to_string(i) + "]");
   double n2 = 0;
   for (int i = 0; i < 4; ++i) {
     requireFinite(p.orientation[i], what + " orientation[" + std::to_string(i) + "]");
@@ -50,10 +67,7 @@ std::shared_ptr<ServiceScene> buildScene(const SceneSpec& spec, const Limits& li
                      " points (limits.points_per_scene), got " + std::to_string(n));
   }
   for (size_t i = 0; i < values; ++i) {
-    if (!std::isfinite(spec.points[i])) {
-      throw std::invalid_argument("scene point " + std::to_string(i / 3) + " coordinate " + std::to_string(i % 3) +
-                                  ": expected a finite value, got " + str(spec.points[i]));
-    }
+    requireInExtent(spec.points[i], "scene point " + std::to_string(i / 3) + " coordinate " + std::to_string(i % 3));
   }
   scene->cloud = Eigen::Map<const PointCloud>(spec.points.data(), static_cast<Eigen::Index>(n), 3);
   uint64_t bytes = values * sizeof(float);
@@ -62,8 +76,9 @@ std::shared_ptr<ServiceScene> buildScene(const SceneSpec& spec, const Limits& li
     validatePose(spec.boxes[b].X_WG, what);
     for (int i = 0; i < 3; ++i) {
       const double s = spec.boxes[b].size[i];
-      if (!std::isfinite(s) || !(s > 0)) {
-        throw std::invalid_argument(what + " size[" + std::to_string(i) + "]: expected a finite length > 0 m, got " + str(s));
+      if (!std::isfinite(s) || !(s >= ExactLimits::kMinBoxSide && s <= ExactLimits::kMaxBoxSide)) {
+        throw std::invalid_argument(what + " size[" + std::to_string(i) + "]: expected a finite length of " +
+                                    limit(ExactLimits::kMinBoxSide) + " .. " + limit(ExactLimits::kMaxBoxSide) + " m, got " + str(s));
       }
     }
     bytes += sizeof(SceneBoxSpec);
@@ -81,10 +96,7 @@ std::shared_ptr<ServiceScene> buildScene(const SceneSpec& spec, const Limits& li
                                   std::to_string(m.triangles.size()));
     }
     for (size_t i = 0; i < m.vertices.size(); ++i) {
-      if (!std::isfinite(m.vertices[i])) {
-        throw std::invalid_argument(what + " vertex " + std::to_string(i / 3) + ": expected finite coordinates, got " +
-                                    str(m.vertices[i]));
-      }
+      requireInExtent(m.vertices[i], what + " vertex " + std::to_string(i / 3) + " coordinate " + std::to_string(i % 3));
     }
     const size_t nv = m.vertices.size() / 3;
     for (size_t i = 0; i < m.triangles.size(); ++i) {
@@ -95,9 +107,10 @@ std::shared_ptr<ServiceScene> buildScene(const SceneSpec& spec, const Limits& li
     }
     bytes += (m.vertices.size() + m.triangles.size()) * 4;
   }
-  if (spec.cloud_for_exact && (!std::isfinite(spec.cloud_resolution) || !(spec.cloud_resolution > 0))) {
-    throw std::invalid_argument("scene cloud_resolution: expected a finite octree leaf size > 0 m, got " +
-                                str(spec.cloud_resolution));
+  if (spec.cloud_for_exact) {
+    // The octree must hold every point at this leaf (octomap drops the others silently).
+    const std::string problem = octreeLeafProblem(scene->cloud, spec.cloud_resolution, "scene cloud_resolution");
+    if (!problem.empty()) throw std::invalid_argument(problem);
   }
   scene->boxes = spec.boxes;
   scene->meshes = spec.meshes;

@@ -54,6 +54,32 @@ enum class SceneGeometry {
               ///< conservative, a clearance reads at most one leaf diagonal too small
 };
 
+/// What the exact checker can represent faithfully; beyond it a scene is refused
+/// (std::invalid_argument naming the limit), never silently represented as less than it holds.
+struct ExactLimits {
+  /// octomap keys are 16 bits: a tree addresses floor(c / leaf) in [-32768, 32767] per axis, so a
+  /// leaf covers [-32768 leaf, 32768 leaf). octomap drops a point outside without an error.
+  static constexpr int kOctreeHalfLeaves = 32768;
+  static constexpr double kMinOctreeLeaf = 1e-6;  ///< m; finer makes 1 / leaf lose meaning
+  static constexpr double kMaxOctreeLeaf = 1.0;   ///< m; coarser is no obstacle model at all
+  /// Largest |coordinate| (m) of a cloud point, a box corner or a mesh vertex in W. Beyond it
+  /// GJK's squared lengths lose every digit of a robot-sized distance (and overflow near 1e154).
+  static constexpr double kMaxCoordinate = 1e4;
+  static constexpr double kMinBoxSide = 1e-6;  ///< m; below GJK's tolerance a box is a point
+  static constexpr double kMaxBoxSide = 1e4;   ///< m
+};
+
+/// Index of the first point that an octree of leaf `leaf` cannot address (octomap's own key
+/// arithmetic), or -1 when it addresses every point. Precondition: finite points, leaf > 0.
+Eigen::Index octreeUnaddressablePoint(const Eigen::Ref<const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>>& points,
+                                      double leaf);
+/// The smallest leaf (m, rounded up to 3 significant digits) whose octree addresses every point.
+double smallestOctreeLeaf(const Eigen::Ref<const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>>& points);
+/// Empty when an octree of leaf `leaf` represents every point, else why not: the limit, the first
+/// point outside it, and the leaf that would fit. `field` names the leaf in the message.
+std::string octreeLeafProblem(const Eigen::Ref<const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>>& points,
+                              double leaf, const std::string& field);
+
 struct ExactCheckerOptions {
   CollisionVariant robot_geometry = CollisionVariant::Detailed;
   SceneGeometry scene_geometry = SceneGeometry::Obstacles;
@@ -106,7 +132,9 @@ class ExactChecker {
  public:
   /// Builds the FCL objects for every collision element of the robot (in the chosen variant) and
   /// for the scene. Throws std::invalid_argument for an invalid scene (Scene::validate), a robot
-  /// without collision geometry, a PointCloud scene without points, or options out of range.
+  /// without collision geometry, a PointCloud scene without points, geometry beyond ExactLimits
+  /// (an octree leaf that cannot address every point, boxes or vertices out of range), or options
+  /// out of range.
   ExactChecker(const RobotModel& robot, const Scene& scene, const ExactCheckerOptions& options = {});
   ~ExactChecker();
   ExactChecker(ExactChecker&&) noexcept;

@@ -108,7 +108,101 @@ std::string formatVector(const Eigen::VectorXd& v) {
   return out + "}";
 }
 
+using CloudRef = Eigen::Ref<const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>>;
+
+std::string num(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+// octomap 1.9's coordToKeyChecked: key = floor(coord / leaf) + 32768 must lie in [0, 65536). Done
+// here in double before any cast to int (octomap casts first, undefined for huge coordinates).
+bool octreeAddresses(double coordinate, double factor) {
+  const double k = std::floor(factor * coordinate);
+  return k >= -ExactLimits::kOctreeHalfLeaves && k < ExactLimits::kOctreeHalfLeaves;  // false for NaN
+}
+
+// A rotation FCL can use: orthonormal (FCL never re-normalises; a scaled matrix is other geometry).
+bool rotationOk(const Pose& X) {
+  const Eigen::Matrix3d R = X.linear();
+  return (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() < 1e-6 && R.determinant() > 0;
+}
+
+void requireWithinExtent(const Eigen::Vector3d& p_W, const std::string& what) {
+  if (!(p_W.cwiseAbs().maxCoeff() <= ExactLimits::kMaxCoordinate))
+    throw std::invalid_argument("ExactChecker: " + what + " at (" + num(p_W.x()) + ", " + num(p_W.y()) + ", " +
+                                num(p_W.z()) + ") m: expected every coordinate within +-" +
+                                num(ExactLimits::kMaxCoordinate) + " m (ExactLimits::kMaxCoordinate)");
+}
+
+// Geometry ExactChecker represents faithfully (ExactLimits): checked before any FCL object exists.
+void checkSceneLimits(const Scene& scene, SceneGeometry geometry) {
+  if (geometry == SceneGeometry::PointCloud) {
+    for (Eigen::Index r = 0; r < scene.points.rows(); ++r)
+      requireWithinExtent(scene.points.row(r).transpose().cast<double>(), "point " + std::to_string(r));
+    return;
+  }
+  for (size_t i = 0; i < scene.boxes.size(); ++i) {
+    const auto& b = scene.boxes[i];
+    const std::string what = "box " + std::to_string(i);
+    for (int a = 0; a < 3; ++a)
+      if (!(b.size[a] >= ExactLimits::kMinBoxSide && b.size[a] <= ExactLimits::kMaxBoxSide))
+        throw std::invalid_argument("ExactChecker: " + what + " side " + std::to_string(a) + ": expected " +
+                                    num(ExactLimits::kMinBoxSide) + " .. " + num(ExactLimits::kMaxBoxSide) + " m, got " +
+                                    num(b.size[a]));
+    if (!rotationOk(b.X_WB)) throw std::invalid_argument("ExactChecker: " + what + ": expected a proper rotation in X_WB");
+    for (int c = 0; c < 8; ++c) {
+      const Eigen::Vector3d corner((c & 1 ? 0.5 : -0.5) * b.size.x(), (c & 2 ? 0.5 : -0.5) * b.size.y(),
+                                   (c & 4 ? 0.5 : -0.5) * b.size.z());
+      requireWithinExtent(b.X_WB * corner, what + " corner " + std::to_string(c));
+    }
+  }
+  for (size_t i = 0; i < scene.meshes.size(); ++i) {
+    const auto& m = scene.meshes[i];
+    const std::string what = "mesh " + std::to_string(i);
+    if (!rotationOk(m.X_WM)) throw std::invalid_argument("ExactChecker: " + what + ": expected a proper rotation in X_WM");
+    for (size_t v = 0; v < m.mesh->vertices.size(); ++v)
+      requireWithinExtent(m.X_WM * m.mesh->vertices[v], what + " vertex " + std::to_string(v));
+  }
+}
+
 }  // namespace
+
+Eigen::Index octreeUnaddressablePoint(const CloudRef& points, double leaf) {
+  const double factor = 1.0 / leaf;
+  for (Eigen::Index r = 0; r < points.rows(); ++r)
+    for (int a = 0; a < 3; ++a)
+      if (!octreeAddresses(points(r, a), factor)) return r;
+  return -1;
+}
+
+double smallestOctreeLeaf(const CloudRef& points) {
+  double reach = 0;
+  for (Eigen::Index r = 0; r < points.rows(); ++r)
+    for (int a = 0; a < 3; ++a) reach = std::max(reach, std::abs(static_cast<double>(points(r, a))));
+  const double x = std::max(ExactLimits::kMinOctreeLeaf, reach / ExactLimits::kOctreeHalfLeaves);
+  const double step = std::pow(10.0, std::floor(std::log10(x)) - 2);  // 3 significant digits
+  double leaf = std::ceil(x / step) * step;
+  while (octreeUnaddressablePoint(points, leaf) >= 0) leaf += step;  // at most a step or two
+  return leaf;
+}
+
+std::string octreeLeafProblem(const CloudRef& points, double leaf, const std::string& field) {
+  if (!(leaf >= ExactLimits::kMinOctreeLeaf && leaf <= ExactLimits::kMaxOctreeLeaf))
+    return field + ": expected an octree leaf of " + num(ExactLimits::kMinOctreeLeaf) + " .. " +
+           num(ExactLimits::kMaxOctreeLeaf) + " m, got " + num(leaf);
+  for (Eigen::Index r = 0; r < points.rows(); ++r)
+    if (!points.row(r).allFinite()) return field + ": point " + std::to_string(r) + " is not finite";
+  const Eigen::Index bad = octreeUnaddressablePoint(points, leaf);
+  if (bad < 0) return {};
+  const double half = ExactLimits::kOctreeHalfLeaves * leaf;
+  return field + ": an octree of leaf " + num(leaf) + " m addresses only [-" + num(half) + ", " + num(half) +
+         ") m per axis around the origin (octomap: 32768 leaves each side), and point " + std::to_string(bad) + " at (" +
+         num(points(bad, 0)) + ", " + num(points(bad, 1)) + ", " + num(points(bad, 2)) +
+         ") m lies outside (octomap would drop it silently); expected a leaf >= " + num(smallestOctreeLeaf(points)) +
+         " m for this cloud, got " + num(leaf);
+}
 
 struct ExactChecker::Impl {
   const RobotModel* robot;
@@ -142,6 +236,7 @@ struct ExactChecker::Impl {
     if (o.certified_max_depth < 0 || o.certified_max_samples < 2)
       throw std::invalid_argument("ExactChecker: expected certified_max_depth >= 0 and certified_max_samples >= 2");
     scene.validate();
+    checkSceneLimits(scene, o.scene_geometry);
     buildRobot();
     buildScene(scene);
   }
@@ -210,10 +305,19 @@ struct ExactChecker::Impl {
     if (options.scene_geometry == SceneGeometry::PointCloud) {
       if (scene.points.rows() == 0)
         throw std::invalid_argument("ExactChecker: SceneGeometry::PointCloud needs Scene::points, the scene has none");
+      // octomap drops a point outside its addressable extent without an error (a false "free"
+      // through it), and FCL dereferences the null root of a tree left empty (SIGSEGV): refuse
+      // both before building, and check octomap's own answer for every point as well.
+      const std::string problem = octreeLeafProblem(scene.points, options.octree_resolution, "ExactChecker: octree_resolution");
+      if (!problem.empty()) throw std::invalid_argument(problem);
       auto tree = std::make_shared<octomap::OcTree>(options.octree_resolution);
-      for (Eigen::Index r = 0; r < scene.points.rows(); ++r)
-        tree->updateNode(octomap::point3d(scene.points(r, 0), scene.points(r, 1), scene.points(r, 2)), true);
+      for (Eigen::Index r = 0; r < scene.points.rows(); ++r) {
+        if (!tree->updateNode(octomap::point3d(scene.points(r, 0), scene.points(r, 1), scene.points(r, 2)), true))
+          throw std::invalid_argument("ExactChecker: octomap refused point " + std::to_string(r) + " at leaf " +
+                                      num(options.octree_resolution) + " m");
+      }
       tree->updateInnerOccupancy();
+      if (!tree->getRoot()) throw std::invalid_argument("ExactChecker: the octree holds no point");
       addSceneObject(std::make_shared<fcl::OcTreed>(std::shared_ptr<const octomap::OcTree>(tree)), Pose::Identity(), false);
       scene_summary = std::to_string(scene.points.rows()) + " points as an octree (" +
                       std::to_string(tree->getNumLeafNodes()) + " leaves of " + std::to_string(options.octree_resolution) + " m)";
@@ -258,6 +362,11 @@ struct ExactChecker::Impl {
   // precision): we keep the first message, count them, and answer conservatively (a contact).
   long failures = 0;
   std::string first_failure;
+
+  static std::string describePair(const fcl::CollisionObjectd* a, const fcl::CollisionObjectd* b) {
+    return "object types " + std::to_string(a->getObjectType()) + "/" + std::to_string(a->getNodeType()) + " and " +
+           std::to_string(b->getObjectType()) + "/" + std::to_string(b->getNodeType());
+  }
 
   void recordFailure(const char* what, const std::exception& e) {
     if (failures++ == 0) first_failure = std::string(what) + ": " + e.what();
@@ -307,6 +416,11 @@ struct ExactChecker::Impl {
       return 0;
     }
     // Apart by collide, but GJK within its tolerance: FCL reports -1 or a denormal; that is touching.
+    // NaN (GJK on degenerate input) would vanish in every std::min after it: read it as a contact.
+    if (std::isnan(d)) {
+      recordFailure("fcl::distance returned NaN; read as a contact", std::runtime_error(describePair(a, b)));
+      return 0;
+    }
     return d < 1e-9 ? 0.0 : d;
   }
 

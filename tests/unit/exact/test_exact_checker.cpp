@@ -2,10 +2,12 @@
 // on a swinging arm, brute-force dense sampling for the continuous certificate, FK-sampled element
 // points for the motion bound, and agreement between the three modes on the KR6 among boxes.
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 
 #include <gtest/gtest.h>
+#include <octomap/octomap.h>
 
 #include "swept/exact_checker.hpp"
 #include "swept/kinematics.hpp"
@@ -342,4 +344,111 @@ TEST(ExactChecker, FaceToFaceContactWhereFclOnceThrewIsAContact) {
     }
     EXPECT_LE(*r.clearance, 1e-6) << "palm face on the boss top: touching";
   }
+}
+
+// --- what an octree can hold (issue 13) ---------------------------------------------------------
+
+TEST(ExactCheckerOctree, ItsExtentCheckAgreesWithOctomapItself) {
+  // The reference is octomap's own key arithmetic (coordToKeyChecked), which silently drops what
+  // it cannot address: at smallestOctreeLeaf every point must be addressable, and 1 % finer some
+  // point must not be (the bound is tight).
+  std::mt19937_64 rng(3);
+  for (double reach : {0.05, 0.66, 1.3, 7.0, 9999.0}) {
+    std::uniform_real_distribution<float> c(-reach, reach);
+    Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor> points(200, 3);
+    for (Eigen::Index r = 0; r < points.rows(); ++r) points.row(r) << c(rng), c(rng), c(rng);
+    points(17, 2) = static_cast<float>(reach);  // one point on the extreme
+    const double leaf = smallestOctreeLeaf(points);
+    octomap::OcTree fits(leaf), finer(leaf * 0.99);
+    octomap::OcTreeKey key;
+    int dropped_fits = 0, dropped_finer = 0;
+    for (Eigen::Index r = 0; r < points.rows(); ++r) {
+      const octomap::point3d p(points(r, 0), points(r, 1), points(r, 2));
+      dropped_fits += !fits.coordToKeyChecked(p, key);
+      dropped_finer += !finer.coordToKeyChecked(p, key);
+    }
+    EXPECT_EQ(dropped_fits, 0) << "reach " << reach << " leaf " << leaf;
+    EXPECT_EQ(octreeUnaddressablePoint(points, leaf), -1);
+    if (leaf * 0.99 >= ExactLimits::kMinOctreeLeaf) {
+      EXPECT_GT(dropped_finer, 0) << "reach " << reach << " leaf " << leaf << ": the bound is not tight";
+      EXPECT_GE(octreeUnaddressablePoint(points, leaf * 0.99), 0);
+    }
+  }
+}
+
+TEST(ExactCheckerOctree, RefusesALeafThatWouldDropPointsAndNeverBuildsAnEmptyTree) {
+  const RobotModel robot = slider();
+  ExactCheckerOptions o;
+  o.scene_geometry = SceneGeometry::PointCloud;
+  Scene one;  // the issue's crash: one point, 1e-5 m leaves (+-0.33 m), and FCL on the empty tree
+  one.points.resize(1, 3);
+  one.points << 0.5f, 0.0f, 0.0f;
+  o.octree_resolution = 1e-5;
+  try {
+    ExactChecker c(robot, one, o);
+    FAIL() << "a leaf that cannot hold the point was accepted";
+  } catch (const std::invalid_argument& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("octree_resolution"), std::string::npos) << what;
+    EXPECT_NE(what.find("point 0 at (0.5, 0, 0)"), std::string::npos) << what;
+    EXPECT_NE(what.find("expected a leaf >= 1.53e-05 m"), std::string::npos) << what;
+  }
+  o.octree_resolution = 1.53e-5;  // what the message proposes: the point is held and collides
+  ExactChecker fits(robot, one, o);
+  EXPECT_TRUE(fits.collides(vec({0.45})));
+  EXPECT_FALSE(fits.check(LinearMotion{vec({0.0}), vec({0.5})}, CheckMode::Discrete, 0.0).free);
+  for (double leaf : {0.0, -1.0, 1e-7, 4.9e-324, 2.0, std::nan(""), std::numeric_limits<double>::infinity()}) {
+    o.octree_resolution = leaf;
+    EXPECT_THROW(ExactChecker(robot, one, o), std::invalid_argument) << leaf;
+  }
+  Scene far = one;
+  far.points(0, 1) = 2e4f;  // beyond ExactLimits::kMaxCoordinate
+  o.octree_resolution = 1.0;
+  EXPECT_THROW(ExactChecker(robot, far, o), std::invalid_argument);
+}
+
+TEST(ExactCheckerOctree, NoSweepThroughAFineLeafCloudIsFree) {
+  // Points along the slider's whole path at a 20-micron leaf (extent +-0.655 m): every motion
+  // that reaches them collides, in every mode.
+  const RobotModel robot = slider();
+  Scene s;
+  s.points.resize(50, 3);
+  for (int i = 0; i < 50; ++i) s.points.row(i) << 0.2f + 0.008f * i, 0.0f, 0.0f;
+  ExactCheckerOptions o;
+  o.scene_geometry = SceneGeometry::PointCloud;
+  o.octree_resolution = 2e-5;
+  ExactChecker checker(robot, s, o);
+  for (CheckMode mode : {CheckMode::Discrete, CheckMode::Decision, CheckMode::Certified})
+    EXPECT_FALSE(checker.check(LinearMotion{vec({-0.5}), vec({0.5})}, mode, 0.0).free) << toString(mode);
+  EXPECT_TRUE(checker.check(LinearMotion{vec({-0.9}), vec({-0.5})}, CheckMode::Discrete, 0.0).free);
+}
+
+TEST(ExactCheckerLimits, BoxesAndMeshesOutOfRangeAreRefusedNamingTheElement) {
+  const RobotModel robot = slider();
+  const auto refuses = [&](const Scene& s, const std::string& part) {
+    try {
+      ExactChecker c(robot, s);
+      ADD_FAILURE() << "accepted, expected an error naming " << part;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(part), std::string::npos) << e.what();
+    }
+  };
+  Scene s = wallAt(0.9);
+  s.boxes[0].size.y() = 1e-7;
+  refuses(s, "box 0 side 1");
+  s = wallAt(0.9);
+  s.boxes[0].size.z() = 1e5;
+  refuses(s, "box 0 side 2");
+  s = wallAt(9999.95);
+  refuses(s, "box 0 corner");
+  s = wallAt(0.9);
+  s.boxes[0].X_WB.linear() *= 2.0;  // a scaled rotation is other geometry to FCL
+  refuses(s, "proper rotation");
+  Scene m;
+  MeshObstacle mesh;
+  auto cube = std::make_shared<TriangleMesh>(boxMesh(Eigen::Vector3d(0.1, 0.1, 0.1)));
+  cube->vertices[3].x() = 3e4;
+  mesh.mesh = cube;
+  m.meshes.push_back(mesh);
+  refuses(m, "mesh 0 vertex 3");
 }

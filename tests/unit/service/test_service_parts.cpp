@@ -117,7 +117,7 @@ TEST(BuildScene, RefusesEmptyOversizeAndNonFiniteInput) {
   s.points[4] = 0.25f;
   s.boxes.push_back({});
   s.boxes[0].size = {0.1, -0.2, 0.3};
-  EXPECT_NE(errorOf([&] { buildScene(s, limits); }).find("scene box 0 size[1]: expected a finite length > 0"), std::string::npos);
+  EXPECT_NE(errorOf([&] { buildScene(s, limits); }).find("scene box 0 size[1]: expected a finite length of 1e-06 .. 10000 m, got -0.20000000000000001"), std::string::npos);
   s.boxes[0].size = {0.1, 0.2, 0.3};
   s.boxes[0].X_WG.orientation = {0, 0, 0, 2};
   EXPECT_NE(errorOf([&] { buildScene(s, limits); }).find("unit quaternion"), std::string::npos);
