@@ -46,7 +46,10 @@ if(TARGET swept_service)
   target_include_directories(test_service_parts PRIVATE ${CMAKE_SOURCE_DIR}/service/client/src)
   target_link_libraries(test_service_parts PRIVATE swept_proto)
   # ServiceCore without DDS: exact scenes that cannot lie, validation, extreme inputs.
-  swept_test(test_service_core SOURCES unit/service/test_exact_scenes.cpp LIBS swept_service)
+  swept_test(test_service_core SOURCES unit/service/test_exact_scenes.cpp unit/service/test_service_core.cpp
+    LIBS swept_service_core)
+  # Random extreme inputs through ServiceCore; also run from the Asan build (ASan + UBSan).
+  swept_test(test_service_fuzz SOURCES unit/service/test_service_fuzz.cpp LIBS swept_service_core)
 endif()
 
 if(TARGET sweptd)

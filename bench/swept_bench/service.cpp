@@ -50,6 +50,7 @@ struct ServiceOptions {
   std::string backend = "cpu";
   int threads = 0;
   std::vector<int> clients{1, 4, 16};
+  std::vector<int> workers{1, 2};  // sweptd's config key "workers"; one daemon per value
   bool in_process = false;
 };
 
@@ -197,73 +198,82 @@ void runServiceBench(const ServiceOptions& o) {
   } else {
     model_note = model_file;
   }
-  DaemonConfig config;
-  config.models = {{"bench", model_file, urdf}};
-  config.backend = o.backend;
-  config.cpu_threads = o.threads;
-  config.limits.points_per_scene = std::max(o.points, 1);
-  config.limits.motions_per_request = std::max(o.motions, 1);
-  config.limits.queue_per_client = 8;
-  config.dds.partition = "swept-bench-" + std::to_string(getpid());
-  // One log line per request would dominate a soak's time and disk; warnings still go to the log.
-  config.log_level = "warn";
-  std::unique_ptr<Daemon> in_process;
-  std::unique_ptr<ChildDaemon> child;
-  const auto tmp = std::filesystem::temp_directory_path();
-  const std::string config_path = (tmp / ("swept_bench_service_" + std::to_string(getpid()) + ".json")).string();
-  if (o.in_process) {
-    auto quiet = std::make_shared<spdlog::logger>("sweptd-bench", std::make_shared<spdlog::sinks::null_sink_mt>());
-    in_process = std::make_unique<Daemon>(config, quiet);
-  } else {
-    std::ofstream(config_path) << "{\"models\": [{\"name\": \"bench\", \"file\": \"" << model_file << "\", \"robot\": \"" << urdf
-                               << "\"}], \"backend\": \"" << o.backend << "\", \"cpu_threads\": " << o.threads
-                               << ", \"log_level\": \"warn\", \"limits\": {\"points_per_scene\": " << config.limits.points_per_scene
-                               << ", \"motions_per_request\": " << config.limits.motions_per_request
-                               << ", \"queue_per_client\": 8}, \"dds\": {\"partition\": \"" << config.dds.partition << "\"}}";
-    child = std::make_unique<ChildDaemon>(config_path, config_path + ".log");
+  for (size_t wi = 0; wi < o.workers.size(); ++wi) {
+    const int workers = o.workers[wi];
+    const bool first = wi == 0, last = wi + 1 == o.workers.size();
+    DaemonConfig config;
+    config.models = {{"bench", model_file, urdf}};
+    config.backend = o.backend;
+    config.cpu_threads = o.threads;
+    config.limits.points_per_scene = std::max(o.points, 1);
+    config.limits.motions_per_request = std::max(o.motions, 1);
+    config.limits.queue_per_client = 8;
+    config.dds.partition = "swept-bench-" + std::to_string(getpid()) + "-w" + std::to_string(workers);
+    // One log line per request would dominate a soak's time and disk; warnings still go to the log.
+    config.log_level = "warn";
+    config.workers = workers;
+    std::unique_ptr<Daemon> in_process;
+    std::unique_ptr<ChildDaemon> child;
+    const auto tmp = std::filesystem::temp_directory_path();
+    const std::string config_path = (tmp / ("swept_bench_service_" + std::to_string(getpid()) + ".json")).string();
+    if (o.in_process) {
+      auto quiet = std::make_shared<spdlog::logger>("sweptd-bench", std::make_shared<spdlog::sinks::null_sink_mt>());
+      in_process = std::make_unique<Daemon>(config, quiet);
+    } else {
+      std::ofstream(config_path) << "{\"models\": [{\"name\": \"bench\", \"file\": \"" << model_file << "\", \"robot\": \"" << urdf
+                                 << "\"}], \"backend\": \"" << o.backend << "\", \"cpu_threads\": " << o.threads << ", \"workers\": " << workers
+                                 << ", \"log_level\": \"warn\", \"limits\": {\"points_per_scene\": " << config.limits.points_per_scene
+                                 << ", \"motions_per_request\": " << config.limits.motions_per_request
+                                 << ", \"queue_per_client\": 8}, \"dds\": {\"partition\": \"" << config.dds.partition << "\"}}";
+      child = std::make_unique<ChildDaemon>(config_path, config_path + ".log");
+    }
+    const pid_t daemon_pid = child ? child->pid : 0;
+    const InfoAnswer info = [&] {
+      ClientOptions co;
+      co.partition = config.dds.partition;
+      co.client_id = "bench-info";
+      co.connect_timeout = std::chrono::seconds(30);
+      Client c(co);
+      return c.info();
+    }();
+    if (!o.model.empty() && info.models.size() == 1) model_note += " (" + info.models[0].architecture + ")";
+    if (!info.status.ok()) throw std::runtime_error("sweptd did not answer: " + info.status.message);
+    if (first)
+      std::printf("sweptd round trips over loopback DDS, daemon %s; device %s\n",
+                o.in_process ? "in process (Cyclone delivers locally, no sockets)" : "a child process", info.device.c_str());
+    if (first)
+      std::printf("model: %s, %s; %d points per scene, %d linear motions per request\n\n", model_note.c_str(),
+                info.models.empty() ? "?" : info.models[0].architecture.c_str(), o.points, o.motions);
+    if (first) {
+      std::printf("| workers | clients | requests | p50 ms | p99 ms | p50 daemon compute ms | requests/s | motions/s | errors |\n");
+      std::printf("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
+    }
+    for (int clients : o.clients) {
+      const RunResult r = run(config.dds.partition, robot, o, clients, o.requests, false);
+      const double total = static_cast<double>(r.latencies_ms.size());
+      std::printf("| %d | %d | %.0f | %.3f | %.3f | %.3f | %.1f | %.0f | %d%s%s |\n", workers, clients, total, percentile(r.latencies_ms, 0.5),
+                  percentile(r.latencies_ms, 0.99), percentile(r.compute_ms, 0.5), total / r.wall_s, total * o.motions / r.wall_s, r.errors,
+                  r.errors ? " " : "", r.first_error.c_str());
+      std::fflush(stdout);
+    }
+    if (o.soak > 0 && last) {
+      // A warm-up of 200 requests first, so that "before" already holds Cyclone's and the
+      // allocator's steady-state pools.
+      run(config.dds.partition, robot, o, 1, 200, false);
+      const double before = rssMiB(daemon_pid);
+      const RunResult r = run(config.dds.partition, robot, o, 4, o.soak / 4, true);
+      const double after = rssMiB(daemon_pid);
+      std::printf("\n| soak | requests | p50 ms | p99 ms | daemon RSS before MiB | RSS after MiB | growth KiB/1000 req | errors |\n");
+      std::printf("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
+      std::printf("| 4 clients | %zu | %.3f | %.3f | %.1f | %.1f | %.1f | %d |\n", r.latencies_ms.size(),
+                  percentile(r.latencies_ms, 0.5), percentile(r.latencies_ms, 0.99), before, after,
+                  (after - before) * 1024.0 / (r.latencies_ms.size() / 1000.0), r.errors);
+    }
+    child.reset();
+    in_process.reset();
+    std::filesystem::remove(config_path);
+    std::filesystem::remove(config_path + ".log");
   }
-  const pid_t daemon_pid = child ? child->pid : 0;
-  const InfoAnswer info = [&] {
-    ClientOptions co;
-    co.partition = config.dds.partition;
-    co.client_id = "bench-info";
-    co.connect_timeout = std::chrono::seconds(30);
-    Client c(co);
-    return c.info();
-  }();
-  if (!o.model.empty() && info.models.size() == 1) model_note += " (" + info.models[0].architecture + ")";
-  if (!info.status.ok()) throw std::runtime_error("sweptd did not answer: " + info.status.message);
-  std::printf("sweptd round trips over loopback DDS, daemon %s; device %s\n",
-              o.in_process ? "in process (Cyclone delivers locally, no sockets)" : "a child process", info.device.c_str());
-  std::printf("model: %s, %s; %d points per scene, %d linear motions per request\n\n", model_note.c_str(),
-              info.models.empty() ? "?" : info.models[0].architecture.c_str(), o.points, o.motions);
-  std::printf("| clients | requests | p50 ms | p99 ms | p50 daemon compute ms | requests/s | motions/s | errors |\n");
-  std::printf("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
-  for (int clients : o.clients) {
-    const RunResult r = run(config.dds.partition, robot, o, clients, o.requests, false);
-    const double total = static_cast<double>(r.latencies_ms.size());
-    std::printf("| %d | %.0f | %.3f | %.3f | %.3f | %.1f | %.0f | %d%s%s |\n", clients, total, percentile(r.latencies_ms, 0.5),
-                percentile(r.latencies_ms, 0.99), percentile(r.compute_ms, 0.5), total / r.wall_s, total * o.motions / r.wall_s, r.errors,
-                r.errors ? " " : "", r.first_error.c_str());
-    std::fflush(stdout);
-  }
-  if (o.soak > 0) {
-    // A warm-up of 200 requests first, so that "before" already holds Cyclone's and the
-    // allocator's steady-state pools.
-    run(config.dds.partition, robot, o, 1, 200, false);
-    const double before = rssMiB(daemon_pid);
-    const RunResult r = run(config.dds.partition, robot, o, 4, o.soak / 4, true);
-    const double after = rssMiB(daemon_pid);
-    std::printf("\n| soak | requests | p50 ms | p99 ms | daemon RSS before MiB | RSS after MiB | growth KiB/1000 req | errors |\n");
-    std::printf("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
-    std::printf("| 4 clients | %zu | %.3f | %.3f | %.1f | %.1f | %.1f | %d |\n", r.latencies_ms.size(),
-                percentile(r.latencies_ms, 0.5), percentile(r.latencies_ms, 0.99), before, after,
-                (after - before) * 1024.0 / (r.latencies_ms.size() / 1000.0), r.errors);
-  }
-  child.reset();
-  in_process.reset();
-  std::filesystem::remove(config_path);
-  std::filesystem::remove(config_path + ".log");
   if (o.model.empty()) std::filesystem::remove(model_file);
 }
 
@@ -281,6 +291,7 @@ void addServiceCommand(CLI::App& app) {
   cmd->add_option("--requests", o->requests, "requests per client in each latency run")->capture_default_str();
   cmd->add_option("--soak", o->soak, "requests in the soak (0: none)")->capture_default_str();
   cmd->add_option("--clients", o->clients, "client counts to run")->capture_default_str();
+  cmd->add_option("--workers", o->workers, "sweptd worker counts to run (one daemon each)")->capture_default_str();
   cmd->add_option("--backend", o->backend, "cpu, vulkan or auto")->capture_default_str();
   cmd->add_option("--threads", o->threads, "CPU evaluator threads (0: all cores)")->capture_default_str();
   cmd->add_flag("--in-process", o->in_process, "run the daemon inside swept-bench (Cyclone's local delivery)");

@@ -1,10 +1,12 @@
 #include "config.hpp"
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <limits>
 #include <set>
 #include <sstream>
+#include <thread>
 #include <stdexcept>
 
 #include <nlohmann/json.hpp>
@@ -60,7 +62,7 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
     throw std::invalid_argument(origin + ": expected JSON: " + e.what());
   }
   DaemonConfig c;
-  r.onlyKeys(j, "", {"models", "backend", "device", "cpu_threads", "limits", "exact", "dds", "log_level"});
+  r.onlyKeys(j, "", {"models", "backend", "device", "cpu_threads", "workers", "limits", "exact", "dds", "log_level"});
   if (!j.contains("models") || !j["models"].is_array() || j["models"].empty()) {
     r.fail("models", "expected a non-empty array of {\"file\", \"robot\", \"name\"}");
   }
@@ -87,6 +89,7 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
   }
   if (j.contains("device")) c.device = r.string(j["device"], "device");
   if (j.contains("cpu_threads")) c.cpu_threads = static_cast<int>(r.unsignedValue(j["cpu_threads"], "cpu_threads", 0, 1024));
+  if (j.contains("workers")) c.workers = static_cast<int>(r.unsignedValue(j["workers"], "workers", 1, 256));
   if (j.contains("log_level")) {
     c.log_level = r.string(j["log_level"], "log_level");
     static const std::set<std::string> levels{"trace", "debug", "info", "warn", "error", "off"};
@@ -151,6 +154,11 @@ DaemonConfig DaemonConfig::fromFile(const std::string& path) {
   std::stringstream ss;
   ss << in.rdbuf();
   return fromJsonText(ss.str(), fs::absolute(path).parent_path().string(), path);
+}
+
+int DaemonConfig::defaultWorkers() {
+  // Half the hardware threads: each worker's CPU evaluator uses several cores itself.
+  return std::clamp(static_cast<int>(std::thread::hardware_concurrency()) / 2, 1, 8);
 }
 
 DaemonConfig DaemonConfig::shippedDefaults(const std::string& assets_dir) {

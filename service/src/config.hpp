@@ -43,6 +43,10 @@ struct DaemonConfig {
   std::string backend = "auto";  ///< "cpu", "vulkan" or "auto" (vulkan when a GPU is there)
   std::string device;            ///< vulkan: a substring of the device name; empty: the first GPU
   int cpu_threads = 0;           ///< 0: every core
+  /// Requests served at once (evaluator sets, and daemon worker threads); 1..256. Default: half the
+  /// hardware threads, 1 to 8. The Vulkan backend runs one (one device queue).
+  int workers = defaultWorkers();
+  static int defaultWorkers();
   Limits limits;
   ExactConfig exact;
   DdsConfig dds;

@@ -59,7 +59,8 @@ struct Daemon::Impl {
   FairQueue<Queued> queue;
   Entity participant;
   dds_entity_t request_reader = 0, reply_writer = 0, waitset = 0, stop_guard = 0;
-  std::thread receiver, worker;
+  std::thread receiver;
+  std::vector<std::thread> workers;  // core.workers() of them
   std::atomic<bool> stopping{false};
   std::atomic<uint64_t> served{0};
   std::once_flag stopped;
@@ -210,8 +211,15 @@ struct Daemon::Impl {
   }
 
   void work() {
-    while (auto item = queue.pop()) {
+    std::string client;
+    while (auto item = queue.take(client)) {
       Queued& q = *item;
+      // The client's next request waits until this one has replied (its requests run in order).
+      struct Done {
+        FairQueue<Queued>& queue;
+        const std::string& client;
+        ~Done() { queue.done(client); }
+      } done{queue, client};
       const auto start = Clock::now();
       const double queue_ms = msBetween(q.received, start);
       if (start > q.deadline) {
@@ -266,7 +274,7 @@ Daemon::Daemon(DaemonConfig config, std::shared_ptr<spdlog::logger> log) {
   m.stop_guard = check(dds_create_guardcondition(pp), "dds_create_guardcondition");
   check(dds_waitset_attach(m.waitset, readcond, 0), "dds_waitset_attach");
   check(dds_waitset_attach(m.waitset, m.stop_guard, 1), "dds_waitset_attach");
-  m.worker = std::thread([&m] { m.work(); });
+  for (int w = 0; w < m.core.workers(); ++w) m.workers.emplace_back([&m] { m.work(); });
   m.receiver = std::thread([&m] { m.receive(); });
   const InfoAnswer info = m.info();
   for (const auto& model : info.models) {
@@ -285,7 +293,7 @@ void Daemon::stop() {
     m.stopping = true;
     std::vector<Queued> left = m.queue.close();
     for (const Queued& q : left) m.refuse(q, StatusCode::ShuttingDown, "sweptd is shutting down; the request was not executed");
-    if (m.worker.joinable()) m.worker.join();  // the request in progress finishes and replies
+    for (auto& w : m.workers) w.join();  // the requests in progress finish and reply
     dds_set_guardcondition(m.stop_guard, true);
     if (m.receiver.joinable()) m.receiver.join();
     dds_wait_for_acks(m.reply_writer, DDS_SECS(2));

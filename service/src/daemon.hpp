@@ -2,7 +2,8 @@
 // Daemon: sweptd's DDS side. One participant in the configured domain, one publisher and one
 // subscriber in the configured partition, the request reader and reply writer of proto/swept.idl.
 // A receiver thread takes requests off DDS into a FairQueue (answering Info at once, and refusing
-// at once what cannot be queued); one worker thread serves the queue through ServiceCore and writes
+// at once what cannot be queued); `workers` threads (config) serve the queue through ServiceCore, one
+// request of a client at a time, and write
 // the replies. Every request gets exactly one reply and one log line.
 #include <cstdint>
 #include <memory>

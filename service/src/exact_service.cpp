@@ -8,9 +8,9 @@
 
 namespace swept::service {
 
-ExactChecker* SceneCheckers::forRobot(const RobotModel* robot) const {
-  for (const auto& [r, checker] : checkers) {
-    if (r == robot) return checker.get();
+const SceneCheckers::Checker* SceneCheckers::forRobot(const RobotModel* robot) const {
+  for (const auto& c : checkers) {
+    if (c->robot == robot) return c.get();
   }
   return nullptr;
 }
@@ -73,37 +73,13 @@ std::shared_ptr<SceneCheckers> buildCheckers(const ServiceScene& scene, const st
   auto checkers = std::make_shared<SceneCheckers>();
   for (const RobotModel* robot : robots) {
     if (checkers->forRobot(robot)) continue;
-    checkers->checkers.emplace_back(robot, std::make_unique<ExactChecker>(*robot, exact_scene, options));
+    auto c = std::make_unique<SceneCheckers::Checker>();
+    c->robot = robot;
+    c->checker = std::make_unique<ExactChecker>(*robot, exact_scene, options);
+    checkers->checkers.push_back(std::move(c));
     checkers->bytes_estimate += bytes;
   }
   return checkers;
 }
-
-EvaluateResult SegmentRouter::evaluate(const PointCloud& points, const MotionBatch& motions, const EvaluateOptions& options) {
-  if (options.all_distances) throw std::invalid_argument("SegmentRouter: all_distances is not supported");
-  if (static_cast<size_t>(motions.rows()) != row_evaluator_.size()) {
-    throw std::runtime_error("SegmentRouter: expected " + std::to_string(row_evaluator_.size()) + " rows, got " +
-                             std::to_string(motions.rows()));
-  }
-  EvaluateResult out;
-  out.motions.resize(row_evaluator_.size());
-  std::vector<ClearanceEvaluator*> distinct;
-  for (auto* e : row_evaluator_) {
-    if (std::find(distinct.begin(), distinct.end(), e) == distinct.end()) distinct.push_back(e);
-  }
-  for (ClearanceEvaluator* e : distinct) {
-    std::vector<Eigen::Index> rows;
-    for (size_t r = 0; r < row_evaluator_.size(); ++r) {
-      if (row_evaluator_[r] == e) rows.push_back(static_cast<Eigen::Index>(r));
-    }
-    MotionBatch part(static_cast<Eigen::Index>(rows.size()), motions.cols());
-    for (size_t i = 0; i < rows.size(); ++i) part.row(i) = motions.row(rows[i]);
-    const EvaluateResult r = e->evaluate(points, part);
-    for (size_t i = 0; i < rows.size(); ++i) out.motions[rows[i]] = r.motions[i];
-  }
-  return out;
-}
-
-std::string SegmentRouter::name() const { return row_evaluator_.empty() ? "router" : row_evaluator_.front()->name(); }
 
 }  // namespace swept::service

@@ -1,10 +1,9 @@
 #pragma once
 // The exact side of sweptd: FCL checkers built once per uploaded scene (one per robot the loaded
-// models are for), and FindFirstFree through GccNn (the paper's Algorithm 1). GccNn sees one
-// evaluator; a composite may mix linear and spline segments, which different models evaluate, so
-// SegmentRouter sends each row to its segment's model.
+// models are for). ServiceCore::findFirstFree runs the paper's Algorithm 1 with them.
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -18,12 +17,18 @@ namespace swept::service {
 
 struct ServiceScene;
 
-/// An uploaded scene's exact checkers. Used by the one worker thread only (ExactChecker is not
-/// thread-safe), so a const ServiceScene may hold it.
+/// An uploaded scene's exact checkers. ExactChecker is not thread-safe: a worker locks a checker's
+/// mutex while it uses it (requests on other scenes run beside it), so a const ServiceScene may
+/// hold them.
 struct SceneCheckers {
-  std::vector<std::pair<const RobotModel*, std::unique_ptr<ExactChecker>>> checkers;
+  struct Checker {
+    const RobotModel* robot = nullptr;
+    std::unique_ptr<ExactChecker> checker;
+    mutable std::mutex mutex;
+  };
+  std::vector<std::unique_ptr<Checker>> checkers;
   uint64_t bytes_estimate = 0;
-  ExactChecker* forRobot(const RobotModel* robot) const;
+  const Checker* forRobot(const RobotModel* robot) const;
 };
 
 /// Builds checkers for `robots` when the scene has exact geometry (boxes/meshes, or the cloud
@@ -31,17 +36,6 @@ struct SceneCheckers {
 /// use, or both boxes/meshes and cloud_for_exact at once.
 std::shared_ptr<SceneCheckers> buildCheckers(const ServiceScene& scene, const std::vector<const RobotModel*>& robots,
                                              const ExactConfig& config);
-
-/// Routes each row of a batch to the evaluator of its segment's model (rows in networkRows order).
-class SegmentRouter final : public ClearanceEvaluator {
- public:
-  explicit SegmentRouter(std::vector<ClearanceEvaluator*> row_evaluator) : row_evaluator_(std::move(row_evaluator)) {}
-  EvaluateResult evaluate(const PointCloud& points, const MotionBatch& motions, const EvaluateOptions& options = {}) override;
-  std::string name() const override;
-
- private:
-  std::vector<ClearanceEvaluator*> row_evaluator_;
-};
 
 ExactCheckerOptions checkerOptions(const ExactConfig& config);
 /// "fcl 0.7, discrete 200 steps, detailed robot": what Info reports.

@@ -4,13 +4,16 @@
 // that uses it), and the worker takes from the clients round-robin, so one client sending a
 // thousand requests delays another client's next request by at most one request per waiting
 // client. Bounded in total and per client; push refuses rather than blocks, so the caller can
-// answer RESOURCE_EXHAUSTED at once.
+// answer RESOURCE_EXHAUSTED at once. Several workers use take()/done() instead of pop(): a client
+// whose request is in progress is out of the rotation until done(), so that its requests still run
+// one at a time and in order.
 #include <condition_variable>
 #include <cstddef>
 #include <deque>
 #include <map>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -30,7 +33,7 @@ class FairQueue {
     if (size_ >= total_limit_) return PushResult::QueueFull;
     auto& fifo = per_client_[client];
     if (fifo.size() >= per_client_limit_) return PushResult::ClientFull;
-    if (fifo.empty()) turn_.push_back(client);
+    if (fifo.empty() && !busy_.count(client)) turn_.push_back(client);
     fifo.push_back(std::move(item));
     ++size_;
     ready_.notify_one();
@@ -41,8 +44,8 @@ class FairQueue {
   /// and empty (nullopt).
   std::optional<T> pop() {
     std::unique_lock lock(mutex_);
-    ready_.wait(lock, [&] { return size_ > 0 || closed_; });
-    if (size_ == 0) return std::nullopt;
+    ready_.wait(lock, [&] { return !turn_.empty() || closed_; });
+    if (turn_.empty()) return std::nullopt;
     const std::string client = std::move(turn_.front());
     turn_.pop_front();
     auto it = per_client_.find(client);
@@ -55,6 +58,33 @@ class FairQueue {
     }
     --size_;
     return item;
+  }
+
+  /// As pop(), and sets `client` to whose item it is: that client takes no further turn until
+  /// done(client), so no two of its items are out at once. For several workers.
+  std::optional<T> take(std::string& client) {
+    std::unique_lock lock(mutex_);
+    ready_.wait(lock, [&] { return !turn_.empty() || closed_; });
+    if (turn_.empty()) return std::nullopt;
+    client = std::move(turn_.front());
+    turn_.pop_front();
+    auto it = per_client_.find(client);
+    T item = std::move(it->second.front());
+    it->second.pop_front();
+    if (it->second.empty()) per_client_.erase(it);
+    busy_.insert(client);
+    --size_;
+    return item;
+  }
+
+  /// The item take() gave out for `client` is finished: the client's next item may be taken.
+  void done(const std::string& client) {
+    std::lock_guard lock(mutex_);
+    busy_.erase(client);
+    if (per_client_.count(client)) {
+      turn_.push_back(client);
+      ready_.notify_one();
+    }
   }
 
   /// Refuses further pushes, wakes pop(), and hands back every item still waiting (in the order
@@ -75,6 +105,9 @@ class FairQueue {
         turn_.push_back(client);
       }
     }
+    for (auto& [client, fifo] : per_client_)  // clients out of the rotation, with a request in progress
+      for (auto& item : fifo) left.push_back(std::move(item));
+    per_client_.clear();
     size_ = 0;
     ready_.notify_all();
     return left;
@@ -92,7 +125,8 @@ class FairQueue {
   mutable std::mutex mutex_;
   std::condition_variable ready_;
   std::map<std::string, std::deque<T>> per_client_;
-  std::deque<std::string> turn_;  // clients with waiting items, next first
+  std::deque<std::string> turn_;  // clients with waiting items and none taken, next first
+  std::set<std::string> busy_;     // clients with an item taken and not done
   size_t size_ = 0;
   bool closed_ = false;
 };

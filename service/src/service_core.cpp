@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <numeric>
 #include <sstream>
 #include <stdexcept>
 
@@ -21,7 +22,17 @@ using Clock = std::chrono::steady_clock;
 
 double msSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
-Eigen::VectorXd toVector(const std::vector<double>& v) { return Eigen::Map<const Eigen::VectorXd>(v.data(), v.size()); }
+// A wire joint vector as the library's; checkConfiguration names the field for a wrong count, a
+// value that is not finite or one outside the joint's limits.
+Eigen::VectorXd toVector(const std::vector<double>& v, const RobotModel& robot, const std::string& what) {
+  Eigen::VectorXd q = Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
+  robot.checkConfiguration(q, what);
+  return q;
+}
+
+const Eigen::VectorXd& goalOfSegment(const Segment& s) {
+  return std::visit([](const auto& m) -> const Eigen::VectorXd& { return m.q1; }, s);
+}
 
 std::string modelNames(const std::vector<LoadedModel>& models) {
   std::string list;
@@ -50,7 +61,13 @@ ServiceCore::ServiceCore(DaemonConfig config)
       scenes_(config_.limits.scenes, config_.limits.scene_memory_bytes),
       started_(Clock::now()) {
   if (config_.models.empty()) throw std::invalid_argument("sweptd config: expected at least one model, got none");
+  if (config_.workers < 1 || config_.workers > 256) {
+    throw std::invalid_argument("sweptd config workers: expected 1..256, got " + std::to_string(config_.workers));
+  }
   const std::string backend = resolveBackend(config_);
+  // The Vulkan engine owns one device queue: one evaluator set, requests take turns on it.
+  const int sets = backend == "vulkan" ? 1 : config_.workers;
+  evaluators_.resize(sets);
   std::map<std::string, std::shared_ptr<const RobotModel>> robots;
   for (const ModelConfig& mc : config_.models) {
     auto& robot = robots[mc.robot_urdf];
@@ -83,12 +100,42 @@ ServiceCore::ServiceCore(DaemonConfig config)
     lm.description.dof = static_cast<uint32_t>(net.dof);
     lm.description.measured_mae_m = measuredMae(net.info.training);
     lm.description.training = net.info.training;
-    lm.evaluator = makeEvaluator(config_, backend, std::move(net));
+    for (int w = 0; w < sets; ++w) {
+      evaluators_[w].push_back(makeEvaluator(config_, backend, w + 1 < sets ? net : std::move(net)));
+    }
     models_.push_back(std::move(lm));
   }
+  device_ = evaluators_.front().front()->name();
+  if (sets > 1) device_ += ", " + std::to_string(sets) + " workers";
+  for (auto& set : evaluators_) idle_.push_back(&set);
 }
 
 ServiceCore::~ServiceCore() = default;
+
+// One evaluator set, borrowed from the pool for the network part of a request.
+class ServiceCore::EvaluatorLease {
+ public:
+  explicit EvaluatorLease(ServiceCore& core) : core_(core) {
+    std::unique_lock lock(core_.pool_mutex_);
+    core_.pool_cv_.wait(lock, [&] { return !core_.idle_.empty(); });
+    set_ = core_.idle_.back();
+    core_.idle_.pop_back();
+  }
+  ~EvaluatorLease() {
+    {
+      std::lock_guard lock(core_.pool_mutex_);
+      core_.idle_.push_back(set_);
+    }
+    core_.pool_cv_.notify_one();
+  }
+  EvaluatorLease(const EvaluatorLease&) = delete;
+  EvaluatorLease& operator=(const EvaluatorLease&) = delete;
+  ClearanceEvaluator& model(int index) const { return *(*set_)[index]; }
+
+ private:
+  ServiceCore& core_;
+  EvaluatorSet* set_;
+};
 
 Answer ServiceCore::handle(const std::string& client, const Call& call) {
   try {
@@ -114,7 +161,7 @@ Answer ServiceCore::handle(const std::string& client, const Call& call) {
 InfoAnswer ServiceCore::info() const {
   InfoAnswer a;
   for (const auto& m : models_) a.models.push_back(m.description);
-  a.device = models_.front().evaluator->name();
+  a.device = device_;
   a.exact_checker = describeExact(config_.exact);
   a.scenes_cached = scenes_.count();
   a.scene_bytes = scenes_.bytes();
@@ -143,8 +190,13 @@ SceneAnswer ServiceCore::scene(const std::string& client, const SceneCall& call)
   return a;
 }
 
-std::vector<std::vector<int>> ServiceCore::resolveMotions(const std::vector<MotionSpec>& motions,
-                                                          const std::string& model_name) const {
+std::shared_ptr<const ServiceScene> ServiceCore::sceneOf(const std::string& client, const std::string& id) const {
+  auto scene = scenes_.find(client, id);
+  if (!scene) throw NotFoundError("scene '" + id + "' is not cached for this client (cached: " + scenes_.idsOf(client) + ")");
+  return scene;
+}
+
+ResolvedMotions ServiceCore::resolve(const std::vector<MotionSpec>& motions, const std::string& model_name) const {
   if (motions.empty()) throw std::invalid_argument("motions: expected at least 1 motion, got none");
   if (motions.size() > config_.limits.motions_per_request) {
     throw LimitError("motions: expected at most " + std::to_string(config_.limits.motions_per_request) +
@@ -171,7 +223,8 @@ std::vector<std::vector<int>> ServiceCore::resolveMotions(const std::vector<Moti
     throw NotFoundError(what + ": no " + std::string(toString(type)) + " model is loaded (loaded: " + modelNames(models_) + ")");
   };
 
-  std::vector<std::vector<int>> segment_models(motions.size());
+  ResolvedMotions out;
+  out.motions.reserve(motions.size());
   for (size_t m = 0; m < motions.size(); ++m) {
     const MotionSpec& spec = motions[m];
     const std::string what = "motion " + std::to_string(m);
@@ -189,10 +242,8 @@ std::vector<std::vector<int>> ServiceCore::resolveMotions(const std::vector<Moti
       throw LimitError(what + ": expected at most " + std::to_string(config_.limits.segments_per_motion) +
                        " segments (limits.segments_per_motion), got " + std::to_string(spec.segments.size()));
     }
-    // Validate joint values through Path::make's own checks (count, finite, limits, via points
-    // chaining), on a linear stand-in with one step so that no spline IK runs here.
-    CompositeMotion stand_in;
-    const RobotModel* robot = nullptr;
+    std::vector<Segment> segments;
+    segments.reserve(spec.segments.size());
     for (size_t s = 0; s < spec.segments.size(); ++s) {
       const SegmentSpec& seg = spec.segments[s];
       const std::string swhat = what + " segment " + std::to_string(s);
@@ -206,71 +257,71 @@ std::vector<std::vector<int>> ServiceCore::resolveMotions(const std::vector<Moti
                                     toString(spec.type) + ", got " + toString(seg.type));
       }
       const int model = modelFor(seg.type, swhat);
-      if (robot && robot != models_[model].robot.get()) {
-        throw std::invalid_argument(swhat + ": every segment of a motion must use models of one robot; got '" +
-                                    robot->name() + "' and '" + models_[model].robot->name() + "'");
+      const RobotModel& robot = *models_[model].robot;
+      if (out.robot && out.robot != &robot) {
+        throw std::invalid_argument(swhat + ": every segment of a request must use models of one robot; got '" +
+                                    out.robot->name() + "' and '" + robot.name() + "'");
       }
-      robot = models_[model].robot.get();
-      segment_models[m].push_back(model);
-      stand_in.segments.push_back(LinearMotion{toVector(seg.q0), toVector(seg.q1)});
-    }
-    PathOptions one_step;
-    one_step.linear_steps = 1;
-    try {
-      if (composite) {
-        Path::make(*robot, stand_in, one_step);
-      } else {
-        Path::make(*robot, std::get<LinearMotion>(stand_in.segments.front()), one_step);
+      out.robot = &robot;
+      // "motion 3: q0[2] ..." for a linear or spline motion, "motion 3: segment 1 q0[2] ..." in a composite.
+      const std::string field = what + ": " + (composite ? "segment " + std::to_string(s) + " " : "");
+      Eigen::VectorXd q0 = toVector(seg.q0, robot, field + "q0"), q1 = toVector(seg.q1, robot, field + "q1");
+      if (s > 0 && (q0 - goalOfSegment(segments.back())).cwiseAbs().maxCoeff() > 1e-9) {
+        throw std::invalid_argument(field + "q0: a composite's segments must chain: expected segment " + std::to_string(s - 1) +
+                                    "'s q1");
       }
-    } catch (const std::invalid_argument& e) {
-      throw std::invalid_argument(what + ": " + e.what());
+      if (seg.type == MotionType::Linear) segments.push_back(LinearMotion{std::move(q0), std::move(q1)});
+      else segments.push_back(SplineMotion{std::move(q0), std::move(q1)});
+      out.row_motion.push_back(static_cast<int>(m));
+      out.row_segment.push_back(static_cast<int>(s));
+      out.row_model.push_back(model);
     }
+    if (composite) out.motions.push_back(CompositeMotion{std::move(segments)});
+    else if (spec.type == MotionType::Linear) out.motions.push_back(std::get<LinearMotion>(segments.front()));
+    else out.motions.push_back(std::get<SplineMotion>(segments.front()));
   }
-  return segment_models;
+  return out;
+}
+
+std::vector<MotionClearance> ServiceCore::predictRows(const ResolvedMotions& resolved, const PointCloud& cloud) {
+  std::vector<int> row_motion;
+  const MotionBatch rows = networkRows(resolved.motions, row_motion);  // the rows GccNn gives a network
+  SWEPT_ASSERT(row_motion == resolved.row_motion);
+  std::vector<MotionClearance> out(static_cast<size_t>(rows.rows()));
+  const EvaluatorLease lease(*this);
+  for (size_t model = 0; model < models_.size(); ++model) {
+    std::vector<Eigen::Index> mine;
+    for (size_t r = 0; r < resolved.row_model.size(); ++r) {
+      if (resolved.row_model[r] == static_cast<int>(model)) mine.push_back(static_cast<Eigen::Index>(r));
+    }
+    if (mine.empty()) continue;
+    const MotionBatch batch = rows(mine, Eigen::all);
+    const EvaluateResult result = lease.model(static_cast<int>(model)).evaluate(cloud, batch);
+    if (result.motions.size() != mine.size()) {
+      throw std::runtime_error("evaluator of model '" + models_[model].config.name + "' answered " +
+                               std::to_string(result.motions.size()) + " rows for " + std::to_string(mine.size()));
+    }
+    for (size_t i = 0; i < mine.size(); ++i) out[mine[i]] = result.motions[i];
+  }
+  return out;
 }
 
 EvaluateAnswer ServiceCore::evaluate(const std::string& client, const EvaluateCall& call) {
   const auto t0 = Clock::now();
-  const auto scene = scenes_.find(client, call.scene_id);
-  if (!scene) {
-    throw NotFoundError("scene '" + call.scene_id + "' is not cached for this client (cached: " + scenes_.idsOf(client) + ")");
-  }
-  const auto segment_models = resolveMotions(call.motions, call.model);
-
+  const auto scene = sceneOf(client, call.scene_id);
+  const ResolvedMotions resolved = resolve(call.motions, call.model);
+  const std::vector<MotionClearance> rows = predictRows(resolved, scene->cloud);
   EvaluateAnswer a;
   a.motions.assign(call.motions.size(), MotionClearanceAnswer{std::numeric_limits<float>::infinity(), 0, {0, 0, 0}, 0});
-  for (size_t model = 0; model < models_.size(); ++model) {
-    struct Row {
-      uint32_t motion, segment;
-    };
-    std::vector<Row> rows;
-    for (size_t m = 0; m < call.motions.size(); ++m) {
-      for (size_t s = 0; s < segment_models[m].size(); ++s) {
-        if (segment_models[m][s] == static_cast<int>(model)) rows.push_back({uint32_t(m), uint32_t(s)});
-      }
-    }
-    if (rows.empty()) continue;
-    const int dof = models_[model].dof;
-    MotionBatch batch(static_cast<Eigen::Index>(rows.size()), 2 * dof);
-    for (size_t r = 0; r < rows.size(); ++r) {
-      const SegmentSpec& seg = call.motions[rows[r].motion].segments[rows[r].segment];
-      for (int j = 0; j < dof; ++j) {
-        batch(r, j) = static_cast<float>(seg.q0[j]);
-        batch(r, dof + j) = static_cast<float>(seg.q1[j]);
-      }
-    }
-    const EvaluateResult result = models_[model].evaluator->evaluate(scene->cloud, batch);
-    SWEPT_ASSERT(result.motions.size() == rows.size());
-    for (size_t r = 0; r < rows.size(); ++r) {
-      const MotionClearance& c = result.motions[r];
-      auto& out = a.motions[rows[r].motion];
-      if (c.distance < out.clearance) {
-        SWEPT_ASSERT(c.point >= 0 && c.point < scene->cloud.rows());
-        out.clearance = c.distance;
-        out.point_index = static_cast<uint32_t>(c.point);
-        out.point = {scene->cloud(c.point, 0), scene->cloud(c.point, 1), scene->cloud(c.point, 2)};
-        out.segment_index = rows[r].segment;
-      }
+  for (size_t r = 0; r < rows.size(); ++r) {
+    const MotionClearance& c = rows[r];
+    auto& out = a.motions[resolved.row_motion[r]];
+    if (c.distance < out.clearance) {
+      SWEPT_ASSERT(c.point >= 0 && c.point < scene->cloud.rows());
+      out.clearance = c.distance;
+      out.point_index = static_cast<uint32_t>(c.point);
+      out.point = {scene->cloud(c.point, 0), scene->cloud(c.point, 1), scene->cloud(c.point, 2)};
+      out.segment_index = static_cast<uint32_t>(resolved.row_segment[r]);
     }
   }
   a.timings.compute_ms = msSince(t0);
@@ -279,66 +330,57 @@ EvaluateAnswer ServiceCore::evaluate(const std::string& client, const EvaluateCa
 
 FindFreeAnswer ServiceCore::findFirstFree(const std::string& client, const FindFreeCall& call) {
   const auto t0 = Clock::now();
-  const auto scene = scenes_.find(client, call.scene_id);
-  if (!scene) {
-    throw NotFoundError("scene '" + call.scene_id + "' is not cached for this client (cached: " + scenes_.idsOf(client) + ")");
-  }
+  const auto scene = sceneOf(client, call.scene_id);
   if (!std::isfinite(call.margin) || call.margin < 0) {
     throw std::invalid_argument("margin: expected a finite value >= 0 m, got " + std::to_string(call.margin));
   }
-  const auto segment_models = resolveMotions(call.motions, call.model);
-  const RobotModel* robot = models_[segment_models[0][0]].robot.get();
-  std::vector<Motion> motions;
-  std::vector<ClearanceEvaluator*> row_evaluator;  // networkRows order: motion by motion, segment by segment
-  for (size_t m = 0; m < call.motions.size(); ++m) {
-    const MotionSpec& spec = call.motions[m];
-    if (models_[segment_models[m][0]].robot.get() != robot) {
-      throw std::invalid_argument("motion " + std::to_string(m) + ": every motion of a FindFirstFree request must be for one robot; got '" +
-                                  robot->name() + "' and '" + models_[segment_models[m][0]].robot->name() + "'");
-    }
-    std::vector<Segment> segments;
-    for (size_t s = 0; s < spec.segments.size(); ++s) {
-      const SegmentSpec& seg = spec.segments[s];
-      if (seg.type == MotionType::Linear) {
-        segments.push_back(LinearMotion{toVector(seg.q0), toVector(seg.q1)});
-      } else {
-        segments.push_back(SplineMotion{toVector(seg.q0), toVector(seg.q1)});
-      }
-      row_evaluator.push_back(models_[segment_models[m][s]].evaluator.get());
-    }
-    if (spec.type == MotionType::Composite) {
-      motions.push_back(CompositeMotion{std::move(segments)});
-    } else if (spec.type == MotionType::Linear) {
-      motions.push_back(std::get<LinearMotion>(segments.front()));
-    } else {
-      motions.push_back(std::get<SplineMotion>(segments.front()));
-    }
-  }
-  ExactChecker* checker = scene->exact ? scene->exact->forRobot(robot) : nullptr;
+  const ResolvedMotions resolved = resolve(call.motions, call.model);
+  const SceneCheckers::Checker* checker = scene->exact ? scene->exact->forRobot(resolved.robot) : nullptr;
   if (!checker) {
     throw std::invalid_argument("scene '" + call.scene_id +
                                 "': FindFirstFree needs geometry for the exact checker; upload boxes, meshes or "
                                 "cloud_for_exact with it");
   }
-  SegmentRouter router(std::move(row_evaluator));
-  GccOptions options;
-  options.margin = call.margin;
-  options.mode = parseCheckMode(config_.exact.mode);
-  options.network = NetworkCallMode::Batch;
-  GccNn gcc(*checker, router, options);
-  const GccOutcome outcome = gcc.run(motions, scene->cloud);
+  // The predictions of the Evaluate path; a motion's is the minimum over its rows.
+  const std::vector<MotionClearance> rows = predictRows(resolved, scene->cloud);
+  const double network_ms = msSince(t0);
+  std::vector<float> predicted(resolved.motions.size(), std::numeric_limits<float>::infinity());
+  for (size_t r = 0; r < rows.size(); ++r) {
+    float& p = predicted[resolved.row_motion[r]];
+    p = std::min(p, rows[r].distance);
+  }
+  std::vector<int> order(resolved.motions.size());
+  std::iota(order.begin(), order.end(), 0);
+  const CheckMode mode = parseCheckMode(config_.exact.mode);
+  std::optional<double> clearance;
+  double exact_seconds = 0;
+  const auto exact_free = [&](int i) {
+    const auto t = Clock::now();
+    bool free = false;
+    try {
+      std::lock_guard lock(checker->mutex);  // ExactChecker is not thread-safe
+      const ExactResult r = checker->checker->check(resolved.motions[i], mode, call.margin);
+      free = r.free;
+      if (free) clearance = mode == CheckMode::Certified ? std::optional(r.certificate.min_lower_bound) : r.clearance;
+    } catch (const InfeasibleMotion&) {
+      free = false;  // a motion the arm cannot follow is never the answer
+    }
+    exact_seconds += std::chrono::duration<double>(Clock::now() - t).count();
+    return free;
+  };
+  const GccOutcome outcome = algorithm1(order, predicted, call.margin, exact_free);
   FindFreeAnswer a;
   a.found = outcome.motion.has_value();
   if (a.found) {
     a.motion_index = static_cast<uint32_t>(*outcome.motion);
     // Decision mode proves "> margin" without measuring a clearance: NaN says so.
-    a.exact_clearance = outcome.clearance.value_or(std::numeric_limits<double>::quiet_NaN());
-    a.predicted_clearance = gcc.predictions()[*outcome.motion];
+    a.exact_clearance = clearance.value_or(std::numeric_limits<double>::quiet_NaN());
+    a.predicted_clearance = predicted[*outcome.motion];
   }
   a.exact_checks = static_cast<uint32_t>(outcome.exact_checks);
-  a.motions_evaluated = static_cast<uint32_t>(outcome.network_checks);
-  a.network_ms = outcome.network_seconds * 1e3;
-  a.exact_ms = outcome.exact_seconds * 1e3;
+  a.motions_evaluated = static_cast<uint32_t>(rows.size());
+  a.network_ms = network_ms;
+  a.exact_ms = exact_seconds * 1e3;
   a.timings.compute_ms = msSince(t0);
   return a;
 }

@@ -1,13 +1,27 @@
 #pragma once
 // ServiceCore: what sweptd does with a request, without DDS: the loaded models and their
 // evaluators, the scene cache, validation of everything a client sends, and the answers. The
-// daemon (daemon.hpp) feeds it from the DDS queue; tests call it directly as well.
+// daemon (daemon.hpp) feeds it from the DDS queue with its worker threads; tests call it directly.
+// It links without DDS (CMake target swept_service_core).
+//
+// One path from the wire to the engine: a request's motions are validated and converted once,
+// into the library's Motion (resolve()); the network's rows are those of networkRows (gcc_nn.hpp),
+// and predictRows() is the one place that groups them by model. Evaluate answers from those
+// predictions; FindFirstFree runs algorithm1 (the paper's Algorithm 1, gcc_nn.hpp) over them with
+// the scene's exact checker.
 //
 // Validation happens here, once, at the edge: every bad input becomes an error answer whose message
 // names the field (motion 3 segment 1 q0[2] ...), what was expected and what came; nothing a client
 // sends can throw out of handle() or change another client's state.
+//
+// Threads: handle() may be called from several threads at once. Each call borrows one evaluator set
+// (one evaluator per model: oneDNN primitives and Vulkan queues are not shared between threads)
+// from a pool of `workers` sets (one on the Vulkan backend: one device queue), and locks the scene's
+// exact checker while it uses it (ExactChecker is not thread-safe); the scene cache is shared.
 #include <chrono>
+#include <condition_variable>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -27,19 +41,26 @@ struct LoadedModel {
   MotionType type = MotionType::Linear;
   NetworkInfo info;
   int dof = 0;
-  std::unique_ptr<ClearanceEvaluator> evaluator;
   ModelInfoAnswer description;
+};
+
+/// A request's motions after validation: the library's motions and, for each network row
+/// (networkRows order: motion by motion, segment by segment), its motion, segment and model.
+struct ResolvedMotions {
+  std::vector<Motion> motions;
+  std::vector<int> row_motion, row_segment, row_model;
+  const RobotModel* robot = nullptr;  ///< of every motion (one robot per request)
 };
 
 class ServiceCore {
  public:
-  /// Loads every model of the config (robot, network file, evaluator on the configured backend).
-  /// Throws std::invalid_argument naming the file that cannot be used.
+  /// Loads every model of the config (robot, network file, `workers` evaluators on the configured
+  /// backend). Throws std::invalid_argument naming the file that cannot be used.
   explicit ServiceCore(DaemonConfig config);
   ~ServiceCore();
 
-  /// Serves one call for `client`. Never throws: errors become the answer's status. Not
-  /// reentrant (the daemon calls it from its one worker thread); info() may run beside it.
+  /// Serves one call for `client`. Never throws: errors become the answer's status. Safe to call
+  /// from several threads at once.
   Answer handle(const std::string& client, const Call& call);
   /// Models, device and scene cache; the daemon adds its queue figures.
   InfoAnswer info() const;
@@ -47,18 +68,32 @@ class ServiceCore {
   const DaemonConfig& config() const { return config_; }
   const std::vector<LoadedModel>& models() const { return models_; }
   const SceneCache& scenes() const { return scenes_; }
+  /// Evaluator sets, i.e. requests whose network part runs at once (config workers; 1 on Vulkan).
+  int workers() const { return static_cast<int>(evaluators_.size()); }
+
+  /// Validates `motions` for a request naming `model` (empty: by segment type) and converts them,
+  /// once. Throws std::invalid_argument (NotFoundError, LimitError) naming the motion, segment and
+  /// field.
+  ResolvedMotions resolve(const std::vector<MotionSpec>& motions, const std::string& model) const;
 
  private:
+  using EvaluatorSet = std::vector<std::unique_ptr<ClearanceEvaluator>>;  // one per model
+  class EvaluatorLease;
+
   SceneAnswer scene(const std::string& client, const SceneCall& call);
   EvaluateAnswer evaluate(const std::string& client, const EvaluateCall& call);
   FindFreeAnswer findFirstFree(const std::string& client, const FindFreeCall& call);
-
-  /// For each segment of each motion, the model that evaluates it (index into models_); throws
-  /// std::invalid_argument / ModelNotFound for malformed motions or unknown models.
-  std::vector<std::vector<int>> resolveMotions(const std::vector<MotionSpec>& motions, const std::string& model) const;
+  std::shared_ptr<const ServiceScene> sceneOf(const std::string& client, const std::string& id) const;
+  /// The prediction of every row of `resolved`, each by its segment's model.
+  std::vector<MotionClearance> predictRows(const ResolvedMotions& resolved, const PointCloud& cloud);
 
   DaemonConfig config_;
   std::vector<LoadedModel> models_;
+  std::string device_;
+  std::vector<EvaluatorSet> evaluators_;
+  std::mutex pool_mutex_;
+  std::condition_variable pool_cv_;
+  std::vector<EvaluatorSet*> idle_;
   SceneCache scenes_;
   std::chrono::steady_clock::time_point started_;
 };

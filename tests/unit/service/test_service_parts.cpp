@@ -67,6 +67,29 @@ TEST(FairQueue, RefusesPastItsLimitsAndHandsBackWhatIsLeftOnClose) {
   EXPECT_FALSE(q.pop().has_value());
 }
 
+TEST(FairQueue, TakeKeepsAClientOutOfTurnUntilDoneSoItsRequestsNeverOverlap) {
+  // Several workers: a's second request must wait for a's first to be done, b and c go meanwhile.
+  FairQueue<int> q(100, 100);
+  for (int i : {100, 101}) ASSERT_EQ(q.push("a", std::move(i)), FairQueue<int>::PushResult::Queued);
+  ASSERT_EQ(q.push("b", 200), FairQueue<int>::PushResult::Queued);
+  ASSERT_EQ(q.push("c", 300), FairQueue<int>::PushResult::Queued);
+  std::string who1, who2, who3, who4;
+  EXPECT_EQ(*q.take(who1), 100);
+  EXPECT_EQ(who1, "a");
+  EXPECT_EQ(*q.take(who2), 200);
+  EXPECT_EQ(*q.take(who3), 300);
+  ASSERT_EQ(q.push("a", 102), FairQueue<int>::PushResult::Queued);  // a is busy: no turn yet
+  EXPECT_EQ(q.size(), 2u);
+  q.done("b");
+  q.done("a");
+  EXPECT_EQ(*q.take(who4), 101);
+  EXPECT_EQ(who4, "a");
+  // close() hands back what is left, busy clients' requests included.
+  EXPECT_EQ(q.close(), (std::vector<int>{102}));
+  std::string none;
+  EXPECT_FALSE(q.take(none).has_value());
+}
+
 TEST(DaemonConfig, ParsesEveryKeyAndResolvesPathsAgainstTheFile) {
   const auto c = DaemonConfig::fromJsonText(R"({
     "models": [{"name": "lin", "file": "m/lin.safetensors", "robot": "/abs/r.urdf"}],

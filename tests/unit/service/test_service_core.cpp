@@ -1,0 +1,330 @@
+// ServiceCore without DDS: its validation and error paths called directly (every bad input an
+// answer naming the field, never an exception), and its answers against independent references:
+// Evaluate against the CPU evaluator on networkRows, FindFirstFree against the library's GccNn
+// with its own ExactChecker, and several threads at once against one thread.
+#include <cmath>
+#include <filesystem>
+#include <limits>
+#include <random>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "service_core.hpp"
+#include "swept/cpu_evaluator.hpp"
+#include "swept/exact_checker.hpp"
+#include "swept/gcc_nn.hpp"
+#include "swept/network.hpp"
+#include "swept/robot_model.hpp"
+
+namespace fs = std::filesystem;
+using namespace swept;
+using namespace swept::service;
+
+namespace {
+
+const std::string kUrdf = std::string(SWEPT_ASSETS_DIR) + "/robots/kr6r900/kr6r900.urdf";
+
+const RobotModel& kr6() {
+  static const RobotModel robot = RobotModel::fromUrdfFile(kUrdf);
+  return robot;
+}
+
+fs::path testDir() {
+  static const fs::path dir = [] {
+    fs::path d = fs::temp_directory_path() / ("swept_service_core_" + std::to_string(::getpid()));
+    fs::create_directories(d);
+    return d;
+  }();
+  return dir;
+}
+
+Network randomNetwork(const std::string& type, uint64_t seed) {
+  Network net = Network::random(kr6().dof(), 16, 1, seed);
+  net.info.robot = kr6().name();
+  net.info.robot_hash = kr6().urdfHash();
+  net.info.motion_type = type;
+  return net;
+}
+
+std::string networkFile(const std::string& type, uint64_t seed) {
+  const fs::path p = testDir() / (type + std::to_string(seed) + ".safetensors");
+  if (!fs::exists(p)) randomNetwork(type, seed).save(p.string());
+  return p.string();
+}
+
+DaemonConfig config(int workers = 1) {
+  DaemonConfig c;
+  c.models = {{"lin", networkFile("linear", 21), kUrdf}, {"spl", networkFile("spline", 22), kUrdf}};
+  c.backend = "cpu";
+  c.cpu_threads = 1;
+  c.workers = workers;
+  c.limits.motions_per_request = 16;
+  c.limits.segments_per_motion = 3;
+  c.exact.steps = 40;
+  return c;
+}
+
+ServiceCore& core() {
+  static ServiceCore c(config());
+  return c;
+}
+
+std::vector<double> zeros() { return std::vector<double>(6, 0.0); }
+
+MotionSpec linear(std::vector<double> q0, std::vector<double> q1) {
+  MotionSpec m;
+  m.type = MotionType::Linear;
+  m.segments.push_back({MotionType::Linear, std::move(q0), std::move(q1)});
+  return m;
+}
+
+std::vector<double> randomQ(std::mt19937_64& rng) {
+  const Eigen::VectorXd lo = kr6().samplingLower(), hi = kr6().samplingUpper();
+  std::vector<double> q(6);
+  for (int j = 0; j < 6; ++j) q[j] = std::uniform_real_distribution<double>(lo[j], hi[j])(rng);
+  return q;
+}
+
+SceneSpec boxScene() {
+  SceneSpec s;
+  std::mt19937_64 rng(4);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  for (int i = 0; i < 300; ++i) s.points.insert(s.points.end(), {u(rng), u(rng), 0.6f + 0.6f * u(rng)});
+  for (int i = 0; i < 4; ++i) {
+    SceneBoxSpec b;
+    b.X_WG.position = {0.6 * std::cos(i * 1.6), 0.6 * std::sin(i * 1.6), 0.3 + 0.1 * i};
+    b.size = {0.15, 0.15, 0.3};
+    s.boxes.push_back(b);
+  }
+  return s;
+}
+
+const std::string& boxSceneId() {
+  static const std::string id = [] {
+    const Status st = std::get<SceneAnswer>(core().handle("me", SceneCall{"boxes", SceneOp::Upload, boxScene()})).status;
+    EXPECT_TRUE(st.ok()) << st.message;
+    return std::string("boxes");
+  }();
+  return id;
+}
+
+Status statusOfCall(const Call& call, const std::string& client = "me") { return statusOf(core().handle(client, call)); }
+
+EvaluateCall evaluateCall(std::vector<MotionSpec> motions, std::string model = "") {
+  EvaluateCall c;
+  c.scene_id = boxSceneId();
+  c.model = std::move(model);
+  c.motions = std::move(motions);
+  return c;
+}
+
+void expectRefused(const Call& call, StatusCode code, std::initializer_list<const char*> parts) {
+  const Status st = statusOfCall(call);
+  EXPECT_EQ(st.code, code) << toString(st.code) << ": " << st.message;
+  for (const char* part : parts) EXPECT_NE(st.message.find(part), std::string::npos) << part << " not in: " << st.message;
+}
+
+}  // namespace
+
+TEST(ServiceCoreValidation, EveryBadMotionIsRefusedNamingTheField) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  expectRefused(evaluateCall({}), StatusCode::InvalidArgument, {"motions: expected at least 1 motion"});
+  expectRefused(evaluateCall(std::vector<MotionSpec>(17, linear(zeros(), zeros()))), StatusCode::ResourceExhausted,
+                {"at most 16", "limits.motions_per_request", "got 17"});
+  expectRefused(evaluateCall({linear(zeros(), zeros()), linear({0, 0, 0}, zeros())}), StatusCode::InvalidArgument,
+                {"motion 1: q0: expected 6 joint values", "got 3"});
+  expectRefused(evaluateCall({linear(zeros(), {0, 0, nan, 0, 0, 0})}), StatusCode::InvalidArgument,
+                {"motion 0: q1[2] (joint_a3): expected a finite value"});
+  expectRefused(evaluateCall({linear(zeros(), {0, 0, 0, 0, 0, 1e300})}), StatusCode::InvalidArgument,
+                {"motion 0: q1[5] (joint_a6) = 1.0000000000000001e+300 rad is outside its limits"});
+  MotionSpec bad_type = linear(zeros(), zeros());
+  bad_type.type = static_cast<MotionType>(7);
+  expectRefused(evaluateCall({bad_type}), StatusCode::InvalidArgument, {"motion 0 type: expected LINEAR, SPLINE or COMPOSITE, got 7"});
+  MotionSpec two = linear(zeros(), zeros());
+  two.segments.push_back(two.segments.front());
+  expectRefused(evaluateCall({two}), StatusCode::InvalidArgument, {"motion 0: a linear motion has exactly one segment, got 2"});
+  MotionSpec gap;
+  gap.type = MotionType::Composite;
+  gap.segments = {{MotionType::Linear, zeros(), {0.1, 0, 0, 0, 0, 0}}, {MotionType::Spline, {0.2, 0, 0, 0, 0, 0}, zeros()}};
+  expectRefused(evaluateCall({gap}), StatusCode::InvalidArgument, {"motion 0: segment 1 q0: a composite's segments must chain"});
+  MotionSpec long_one = gap;
+  long_one.segments = std::vector<SegmentSpec>(4, {MotionType::Linear, zeros(), zeros()});
+  expectRefused(evaluateCall({long_one}), StatusCode::ResourceExhausted, {"at most 3 segments"});
+  MotionSpec nested = gap;
+  nested.segments[1].type = MotionType::Composite;
+  expectRefused(evaluateCall({nested}), StatusCode::InvalidArgument, {"motion 0 segment 1 type: expected LINEAR or SPLINE, got COMPOSITE"});
+  expectRefused(evaluateCall({linear(zeros(), zeros())}, "nope"), StatusCode::NotFound, {"model 'nope' is not loaded", "lin (linear)"});
+  MotionSpec spline = linear(zeros(), zeros());
+  spline.type = MotionType::Spline;
+  spline.segments[0].type = MotionType::Spline;
+  expectRefused(evaluateCall({spline}, "lin"), StatusCode::InvalidArgument, {"model 'lin' evaluates linear segments, got a spline"});
+  EvaluateCall unknown_scene = evaluateCall({linear(zeros(), zeros())});
+  unknown_scene.scene_id = "elsewhere";
+  expectRefused(unknown_scene, StatusCode::NotFound, {"scene 'elsewhere' is not cached", "cached: boxes"});
+  // Another client cannot see this client's scene.
+  EXPECT_EQ(statusOfCall(evaluateCall({linear(zeros(), zeros())}), "someone-else").code, StatusCode::NotFound);
+}
+
+TEST(ServiceCoreValidation, FindFirstFreeRefusesBadMarginsAndScenesWithoutExactGeometry) {
+  FindFreeCall f;
+  f.scene_id = boxSceneId();
+  f.motions = {linear(zeros(), zeros())};
+  for (double margin : {-1e-9, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
+    f.margin = margin;
+    expectRefused(f, StatusCode::InvalidArgument, {"margin: expected a finite value >= 0 m"});
+  }
+  SceneSpec cloud_only;
+  cloud_only.points = {1, 1, 1};
+  ASSERT_TRUE(statusOfCall(SceneCall{"cloud", SceneOp::Upload, cloud_only}).ok());
+  f.scene_id = "cloud";
+  f.margin = 0.01;
+  expectRefused(f, StatusCode::InvalidArgument, {"FindFirstFree needs geometry for the exact checker"});
+  SceneSpec both = boxScene();
+  both.cloud_for_exact = true;
+  expectRefused(SceneCall{"both", SceneOp::Upload, both}, StatusCode::InvalidArgument, {"got both"});
+  expectRefused(SceneCall{"", SceneOp::Upload, cloud_only}, StatusCode::InvalidArgument, {"scene id"});
+  expectRefused(SceneCall{"cloud", SceneOp::Upload, cloud_only}, StatusCode::AlreadyExists, {"REPLACE"});
+  EXPECT_TRUE(statusOfCall(SceneCall{"cloud", SceneOp::Drop, {}}).ok());
+  expectRefused(SceneCall{"cloud", SceneOp::Drop, {}}, StatusCode::NotFound, {"not cached"});
+}
+
+TEST(ServiceCoreAnswers, EvaluateIsTheCpuEvaluatorOnNetworkRowsPerModel) {
+  // Mixed linear, spline and composite motions: each row goes to its segment's model.
+  std::mt19937_64 rng(9);
+  std::vector<MotionSpec> specs;
+  std::vector<Motion> motions;
+  for (int i = 0; i < 9; ++i) {
+    const auto a = randomQ(rng), b = randomQ(rng), c = randomQ(rng);
+    const auto v = [](const std::vector<double>& q) { return Eigen::Map<const Eigen::VectorXd>(q.data(), 6).eval(); };
+    if (i % 3 == 0) motions.push_back(LinearMotion{v(a), v(b)});
+    else if (i % 3 == 1) motions.push_back(SplineMotion{v(a), v(b)});
+    else motions.push_back(CompositeMotion{{LinearMotion{v(a), v(b)}, SplineMotion{v(b), v(c)}}});
+    specs.push_back(MotionSpec::from(motions.back()));
+  }
+  const Answer answer = core().handle("me", evaluateCall(specs));
+  const auto& a = std::get<EvaluateAnswer>(answer);
+  ASSERT_TRUE(a.status.ok()) << a.status.message;
+  CpuEvaluator lin(randomNetwork("linear", 21), CpuEvaluator::Precision::Fp32, 1);
+  CpuEvaluator spl(randomNetwork("spline", 22), CpuEvaluator::Precision::Fp32, 1);
+  const auto scene = core().scenes().find("me", boxSceneId());
+  std::vector<int> row_motion;
+  const MotionBatch rows = networkRows(motions, row_motion);
+  std::vector<float> expected(motions.size(), std::numeric_limits<float>::infinity());
+  for (Eigen::Index r = 0; r < rows.rows(); ++r) {
+    const Motion& m = motions[row_motion[r]];
+    const bool is_spline = std::holds_alternative<SplineMotion>(m) || (std::holds_alternative<CompositeMotion>(m) && r > 0 &&
+                                                                       row_motion[r - 1] == row_motion[r]);
+    const MotionBatch one = rows.row(r);
+    const float d = (is_spline ? spl : lin).evaluate(scene->cloud, one).motions[0].distance;
+    expected[row_motion[r]] = std::min(expected[row_motion[r]], d);
+  }
+  for (size_t m = 0; m < motions.size(); ++m) EXPECT_NEAR(a.motions[m].clearance, expected[m], 1e-5) << "motion " << m;
+}
+
+TEST(ServiceCoreAnswers, FindFirstFreeIsTheLibrarysGccNn) {
+  std::mt19937_64 rng(12);
+  std::vector<MotionSpec> specs;
+  std::vector<Motion> motions;
+  for (int i = 0; i < 12; ++i) {
+    const auto a = randomQ(rng), b = randomQ(rng);
+    motions.push_back(LinearMotion{Eigen::Map<const Eigen::VectorXd>(a.data(), 6), Eigen::Map<const Eigen::VectorXd>(b.data(), 6)});
+    specs.push_back(MotionSpec::from(motions.back()));
+  }
+  FindFreeCall f;
+  f.scene_id = boxSceneId();
+  f.motions = specs;
+  f.margin = 0.02;
+  f.model = "lin";
+  const auto a = std::get<FindFreeAnswer>(core().handle("me", f));
+  ASSERT_TRUE(a.status.ok()) << a.status.message;
+  // The reference: GccNn over its own evaluator and its own checker of the same boxes.
+  Scene scene;
+  for (const auto& b : boxScene().boxes) {
+    BoxObstacle o;
+    o.size = Eigen::Vector3d(b.size[0], b.size[1], b.size[2]);
+    o.X_WB.translation() = Eigen::Vector3d(b.X_WG.position[0], b.X_WG.position[1], b.X_WG.position[2]);
+    scene.boxes.push_back(o);
+  }
+  ExactCheckerOptions eo;
+  eo.steps = 40;
+  ExactChecker checker(kr6(), scene, eo);
+  CpuEvaluator lin(randomNetwork("linear", 21), CpuEvaluator::Precision::Fp32, 1);
+  GccOptions go;
+  go.margin = 0.02;
+  GccNn gcc(checker, lin, go);
+  const GccOutcome ref = gcc.run(motions, core().scenes().find("me", boxSceneId())->cloud);
+  ASSERT_EQ(a.found, ref.motion.has_value());
+  EXPECT_EQ(a.exact_checks, static_cast<uint32_t>(ref.exact_checks));
+  EXPECT_EQ(a.motions_evaluated, 12u);
+  if (a.found) {
+    EXPECT_EQ(a.motion_index, static_cast<uint32_t>(*ref.motion));
+    EXPECT_DOUBLE_EQ(a.exact_clearance, *ref.clearance);
+    EXPECT_GT(a.exact_clearance, 0.02);
+    EXPECT_FLOAT_EQ(a.predicted_clearance, gcc.predictions()[*ref.motion]);
+  }
+}
+
+TEST(ServiceCoreThreads, FourThreadsAtOnceAnswerAsOneThreadDoes) {
+  // Two workers (two evaluator sets) behind four caller threads, Evaluate and FindFirstFree mixed
+  // on one shared scene: every answer equals the one-thread answer bit for bit.
+  ServiceCore two(config(2));
+  ASSERT_EQ(two.workers(), 2);
+  ASSERT_TRUE(statusOf(two.handle("me", SceneCall{"boxes", SceneOp::Upload, boxScene()})).ok());
+  std::mt19937_64 rng(5);
+  std::vector<Call> calls;
+  for (int i = 0; i < 8; ++i) {
+    std::vector<MotionSpec> specs;
+    for (int m = 0; m < 4; ++m) specs.push_back(linear(randomQ(rng), randomQ(rng)));
+    if (i % 2) {
+      FindFreeCall f;
+      f.scene_id = "boxes";
+      f.motions = specs;
+      f.margin = 0.01;
+      calls.push_back(f);
+    } else {
+      EvaluateCall e;
+      e.scene_id = "boxes";
+      e.motions = specs;
+      calls.push_back(e);
+    }
+  }
+  const auto key = [](const Answer& a) {
+    std::string k = toString(statusOf(a).code);
+    if (const auto* e = std::get_if<EvaluateAnswer>(&a))
+      for (const auto& m : e->motions) k += " " + std::to_string(m.clearance) + "@" + std::to_string(m.point_index);
+    if (const auto* f = std::get_if<FindFreeAnswer>(&a))
+      k += " " + std::to_string(f->found) + ":" + std::to_string(f->motion_index) + ":" + std::to_string(f->exact_clearance) +
+           ":" + std::to_string(f->exact_checks);
+    return k;
+  };
+  std::vector<std::string> expected;
+  for (const Call& c : calls) expected.push_back(key(two.handle("me", c)));
+  std::vector<std::vector<std::string>> got(4);
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t) {
+    threads.emplace_back([&, t] {
+      for (int round = 0; round < 3; ++round)
+        for (size_t i = 0; i < calls.size(); ++i) got[t].push_back(key(two.handle("me", calls[(i + t) % calls.size()])));
+    });
+  }
+  for (auto& th : threads) th.join();
+  for (int t = 0; t < 4; ++t)
+    for (size_t j = 0; j < got[t].size(); ++j) EXPECT_EQ(got[t][j], expected[(j % calls.size() + t) % calls.size()]) << t << " " << j;
+}
+
+TEST(ServiceCoreConfig, WorkersIsValidated) {
+  DaemonConfig c = config(0);
+  EXPECT_THROW(ServiceCore{c}, std::invalid_argument);
+  const auto parsed = DaemonConfig::fromJsonText(R"({"models": [{"file": "a.safetensors", "robot": "r.urdf"}], "workers": 3})", "/x", "t.json");
+  EXPECT_EQ(parsed.workers, 3);
+  try {
+    DaemonConfig::fromJsonText(R"({"models": [{"file": "a.safetensors", "robot": "r.urdf"}], "workers": 0})", "/x", "t.json");
+    FAIL() << "workers 0 accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("workers"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("expected 1..256, got 0"), std::string::npos) << e.what();
+  }
+  EXPECT_GE(DaemonConfig::defaultWorkers(), 1);
+  EXPECT_LE(DaemonConfig::defaultWorkers(), 8);
+}
