@@ -67,8 +67,6 @@ std::shared_ptr<SceneCheckers> buildCheckers(const ServiceScene& scene, const st
   if (scene.cloud_for_exact) {
     options.scene_geometry = SceneGeometry::PointCloud;
     options.octree_resolution = scene.cloud_resolution;
-    // octomap: about one 80-byte node per occupied leaf and its ancestors.
-    bytes += static_cast<uint64_t>(scene.cloud.rows()) * 160;
   }
   auto checkers = std::make_shared<SceneCheckers>();
   for (const RobotModel* robot : robots) {
@@ -76,8 +74,9 @@ std::shared_ptr<SceneCheckers> buildCheckers(const ServiceScene& scene, const st
     auto c = std::make_unique<SceneCheckers::Checker>();
     c->robot = robot;
     c->checker = std::make_unique<ExactChecker>(*robot, exact_scene, options);
+    // The octree's own count: a fine leaf costs up to 16 nodes per point, not a fixed share.
+    checkers->bytes_estimate += bytes + c->checker->octreeBytes();
     checkers->checkers.push_back(std::move(c));
-    checkers->bytes_estimate += bytes;
   }
   return checkers;
 }

@@ -158,6 +158,8 @@ class ExactChecker {
   /// "FCL 0.7, robot convex (8 elements) vs 50 solid boxes + 0 meshes (discrete steps 200)".
   std::string describe() const;
   const ExactCheckerOptions& options() const;
+  /// Memory of the scene's octree (octomap's own count, bytes); 0 for SceneGeometry::Obstacles.
+  size_t octreeBytes() const;
   /// Number of robot collision elements (FCL objects moved per configuration).
   int robotElements() const;
   /// R_j bound of element `element` for active joint j (m, or 1 for prismatic), 0 when j does not

@@ -224,6 +224,7 @@ struct ExactChecker::Impl {
   std::vector<ObjectInfo> scene_info;  // stable addresses: reserved before objects point at it
   std::unique_ptr<fcl::DynamicAABBTreeCollisionManagerd> manager;
   std::string scene_summary;
+  size_t octree_bytes = 0;
 
   Eigen::VectorXd q;  // scratch
   long queries = 0;
@@ -318,6 +319,7 @@ struct ExactChecker::Impl {
       }
       tree->updateInnerOccupancy();
       if (!tree->getRoot()) throw std::invalid_argument("ExactChecker: the octree holds no point");
+      octree_bytes = tree->memoryUsage();
       addSceneObject(std::make_shared<fcl::OcTreed>(std::shared_ptr<const octomap::OcTree>(tree)), Pose::Identity(), false);
       scene_summary = std::to_string(scene.points.rows()) + " points as an octree (" +
                       std::to_string(tree->getNumLeafNodes()) + " leaves of " + std::to_string(options.octree_resolution) + " m)";
@@ -752,6 +754,7 @@ std::string ExactChecker::describe() const {
 }
 
 const ExactCheckerOptions& ExactChecker::options() const { return impl_->options; }
+size_t ExactChecker::octreeBytes() const { return impl_->octree_bytes; }
 int ExactChecker::robotElements() const { return static_cast<int>(impl_->elements.size()); }
 
 double ExactChecker::leverArm(int element, int joint) const {

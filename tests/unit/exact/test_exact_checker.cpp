@@ -421,6 +421,12 @@ TEST(ExactCheckerOctree, NoSweepThroughAFineLeafCloudIsFree) {
   for (CheckMode mode : {CheckMode::Discrete, CheckMode::Decision, CheckMode::Certified})
     EXPECT_FALSE(checker.check(LinearMotion{vec({-0.5}), vec({0.5})}, mode, 0.0).free) << toString(mode);
   EXPECT_TRUE(checker.check(LinearMotion{vec({-0.9}), vec({-0.5})}, CheckMode::Discrete, 0.0).free);
+  // What the service's cache charges: octomap's own count, larger for the finer tree.
+  o.octree_resolution = 0.01;
+  ExactChecker coarse(robot, s, o);
+  EXPECT_GT(coarse.octreeBytes(), 0u);
+  EXPECT_GT(checker.octreeBytes(), coarse.octreeBytes());
+  EXPECT_EQ(ExactChecker(robot, wallAt(0.9)).octreeBytes(), 0u);
 }
 
 TEST(ExactCheckerLimits, BoxesAndMeshesOutOfRangeAreRefusedNamingTheElement) {
