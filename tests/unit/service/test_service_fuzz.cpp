@@ -167,7 +167,7 @@ SceneSpec sceneFor(Gen& g, const std::optional<Eigen::Vector3d>& plant) {
     s.cloud_for_exact = true;
     static const double leaves[] = {0.01, 0.02, 0.05, 1e-3, 2e-5, 1e-5, 1e-6, 1e-7, 5e-324, 0.0, -0.01, 1.0, 2.0,
                                     1e300, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()};
-    s.cloud_resolution = g.wild() ? leaves[g.upTo(std::size(leaves) - 1)] : leaves[g.upTo(3)];
+    s.cloud_resolution = g.wild() ? leaves[g.upTo(std::size(leaves) - 1)] : leaves[g.upTo(5)];  // 2e-5, 1e-5: too fine
     if (plant) {
       // A clump inside the wrist cylinder (radius 42 mm): any leaf that holds it collides.
       for (int i = 0; i < 5; ++i)
@@ -259,4 +259,38 @@ TEST(ServiceFuzz, ExtremeScenesAndMotionsGetAClearErrorOrACorrectAnswer) {
   EXPECT_GT(planted_checked, static_cast<int>(rounds / 8));
   std::printf("fuzz seed %llu: %llu rounds, %d scenes accepted, %d FindFirstFree found a motion, %d with a planted obstacle\n",
               static_cast<unsigned long long>(seed), static_cast<unsigned long long>(rounds), accepted, found, planted_checked);
+}
+
+TEST(ServiceFuzz, NoLeafSizeHidesAnObstacleAtTheArm) {
+  // The octree case of issue 13 on its own: leaves log-uniform in 1e-6 .. 0.1 m, an obstacle
+  // clump at the wrist's start position plus a few far points; the motion is never free.
+  Gen g(envOr("SWEPT_FUZZ_SEED", 20261214) + 1);
+  int refused = 0, answered = 0;
+  for (int round = 0; round < 120; ++round) {
+    MotionSpec m;
+    m.type = MotionType::Linear;
+    m.segments.push_back({MotionType::Linear, g.q(), g.q()});
+    const auto wrist = wristAt(m.segments[0].q0);
+    ASSERT_TRUE(wrist.has_value());
+    SceneSpec s;
+    s.cloud_for_exact = true;
+    s.cloud_resolution = std::pow(10.0, g.uniform(-6, -1));
+    for (int i = 0; i < 5; ++i)
+      for (int c = 0; c < 3; ++c) s.points.push_back(static_cast<float>((*wrist)[c] + g.uniform(-0.01, 0.01)));
+    for (int i = g.upTo(3); i > 0; --i)
+      for (int c = 0; c < 3; ++c) s.points.push_back(static_cast<float>(g.uniform(-0.3, 0.3)));
+    const Answer up = core().handle("fuzz-leaf", SceneCall{"leaf", SceneOp::Replace, s});
+    if (!statusOf(up).ok()) {
+      EXPECT_EQ(statusOf(up).code, StatusCode::InvalidArgument) << statusOf(up).message;
+      ++refused;
+      continue;
+    }
+    const auto f = std::get<FindFreeAnswer>(core().handle("fuzz-leaf", FindFreeCall{"leaf", "", {m}, 0.0}));
+    ASSERT_TRUE(f.status.ok()) << f.status.message;
+    ++answered;
+    EXPECT_FALSE(f.found) << "round " << round << ": free through the obstacle at " << wrist->transpose() << " with leaf "
+                          << s.cloud_resolution;
+  }
+  EXPECT_GT(refused, 10);
+  EXPECT_GT(answered, 10);
 }
