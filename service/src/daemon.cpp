@@ -171,7 +171,8 @@ struct Daemon::Impl {
   dds_entity_t domain = 0;  // ours when we created it (to set MaxSampleSize)
   Entity participant;
   dds_entity_t request_reader = 0, reply_topic = 0, waitset = 0, stop_guard = 0;
-  std::thread receiver, worker, replier;
+  std::thread receiver, replier;
+  std::vector<std::thread> workers;  // core.workers() of them
   std::atomic<bool> stopping{false};
   std::atomic<uint64_t> served{0};
   std::once_flag stopped;
@@ -554,8 +555,15 @@ struct Daemon::Impl {
   }
 
   void work() {
-    while (auto item = queue.pop()) {
+    std::string client;
+    while (auto item = queue.take(client)) {
       Queued& q = *item;
+      // The client's next request waits until this one has replied (its requests run in order).
+      struct Done {
+        FairQueue<Queued>& queue;
+        const std::string& client;
+        ~Done() { queue.done(client); }
+      } done{queue, client};
       const auto start = Clock::now();
       const double queue_ms = msBetween(q.received, start);
       if (start > q.deadline) {
@@ -627,7 +635,7 @@ Daemon::Daemon(DaemonConfig config, std::shared_ptr<spdlog::logger> log) {
   check(dds_waitset_attach(m.waitset, m.stop_guard, 1), "dds_waitset_attach");
   check(dds_waitset_attach(m.waitset, m.request_reader, 2), "dds_waitset_attach");
   m.replier = std::thread([&m] { m.replyLater(); });
-  m.worker = std::thread([&m] { m.work(); });
+  for (int w = 0; w < m.core.workers(); ++w) m.workers.emplace_back([&m] { m.work(); });
   m.receiver = std::thread([&m] { m.receive(); });
   const InfoAnswer info = m.info();
   for (const auto& model : info.models) {
@@ -654,7 +662,7 @@ void Daemon::stop() {
     m.stopping = true;
     std::vector<Queued> left = m.queue.close();
     for (const Queued& q : left) m.refuse(q, StatusCode::ShuttingDown, "sweptd is shutting down; the request was not executed");
-    if (m.worker.joinable()) m.worker.join();  // the request in progress finishes and replies
+    for (auto& w : m.workers) w.join();  // the requests in progress finish and reply
     dds_set_guardcondition(m.stop_guard, true);
     if (m.receiver.joinable()) m.receiver.join();
     {

@@ -5,10 +5,10 @@
 // A client is the participant that wrote the request (from the sample's publication handle), not
 // the client_id it sends. A receiver thread takes requests off DDS into a FairQueue keyed by that
 // participant (answering Info at once, and refusing at once what cannot be queued: bad ids,
-// wildcard partitions, full queues; ignoring duplicate request ids); one worker thread serves the
-// queue through ServiceCore; a replier thread holds the replies whose reader is not matched yet
-// (up to 2 s), so that no client's reader can make the worker wait. Every request gets at most one
-// reply and exactly one log line.
+// wildcard partitions, full queues; ignoring duplicate request ids); `workers` threads (config)
+// serve the queue through ServiceCore, one request of a client at a time; a replier thread holds
+// the replies whose reader is not matched yet (up to 2 s), so that no client's reader can make a
+// worker wait. Every request gets at most one reply and exactly one log line.
 #include <cstdint>
 #include <memory>
 
