@@ -8,6 +8,8 @@ add_library(swept_core
   src/geometry/shape_sdf.cpp
   src/geometry/swept_sdf.cpp
   src/geometry/swept_surface.cpp
+  src/geometry/sphere_model.cpp
+  src/geometry/swept_bound.cpp
   src/robot/mesh_loader.cpp
   src/robot/urdf_loader.cpp
   src/robot/robot_model.cpp

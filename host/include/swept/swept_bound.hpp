@@ -1,0 +1,106 @@
+#pragma once
+// SweptBound: for one motion, a per-point certified lower bound LB(x) of the distance from x to the
+// volume the robot's collision geometry sweeps, cheap enough to run in front of the network and to
+// skip (cull) the points that cannot matter. Conventions: swept/conventions.hpp.
+//
+// The guarantee. For every point x with LB(x) > 0, x lies outside the swept volume and
+// LB(x) <= d(x), the exact (continuous-time) distance to it. LB(x) <= 0 says nothing: x may be
+// inside. (Culling compares LB with a cap > 0, so only the first case is used.) Float rounding is
+// absorbed by growing every radius by kRoundingSlack.
+//
+// How. The path is cut into sub-steps such that no sphere centre of the SphereModel moves more than
+// `max_step` within one (the lever-arm bound SweptSdf proves: over a stretch where joint j varies
+// by |dq_j| in total, a point moves at most sum_j |dq_j| R_j, R_j its distance from joint j's axis;
+// here R_j is measured at the sub-step's first pose and grown by the pose-free bound of the
+// sub-step, since the arm cannot change by more than the point moves relative to that axis). A
+// centre c(s) whose path between sub-step ends a and b is no longer than delta stays in the
+// spheroid |y - c_a| + |y - c_b| <= delta, hence within sqrt(delta^2 - |c_b - c_a|^2) / 2 of the
+// segment c_a c_b: the sphere's sweep over the sub-step lies in the capsule (c_a, c_b,
+// r + that allowance). LB(x) is the distance to the union of those capsules over all spheres and
+// sub-steps. Two coarser levels prune the search: per link and sub-step a capsule around the link's
+// spheres, per link and chunk of sub-steps a sphere around those capsules.
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "swept/evaluator.hpp"
+#include "swept/motion.hpp"
+#include "swept/sphere_model.hpp"
+
+namespace swept {
+
+struct SweptBoundOptions {
+  /// Largest motion (m) of any sphere centre within one sub-step, by the pose-free lever-arm bound.
+  /// Smaller: more sub-steps, tighter bound. > 0.
+  double max_step = 0.03;
+  /// Sub-steps per node of the coarsest pruning level. >= 1.
+  int chunk = 8;
+};
+
+/// One motion made ready for bound queries: plain float arrays in the layout the Vulkan shader
+/// reads too. A capsule is 8 floats: a.xyz, radius, b.xyz, 0.
+struct SweptBoundMotion {
+  int links = 0, substeps = 0, chunks = 0, chunk = 8;
+  std::vector<float> nodes;            ///< links x chunks spheres: x, y, z, radius
+  std::vector<float> link_capsules;    ///< links x substeps capsules
+  std::vector<float> sphere_capsules;  ///< per link l, substeps x spheres(l) capsules, from sphere_offset[l]
+  std::vector<int> sphere_offset;      ///< per link: first capsule of its block in sphere_capsules
+  std::vector<int> sphere_count;       ///< per link: its spheres
+  /// No bound (a motion that could not be made into a path): LB is -infinity, nothing is culled.
+  bool empty() const { return links == 0; }
+  /// Floats of all arrays together (what a device upload costs).
+  size_t floats() const { return nodes.size() + link_capsules.size() + sphere_capsules.size(); }
+};
+
+class SweptBound {
+ public:
+  /// Radius growth (m) covering float rounding of the capsule arrays and of the query.
+  static constexpr float kRoundingSlack = 1e-5f;
+
+  /// `spheres` must come from `model` (same URDF hash). Throws std::invalid_argument otherwise and
+  /// for options out of range. `model` must outlive this object.
+  SweptBound(const RobotModel& model, SphereModel spheres, const SweptBoundOptions& options = {});
+
+  const SphereModel& spheres() const { return spheres_; }
+  const SweptBoundOptions& options() const { return options_; }
+
+  /// Throws std::invalid_argument when the path's dof differs from the robot's.
+  SweptBoundMotion prepare(const Path& path) const;
+
+  /// One bound per network row of `motions` (one per segment of a composite, as networkRows in
+  /// gcc_nn.hpp lays them out); a row whose path is infeasible gets an empty bound. Throws
+  /// std::invalid_argument for a motion of the wrong dof.
+  std::vector<SweptBoundMotion> prepareRows(const std::vector<Motion>& motions, const PathOptions& options = {}) const;
+
+  /// min(LB(x), cap): the exact bound where it is below cap, else cap (the search prunes at cap).
+  static float lowerBound(const SweptBoundMotion& motion, const float* p_WQ, float cap);
+  /// True when LB(x) >= cap: the point can be culled at that cap. Stops at the first evidence.
+  static bool beyond(const SweptBoundMotion& motion, const float* p_WQ, float cap);
+  /// Appends to `out` the indices of the points of `cloud` that are not beyond `cap`.
+  static void survivors(const SweptBoundMotion& motion, const PointCloud& cloud, float cap, std::vector<int32_t>& out);
+  /// The culling fields of `options` checked against a batch of `motions` rows (see
+  /// EvaluateOptions); `who` names the caller in the message. Returns whether culling is on.
+  static bool checkCulling(const EvaluateOptions& options, int64_t motions, const std::string& who);
+
+ private:
+  const RobotModel* model_;
+  SphereModel spheres_;
+  SweptBoundOptions options_;
+  struct LinkInfo {
+    int link = -1;
+    Eigen::Vector3d centre_L = Eigen::Vector3d::Zero();  // of the ball B holding the sphere centres
+    double rho = 0;                                       // B's radius
+    double outer = 0;                                     // max |c_i - centre| + r_i
+    std::vector<std::pair<int, double>> levers;           // (q index, pose-free lever arm, 1 for prismatic)
+    struct Axis {
+      int q_index, frame;
+      Eigen::Vector3d axis;
+      bool prismatic;
+    };
+    std::vector<Axis> axes;
+  };
+  std::vector<LinkInfo> links_;
+};
+
+}  // namespace swept
