@@ -70,3 +70,7 @@ add_dependencies(test_mesh swept-mesh)
 swept_test(test_accuracy SOURCES unit/bench/test_accuracy.cpp LIBS swept_accuracy swept_gen nlohmann_json::nlohmann_json)
 target_compile_definitions(test_accuracy PRIVATE SWEPT_BENCH_BIN="$<TARGET_FILE:swept-bench>")
 add_dependencies(test_accuracy swept-bench)
+# Issue 11: the sphere cover, the swept bound (against SweptSdf) and culling in the evaluators.
+swept_test(test_bound
+  SOURCES unit/geometry/test_sphere_model.cpp unit/geometry/test_swept_bound.cpp unit/net/test_culling.cpp
+  LIBS swept_core)

@@ -4,6 +4,7 @@
 // that attains it, optionally every distance. Conventions: swept/conventions.hpp (metres, radians,
 // negative inside).
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -16,6 +17,8 @@ using PointCloud = Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>;
 /// Motions, one per row: (q0[dof], q1[dof]), radians (or metres for prismatic joints).
 using MotionBatch = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
+struct SweptBoundMotion;  // swept/swept_bound.hpp
+
 struct MotionClearance {
   float distance = 0;  ///< predicted minimum signed distance over the cloud (m)
   int32_t point = -1;  ///< index of the point attaining it
@@ -24,11 +27,23 @@ struct MotionClearance {
 struct EvaluateOptions {
   /// When set, also fill `all` with every distance, motion-major (all[k * N + i], metres).
   bool all_distances = false;
+  /// Culling (issue 11, swept/swept_bound.hpp). With `bounds` set (one prepared bound per motion
+  /// row, in the batch's order, computed on the host once per motion), a (point, motion) pair
+  /// whose certified lower bound LB(x) is >= `cap` is not given to the network: its true distance
+  /// is >= cap. A motion's clearance is then min(cap, the network's minimum over its other points)
+  /// and its point -1 when that is the cap (every point culled: no network work at all for it); culled entries
+  /// of `all` hold cap. A bound without links (SweptBoundMotion::empty()) culls nothing. Throws
+  /// std::invalid_argument for a bound count that is not the motion count or a cap that is not a
+  /// finite value > 0.
+  const std::vector<SweptBoundMotion>* bounds = nullptr;
+  float cap = std::numeric_limits<float>::infinity();
 };
 
 struct EvaluateResult {
   std::vector<MotionClearance> motions;  ///< one per motion
   std::vector<float> all;                ///< K x N when asked for, else empty
+  int64_t network_pairs = 0;             ///< (point, motion) pairs the network evaluated
+  double cull_seconds = 0;               ///< time spent on the bound and the compaction
 };
 
 class ClearanceEvaluator {

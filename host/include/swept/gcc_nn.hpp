@@ -17,6 +17,7 @@
 #include "swept/evaluator.hpp"
 #include "swept/exact_checker.hpp"
 #include "swept/motion.hpp"
+#include "swept/swept_bound.hpp"
 
 namespace swept {
 
@@ -30,6 +31,16 @@ struct GccOptions {
   double margin = 0.005;  ///< e (m): free means exact clearance > e
   CheckMode mode = CheckMode::Discrete;
   NetworkCallMode network = NetworkCallMode::Batch;
+  /// Culling (issue 11): with a bound, the network skips every (point, motion) pair whose
+  /// certified lower bound is >= cap = margin + cull_allowance (such a point is truly farther than
+  /// the cap, so it cannot make a motion collide at the margin), and a motion's prediction is
+  /// min(cap, the network over the rest). Null: the paper's behaviour, every point evaluated. The
+  /// bound must be of the robot the checker and the network know and outlive the GccNn.
+  const SweptBound* bound = nullptr;
+  /// cap - margin (m), > 0. The default is the shipped LINEAR model's measured p99 error
+  /// (assets/models/kr6r900_linear.md): a culled point is then one the network would have put
+  /// beyond the margin anyway unless it erred by more than its p99.
+  double cull_allowance = 0.084;
 };
 
 struct GccOutcome {
@@ -41,9 +52,12 @@ struct GccOutcome {
   int network_calls = 0;         ///< evaluator calls
   bool second_loop = false;      ///< GccNn reached its second loop
   double exact_seconds = 0;
-  double network_seconds = 0;
+  double network_seconds = 0;    ///< evaluator calls, culling on the device or CPU included
+  double bound_seconds = 0;      ///< preparing the motions' bounds on the host (culling only)
+  int64_t network_pairs = 0;     ///< (point, row) pairs the network evaluated
+  int64_t offered_pairs = 0;     ///< (point, row) pairs it was offered (before culling)
   std::vector<int> checked;      ///< motions exact-checked, in order
-  double totalSeconds() const { return exact_seconds + network_seconds; }
+  double totalSeconds() const { return exact_seconds + network_seconds + bound_seconds; }
 };
 
 /// Algorithm 1 on given predictions, the exact side behind `exact_free(i)` (true: motion i was

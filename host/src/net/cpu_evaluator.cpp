@@ -13,6 +13,10 @@
 // accumulates in fp32; H itself, the skip sums and everything else stay fp32.
 // Tiles are sized so H and A stay in L2 while the GEMM streams the weights.
 //
+// Culling (EvaluateOptions::bounds): the surviving (point, motion) pairs are compacted, still
+// motion-major, into a list of row numbers k * N + i, and the tiles run over that list, so every
+// tile is full of pairs the network must see and a motion whose points are all culled costs nothing.
+//
 // The per-motion minimum is merged across tiles with an atomic 64-bit minimum of
 // (order-preserving bits of the distance, point index): the smallest distance wins and ties go to
 // the smallest point index, whatever order the tasks ran in, so results are deterministic.
@@ -20,6 +24,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cpuid.h>
 #include <cstdlib>
@@ -36,6 +41,7 @@
 
 #include "dnnl_block_gemm.hpp"
 #include "swept/error.hpp"
+#include "swept/swept_bound.hpp"
 
 namespace swept {
 namespace {
@@ -152,8 +158,10 @@ struct CpuEvaluator::Impl {
   }
 
   // Runs one tile: rows [row_begin, row_end) of the flattened (motion, point) grid.
+  // `rows` (may be null: the identity) maps tile positions to rows k * N + i.
   void runTile(Scratch& s, int64_t row_begin, int64_t row_end, int64_t num_points, const RowMatrix& x_norm,
-               const RowMatrix& motion_terms, float* all, std::vector<std::atomic<uint64_t>>& best) {
+               const RowMatrix& motion_terms, float* all, std::vector<std::atomic<uint64_t>>& best,
+               const int64_t* rows_index) {
     const int w = net.width;
     const int rows = static_cast<int>(row_end - row_begin);
     if (s.h.rows() != tile_rows || s.h.cols() != w) {  // first use on this thread only
@@ -170,7 +178,7 @@ struct CpuEvaluator::Impl {
     uint16_t* h_bf16 = gemm && gemm->bf16() ? s.h_bf16.data() : nullptr;
     // Input layer: h = W_in,x x + (W_in,q q + b_in).
     for (int r = 0; r < rows; ++r) {
-      const int64_t row = row_begin + r;
+      const int64_t row = rows_index ? rows_index[row_begin + r] : row_begin + r;
       const int64_t k = row / num_points, i = row % num_points;
       const float x0 = x_norm(i, 0), x1 = x_norm(i, 1), x2 = x_norm(i, 2);
       const float* c = &motion_terms(k, 0);
@@ -193,7 +201,7 @@ struct CpuEvaluator::Impl {
       const float *w0 = &point_weights(3 * (b + 1), 0), *w1 = &point_weights(3 * (b + 1) + 1, 0),
                   *w2 = &point_weights(3 * (b + 1) + 2, 0);
       for (int r = 0; r < rows; ++r) {
-        const int64_t row = row_begin + r;
+        const int64_t row = rows_index ? rows_index[row_begin + r] : row_begin + r;
         const int64_t k = row / num_points, i = row % num_points;
         const float x0 = x_norm(i, 0), x1 = x_norm(i, 1), x2 = x_norm(i, 2);
         const float* c = &motion_terms(k, (b + 1) * w);
@@ -215,7 +223,7 @@ struct CpuEvaluator::Impl {
     int64_t segment_motion = -1;
     uint64_t segment_best = std::numeric_limits<uint64_t>::max();
     for (int r = 0; r < rows; ++r) {
-      const int64_t row = row_begin + r;
+      const int64_t row = rows_index ? rows_index[row_begin + r] : row_begin + r;
       const int64_t k = row / num_points, i = row % num_points;
       const float d = (s.out[r] + output_bias) * out_scale;
       if (all) all[row] = d;
@@ -280,11 +288,38 @@ EvaluateResult CpuEvaluator::evaluate(const PointCloud& points, const MotionBatc
   motion_terms.rowwise() += m.motion_bias;
 
   EvaluateResult result;
-  if (options.all_distances) result.all.resize(static_cast<size_t>(num_points * num_motions));
+  const bool culling = SweptBound::checkCulling(options, num_motions, "CpuEvaluator::evaluate");
+  if (options.all_distances) result.all.assign(static_cast<size_t>(num_points * num_motions), culling ? options.cap : 0.0f);
+  std::vector<int64_t> surviving;
+  if (culling) {
+    const auto t0 = std::chrono::steady_clock::now();
+    // Tasks of (motion, block of points), so that a single-motion call uses every core too.
+    constexpr int64_t kBlock = 512;
+    const int64_t blocks = (num_points + kBlock - 1) / kBlock;
+    std::vector<std::vector<int32_t>> kept(static_cast<size_t>(num_motions * blocks));
+    m.arena.execute([&] {
+      tbb::parallel_for(tbb::blocked_range<int64_t>(0, num_motions * blocks, 1), [&](const tbb::blocked_range<int64_t>& range) {
+        for (int64_t task = range.begin(); task < range.end(); ++task) {
+          const int64_t k = task / blocks, i0 = (task % blocks) * kBlock, i1 = std::min(num_points, i0 + kBlock);
+          const SweptBoundMotion& bound = (*options.bounds)[k];
+          for (int64_t i = i0; i < i1; ++i)
+            if (!SweptBound::beyond(bound, &points(i, 0), options.cap)) kept[task].push_back(static_cast<int32_t>(i));
+        }
+      });
+    });
+    size_t total = 0;
+    for (const auto& v : kept) total += v.size();
+    surviving.reserve(total);
+    for (int64_t task = 0; task < num_motions * blocks; ++task)
+      for (int32_t i : kept[task]) surviving.push_back((task / blocks) * num_points + i);
+    result.cull_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
   std::vector<std::atomic<uint64_t>> best(static_cast<size_t>(num_motions));
   for (auto& b : best) b.store(std::numeric_limits<uint64_t>::max(), std::memory_order_relaxed);
 
-  const int64_t total_rows = num_points * num_motions;
+  const int64_t total_rows = culling ? static_cast<int64_t>(surviving.size()) : num_points * num_motions;
+  const int64_t* rows_index = culling ? surviving.data() : nullptr;
+  result.network_pairs = total_rows;
   const int64_t tiles = (total_rows + m.tile_rows - 1) / m.tile_rows;
   float* all = options.all_distances ? result.all.data() : nullptr;
   m.arena.execute([&] {
@@ -292,7 +327,8 @@ EvaluateResult CpuEvaluator::evaluate(const PointCloud& points, const MotionBatc
       Impl::Scratch& s = m.scratch.local();
       for (int64_t t = range.begin(); t < range.end(); ++t) {
         const int64_t begin = t * m.tile_rows;
-        m.runTile(s, begin, std::min(begin + m.tile_rows, total_rows), num_points, x_norm, motion_terms, all, best);
+        m.runTile(s, begin, std::min(begin + m.tile_rows, total_rows), num_points, x_norm, motion_terms, all, best,
+                  rows_index);
       }
     });
   });
@@ -303,6 +339,7 @@ EvaluateResult CpuEvaluator::evaluate(const PointCloud& points, const MotionBatc
     const uint32_t bits = static_cast<uint32_t>(key >> 32);
     result.motions[k].distance = fromOrderedBits(bits);
     result.motions[k].point = bits == 0xffffffffu ? -1 : static_cast<int32_t>(key & 0xffffffffu);
+    if (culling && !(result.motions[k].distance < options.cap)) result.motions[k] = {options.cap, -1};
   }
   return result;
 }

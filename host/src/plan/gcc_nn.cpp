@@ -164,6 +164,8 @@ void checkMargin(double margin) {
 GccNn::GccNn(ExactChecker& exact, ClearanceEvaluator& network, const GccOptions& options)
     : exact_(exact), network_(network), options_(options) {
   checkMargin(options.margin);
+  if (options.bound && (!(options.cull_allowance > 0) || !std::isfinite(options.cull_allowance)))
+    throw std::invalid_argument("GccNn: expected a finite cull allowance > 0 m, got " + std::to_string(options.cull_allowance));
 }
 
 GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& cloud) {
@@ -178,11 +180,25 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
   for (int m = 1; m <= n; ++m) first_row[m] = std::max(first_row[m], first_row[m - 1]);
 
   GccOutcome timing;  // collects the seconds and the network counters
+  std::vector<SweptBoundMotion> bounds;
   const auto evaluateRows = [&](Eigen::Index begin, Eigen::Index count) {
+    EvaluateOptions eo;
+    if (options_.bound) {
+      // The rows [begin, begin + count) belong to whole motions (networkRows keeps a motion's rows
+      // together): prepare exactly those motions' bounds, once.
+      const auto tb = Clock::now();
+      const std::vector<Motion> part(motions.begin() + row_motion[begin], motions.begin() + row_motion[begin + count - 1] + 1);
+      bounds = options_.bound->prepareRows(part);
+      timing.bound_seconds += since(tb);
+      eo.bounds = &bounds;
+      eo.cap = static_cast<float>(options_.margin + options_.cull_allowance);
+    }
     const auto t = Clock::now();
     const MotionBatch part = rows.middleRows(begin, count);
-    const EvaluateResult result = network_.evaluate(cloud, part);
+    const EvaluateResult result = network_.evaluate(cloud, part, eo);
     timing.network_seconds += since(t);
+    timing.network_pairs += result.network_pairs;
+    timing.offered_pairs += static_cast<int64_t>(count) * cloud.rows();
     ++timing.network_calls;
     timing.network_checks += static_cast<int>(count);
     if (static_cast<Eigen::Index>(result.motions.size()) != count)
@@ -203,6 +219,9 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
   out.clearance = out.motion ? timing.clearance : std::nullopt;
   out.exact_seconds = timing.exact_seconds;
   out.network_seconds = timing.network_seconds;
+  out.bound_seconds = timing.bound_seconds;
+  out.network_pairs = timing.network_pairs;
+  out.offered_pairs = timing.offered_pairs;
   out.network_calls = timing.network_calls;
   out.network_checks = timing.network_checks;
   return out;
