@@ -17,4 +17,7 @@ swept_embed_shaders(swept_vk_shaders FUNCTION engineShader VARIANTS
   "output_f16s|${d}/output.comp|STORE_F16"
   "output_f16s_sg|${d}/output.comp|STORE_F16|SUBGROUP_ARITHMETIC"
   "reduce_min|${d}/reduce_min.comp"
-  "reduce_min_sg|${d}/reduce_min.comp|SUBGROUP_ARITHMETIC")
+  "reduce_min_sg|${d}/reduce_min.comp|SUBGROUP_ARITHMETIC"
+  "cull_flags|${d}/cull_flags.comp"
+  "cull_scan|${d}/cull_scan.comp"
+  "cull_scatter|${d}/cull_scatter.comp")

@@ -20,6 +20,12 @@
 #define BINDING_RESULT 8
 #define BINDING_POINTS 9
 #define BINDING_MOTIONS 10
+// Culling (issue 11; cull_*.comp): compacted pairs, the motions' bound arrays, their index, and
+// the scan's flags and group counts.
+#define BINDING_PAIRS 11
+#define BINDING_CULL_DATA 12
+#define BINDING_CULL_INDEX 13
+#define BINDING_SCAN 14
 
 layout(push_constant) uniform EnginePush {
   uint rows;           // rows of this chunk: chunk_motions * chunk_points
@@ -36,8 +42,19 @@ layout(push_constant) uniform EnginePush {
   uint aux_a;          // aux offsets; what each means is written in the shader using it
   uint aux_b;
   uint aux_c;
+  uint compact;        // 1: rows are the compacted pairs pairs[pair_offset + row] = motion * N + point
+  uint pair_offset;
+  float cap;           // culling: a pair whose bound is >= cap is culled
+  uint scan_groups;    // culling: workgroups of the flag pass (1024 pairs each)
 } pc;
 
+// Written by cull_scatter.comp, read by every shader that maps a row to its pair.
+layout(std430, binding = BINDING_PAIRS) buffer Pairs { uint pairs[]; };
+
 // One (motion, point) pair of a chunk row.
-uint rowMotion(uint row) { return pc.motion_offset + row / pc.chunk_points; }
-uint rowPoint(uint row) { return pc.point_offset + row % pc.chunk_points; }
+uint rowMotion(uint row) {
+  return pc.compact != 0u ? pairs[pc.pair_offset + row] / pc.total_points : pc.motion_offset + row / pc.chunk_points;
+}
+uint rowPoint(uint row) {
+  return pc.compact != 0u ? pairs[pc.pair_offset + row] % pc.total_points : pc.point_offset + row % pc.chunk_points;
+}

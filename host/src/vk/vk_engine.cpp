@@ -1,6 +1,7 @@
 #include "swept/vk_engine.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -10,6 +11,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "swept/swept_bound.hpp"
 #include "vk_context.hpp"
 
 namespace swept {
@@ -34,11 +36,52 @@ struct EnginePush {
   uint32_t rows = 0, chunk_points = 0, point_offset = 0, motion_offset = 0;
   uint32_t total_points = 0, total_motions = 0, width = 0, layers = 0, dof = 0, layer = 0;
   uint32_t weight_offset = 0, aux_a = 0, aux_b = 0, aux_c = 0;
+  uint32_t compact = 0, pair_offset = 0;
+  float cap = 0;
+  uint32_t scan_groups = 0;
 };
-constexpr uint32_t kBindings = 11;  // engine_layout.glsl: BINDING_H_IN .. BINDING_MOTIONS
+constexpr uint32_t kBindings = 15;  // engine_layout.glsl: BINDING_H_IN .. BINDING_SCAN
 enum Binding : uint32_t {
-  kHIn = 0, kHOut, kWeights, kAux, kPointNormalized, kPointPart, kMotionPart, kDist, kResult, kPoints, kMotions
+  kHIn = 0, kHOut, kWeights, kAux, kPointNormalized, kPointPart, kMotionPart, kDist, kResult, kPoints, kMotions,
+  kPairs, kCullData, kCullIndex, kScan
 };
+constexpr uint32_t kCullPairsPerGroup = 1024;  // cull_flags.comp / cull_scatter.comp
+
+// The motions' bounds as the device reads them (shaders/include/cull_bound.glsl): all float
+// arrays in one buffer, per motion a header of 8 uints and per link (sphere offset, count).
+struct CullPack {
+  std::vector<float> data;
+  std::vector<uint32_t> index;
+};
+
+CullPack packBounds(const std::vector<SweptBoundMotion>& bounds) {
+  CullPack pack;
+  const size_t K = bounds.size();
+  pack.index.assign(8 * K, 0);
+  for (size_t k = 0; k < K; ++k) {
+    const SweptBoundMotion& b = bounds[k];
+    uint32_t* h = &pack.index[8 * k];
+    if (b.empty()) continue;
+    h[0] = static_cast<uint32_t>(b.links);
+    h[1] = static_cast<uint32_t>(b.substeps);
+    h[2] = static_cast<uint32_t>(b.chunks);
+    h[3] = static_cast<uint32_t>(b.chunk);
+    h[4] = static_cast<uint32_t>(pack.data.size());
+    pack.data.insert(pack.data.end(), b.nodes.begin(), b.nodes.end());
+    h[5] = static_cast<uint32_t>(pack.data.size());
+    pack.data.insert(pack.data.end(), b.link_capsules.begin(), b.link_capsules.end());
+    h[6] = static_cast<uint32_t>(pack.data.size());
+    pack.data.insert(pack.data.end(), b.sphere_capsules.begin(), b.sphere_capsules.end());
+    h[7] = static_cast<uint32_t>(pack.index.size());
+    for (int l = 0; l < b.links; ++l) {
+      pack.index.push_back(static_cast<uint32_t>(b.sphere_offset[l]));
+      pack.index.push_back(static_cast<uint32_t>(b.sphere_count[l]));
+    }
+    h = &pack.index[8 * k];  // the push_backs may have moved the storage
+    (void)h;
+  }
+  return pack;
+}
 
 // Where the small fp32 tensors live in the aux buffer (engine_layout.glsl), in floats.
 struct AuxLayout {
@@ -135,10 +178,12 @@ struct VkEngine::Impl {
 
   std::unique_ptr<vk::Context> ctx;
   ComputePipeline prepare_points, prepare_motions, init_rows, block, output, reduce;
+  ComputePipeline cull_flags, cull_scan, cull_scatter;
   AuxLayout aux_layout;
   Buffer weights, aux;
   // Per-request buffers, grown on demand and kept: no allocation for a request that fits.
   Buffer upload, readback, points, motions, point_normalized, point_part, motion_part, dist, result;
+  Buffer pairs, cull_data, cull_index, scan;
   Buffer h[2];
   vk::DescriptorSets sets;
   bool sets_dirty = true;
@@ -158,11 +203,13 @@ struct VkEngine::Impl {
   // Device, pipelines and resident weights; again after a device loss.
   void build() {
     for (Buffer* b : {&upload, &readback, &points, &motions, &point_normalized, &point_part, &motion_part, &dist,
-                      &result, &weights, &aux, &h[0], &h[1]}) {
+                      &result, &weights, &aux, &h[0], &h[1], &pairs, &cull_data, &cull_index, &scan}) {
       *b = Buffer();
     }
     sets = vk::DescriptorSets();
-    for (ComputePipeline* p : {&prepare_points, &prepare_motions, &init_rows, &block, &output, &reduce}) *p = ComputePipeline();
+    for (ComputePipeline* p : {&prepare_points, &prepare_motions, &init_rows, &block, &output, &reduce, &cull_flags,
+                               &cull_scan, &cull_scatter})
+      *p = ComputePipeline();
     ctx.reset();
     coop = false;
     const char* coop_env = std::getenv("SWEPT_VK_COOPMAT");
@@ -212,6 +259,9 @@ struct VkEngine::Impl {
     block = ComputePipeline(*ctx, vk::engineShader(block_name), kBindings, push, block_spec, block_name.c_str());
     output = ComputePipeline(*ctx, vk::engineShader("output_" + s + sg), kBindings, push, {kOutputRowsPerGroup}, "output");
     reduce = ComputePipeline(*ctx, vk::engineShader("reduce_min" + sg), kBindings, push, {}, "reduce_min");
+    cull_flags = ComputePipeline(*ctx, vk::engineShader("cull_flags"), kBindings, push, {}, "cull_flags");
+    cull_scan = ComputePipeline(*ctx, vk::engineShader("cull_scan"), kBindings, push, {}, "cull_scan");
+    cull_scatter = ComputePipeline(*ctx, vk::engineShader("cull_scatter"), kBindings, push, {}, "cull_scatter");
     sets = vk::DescriptorSets(*ctx, block.setLayout(), 2, kBindings);
     sets_dirty = true;
 
@@ -248,7 +298,9 @@ struct VkEngine::Impl {
     sets_dirty = true;
   }
 
-  void ensureRequestBuffers(size_t n_points, size_t n_motions, size_t chunk_rows, bool all) {
+  // cull_floats / cull_uints: the packed bounds (0 without culling).
+  void ensureRequestBuffers(size_t n_points, size_t n_motions, size_t chunk_rows, bool all, size_t cull_floats = 0,
+                            size_t cull_uints = 0) {
     const size_t n = static_cast<size_t>(net.width), q = 2 * static_cast<size_t>(net.dof);
     const size_t layers = static_cast<size_t>(net.blocks) + 1;
     const size_t rows = (chunk_rows + kRowAlignment - 1) / kRowAlignment * kRowAlignment;
@@ -260,9 +312,19 @@ struct VkEngine::Impl {
     ensure(motion_part, n_motions * layers * n * 4, kStorage, MemoryUse::DeviceLocal, "motion parts");
     ensure(dist, n_points * n_motions * 4, kStorage, MemoryUse::DeviceLocal, "distances");
     ensure(result, n_motions * 8, kStorage, MemoryUse::DeviceLocal, "per-motion minima");
-    ensure(upload, (n_points * 3 + n_motions * q) * 4, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryUse::Upload, "input upload");
-    ensure(readback, n_motions * 8 + (all ? n_points * n_motions * 4 : 0), VK_BUFFER_USAGE_TRANSFER_DST_BIT,
+    ensure(upload, (n_points * 3 + n_motions * q + cull_floats + cull_uints) * 4, VK_BUFFER_USAGE_TRANSFER_SRC_BIT,
+           MemoryUse::Upload, "input upload");
+    ensure(readback, n_motions * 8 + (all ? n_points * n_motions * 4 : 0) + 4, VK_BUFFER_USAGE_TRANSFER_DST_BIT,
            MemoryUse::Readback, "readback");
+    if (cull_floats + cull_uints > 0) {
+      const size_t pairs_total = n_points * n_motions;
+      ensure(pairs, pairs_total * 4, kStorage, MemoryUse::DeviceLocal, "compacted pairs");
+      ensure(scan, (pairs_total + pairs_total / kCullPairsPerGroup + 2) * 4, kStorage, MemoryUse::DeviceLocal, "cull flags");
+      ensure(cull_data, cull_floats * 4, kStorage, MemoryUse::DeviceLocal, "motion bounds");
+      ensure(cull_index, cull_uints * 4, kStorage, MemoryUse::DeviceLocal, "motion bound index");
+    } else {
+      for (Buffer* b : {&pairs, &scan, &cull_data, &cull_index}) ensure(*b, 16, kStorage, MemoryUse::DeviceLocal, "culling (unused)");
+    }
     if (!sets_dirty) return;
     // set 0: h_in = h[1], h_out = h[0];  set 1: h_in = h[0], h_out = h[1]  (ping-pong)
     for (uint32_t s = 0; s < 2; ++s) {
@@ -277,6 +339,10 @@ struct VkEngine::Impl {
       sets.bind(s, kResult, result);
       sets.bind(s, kPoints, points);
       sets.bind(s, kMotions, motions);
+      sets.bind(s, kPairs, pairs);
+      sets.bind(s, kCullData, cull_data);
+      sets.bind(s, kCullIndex, cull_index);
+      sets.bind(s, kScan, scan);
     }
     sets_dirty = false;
   }
@@ -308,6 +374,7 @@ struct VkEngine::Impl {
 
   struct Plan {
     size_t chunk_points = 0, chunk_motions = 0;
+    size_t max_rows = 0;  // rows of one chunk (compacted pairs when culling)
   };
 
   Plan plan(size_t n_points, size_t n_motions) const {
@@ -349,6 +416,7 @@ struct VkEngine::Impl {
              std::to_string(budget) + " bytes");
     }
     Plan p;
+    p.max_rows = max_rows;
     p.chunk_points = std::min(n_points, max_rows);
     p.chunk_motions = std::max<size_t>(1, std::min(n_motions, max_rows / p.chunk_points));
     return p;
@@ -386,20 +454,52 @@ struct VkEngine::Impl {
   EvaluateResult run(const PointCloud& cloud, const MotionBatch& batch, const EvaluateOptions& opt, const Plan& p) {
     const uint32_t n_points = static_cast<uint32_t>(cloud.rows()), n_motions = static_cast<uint32_t>(batch.rows());
     const uint32_t n = static_cast<uint32_t>(net.width), q = static_cast<uint32_t>(2 * net.dof);
-    ensureRequestBuffers(n_points, n_motions, p.chunk_points * p.chunk_motions, opt.all_distances);
+    const bool culling = SweptBound::checkCulling(opt, n_motions, "VkEngine::evaluate");
+    const auto t_start = std::chrono::steady_clock::now();
+    CullPack pack;
+    if (culling) {
+      pack = packBounds(*opt.bounds);
+      if (pack.data.empty()) pack.data.push_back(0.0f);
+    }
+    const uint64_t total_pairs = uint64_t{n_points} * n_motions;
+    const uint64_t scan_groups = (total_pairs + kCullPairsPerGroup - 1) / kCullPairsPerGroup;
+    if (culling && scan_groups > ctx->properties().limits.maxComputeWorkGroupCount[0])
+      throw BatchTooLarge("VkEngine::evaluate: culling handles at most " +
+                          std::to_string(uint64_t{ctx->properties().limits.maxComputeWorkGroupCount[0]} * kCullPairsPerGroup) +
+                          " (point, motion) pairs per call, got " + std::to_string(total_pairs));
+    ensureRequestBuffers(n_points, n_motions, p.chunk_points * p.chunk_motions, opt.all_distances, pack.data.size(),
+                         pack.index.size());
 
     const size_t point_bytes = size_t{n_points} * 3 * 4, motion_bytes = size_t{n_motions} * q * 4;
-    std::memcpy(upload.mapped(), cloud.data(), point_bytes);
-    std::memcpy(static_cast<uint8_t*>(upload.mapped()) + point_bytes, batch.data(), motion_bytes);
+    const size_t cull_data_bytes = pack.data.size() * 4, cull_index_bytes = pack.index.size() * 4;
+    uint8_t* up = static_cast<uint8_t*>(upload.mapped());
+    std::memcpy(up, cloud.data(), point_bytes);
+    std::memcpy(up + point_bytes, batch.data(), motion_bytes);
+    if (culling) {
+      std::memcpy(up + point_bytes + motion_bytes, pack.data.data(), cull_data_bytes);
+      std::memcpy(up + point_bytes + motion_bytes + cull_data_bytes, pack.index.data(), cull_index_bytes);
+    }
 
     VkCommandBuffer cmd = ctx->begin();
     VkBufferCopy copy_points{0, 0, point_bytes}, copy_motions{point_bytes, 0, motion_bytes};
     vkCmdCopyBuffer(cmd, upload.handle(), points.handle(), 1, &copy_points);
     vkCmdCopyBuffer(cmd, upload.handle(), motions.handle(), 1, &copy_motions);
+    if (culling) {
+      VkBufferCopy copy_data{point_bytes + motion_bytes, 0, cull_data_bytes};
+      VkBufferCopy copy_index{point_bytes + motion_bytes + cull_data_bytes, 0, cull_index_bytes};
+      vkCmdCopyBuffer(cmd, upload.handle(), cull_data.handle(), 1, &copy_data);
+      vkCmdCopyBuffer(cmd, upload.handle(), cull_index.handle(), 1, &copy_index);
+    }
     if (options.poison_outputs) {
       for (Buffer* b : {&dist, &result, &h[0], &h[1], &point_part, &motion_part, &point_normalized}) {
         vkCmdFillBuffer(cmd, b->handle(), 0, VK_WHOLE_SIZE, 0xffffffffu);  // NaN in fp32 and fp16
       }
+    }
+    if (culling) {
+      // Culled pairs keep the cap as their distance; the network overwrites the kept ones.
+      uint32_t cap_bits;
+      std::memcpy(&cap_bits, &opt.cap, 4);
+      vkCmdFillBuffer(cmd, dist.handle(), 0, total_pairs * 4, cap_bits);
     }
     vk::Context::barrier(cmd);
 
@@ -416,7 +516,53 @@ struct VkEngine::Impl {
     dispatch(cmd, prepare_motions, 0, push, groups(uint64_t{n_motions} * push.layers * n, 256));
     vk::Context::barrier(cmd);
 
-    for (uint32_t k0 = 0; k0 < n_motions; k0 += p.chunk_motions) {
+    uint32_t kept = 0;
+    double cull_seconds = 0;
+    if (culling) {
+      // Flags, offsets, compaction; then the host reads the count to plan the network's chunks.
+      push.cap = opt.cap;
+      push.scan_groups = static_cast<uint32_t>(scan_groups);
+      dispatch(cmd, cull_flags, 0, push, static_cast<uint32_t>(scan_groups));
+      vk::Context::barrier(cmd);
+      dispatch(cmd, cull_scan, 0, push, 1);
+      vk::Context::barrier(cmd);
+      dispatch(cmd, cull_scatter, 0, push, static_cast<uint32_t>(scan_groups));
+      vk::Context::barrier(cmd);
+      VkBufferCopy copy_count{(total_pairs + scan_groups) * 4, 0, 4};
+      vkCmdCopyBuffer(cmd, scan.handle(), readback.handle(), 1, &copy_count);
+      ctx->submitAndWait();
+      std::memcpy(&kept, readback.mapped(), 4);
+      if (kept > total_pairs)
+        throw VulkanError("VkEngine: the culling pass reported " + std::to_string(kept) + " kept pairs of " +
+                          std::to_string(total_pairs) + " on " + info.device_name);
+      cull_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+      cmd = ctx->begin();
+      push.compact = 1;
+      push.chunk_points = 1;
+      push.point_offset = push.motion_offset = 0;
+      const uint32_t tile_m = coop ? 64 : kTileM, tile_n = coop ? 64 : kTileN;
+      for (uint32_t r0 = 0; r0 < kept; r0 += static_cast<uint32_t>(p.max_rows)) {
+        push.rows = std::min<uint32_t>(static_cast<uint32_t>(p.max_rows), kept - r0);
+        push.pair_offset = r0;
+        dispatch(cmd, init_rows, 0, push, groups(uint64_t{push.rows} * n, 256));
+        vk::Context::barrier(cmd);
+        for (int b = 0; b < net.blocks; ++b) {
+          push.layer = static_cast<uint32_t>(b) + 1;
+          push.weight_offset = static_cast<uint32_t>(b) * n * n;
+          push.aux_a = aux_layout.blockPointCols(b, net.width);
+          push.aux_b = aux_layout.blockScale(b, net.width);
+          dispatch(cmd, block, b % 2 == 0 ? 1 : 0, push, (push.rows + tile_m - 1) / tile_m, (n + tile_n - 1) / tile_n);
+          vk::Context::barrier(cmd);
+        }
+        push.aux_a = aux_layout.output;
+        dispatch(cmd, output, net.blocks % 2 == 0 ? 1 : 0, push,
+                 (push.rows + kOutputRowsPerGroup - 1) / kOutputRowsPerGroup);
+        vk::Context::barrier(cmd);
+      }
+      push.compact = 0;
+    }
+
+    for (uint32_t k0 = 0; !culling && k0 < n_motions; k0 += p.chunk_motions) {
       for (uint32_t p0 = 0; p0 < n_points; p0 += p.chunk_points) {
         const uint32_t chunk_points = std::min<uint32_t>(p.chunk_points, n_points - p0);
         const uint32_t chunk_motions = std::min<uint32_t>(p.chunk_motions, n_motions - k0);
@@ -465,7 +611,10 @@ struct VkEngine::Impl {
                           "did not write it) on " + info.device_name);
       }
       out.motions[k] = {d, static_cast<int32_t>(index)};
+      if (culling && !(d < opt.cap)) out.motions[k] = {opt.cap, -1};
     }
+    out.network_pairs = culling ? kept : static_cast<int64_t>(total_pairs);
+    out.cull_seconds = cull_seconds;
     if (opt.all_distances) {
       out.all.resize(size_t{n_points} * n_motions);
       std::memcpy(out.all.data(), mapped + result_bytes, dist_bytes);

@@ -1,0 +1,32 @@
+#version 450
+// Culling, pass 1 of 3: per (motion, point) pair e = motion * N + point, flag = keepPair(...) into
+// scan[e], and per workgroup of 1024 pairs (4 consecutive per invocation) the number kept into
+// scan[N K + group].
+#extension GL_GOOGLE_include_directive : require
+#include "engine_layout.glsl"
+#include "cull_bound.glsl"
+
+layout(local_size_x = 256) in;
+layout(std430, binding = BINDING_SCAN) buffer Scan { uint scan[]; };
+shared uint partial[256];
+
+void main() {
+  const uint total = pc.total_points * pc.total_motions;
+  const uint tid = gl_LocalInvocationID.x;
+  const uint first = gl_WorkGroupID.x * 1024u + 4u * tid;
+  uint kept = 0u;
+  for (uint j = 0u; j < 4u; ++j) {
+    const uint e = first + j;
+    if (e >= total) break;
+    const uint flag = keepPair(e / pc.total_points, e % pc.total_points) ? 1u : 0u;
+    scan[e] = flag;
+    kept += flag;
+  }
+  partial[tid] = kept;
+  barrier();
+  for (uint half_size = 128u; half_size > 0u; half_size /= 2u) {
+    if (tid < half_size) partial[tid] += partial[tid + half_size];
+    barrier();
+  }
+  if (tid == 0u) scan[total + gl_WorkGroupID.x] = partial[0];
+}

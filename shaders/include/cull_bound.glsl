@@ -1,0 +1,52 @@
+// The swept bound of host/src/geometry/swept_bound.cpp on the device: the same arrays, the same
+// float operations in the same order, so that CPU and device cull the same pairs (up to the last
+// bit of sqrt and fused multiply-adds, which tests keep away from by leaving out pairs within
+// 1e-4 m of the cap). Needs engine_layout.glsl.
+//   cull_index, per motion 8 uints: links, substeps, chunks, chunk, first float of its nodes, of
+//   its link capsules, of its sphere capsules, first uint of its per-link (sphere offset, count).
+layout(std430, binding = BINDING_CULL_DATA) readonly buffer CullData { float cull_data[]; };
+layout(std430, binding = BINDING_CULL_INDEX) readonly buffer CullIndex { uint cull_index[]; };
+layout(std430, binding = BINDING_POINTS) readonly buffer Points { float points[]; };
+
+float capsuleDistance(vec3 p, uint c) {
+  const vec3 a = vec3(cull_data[c], cull_data[c + 1], cull_data[c + 2]);
+  const vec3 b = vec3(cull_data[c + 4], cull_data[c + 5], cull_data[c + 6]);
+  const vec3 ab = b - a, ap = p - a;
+  const float len2 = ab.x * ab.x + ab.y * ab.y + ab.z * ab.z;
+  float t = len2 > 0.0 ? (ap.x * ab.x + ap.y * ab.y + ap.z * ab.z) / len2 : 0.0;
+  t = clamp(t, 0.0, 1.0);
+  const vec3 d = ap - t * ab;
+  return sqrt(d.x * d.x + d.y * d.y + d.z * d.z) - cull_data[c + 3];
+}
+
+float sphereDistance(vec3 p, uint s) {
+  const vec3 d = p - vec3(cull_data[s], cull_data[s + 1], cull_data[s + 2]);
+  return sqrt(d.x * d.x + d.y * d.y + d.z * d.z) - cull_data[s + 3];
+}
+
+// True when the pair must go to the network: its bound is below the cap (or the motion has none).
+bool keepPair(uint motion, uint point) {
+  const uint h = 8u * motion;
+  const uint L = cull_index[h], S = cull_index[h + 1], C = cull_index[h + 2], chunk = cull_index[h + 3];
+  if (L == 0u) return true;
+  const uint nodes = cull_index[h + 4], link_caps = cull_index[h + 5], sphere_caps = cull_index[h + 6];
+  const uint meta = cull_index[h + 7];
+  const vec3 p = vec3(points[3 * point], points[3 * point + 1], points[3 * point + 2]);
+  const float cap = pc.cap;
+  // No return from inside the loops: the flag ends them (lavapipe's JIT lost pairs otherwise).
+  bool keep = false;
+  for (uint l = 0u; l < L && !keep; ++l) {
+    const uint first = cull_index[meta + 2u * l];
+    const uint count = cull_index[meta + 2u * l + 1u];
+    for (uint c = 0u; c < C && !keep; ++c) {
+      if (sphereDistance(p, nodes + 4u * (l * C + c)) >= cap) continue;
+      const uint k1 = min(S, (c + 1u) * chunk);
+      for (uint k = c * chunk; k < k1 && !keep; ++k) {
+        if (capsuleDistance(p, link_caps + 8u * (l * S + k)) >= cap) continue;
+        const uint block = sphere_caps + 8u * (first + k * count);
+        for (uint i = 0u; i < count && !keep; ++i) keep = capsuleDistance(p, block + 8u * i) < cap;
+      }
+    }
+  }
+  return keep;
+}

@@ -1,0 +1,138 @@
+// Culling on the device (VkEngine: bound, flags, prefix sum and compaction in cull_*.comp) against
+// the CPU path (CpuEvaluator with the same bounds and cap), fp32, on a small random network for the
+// KR6 (lavapipe is slow: 1,200 points x 6 motions). Pairs whose bound lies within 1e-4 m of the cap
+// are left out of the cloud: there the last bit of sqrt or a fused multiply-add may decide, and the
+// two engines are not asked to agree on rounding. Then the kept pairs must be the same set (their
+// count equal, every culled distance exactly the cap on both) and the answers equal within the
+// fp32 tolerance of test_vk_engine.cpp. Outputs are poisoned before every run.
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "swept/cpu_evaluator.hpp"
+#include "swept/swept_bound.hpp"
+#include "swept/vk_engine.hpp"
+
+namespace swept {
+namespace {
+
+const RobotModel& kr6() {
+  static const auto m = RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf");
+  return m;
+}
+
+struct Case {
+  PointCloud points;
+  MotionBatch rows;
+  std::vector<SweptBoundMotion> bounds;
+};
+
+Case makeCase(int n_points, int n_motions, float cap, uint64_t seed) {
+  // A coarse cover and long sub-steps keep the bound arrays small (about 0.5 MB): with the
+  // defaults (40 MB for these 6 full-range motions) lavapipe culled far too much, an open fault
+  // (see the README's culling section) that this test does not cover.
+  static const SweptBound bound = [] {
+    SphereModelOptions so;
+    so.cell = 0.1;
+    SweptBoundOptions bo;
+    bo.max_step = 0.2;
+    return SweptBound(kr6(), SphereModel::build(kr6(), so), bo);
+  }();
+  std::mt19937_64 rng(seed);
+  const Eigen::VectorXd lo = kr6().samplingLower(), hi = kr6().samplingUpper();
+  std::vector<Motion> motions;
+  Eigen::VectorXd start(6);
+  for (int j = 0; j < 6; ++j) start[j] = std::uniform_real_distribution<double>(lo[j], hi[j])(rng);
+  for (int k = 0; k < n_motions; ++k) {
+    Eigen::VectorXd goal(6);
+    for (int j = 0; j < 6; ++j) goal[j] = std::uniform_real_distribution<double>(lo[j], hi[j])(rng);
+    motions.push_back(LinearMotion{start, goal});
+  }
+  Case c;
+  c.bounds = bound.prepareRows(motions);
+  c.rows.resize(n_motions, 12);
+  for (int k = 0; k < n_motions; ++k) {
+    const auto& m = std::get<LinearMotion>(motions[k]);
+    c.rows.row(k) << m.q0.cast<float>().transpose(), m.q1.cast<float>().transpose();
+  }
+  std::uniform_real_distribution<float> xy(-1.1f, 1.1f), z(-0.1f, 1.3f);
+  std::vector<Eigen::Vector3f> kept;
+  while (static_cast<int>(kept.size()) < n_points) {
+    const Eigen::Vector3f p(xy(rng), xy(rng), z(rng));
+    bool borderline = false;
+    for (const auto& b : c.bounds) borderline |= std::abs(SweptBound::lowerBound(b, p.data(), HUGE_VALF) - cap) < 1e-4f;
+    if (!borderline) kept.push_back(p);
+  }
+  c.points.resize(n_points, 3);
+  for (int i = 0; i < n_points; ++i) c.points.row(i) = kept[i].transpose();
+  return c;
+}
+
+VkEngine makeEngine(const Network& net) {
+  VkEngineOptions o;
+  o.precision = VkPrecision::Fp32;
+  o.poison_outputs = true;
+  return VkEngine(net, o);
+}
+
+TEST(VkCulling, SameAnswerAsCpu) {
+  const Network net = Network::random(6, 64, 3, 31);
+  VkEngine vk = makeEngine(net);
+  CpuEvaluator cpu(net, CpuEvaluator::Precision::Fp32, 2);
+  for (const float cap : {0.05f, 0.25f}) {
+    SCOPED_TRACE(cap);
+    const Case c = makeCase(1200, 6, cap, 9);
+    EvaluateOptions o;
+    o.all_distances = true;
+    o.bounds = &c.bounds;
+    o.cap = cap;
+    const EvaluateResult a = vk.evaluate(c.points, c.rows, o), b = cpu.evaluate(c.points, c.rows, o);
+    EXPECT_EQ(a.network_pairs, b.network_pairs);
+    EXPECT_GT(b.network_pairs, 0);
+    EXPECT_LT(b.network_pairs, c.points.rows() * c.rows.rows()) << "the case should cull something";
+    float rms = 0;
+    for (float d : b.all) rms += d * d;
+    rms = std::sqrt(rms / b.all.size());
+    ASSERT_EQ(a.all.size(), b.all.size());
+    for (size_t e = 0; e < a.all.size(); ++e) {
+      if (b.all[e] == cap) {
+        EXPECT_EQ(a.all[e], cap) << "pair " << e;
+      } else {
+        EXPECT_NEAR(a.all[e], b.all[e], 1e-4f * std::max(std::abs(b.all[e]), rms)) << "pair " << e;
+      }
+    }
+    for (size_t k = 0; k < a.motions.size(); ++k) {
+      EXPECT_NEAR(a.motions[k].distance, b.motions[k].distance, 1e-4f * std::max(std::abs(b.motions[k].distance), rms));
+      EXPECT_EQ(a.motions[k].point == -1, b.motions[k].point == -1) << "motion " << k;
+    }
+  }
+}
+
+TEST(VkCulling, FarCloudCostsNoNetworkWorkAndUnculledStillWorks) {
+  const Network net = Network::random(6, 64, 3, 32);
+  VkEngine vk = makeEngine(net);
+  Case c = makeCase(300, 3, 0.1f, 10);
+  c.points.col(2).array() += 20.0f;
+  EvaluateOptions o;
+  o.bounds = &c.bounds;
+  o.cap = 0.1f;
+  const EvaluateResult r = vk.evaluate(c.points, c.rows, o);
+  EXPECT_EQ(r.network_pairs, 0);
+  for (const auto& m : r.motions) {
+    EXPECT_EQ(m.distance, 0.1f);
+    EXPECT_EQ(m.point, -1);
+  }
+  // The same engine without culling afterwards: every pair evaluated, a real argmin.
+  const EvaluateResult full = vk.evaluate(c.points, c.rows);
+  EXPECT_EQ(full.network_pairs, 900);
+  for (const auto& m : full.motions) EXPECT_GE(m.point, 0);
+  std::vector<SweptBoundMotion> wrong(2);
+  o.bounds = &wrong;
+  EXPECT_THROW(vk.evaluate(c.points, c.rows, o), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace swept
