@@ -19,7 +19,13 @@
 # Knobs (environment): GPU_SH_DEVICE (default gpu; "cpu" dry-runs on lavapipe here),
 # GPU_SH_LATENCY_ARGS (swept-bench latency flags; default the whole table, 100 runs, at most 3 s
 # per cell), GPU_SH_PORTABLE_ARGS (the same for the portable-shader rerun of 5x512fp16) and
-# GPU_SH_BOXWORLD_ARGS / GPU_SH_BINPICK_ARGS (the experiments with --evaluator vulkan).
+# GPU_SH_BOXWORLD_ARGS / GPU_SH_BINPICK_ARGS (the experiments with --evaluator vulkan; they cull
+# with the swept bound on the device by default and print the unculled network beside it),
+# GPU_SH_PARITY_ARGS (gtest flags for the parity and culling tests), GPU_SH_SKIP (steps to leave
+# out, e.g. "binpick"), GPU_SH_PACK (the pack folder, default .gpu), GPU_SH_BUILD_DIR (default
+# build-gpu), GPU_SH_UNPACK (where run unpacks, default /tmp/swept-gpu) and GPU_SH_NO_BUILD=1 (pack what GPU_SH_BUILD_DIR holds, building nothing: the suite's
+# dry run, tests/gpu/gpu_sh_dry_run.sh, packs the test build that way). `run` exits non-zero when a
+# step failed.
 # Dry run here (about a minute on lavapipe):
 #   VK_DRIVER_FILES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json GPU_SH_DEVICE=cpu \
 #   GPU_SH_LATENCY_ARGS="--rows 5x512fp16 --points 300 --motions 1,3 --reps 2 --warmup 0 --max-seconds 1" \
@@ -27,22 +33,27 @@
 set -uo pipefail
 
 root=$(cd "$(dirname "$0")/.." && pwd)
-pack=$root/.gpu
+pack=${GPU_SH_PACK:-$root/.gpu}
+build=${GPU_SH_BUILD_DIR:-build-gpu}
+bins="test_vk_features test_vk_engine test_vk_culling swept-bench swept-gen"
 
 prepare() {
   set -e
   cd "$root"
   # --as-needed: only the libraries a binary uses become its dependencies (swept_core's robot and
   # mesh libraries are linked but unused by these three).
-  cmake -S . -B build-gpu -G Ninja -DCMAKE_BUILD_TYPE=Release -DSWEPT_NATIVE=OFF \
-    -DCMAKE_EXE_LINKER_FLAGS=-Wl,--as-needed >/dev/null
-  cmake --build build-gpu -j2 --target test_vk_features test_vk_engine swept-bench swept-gen
+  if [[ ${GPU_SH_NO_BUILD:-0} != 1 ]]; then
+    cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release -DSWEPT_NATIVE=OFF \
+      -DCMAKE_EXE_LINKER_FLAGS=-Wl,--as-needed >/dev/null
+    # shellcheck disable=SC2086
+    cmake --build "$build" -j2 --target $bins
+  fi
   local stage
   stage=$(mktemp -d)
   mkdir -p "$stage/bin" "$stage/lib"
   # swept-gen travels too: tools/train/gpu.sh generates its dataset there from this pack.
-  for b in test_vk_features test_vk_engine swept-bench swept-gen; do
-    cp build-gpu/bin/$b "$stage/bin/"
+  for b in $bins; do
+    cp "$build/bin/$b" "$stage/bin/"
     strip "$stage/bin/$b"
   done
   # Every shared library outside glibc and the GCC runtime, by soname (oneDNN for the cpu
@@ -66,7 +77,7 @@ prepare() {
 run() {
   cd "$root"
   [[ -f $pack/swept-gpu.tar.xz ]] || { echo "gpu.sh: $pack is missing: run 'bench/gpu.sh prepare' here and carry .gpu"; exit 2; }
-  local bin=/tmp/swept-gpu
+  local bin=${GPU_SH_UNPACK:-/tmp/swept-gpu}
   rm -rf "$bin" && mkdir -p "$bin" && tar -C "$bin" -xJf "$pack/swept-gpu.tar.xz"
   local log=${OUT:-/tmp}/gpu-sh
   mkdir -p "$log"
@@ -93,9 +104,16 @@ run() {
     tail -n 40 "$log/$name.log"
     status+=("$name: $([[ $rc == 0 ]] && echo pass || echo "FAIL (rc $rc)") in $((SECONDS - t0)) s")
   }
+  skip() { [[ " ${GPU_SH_SKIP:-} " == *" $1 "* ]]; }
+  local parity_args=${GPU_SH_PARITY_ARGS:-}
   step features 60 "$bin/bin/test_vk_features"
-  step parity 120 "$bin/bin/test_vk_engine"
-  step parity-portable 120 env SWEPT_VK_COOPMAT=0 "$bin/bin/test_vk_engine"
+  # shellcheck disable=SC2086
+  step parity 120 "$bin/bin/test_vk_engine" $parity_args
+  # shellcheck disable=SC2086
+  step parity-portable 120 env SWEPT_VK_COOPMAT=0 "$bin/bin/test_vk_engine" $parity_args
+  # Culling on the device (bound, prefix sum, compaction) against the CPU path.
+  # shellcheck disable=SC2086
+  step culling 120 "$bin/bin/test_vk_culling" $parity_args
   local table_args=${GPU_SH_LATENCY_ARGS:---reps 100 --warmup 10 --max-seconds 3}
   local portable_args=${GPU_SH_PORTABLE_ARGS:---rows 5x512fp16 --reps 100 --warmup 10 --max-seconds 3}
   # shellcheck disable=SC2086
@@ -107,9 +125,9 @@ run() {
   local box_args=${GPU_SH_BOXWORLD_ARGS:---scenes 10 --fp16}
   local bin_args=${GPU_SH_BINPICK_ARGS:---scenes 5 --fp16}
   # shellcheck disable=SC2086
-  step boxworld 150 "$bin/bin/swept-bench" boxworld --model assets/models/kr6r900_linear.safetensors \
+  skip boxworld || step boxworld 150 "$bin/bin/swept-bench" boxworld --model assets/models/kr6r900_linear.safetensors \
     --evaluator vulkan $box_args
-  if [[ -f assets/models/kr6r900_gripper_spline.safetensors ]]; then
+  if [[ -f assets/models/kr6r900_gripper_spline.safetensors ]] && ! skip binpick; then
     # shellcheck disable=SC2086
     step binpick 150 "$bin/bin/swept-bench" binpick --model assets/models/kr6r900_gripper_spline.safetensors \
       --evaluator vulkan $bin_args
@@ -123,6 +141,7 @@ run() {
   for t in boxworld binpick; do
     [[ -f $log/$t.log ]] && { echo; echo "$t:"; sed -n '/^Box world\|^Bin picking/,$p' "$log/$t.log"; }
   done
+  ! printf '%s\n' "${status[@]}" | grep -q FAIL
 }
 
 case ${1:-} in

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <memory>
 
 #include "commands.hpp"
 #include "experiment.hpp"
@@ -25,6 +26,7 @@ struct BinPickArgs {
   uint64_t seed = 1;
   PredictorOptions predictor;
   int single_calls = 10;
+  CullOptions cull = {.allowance = 0.196};
 };
 
 void runBinPick(const BinPickArgs& a) {
@@ -36,6 +38,16 @@ void runBinPick(const BinPickArgs& a) {
     throw std::invalid_argument("--oracle needs a mode that gives a clearance (discrete or certified), got decision");
   ExactCheckerOptions checker_options;
   checker_options.robot_geometry = a.convex ? CollisionVariant::Convex : CollisionVariant::Detailed;
+  std::unique_ptr<SweptBound> bound;
+  const float cap = static_cast<float>(a.margin + a.cull.allowance);
+  if (!a.cull.no_cull) {
+    SphereModelOptions so;
+    so.cell = a.cull.sphere_cell;
+    SweptBoundOptions bo;
+    bo.max_step = a.cull.bound_step;
+    bound = std::make_unique<SweptBound>(robot, SphereModel::build(robot, so), bo);
+    std::printf("%s", bound->spheres().summary(robot).c_str());
+  }
 
   std::vector<SceneRecord> into, out;
   std::string checker_description;
@@ -62,9 +74,12 @@ void runBinPick(const BinPickArgs& a) {
         exact_total += r.seconds;
         failures += r.fcl_failures;
         if (r.fcl_failures > 0 && first_failure.empty()) first_failure = r.failure;
+        const ExactResult dr = mode == CheckMode::Decision ? r : checker.check(set[m], CheckMode::Decision, a.margin);
+        rec.motions[m].decision_free = dr.free;
+        rec.motions[m].decision_seconds = dr.seconds;
         ++motions;
       }
-      predictScene(predictor, bp.scene.points, set, rec, a.single_calls);
+      predictSceneCulled(predictor, bound.get(), cap, bp.scene.points, set, rec, a.single_calls);
       (direction == 0 ? into : out).push_back(std::move(rec));
     }
     progress("binpick scenes", s + 1, a.scenes, std::chrono::duration<double>(Clock::now() - start).count());
@@ -114,6 +129,14 @@ void runBinPick(const BinPickArgs& a) {
               "detailed geometry unless --convex: the arm's convex variant hulls the open gripper fingers into one "
               "block that swallows the grasped part, so every grasp would collide; the detailed elements are all "
               "convex solids already (primitives and the convex palm).\n");
+
+  for (int direction = 0; direction < 2; ++direction) {
+    const auto& scenes = direction == 0 ? into : out;
+    std::printf("\nTable V by method (issue 11), %s the bin, the same %d permutations per scene for every row; "
+                "speed-up over GCC0 with the same exact-checker mode\n", direction == 0 ? "into" : "out of", a.permutations);
+    printMethodTable(scenes, a.permutations, a.margin, a.seed * 104729 + 1 + direction, bound != nullptr, true);
+    if (bound) printCullingSummary(scenes, a.margin, cap);
+  }
 }
 
 }  // namespace
@@ -131,6 +154,7 @@ void addBinPickCommand(CLI::App& app) {
   cmd->add_flag("--convex", args->convex, "check the robot's convex variant (one hull per link)");
   cmd->add_option("--seed", args->seed, "seed of the first scene; scene i uses seed + i")->capture_default_str();
   addPredictorOptions(*cmd, args->predictor);
+  addCullOptions(*cmd, args->cull, "default: the shipped SPLINE model's p99 error (195.5 mm, assets/models/kr6r900_gripper_spline.md)");
   cmd->callback([args] { runBinPick(*args); });
 }
 

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <fstream>
 #include <limits>
+#include <memory>
 
 #include "commands.hpp"
 #include "experiment.hpp"
@@ -29,6 +30,7 @@ struct BoxWorldArgs {
   int single_calls = 10;
   std::string disagreements;
   int compare_modes = 0;
+  CullOptions cull;
 };
 
 // The three exact-checker modes on the same motions: cost, and whether they agree. A motion the
@@ -91,6 +93,18 @@ void runBoxWorld(const BoxWorldArgs& a) {
 
   if (a.compare_modes > 0) compareModes(a, robot, checker_options, world, log);
 
+  // Issue 11: the sphere cover and the swept bound in front of the network, unless --no-cull.
+  std::unique_ptr<SweptBound> bound;
+  const float cap = static_cast<float>(a.margin + a.cull.allowance);
+  if (!a.cull.no_cull) {
+    SphereModelOptions so;
+    so.cell = a.cull.sphere_cell;
+    SweptBoundOptions bo;
+    bo.max_step = a.cull.bound_step;
+    bound = std::make_unique<SweptBound>(robot, SphereModel::build(robot, so), bo);
+    std::printf("%s", bound->spheres().summary(robot).c_str());
+  }
+
   std::vector<SceneRecord> scenes;
   std::string checker_description;
   long queries = 0, false_negatives_logged = 0, failures = 0;
@@ -111,8 +125,11 @@ void runBoxWorld(const BoxWorldArgs& a) {
       queries += r.fcl_queries;
       failures += r.fcl_failures;
       if (r.fcl_failures > 0 && first_failure.empty()) first_failure = r.failure;
+      const ExactResult dr = mode == CheckMode::Decision ? r : checker.check(w.motions[m], CheckMode::Decision, a.margin);
+      mr.decision_free = dr.free;
+      mr.decision_seconds = dr.seconds;
     }
-    predictScene(predictor, w.scene.points, w.motions, rec, a.single_calls);
+    predictSceneCulled(predictor, bound.get(), cap, w.scene.points, w.motions, rec, a.single_calls);
     // A false negative (predicted free, not free) is the network's dangerous error: log it in full.
     for (size_t m = 0; m < w.motions.size(); ++m)
       if (rec.motions[m].predicted > a.margin && !rec.motions[m].free && log.is_open()) {
@@ -177,6 +194,11 @@ void runBoxWorld(const BoxWorldArgs& a) {
   std::printf("Times are composed per permutation from each motion's measured exact-check time and the measured "
               "network time of the scene (batch call, or the mean single-motion call times the motions predicted), "
               "through the same Algorithm 1 code GccNn runs.\n");
+
+  std::printf("\nTable IV by method (issue 11), the same %d permutations per scene for every row; speed-up over GCC0 "
+              "with the same exact-checker mode%s\n", a.permutations, bound ? "" : " (--no-cull: no culled or bound-only rows)");
+  printMethodTable(scenes, a.permutations, a.margin, a.seed * 7919 + 1, bound != nullptr, true);
+  if (bound) printCullingSummary(scenes, a.margin, cap);
 }
 
 }  // namespace
@@ -196,6 +218,7 @@ void addBoxWorldCommand(CLI::App& app) {
   cmd->add_flag("--box-meshes", args->boxes_as_meshes, "boxes as triangle meshes as in the paper (surfaces) instead of solids");
   cmd->add_option("--seed", args->seed, "seed of the first scene; scene i uses seed + i")->capture_default_str();
   addPredictorOptions(*cmd, args->predictor);
+  addCullOptions(*cmd, args->cull, "default: the shipped LINEAR model's p99 error (83.7 mm, assets/models/kr6r900_linear.md)");
   cmd->add_option("--disagreements", args->disagreements,
                   "write every false negative and every disagreement between modes as a paste-able reproduction");
   cmd->add_option("--compare-modes", args->compare_modes,

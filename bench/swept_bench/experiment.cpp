@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <numeric>
 #include <random>
 #include <stdexcept>
@@ -36,32 +37,54 @@ Summary summarize(const std::vector<double>& samples) {
   return s;
 }
 
-ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, double margin, uint64_t seed) {
+namespace {
+float predictionOf(const MotionRecord& m, Predictions p) {
+  switch (p) {
+    case Predictions::Network: return m.predicted;
+    case Predictions::Culled: return m.predicted_culled;
+    case Predictions::BoundOnly: return m.bound_only;
+  }
+  return m.predicted;
+}
+}  // namespace
+
+ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, double margin, uint64_t seed,
+                   Predictions predictions, ExactTimes exact) {
   ReplayStats st;
   std::mt19937_64 rng(seed);
+  const bool decision = exact == ExactTimes::Decision;
   for (const auto& scene : scenes) {
     const int n = static_cast<int>(scene.motions.size());
     if (n == 0) continue;
     std::vector<int> order(n);
     std::vector<float> predicted(n);
-    for (int i = 0; i < n; ++i) predicted[i] = scene.motions[i].predicted;
-    const auto free = [&](int i) { return scene.motions[i].free; };
+    for (int i = 0; i < n; ++i) predicted[i] = predictionOf(scene.motions[i], predictions);
+    const auto free = [&](int i) { return decision ? scene.motions[i].decision_free : scene.motions[i].free; };
+    const auto seconds = [&](int i) { return decision ? scene.motions[i].decision_seconds : scene.motions[i].exact_seconds; };
+    double batch_seconds = scene.network_batch_seconds, per_motion_seconds = scene.network_per_motion_seconds;
+    if (predictions == Predictions::Culled) {
+      batch_seconds = scene.culled_batch_seconds;
+      per_motion_seconds = scene.culled_per_motion_seconds;
+    } else if (predictions == Predictions::BoundOnly) {
+      batch_seconds = scene.bound_only_seconds;
+      per_motion_seconds = scene.bound_only_seconds / n;
+    }
     bool any_free = false;
-    for (const auto& m : scene.motions) any_free |= m.free;
+    for (int i = 0; i < n; ++i) any_free |= free(i);
     for (int p = 0; p < permutations; ++p) {
       std::iota(order.begin(), order.end(), 0);
       std::shuffle(order.begin(), order.end(), rng);
       const GccOutcome base = baselineInOrder(order, free);
       const GccOutcome nn = algorithm1(order, predicted, margin, free);
       double base_s = 0, nn_s = 0;
-      for (int i : base.checked) base_s += scene.motions[i].exact_seconds;
-      for (int i : nn.checked) nn_s += scene.motions[i].exact_seconds;
+      for (int i : base.checked) base_s += seconds(i);
+      for (int i : nn.checked) nn_s += seconds(i);
       int rows = 0;
       for (int k = 0; k < nn.network_checks; ++k) rows += scene.motions[order[k]].rows;
       st.gcc0_ms.push_back(base_s * 1e3);
       st.gcc0_exact.push_back(base.exact_checks);
-      st.nn_batch_ms.push_back((nn_s + scene.network_batch_seconds) * 1e3);
-      st.nn_per_motion_ms.push_back((nn_s + nn.network_checks * scene.network_per_motion_seconds) * 1e3);
+      st.nn_batch_ms.push_back((nn_s + batch_seconds) * 1e3);
+      st.nn_per_motion_ms.push_back((nn_s + nn.network_checks * per_motion_seconds) * 1e3);
       st.nn_exact.push_back(nn.exact_checks);
       st.nn_network_checks.push_back(nn.network_checks);
       st.nn_network_rows.push_back(rows);
@@ -69,6 +92,84 @@ ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, dou
     }
   }
   return st;
+}
+
+void printMethodTable(const std::vector<SceneRecord>& scenes, int permutations, double margin, uint64_t seed,
+                      bool culling, bool with_decision) {
+  std::printf("| exact checker | method | total time (ms) | # exact checks | # NN checks (motions) | speed-up over GCC0 |\n");
+  std::printf("| --- | --- | --- | --- | --- | --- |\n");
+  for (const ExactTimes mode : {ExactTimes::Discrete, ExactTimes::Decision}) {
+    if (mode == ExactTimes::Decision && !with_decision) continue;
+    const char* name = mode == ExactTimes::Discrete ? "discrete" : "decision";
+    const ReplayStats net = replay(scenes, permutations, margin, seed, Predictions::Network, mode);
+    const Summary g0 = summarize(net.gcc0_ms);
+    const auto row = [&](const char* method, const std::vector<double>& ms, const std::vector<double>& exact,
+                         const std::string& nn) {
+      const Summary t = summarize(ms);
+      std::printf("| %s | %s | %s | %s | %s | %.2fx |\n", name, method, t.format(1).c_str(), summarize(exact).format(2).c_str(),
+                  nn.c_str(), g0.mean / std::max(1e-12, t.mean));
+    };
+    const std::string all = std::to_string(scenes.empty() ? 0 : scenes[0].motions.size()) + " (1 call)";
+    row("GCC0", net.gcc0_ms, net.gcc0_exact, "");
+    row("GCC-NN, network per motion (paper's)", net.nn_per_motion_ms, net.nn_exact, summarize(net.nn_network_checks).format(2));
+    row("GCC-NN, one batch call", net.nn_batch_ms, net.nn_exact, all);
+    if (!culling) continue;
+    const ReplayStats cul = replay(scenes, permutations, margin, seed, Predictions::Culled, mode);
+    row("GCC-NN culled, network per motion", cul.nn_per_motion_ms, cul.nn_exact, summarize(cul.nn_network_checks).format(2));
+    row("GCC-NN culled, one batch call", cul.nn_batch_ms, cul.nn_exact, all);
+    const ReplayStats bo = replay(scenes, permutations, margin, seed, Predictions::BoundOnly, mode);
+    row("bound only (min LB, no network), per motion", bo.nn_per_motion_ms, bo.nn_exact, summarize(bo.nn_network_checks).format(2));
+  }
+}
+
+void printCullingSummary(const std::vector<SceneRecord>& scenes, double margin, double cap) {
+  int64_t offered = 0, evaluated = 0;
+  double batch = 0, culled_batch = 0, single = 0, culled_single = 0, prepare = 0, cull = 0, bound_only = 0;
+  long motions = 0;
+  for (const auto& s : scenes) {
+    offered += s.pairs_offered;
+    evaluated += s.pairs_evaluated;
+    batch += s.network_batch_seconds;
+    culled_batch += s.culled_batch_seconds;
+    single += s.network_per_motion_seconds;
+    culled_single += s.culled_per_motion_seconds;
+    prepare += s.bound_prepare_seconds;
+    cull += s.cull_seconds;
+    bound_only += s.bound_only_seconds;
+    motions += static_cast<long>(s.motions.size());
+  }
+  const double n = std::max<size_t>(1, scenes.size());
+  std::printf("\nCulling at cap %.1f mm (margin %.1f mm + allowance): %.1f %% of the (point, motion) pairs culled "
+              "(%lld of %lld evaluated by the network)\n",
+              cap * 1e3, margin * 1e3, offered ? 100.0 * (offered - evaluated) / offered : 0.0,
+              static_cast<long long>(evaluated), static_cast<long long>(offered));
+  std::printf("| network time per motion | not culled | culled (bound included) |\n| --- | --- | --- |\n");
+  std::printf("| one batch call per scene, per motion (ms) | %.3f | %.3f |\n", batch / motions * 1e3, culled_batch / motions * 1e3);
+  std::printf("| single-motion call (ms) | %.3f | %.3f |\n", single / n * 1e3, culled_single / n * 1e3);
+  std::printf("bound cost, batch: preparing the motions' bounds %.3f ms per motion on the host (one thread), bound "
+              "tests and compaction in the evaluator %.3f ms per motion; bound-only prediction %.3f ms per motion\n",
+              prepare / motions * 1e3, cull / motions * 1e3, bound_only / motions * 1e3);
+  std::printf("\n| classification at %.0f mm (positive = predicted collision) | network | network, culled | bound only |\n"
+              "| --- | --- | --- | --- |\n", margin * 1e3);
+  Classification c[3];
+  for (int k = 0; k < 3; ++k) c[k] = classify(scenes, margin, static_cast<Predictions>(k));
+  const double pct = 100.0 / std::max<long>(1, c[0].motions);
+  std::printf("| accuracy | %.1f %% | %.1f %% | %.1f %% |\n", (c[0].true_pos + c[0].true_neg) * pct,
+              (c[1].true_pos + c[1].true_neg) * pct, (c[2].true_pos + c[2].true_neg) * pct);
+  std::printf("| false positives (predicted collision, free) | %.1f %% (%ld) | %.1f %% (%ld) | %.1f %% (%ld) |\n",
+              c[0].false_pos * pct, c[0].false_pos, c[1].false_pos * pct, c[1].false_pos, c[2].false_pos * pct, c[2].false_pos);
+  std::printf("| false negatives (predicted free, collides) | %.1f %% (%ld) | %.1f %% (%ld) | %.1f %% (%ld) |\n",
+              c[0].false_neg * pct, c[0].false_neg, c[1].false_neg * pct, c[1].false_neg, c[2].false_neg * pct, c[2].false_neg);
+}
+
+void addCullOptions(CLI::App& cmd, CullOptions& o, const std::string& allowance_why) {
+  cmd.add_flag("--no-cull", o.no_cull, "evaluate every point with the network (the paper's behaviour): no bound, no culled rows");
+  cmd.add_option("--cull-allowance", o.allowance, "cap = margin + this (m); " + allowance_why)->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  cmd.add_option("--sphere-cell", o.sphere_cell, "SphereModel cell (m): smaller gives more, tighter spheres")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  cmd.add_option("--bound-step", o.bound_step, "SweptBound sub-step (m of sphere-centre motion)")
+      ->capture_default_str()->check(CLI::PositiveNumber);
 }
 
 void addPredictorOptions(CLI::App& cmd, PredictorOptions& o) {
@@ -159,11 +260,11 @@ void predictScene(Predictor& predictor, const PointCloud& cloud, const std::vect
   record.network_per_motion_seconds = calls ? total / calls : 0;
 }
 
-Classification classify(const std::vector<SceneRecord>& scenes, double margin) {
+Classification classify(const std::vector<SceneRecord>& scenes, double margin, Predictions predictions) {
   Classification c;
   for (const auto& s : scenes)
     for (const auto& m : s.motions) {
-      const bool predicted_collision = m.predicted <= margin;
+      const bool predicted_collision = predictionOf(m, predictions) <= margin;
       ++c.motions;
       c.free += m.free;
       if (predicted_collision && !m.free) ++c.true_pos;
@@ -172,6 +273,62 @@ Classification classify(const std::vector<SceneRecord>& scenes, double margin) {
       else ++c.false_neg;
     }
   return c;
+}
+
+void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap, const PointCloud& cloud,
+                        const std::vector<Motion>& motions, SceneRecord& record, int single_calls) {
+  predictScene(predictor, cloud, motions, record, single_calls);
+  for (auto& m : record.motions) m.predicted_culled = m.predicted;
+  if (!bound) return;
+  std::vector<int> owner;
+  const MotionBatch rows = networkRows(motions, owner);
+  // The bound alone: min LB over the cloud per row, the running minimum as the search's cap.
+  auto t = Clock::now();
+  {
+    const std::vector<SweptBoundMotion> bounds = bound->prepareRows(motions);
+    for (auto& m : record.motions) m.bound_only = std::numeric_limits<float>::infinity();
+    for (size_t r = 0; r < owner.size(); ++r) {
+      float best = std::numeric_limits<float>::infinity();
+      for (Eigen::Index i = 0; i < cloud.rows(); ++i) best = SweptBound::lowerBound(bounds[r], &cloud(i, 0), best);
+      auto& m = record.motions[owner[r]];
+      m.bound_only = std::min(m.bound_only, best);
+    }
+  }
+  record.bound_only_seconds = since(t);
+  if (!predictor.evaluator) return;
+  t = Clock::now();
+  const std::vector<SweptBoundMotion> bounds = bound->prepareRows(motions);
+  record.bound_prepare_seconds = since(t);
+  EvaluateOptions o;
+  o.bounds = &bounds;
+  o.cap = cap;
+  const EvaluateResult culled = predictor.evaluator->evaluate(cloud, rows, o);
+  record.culled_batch_seconds = since(t);
+  record.cull_seconds = culled.cull_seconds;
+  record.pairs_offered = static_cast<int64_t>(rows.rows()) * cloud.rows();
+  record.pairs_evaluated = culled.network_pairs;
+  for (auto& m : record.motions) m.predicted_culled = std::numeric_limits<float>::infinity();
+  for (size_t r = 0; r < owner.size(); ++r) {
+    auto& m = record.motions[owner[r]];
+    m.predicted_culled = std::min(m.predicted_culled, culled.motions[r].distance);
+  }
+  // The paper's mode with culling: per motion, its bound prepared on the spot, then one call.
+  const int calls = std::min<int>(single_calls, static_cast<int>(motions.size()));
+  double total = 0;
+  Eigen::Index begin = 0;
+  for (int k = 0; k < calls; ++k) {
+    const Eigen::Index count = record.motions[k].rows;
+    const MotionBatch one = rows.middleRows(begin, count);
+    t = Clock::now();
+    const std::vector<SweptBoundMotion> b = bound->prepareRows({motions[k]});
+    EvaluateOptions ok;
+    ok.bounds = &b;
+    ok.cap = cap;
+    predictor.evaluator->evaluate(cloud, one, ok);
+    total += since(t);
+    begin += count;
+  }
+  record.culled_per_motion_seconds = calls ? total / calls : 0;
 }
 
 void progress(const std::string& what, int done, int total, double elapsed) {

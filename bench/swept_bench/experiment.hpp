@@ -18,6 +18,7 @@
 #include "swept/evaluator.hpp"
 #include "swept/exact_checker.hpp"
 #include "swept/gcc_nn.hpp"
+#include "swept/swept_bound.hpp"
 
 namespace swept::bench {
 
@@ -25,15 +26,30 @@ struct MotionRecord {
   bool free = false;          ///< exact verdict for the margin
   double clearance = 0;       ///< exact clearance (Discrete), NaN where the mode gives none
   double exact_seconds = 0;   ///< measured time of its exact check
-  float predicted = 0;        ///< the network's (or the oracle's) predicted clearance
+  float predicted = 0;        ///< the network's (or the oracle's) predicted clearance, every point
   int rows = 1;               ///< network rows (splines) of the motion
+  // Issue 11: the same motion under the other predictions and the decision-mode exact check.
+  float predicted_culled = 0;  ///< the network with culling at the cap (= predicted without a bound)
+  float bound_only = 0;        ///< min over the cloud of the certified lower bound, no network
+  bool decision_free = false;  ///< exact verdict in decision mode (equals `free` up to FCL's rounding)
+  double decision_seconds = 0; ///< measured time of its decision-mode exact check
 };
 
 struct SceneRecord {
   std::vector<MotionRecord> motions;
   double network_batch_seconds = 0;       ///< one call on every motion of the scene
   double network_per_motion_seconds = 0;  ///< mean single-motion call
+  // Culling (zero without a bound): host bound preparation included in the culled times.
+  double culled_batch_seconds = 0, culled_per_motion_seconds = 0;
+  double bound_prepare_seconds = 0;      ///< preparing every motion's bound (part of the culled times)
+  double cull_seconds = 0;               ///< the evaluator's bound tests and compaction, batch call
+  double bound_only_seconds = 0;         ///< preparing the bounds and min LB over the cloud, all motions
+  int64_t pairs_offered = 0, pairs_evaluated = 0;  ///< batch call with culling
 };
+
+/// Which prediction and which exact-check times a replay uses.
+enum class Predictions { Network, Culled, BoundOnly };
+enum class ExactTimes { Discrete, Decision };
 
 /// Mean and standard deviation over samples.
 struct Summary {
@@ -50,7 +66,16 @@ struct ReplayStats {
 };
 
 /// Replays `permutations` random orders (seeded) of every scene through Gcc0 and GccNn.
-ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, double margin, uint64_t seed);
+ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, double margin, uint64_t seed,
+                   Predictions predictions = Predictions::Network, ExactTimes exact = ExactTimes::Discrete);
+
+/// Issue 11's comparison as one markdown table: GCC0 and GCC-NN (network per motion and in one
+/// batch, culled and not, and the bound alone) with the exact checker in discrete and decision mode,
+/// the same permutations for every row. `culling` false leaves out the culled and bound-only rows.
+void printMethodTable(const std::vector<SceneRecord>& scenes, int permutations, double margin, uint64_t seed,
+                      bool culling, bool with_decision);
+/// Classification at the margin for the three predictions, and the share of pairs culled.
+void printCullingSummary(const std::vector<SceneRecord>& scenes, double margin, double cap);
 
 /// Where predictions come from: the network behind a ClearanceEvaluator, or the oracle (the exact
 /// clearance itself, taking no time: the best any network could do).
@@ -83,12 +108,26 @@ Predictor makePredictor(const std::string& model, bool oracle, const RobotModel&
 /// the exact clearances and times are zero.
 void predictScene(Predictor& predictor, const PointCloud& cloud, const std::vector<Motion>& motions,
                   SceneRecord& record, int single_calls);
+/// With a bound: the same with culling at `cap` (predicted_culled, culled times, pairs), and the
+/// bound-only prediction (bound_only, its time). Without one, predicted_culled = predicted.
+void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap, const PointCloud& cloud,
+                        const std::vector<Motion>& motions, SceneRecord& record, int single_calls);
+
+/// Adds --no-cull, --cull-allowance, --sphere-cell and --bound-step to a bench command.
+struct CullOptions {
+  bool no_cull = false;
+  double allowance = 0.084;  ///< cap - margin (m); the default is per bench (the model card's p99)
+  double sphere_cell = 0.04;
+  double bound_step = 0.03;
+};
+void addCullOptions(CLI::App& cmd, CullOptions& options, const std::string& allowance_why);
 
 /// Classification at the margin: positive = predicted collision (predicted clearance <= margin).
 struct Classification {
   long motions = 0, free = 0, true_pos = 0, true_neg = 0, false_pos = 0, false_neg = 0;
 };
-Classification classify(const std::vector<SceneRecord>& scenes, double margin);
+Classification classify(const std::vector<SceneRecord>& scenes, double margin,
+                        Predictions predictions = Predictions::Network);
 
 /// Prints a progress line to stderr with an ETA.
 void progress(const std::string& what, int done, int total, double elapsed_seconds);

@@ -8,6 +8,8 @@
 
 #include "swept/kinematics.hpp"
 #include "swept/motion.hpp"
+#include "swept/sphere_model.hpp"
+#include "swept/swept_bound.hpp"
 
 namespace {
 
@@ -38,13 +40,35 @@ int main(int argc, char** argv) {
   CLI::App app{"swept demo: the robot, its motions, and (as they are built) the box-world run"};
   std::string assets = "assets";
   uint64_t seed = 7;
+  std::string ply = "sphere_cover.ply";
+  double cell = 0.04;
   app.add_option("--assets", assets, "the assets folder");
+  app.add_option("--ply", ply, "where to write the sphere cover of the arm (PLY, at q = 0); its gripper variant goes "
+                               "beside it with _gripper before .ply");
+  app.add_option("--sphere-cell", cell, "the sphere cover's cell (m): smaller gives more, tighter spheres");
   app.add_option("--seed", seed, "random seed for the sampled motions");
   CLI11_PARSE(app, argc, argv);
 
   try {
     const auto model = swept::RobotModel::fromUrdfFile(assets + "/robots/kr6r900/kr6r900.urdf");
     std::cout << model.summary() << "\n";
+    // The conservative sphere cover that culling builds on (issue 11), for the arm and the arm with
+    // gripper: count and excess per link, and a PLY to look at.
+    {
+      swept::SphereModelOptions so;
+      so.cell = cell;
+      const auto cover = swept::SphereModel::build(model, so);
+      std::cout << "arm " << cover.summary(model);
+      cover.writePly(model, Eigen::VectorXd::Zero(model.dof()), ply);
+      const auto gripper = swept::RobotModel::fromUrdfFile(assets + "/robots/kr6r900/kr6r900_gripper.urdf");
+      const auto gcover = swept::SphereModel::build(gripper, so);
+      std::cout << "arm with gripper " << gcover.summary(gripper);
+      std::string gply = ply;
+      const auto dot = gply.rfind(".ply");
+      gply = dot == std::string::npos ? gply + "_gripper" : gply.substr(0, dot) + "_gripper.ply";
+      gcover.writePly(gripper, Eigen::VectorXd::Zero(gripper.dof()), gply);
+      std::printf("sphere covers written (at q = 0) to %s and %s\n\n", ply.c_str(), gply.c_str());
+    }
     std::mt19937_64 rng(seed);
 
     const swept::LinearMotion linear{sampleQ(model, rng), sampleQ(model, rng)};
