@@ -117,8 +117,8 @@ void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap
 struct CullOptions {
   bool no_cull = false;
   double allowance = 0.084;  ///< cap - margin (m); the default is per bench (the model card's p99)
-  double sphere_cell = 0.04;
-  double bound_step = 0.03;
+  double sphere_cell = 0.07;
+  double bound_step = 0.1;
 };
 void addCullOptions(CLI::App& cmd, CullOptions& options, const std::string& allowance_why);
 

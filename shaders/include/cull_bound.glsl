@@ -3,7 +3,9 @@
 // bit of sqrt and fused multiply-adds, which tests keep away from by leaving out pairs within
 // 1e-4 m of the cap). Needs engine_layout.glsl.
 //   cull_index, per motion 8 uints: links, substeps, chunks, chunk, first float of its nodes, of
-//   its link capsules, of its sphere capsules, first uint of its per-link (sphere offset, count).
+//   its link capsules, of its sphere capsules, first uint of its meta: the first float of its group
+//   capsules, then per link (sphere offset, group offset, group count) in capsules.
+#define CULL_GROUP 8u  // SweptBound::kGroup
 layout(std430, binding = BINDING_CULL_DATA) readonly buffer CullData { float cull_data[]; };
 layout(std430, binding = BINDING_CULL_INDEX) readonly buffer CullIndex { uint cull_index[]; };
 layout(std430, binding = BINDING_POINTS) readonly buffer Points { float points[]; };
@@ -31,20 +33,26 @@ bool keepPair(uint motion, uint point) {
   if (L == 0u) return true;
   const uint nodes = cull_index[h + 4], link_caps = cull_index[h + 5], sphere_caps = cull_index[h + 6];
   const uint meta = cull_index[h + 7];
+  const uint group_caps = cull_index[meta];
   const vec3 p = vec3(points[3 * point], points[3 * point + 1], points[3 * point + 2]);
   const float cap = pc.cap;
   // No return from inside the loops: the flag ends them (lavapipe's JIT lost pairs otherwise).
   bool keep = false;
   for (uint l = 0u; l < L && !keep; ++l) {
-    const uint first = cull_index[meta + 2u * l];
-    const uint count = cull_index[meta + 2u * l + 1u];
+    const uint first = cull_index[meta + 1u + 3u * l];
+    const uint group_first = cull_index[meta + 2u + 3u * l];
+    const uint groups = cull_index[meta + 3u + 3u * l];
     for (uint c = 0u; c < C && !keep; ++c) {
       if (sphereDistance(p, nodes + 4u * (l * C + c)) >= cap) continue;
       const uint k1 = min(S, (c + 1u) * chunk);
       for (uint k = c * chunk; k < k1 && !keep; ++k) {
         if (capsuleDistance(p, link_caps + 8u * (l * S + k)) >= cap) continue;
-        const uint block = sphere_caps + 8u * (first + k * count);
-        for (uint i = 0u; i < count && !keep; ++i) keep = capsuleDistance(p, block + 8u * i) < cap;
+        const uint gk = group_caps + 8u * (group_first + k * groups);
+        const uint sk = sphere_caps + 8u * (first + k * groups * CULL_GROUP);
+        for (uint g = 0u; g < groups && !keep; ++g) {
+          if (capsuleDistance(p, gk + 8u * g) >= cap) continue;
+          for (uint i = g * CULL_GROUP; i < (g + 1u) * CULL_GROUP && !keep; ++i) keep = capsuleDistance(p, sk + 8u * i) < cap;
+        }
       }
     }
   }

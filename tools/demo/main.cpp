@@ -41,7 +41,7 @@ int main(int argc, char** argv) {
   std::string assets = "assets";
   uint64_t seed = 7;
   std::string ply = "sphere_cover.ply";
-  double cell = 0.04;
+  double cell = 0.07;
   app.add_option("--assets", assets, "the assets folder");
   app.add_option("--ply", ply, "where to write the sphere cover of the arm (PLY, at q = 0); its gripper variant goes "
                                "beside it with _gripper before .ply");

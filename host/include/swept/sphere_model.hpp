@@ -6,13 +6,14 @@
 // lower bound of its distance to the geometry. SweptBound builds on that.
 // Conventions: swept/conventions.hpp (metres; sphere centres p_LC in the link frame L).
 //
-// How. Each collision element's bounding box (in its own frame G) is cut into a grid of cells no
-// longer than `cell` on any side; a cell is dropped when the element's exact signed distance at the
-// cell centre exceeds the cell's half diagonal (the cell cannot touch the element), else the cell's
-// circumsphere is kept. A sphere element is kept as itself. For boxes the grid tiles the element
-// exactly; for cylinders and meshes the cells that straddle the surface poke out, which the
-// measured excess reports. The one knob, `cell`, trades sphere count (about volume / cell^3)
-// against tightness (worst excess about 0.4 to 0.9 cell).
+// How. Each collision element's bounding box (in its own frame G) is a grid of cells no longer
+// than `cell` on any side, visited as an octree. The element's exact signed distance at a
+// cell's centre decides: farther than the half diagonal, the cell cannot touch the element and is
+// dropped; deeper than the half diagonal, its circumsphere lies inside and is kept whole at any
+// size (interior spheres add no excess and cost few spheres); else, at leaf size, the sphere around
+// the cell clipped to the element (exact for boxes and cylinders, to the mesh's bounding box for
+// meshes) is kept. A sphere element is kept as itself. The one knob, `cell`, trades sphere count
+// (about surface area / cell^2) against tightness; the measured excess reports the result.
 #include <string>
 #include <vector>
 
@@ -24,7 +25,7 @@ namespace swept {
 
 struct SphereModelOptions {
   /// Largest side (m) of a grid cell: smaller gives more spheres and a tighter cover. > 0.
-  double cell = 0.04;
+  double cell = 0.07;
   CollisionVariant variant = CollisionVariant::Detailed;
   /// Directions sampled on each sphere to measure its excess (see LinkSpheres).
   int excess_directions = 64;

@@ -17,8 +17,10 @@
 // spheroid |y - c_a| + |y - c_b| <= delta, hence within sqrt(delta^2 - |c_b - c_a|^2) / 2 of the
 // segment c_a c_b: the sphere's sweep over the sub-step lies in the capsule (c_a, c_b,
 // r + that allowance). LB(x) is the distance to the union of those capsules over all spheres and
-// sub-steps. Two coarser levels prune the search: per link and sub-step a capsule around the link's
-// spheres, per link and chunk of sub-steps a sphere around those capsules.
+// sub-steps. Three coarser levels prune the search: per link and chunk of sub-steps a sphere, per
+// link and sub-step a capsule around the link's spheres, per group of kGroup nearby spheres of a
+// link and sub-step a capsule around the group (the group's mean centre moves within the link's
+// bound too: it lies in the ball the bound covers).
 #include <string>
 #include <vector>
 
@@ -33,7 +35,7 @@ namespace swept {
 struct SweptBoundOptions {
   /// Largest motion (m) of any sphere centre within one sub-step, by the pose-free lever-arm bound.
   /// Smaller: more sub-steps, tighter bound. > 0.
-  double max_step = 0.03;
+  double max_step = 0.1;
   /// Sub-steps per node of the coarsest pruning level. >= 1.
   int chunk = 8;
 };
@@ -44,9 +46,11 @@ struct SweptBoundMotion {
   int links = 0, substeps = 0, chunks = 0, chunk = 8;
   std::vector<float> nodes;            ///< links x chunks spheres: x, y, z, radius
   std::vector<float> link_capsules;    ///< links x substeps capsules
+  std::vector<float> group_capsules;   ///< per link l, substeps x groups(l) capsules, from group_offset[l]
   std::vector<float> sphere_capsules;  ///< per link l, substeps x spheres(l) capsules, from sphere_offset[l]
+  std::vector<int> group_offset;       ///< per link: first capsule of its block in group_capsules
+  std::vector<int> group_count;        ///< per link: its groups (spheres(l) = kGroup x groups(l))
   std::vector<int> sphere_offset;      ///< per link: first capsule of its block in sphere_capsules
-  std::vector<int> sphere_count;       ///< per link: its spheres
   /// No bound (a motion that could not be made into a path): LB is -infinity, nothing is culled.
   bool empty() const { return links == 0; }
   /// Floats of all arrays together (what a device upload costs).
@@ -57,6 +61,8 @@ class SweptBound {
  public:
   /// Radius growth (m) covering float rounding of the capsule arrays and of the query.
   static constexpr float kRoundingSlack = 1e-5f;
+  /// Spheres per group (a link's last group repeats its last sphere to fill up).
+  static constexpr int kGroup = 8;
 
   /// `spheres` must come from `model` (same URDF hash). Throws std::invalid_argument otherwise and
   /// for options out of range. `model` must outlive this object.
@@ -92,6 +98,9 @@ class SweptBound {
     Eigen::Vector3d centre_L = Eigen::Vector3d::Zero();  // of the ball B holding the sphere centres
     double rho = 0;                                       // B's radius
     double outer = 0;                                     // max |c_i - centre| + r_i
+    std::vector<Eigen::Vector4d> spheres;                 // grouped order, padded to kGroup
+    std::vector<Eigen::Vector3d> group_centre_L;          // mean of the group's centres
+    std::vector<double> group_outer;                      // max |c_i - group centre| + r_i
     std::vector<std::pair<int, double>> levers;           // (q index, pose-free lever arm, 1 for prismatic)
     struct Axis {
       int q_index, frame;

@@ -38,6 +38,86 @@ void shapeBox(const Shape& shape, Eigen::Vector3d& lo, Eigen::Vector3d& hi) {
   }
 }
 
+// The AABB of (cell [lo, hi]) ∩ shape, or of a superset of it: exact for boxes (the cells lie in
+// the box) and cylinders (rectangle ∩ disk, then the axial clip); meshes clip to their own AABB.
+// Returns false when the intersection is empty.
+bool clipCell(const Shape& shape, const Eigen::Vector3d& shape_lo, const Eigen::Vector3d& shape_hi, Eigen::Vector3d& lo,
+              Eigen::Vector3d& hi) {
+  lo = lo.cwiseMax(shape_lo);
+  hi = hi.cwiseMin(shape_hi);
+  if ((lo.array() > hi.array()).any()) return false;
+  if (const auto* cyl = std::get_if<Cylinder>(&shape)) {
+    const double r2 = cyl->radius * cyl->radius;
+    const double x_near = std::clamp(0.0, lo.x(), hi.x()), y_near = std::clamp(0.0, lo.y(), hi.y());
+    if (x_near * x_near + y_near * y_near > r2) return false;
+    const double half_x = std::sqrt(std::max(0.0, r2 - y_near * y_near)), half_y = std::sqrt(std::max(0.0, r2 - x_near * x_near));
+    lo.x() = std::max(lo.x(), -half_x);
+    hi.x() = std::min(hi.x(), half_x);
+    lo.y() = std::max(lo.y(), -half_y);
+    hi.y() = std::min(hi.y(), half_y);
+  }
+  return true;
+}
+
+// Cover of one element: its bounding box as a grid of n_a = ceil(side_a / cell) equal cells per
+// axis, visited as an octree over index ranges (halving every range longer than one cell). A
+// range whose circumsphere lies inside the element (signed distance at the centre <= -half
+// diagonal) is kept whole at any size, since it adds no excess; one that cannot touch the element
+// (distance > half diagonal) is dropped; a single cell keeps the sphere around itself clipped to
+// the element (clipCell).
+template <class Emit>
+void coverElement(const Shape& shape, const ShapeSdf& sdf, const Eigen::Vector3d& shape_lo, const Eigen::Vector3d& shape_hi,
+                  double cell, const Emit& emit) {
+  const Eigen::Vector3d extent = shape_hi - shape_lo;
+  Eigen::Vector3i n;
+  for (int a = 0; a < 3; ++a) n[a] = std::max(1, static_cast<int>(std::ceil(extent[a] / cell - 1e-9)));
+  const Eigen::Vector3d step = extent.cwiseQuotient(n.cast<double>());
+  auto at = [&](int a, int i) { return i == n[a] ? shape_hi[a] : shape_lo[a] + i * step[a]; };
+  struct Range {
+    Eigen::Vector3i lo, hi;  // cell indices [lo, hi)
+  };
+  std::vector<Range> stack{{Eigen::Vector3i::Zero(), n}};
+  while (!stack.empty()) {
+    const Range r = stack.back();
+    stack.pop_back();
+    Eigen::Vector3d lo, hi;
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = at(a, r.lo[a]);
+      hi[a] = at(a, r.hi[a]);
+    }
+    const Eigen::Vector3d centre = (lo + hi) / 2;
+    const double half_diagonal = (hi - lo).norm() / 2;
+    const double d = sdf.signedDistance(centre);
+    if (d > half_diagonal) continue;
+    if (d <= -half_diagonal) {
+      emit(centre, half_diagonal);
+      continue;
+    }
+    const Eigen::Vector3i count = r.hi - r.lo;
+    if (count.maxCoeff() == 1) {
+      if (clipCell(shape, shape_lo, shape_hi, lo, hi)) emit((lo + hi) / 2, (hi - lo).norm() / 2);
+      continue;
+    }
+    // Children in a fixed order: the cover is deterministic.
+    int parts[3], mid[3];
+    for (int a = 0; a < 3; ++a) {
+      parts[a] = count[a] > 1 ? 2 : 1;
+      mid[a] = r.lo[a] + count[a] / 2;
+    }
+    for (int i = parts[0] - 1; i >= 0; --i)
+      for (int j = parts[1] - 1; j >= 0; --j)
+        for (int k = parts[2] - 1; k >= 0; --k) {
+          const int idx[3] = {i, j, k};
+          Range child;
+          for (int a = 0; a < 3; ++a) {
+            child.lo[a] = parts[a] == 1 ? r.lo[a] : idx[a] == 0 ? r.lo[a] : mid[a];
+            child.hi[a] = parts[a] == 1 ? r.hi[a] : idx[a] == 0 ? mid[a] : r.hi[a];
+          }
+          stack.push_back(child);
+        }
+  }
+}
+
 // Fibonacci points on the unit sphere: deterministic, nearly even.
 std::vector<Eigen::Vector3d> unitDirections(int n) {
   std::vector<Eigen::Vector3d> out;
@@ -125,24 +205,12 @@ SphereModel SphereModel::build(const RobotModel& model, const SphereModelOptions
       }
       Eigen::Vector3d lo, hi;
       shapeBox(ce.shape, lo, hi);
-      const Eigen::Vector3d extent = hi - lo;
-      Eigen::Vector3i n;
-      for (int a = 0; a < 3; ++a) n[a] = std::max(1, static_cast<int>(std::ceil(extent[a] / options.cell - 1e-9)));
-      const Eigen::Vector3d size = extent.cwiseQuotient(n.cast<double>());
-      const double half_diagonal = size.norm() / 2;
-      const ShapeSdf& sdf = posed.back().sdf;
-      for (int i = 0; i < n.x(); ++i)
-        for (int j = 0; j < n.y(); ++j)
-          for (int k = 0; k < n.z(); ++k) {
-            const Eigen::Vector3d c_G = lo + size.cwiseProduct(Eigen::Vector3d(i + 0.5, j + 0.5, k + 0.5));
-            // The element's signed distance is exact (shape_sdf.hpp): a centre farther than the
-            // half diagonal means no point of the cell belongs to the element.
-            if (sdf.signedDistance(c_G) > half_diagonal) continue;
-            Eigen::Vector4d s;
-            s.head<3>() = ce.X_LG * c_G;
-            s.w() = half_diagonal;
-            ls.spheres.push_back(s);
-          }
+      coverElement(ce.shape, posed.back().sdf, lo, hi, options.cell, [&](const Eigen::Vector3d& c_G, double r) {
+        Eigen::Vector4d s;
+        s.head<3>() = ce.X_LG * c_G;
+        s.w() = r;
+        ls.spheres.push_back(s);
+      });
     }
     double sum = 0;
     for (const auto& s : ls.spheres) {

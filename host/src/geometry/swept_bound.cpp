@@ -49,20 +49,26 @@ void putCapsule(float* out, const Eigen::Vector3d& a, const Eigen::Vector3d& b, 
 inline float query(const SweptBoundMotion& m, const float* p, float cap, bool first) {
   float best = cap;
   const int S = m.substeps, C = m.chunks;
+  constexpr int G = SweptBound::kGroup;
   for (int l = 0; l < m.links; ++l) {
-    const int n = m.sphere_count[l];
-    const float* spheres = m.sphere_capsules.data() + static_cast<size_t>(m.sphere_offset[l]) * 8;
+    const int groups = m.group_count[l];
+    const float* group_block = m.group_capsules.data() + static_cast<size_t>(m.group_offset[l]) * 8;
+    const float* sphere_block = m.sphere_capsules.data() + static_cast<size_t>(m.sphere_offset[l]) * 8;
     for (int c = 0; c < C; ++c) {
       if (sphereDistance(p, &m.nodes[(static_cast<size_t>(l) * C + c) * 4]) >= best) continue;
       const int k1 = std::min(S, (c + 1) * m.chunk);
       for (int k = c * m.chunk; k < k1; ++k) {
         if (capsuleDistance(p, &m.link_capsules[(static_cast<size_t>(l) * S + k) * 8]) >= best) continue;
-        const float* block = spheres + static_cast<size_t>(k) * n * 8;
-        for (int i = 0; i < n; ++i) {
-          const float d = capsuleDistance(p, block + 8 * i);
-          if (d < best) {
-            best = d;
-            if (first) return best;
+        const float* gk = group_block + static_cast<size_t>(k) * groups * 8;
+        const float* sk = sphere_block + static_cast<size_t>(k) * groups * G * 8;
+        for (int g = 0; g < groups; ++g) {
+          if (capsuleDistance(p, gk + 8 * g) >= best) continue;
+          for (int i = g * G; i < (g + 1) * G; ++i) {
+            const float d = capsuleDistance(p, sk + 8 * i);
+            if (d < best) {
+              best = d;
+              if (first) return best;
+            }
           }
         }
       }
@@ -95,6 +101,46 @@ SweptBound::SweptBound(const RobotModel& model, SphereModel spheres, const Swept
       const double d = (s.head<3>() - info.centre_L).norm();
       info.rho = std::max(info.rho, d);
       info.outer = std::max(info.outer, d + s.w());
+    }
+    // Groups of nearby spheres: split along the longest side of the centres' box at a multiple of
+    // kGroup near the middle, recursively; deterministic (stable sorts on fixed input).
+    std::vector<int> order(ls.spheres.size());
+    for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+    std::vector<std::pair<int, int>> ranges;
+    std::vector<std::pair<int, int>> todo{{0, static_cast<int>(order.size())}};
+    while (!todo.empty()) {
+      const auto [b, e] = todo.back();
+      todo.pop_back();
+      if (e - b <= kGroup) {
+        ranges.emplace_back(b, e);
+        continue;
+      }
+      Eigen::Vector3d glo = Eigen::Vector3d::Constant(1e300), ghi = -glo;
+      for (int i = b; i < e; ++i) {
+        glo = glo.cwiseMin(ls.spheres[order[i]].head<3>());
+        ghi = ghi.cwiseMax(ls.spheres[order[i]].head<3>());
+      }
+      int axis;
+      (ghi - glo).maxCoeff(&axis);
+      std::stable_sort(order.begin() + b, order.begin() + e,
+                       [&](int x, int y) { return ls.spheres[x][axis] < ls.spheres[y][axis]; });
+      const int mid = b + std::max(1, (e - b) / 2 / kGroup) * kGroup;
+      todo.emplace_back(mid, e);
+      todo.emplace_back(b, mid);
+    }
+    std::sort(ranges.begin(), ranges.end());
+    for (const auto& [b, e] : ranges) {
+      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+      for (int i = b; i < e; ++i) mean += ls.spheres[order[i]].head<3>();
+      mean /= (e - b);
+      double outer = 0;
+      for (int i = 0; i < kGroup; ++i) {
+        const Eigen::Vector4d& s = ls.spheres[order[std::min(b + i, e - 1)]];
+        info.spheres.push_back(s);
+        outer = std::max(outer, (s.head<3>() - mean).norm() + s.w());
+      }
+      info.group_centre_L.push_back(mean);
+      info.group_outer.push_back(outer);
     }
     // Pose-free lever arms, as SweptSdf: walking up the chain, `reach` bounds the distance of the
     // ball B from the origin of the current joint frame, which lies on that joint's axis.
@@ -164,33 +210,40 @@ SweptBoundMotion SweptBound::prepare(const Path& path) const {
   m.chunk = options_.chunk;
   m.chunks = (S + m.chunk - 1) / m.chunk;
   m.sphere_offset.resize(L);
-  m.sphere_count.resize(L);
-  int total = 0;
+  m.group_offset.resize(L);
+  m.group_count.resize(L);
+  int total = 0, total_groups = 0;
   for (int l = 0; l < L; ++l) {
     m.sphere_offset[l] = total;
-    m.sphere_count[l] = static_cast<int>(spheres_.links()[l].spheres.size());
-    total += m.sphere_count[l] * S;
+    m.group_offset[l] = total_groups;
+    m.group_count[l] = static_cast<int>(links_[l].group_centre_L.size());
+    total += m.group_count[l] * kGroup * S;
+    total_groups += m.group_count[l] * S;
   }
   m.sphere_capsules.assign(static_cast<size_t>(total) * 8, 0.0f);
+  m.group_capsules.assign(static_cast<size_t>(total_groups) * 8, 0.0f);
   m.link_capsules.assign(static_cast<size_t>(L) * S * 8, 0.0f);
   m.nodes.assign(static_cast<size_t>(L) * m.chunks * 4, 0.0f);
 
   // World positions at both ends of every sub-step: sphere centres and link ball centres.
   FkWorkspace ws(model);
-  std::vector<std::vector<Eigen::Vector3d>> prev(L), cur(L);
+  std::vector<std::vector<Eigen::Vector3d>> prev(L), cur(L), prev_group(L), cur_group(L);
   std::vector<Eigen::Vector3d> prev_centre(L), cur_centre(L);
   std::vector<double> delta(L);
-  auto place = [&](std::vector<std::vector<Eigen::Vector3d>>& at, std::vector<Eigen::Vector3d>& centre) {
+  auto place = [&](std::vector<std::vector<Eigen::Vector3d>>& at, std::vector<std::vector<Eigen::Vector3d>>& group,
+                   std::vector<Eigen::Vector3d>& centre) {
     for (int l = 0; l < L; ++l) {
       const Pose& X = ws.X_WL[links_[l].link];
-      const auto& spheres = spheres_.links()[l].spheres;
+      const auto& spheres = links_[l].spheres;
       at[l].resize(spheres.size());
       for (size_t i = 0; i < spheres.size(); ++i) at[l][i] = X * Eigen::Vector3d(spheres[i].head<3>());
+      group[l].resize(links_[l].group_centre_L.size());
+      for (size_t g = 0; g < group[l].size(); ++g) group[l][g] = X * links_[l].group_centre_L[g];
       centre[l] = X * links_[l].centre_L;
     }
   };
   forwardKinematics(model, ws, samples[0]);
-  place(prev, prev_centre);
+  place(prev, prev_group, prev_centre);
   for (int k = 0; k < S; ++k) {
     // The sub-step's motion bound per link, lever arms measured at its first pose (the current FK).
     const Eigen::VectorXd& v = variation[k];
@@ -212,18 +265,24 @@ SweptBoundMotion SweptBound::prepare(const Path& path) const {
       delta[l] = std::min(global, tight);
     }
     forwardKinematics(model, ws, samples[k + 1]);
-    place(cur, cur_centre);
+    place(cur, cur_group, cur_centre);
     for (int l = 0; l < L; ++l) {
       const LinkInfo& li = links_[l];
       const Eigen::Vector3d& a = prev_centre[l];
       const Eigen::Vector3d& b = cur_centre[l];
       putCapsule(&m.link_capsules[(static_cast<size_t>(l) * S + k) * 8], a, b, li.outer + allowance(delta[l], (b - a).norm()));
-      const auto& spheres = spheres_.links()[l].spheres;
+      const auto& spheres = li.spheres;
       float* block = &m.sphere_capsules[(static_cast<size_t>(m.sphere_offset[l]) + static_cast<size_t>(k) * spheres.size()) * 8];
       for (size_t i = 0; i < spheres.size(); ++i)
         putCapsule(block + 8 * i, prev[l][i], cur[l][i], spheres[i].w() + allowance(delta[l], (cur[l][i] - prev[l][i]).norm()));
+      const size_t groups = li.group_centre_L.size();
+      float* gblock = &m.group_capsules[(static_cast<size_t>(m.group_offset[l]) + static_cast<size_t>(k) * groups) * 8];
+      for (size_t g = 0; g < groups; ++g)
+        putCapsule(gblock + 8 * g, prev_group[l][g], cur_group[l][g],
+                   li.group_outer[g] + allowance(delta[l], (cur_group[l][g] - prev_group[l][g]).norm()));
     }
     std::swap(prev, cur);
+    std::swap(prev_group, cur_group);
     std::swap(prev_centre, cur_centre);
   }
   // Nodes: per link and chunk, a sphere around the chunk's link capsules (each inside the sphere

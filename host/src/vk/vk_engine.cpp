@@ -48,7 +48,8 @@ enum Binding : uint32_t {
 constexpr uint32_t kCullPairsPerGroup = 1024;  // cull_flags.comp / cull_scatter.comp
 
 // The motions' bounds as the device reads them (shaders/include/cull_bound.glsl): all float
-// arrays in one buffer, per motion a header of 8 uints and per link (sphere offset, count).
+// arrays in one buffer, per motion a header of 8 uints and per link (sphere offset, group offset,
+// group count).
 struct CullPack {
   std::vector<float> data;
   std::vector<uint32_t> index;
@@ -72,10 +73,14 @@ CullPack packBounds(const std::vector<SweptBoundMotion>& bounds) {
     pack.data.insert(pack.data.end(), b.link_capsules.begin(), b.link_capsules.end());
     h[6] = static_cast<uint32_t>(pack.data.size());
     pack.data.insert(pack.data.end(), b.sphere_capsules.begin(), b.sphere_capsules.end());
+    const uint32_t group_caps = static_cast<uint32_t>(pack.data.size());
+    pack.data.insert(pack.data.end(), b.group_capsules.begin(), b.group_capsules.end());
     h[7] = static_cast<uint32_t>(pack.index.size());
+    pack.index.push_back(group_caps);
     for (int l = 0; l < b.links; ++l) {
       pack.index.push_back(static_cast<uint32_t>(b.sphere_offset[l]));
-      pack.index.push_back(static_cast<uint32_t>(b.sphere_count[l]));
+      pack.index.push_back(static_cast<uint32_t>(b.group_offset[l]));
+      pack.index.push_back(static_cast<uint32_t>(b.group_count[l]));
     }
     h = &pack.index[8 * k];  // the push_backs may have moved the storage
     (void)h;
