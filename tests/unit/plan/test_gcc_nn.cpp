@@ -1,10 +1,12 @@
 // GccNn and Gcc0: Algorithm 1's order of checks on hand-made cases, and a property test over
 // random box scenes with honest, noisy and lying test-double evaluators: nothing is returned free
 // unless the exact checker proves it, and GccNn finds a free motion exactly when Gcc0 does.
+#include <cmath>
 #include <random>
 
 #include <gtest/gtest.h>
 
+#include "swept/cpu_evaluator.hpp"
 #include "swept/gcc_nn.hpp"
 
 using namespace swept;
@@ -190,4 +192,52 @@ TEST(GccNn, NeverReturnsAMotionTheExactCheckerDidNotProveFreeWhateverTheNetworkS
   }
   EXPECT_GT(scenes_with_free, 0);
   EXPECT_GT(scenes_without, 0);
+}
+
+// Culling inside GccNn (GccOptions::bound): with a real (random) network on the CPU and a cloud
+// of box-surface points, the culled run offers every (point, row) pair, evaluates fewer, prepares
+// the bounds once per call, and still returns only a motion the exact checker proved free, the
+// same one as the run without culling whenever the two predictions agree on which motions pass
+// the margin (here: checked directly). Inputs: 12 random boxes, 8 motions, fixed seeds.
+TEST(GccNn, CullingSkipsFarPairsAndStillReturnsOnlyProvenFreeMotions) {
+  std::mt19937_64 rng(5);
+  Scene s = randomBoxes(rng, 12);
+  ExactChecker checker(kr6(), s);
+  PointCloud cloud(600, 3);
+  std::uniform_real_distribution<float> u(-1.2f, 1.2f);
+  for (int i = 0; i < cloud.rows(); ++i) cloud.row(i) << u(rng), u(rng), 0.6f + u(rng);
+  const Eigen::VectorXd start = randomQ(rng);
+  std::vector<Motion> motions;
+  for (int k = 0; k < 8; ++k) motions.push_back(LinearMotion{start, randomQ(rng)});
+  CpuEvaluator net(Network::random(6, 64, 3, 41), CpuEvaluator::Precision::Fp32, 1);
+  const SweptBound bound(kr6(), SphereModel::build(kr6()));
+  for (NetworkCallMode call : {NetworkCallMode::Batch, NetworkCallMode::PerMotion}) {
+    GccOptions options;
+    options.network = call;
+    GccNn plain(checker, net, options);
+    const GccOutcome a = plain.run(motions, cloud);
+    options.bound = &bound;
+    options.cull_allowance = 0.05;
+    GccNn culled(checker, net, options);
+    const GccOutcome b = culled.run(motions, cloud);
+    EXPECT_EQ(b.offered_pairs, b.network_checks * cloud.rows());
+    EXPECT_LT(b.network_pairs, b.offered_pairs) << toString(call);
+    EXPECT_GT(b.bound_seconds, 0.0);
+    EXPECT_EQ(a.bound_seconds, 0.0);
+    EXPECT_EQ(a.network_pairs, a.offered_pairs);
+    if (b.motion) {
+      const ExactResult r = checker.check(motions[*b.motion], options.mode, options.margin);
+      EXPECT_TRUE(r.free) << "culling must never let an unproven motion through";
+    }
+    EXPECT_EQ(a.motion.has_value(), b.motion.has_value()) << "a free motion exists or not, whatever the ordering";
+    // A culled prediction is min(cap, the network over the kept points): never above the cap
+    // (motions the per-motion loop never reached keep +infinity).
+    for (size_t k = 0; k < motions.size(); ++k)
+      if (std::isfinite(culled.predictions()[k]))
+        EXPECT_LE(culled.predictions()[k], options.margin + options.cull_allowance + 1e-6f);
+  }
+  GccOptions bad;
+  bad.bound = &bound;
+  bad.cull_allowance = 0;
+  EXPECT_THROW(GccNn refused(checker, net, bad), std::invalid_argument);
 }
