@@ -31,16 +31,10 @@ struct Case {
 };
 
 Case makeCase(int n_points, int n_motions, float cap, uint64_t seed) {
-  // A coarse cover and long sub-steps keep the bound arrays small (about 0.5 MB): with the
-  // defaults (40 MB for these 6 full-range motions) lavapipe culled far too much, an open fault
-  // (see the README's culling section) that this test does not cover.
-  static const SweptBound bound = [] {
-    SphereModelOptions so;
-    so.cell = 0.1;
-    SweptBoundOptions bo;
-    bo.max_step = 0.2;
-    return SweptBound(kr6(), SphereModel::build(kr6(), so), bo);
-  }();
+  // The default cover and sub-steps. (With a finer cover, 40 MB of bound arrays for these six
+  // full-range motions, lavapipe once culled far more than the CPU: see the README's culling
+  // section; that size is not covered here.)
+  static const SweptBound bound(kr6(), SphereModel::build(kr6()));
   std::mt19937_64 rng(seed);
   const Eigen::VectorXd lo = kr6().samplingLower(), hi = kr6().samplingUpper();
   std::vector<Motion> motions;
