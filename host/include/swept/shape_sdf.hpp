@@ -4,7 +4,10 @@
 //  - Box, Cylinder, Sphere: closed forms, exact to rounding.
 //  - TriangleMesh: MeshSdf, exact point-to-triangle distance found through an AABB tree; the sign
 //    comes from the angle-weighted pseudonormal of the closest feature (Baerentzen & Aanaes 2005),
-//    which is exact for closed, consistently oriented meshes.
+//    which is exact for closed, consistently oriented meshes. A coarse grid of exact signed
+//    distances at its nodes (built once) gives a certified lower bound in a few nanoseconds, so
+//    callers that only need "not below c" (SweptSdf's culling) skip the tree search, and the
+//    search itself starts from the grid's upper bound instead of from infinity.
 #include <memory>
 #include <vector>
 
@@ -36,6 +39,17 @@ class MeshSdf {
   MeshSdf& operator=(MeshSdf&&) noexcept;
 
   double signedDistance(const Eigen::Vector3d& p_GQ) const;
+  /// The signed distance when it may be below `cutoff`; otherwise, with *exact set to false, a
+  /// certified lower bound of it that is >= cutoff (no tree search). *exact is true when the value
+  /// returned is the signed distance itself.
+  double signedDistance(const Eigen::Vector3d& p_GQ, double cutoff, bool* exact) const;
+  /// A certified lower bound of signedDistance(p_GQ), from the grid: sd(p) >= g(n) - |p - n| at
+  /// the nearest node n (the signed distance is 1-Lipschitz), and beyond the grid's box
+  /// |p - c|^2 + g(c)^2 <= sd(p)^2 through the box point c nearest to p (the mesh lies inside).
+  /// Never more than about 1.8 grid spacings (gridSpacing()) below the truth near the mesh.
+  double lowerBound(const Eigen::Vector3d& p_GQ) const;
+  /// The node spacing of the lower-bound grid (m).
+  double gridSpacing() const;
   /// Unsigned distance, stopping early: returns a value >= `upper` as soon as the distance is
   /// known to be at least `upper` (for callers that only need to know "farther than").
   double distance(const Eigen::Vector3d& p_GQ, double upper = 1e300) const;
@@ -45,6 +59,13 @@ class MeshSdf {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+/// A sphere (centre in G, radius) holding the whole shape; cheap (no MeshSdf is built).
+struct BoundingSphere {
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();
+  double radius = 0;
+};
+BoundingSphere boundingSphere(const Shape& shape);
 
 /// A shape made ready for repeated distance queries (a mesh gets its MeshSdf built once).
 class ShapeSdf {

@@ -13,6 +13,14 @@
 
 namespace swept {
 
+// Counters for profiling (compile with -DSWEPT_SDF_STATS); compiled out otherwise.
+#ifdef SWEPT_SDF_STATS
+long g_mesh_exact = 0, g_mesh_bounded = 0, g_mesh_tris = 0, g_mesh_nodes = 0;
+#define MESH_STAT(x) ++(x)
+#else
+#define MESH_STAT(x) (void)0
+#endif
+
 double signedDistance(const Box& box, const Eigen::Vector3d& p_GQ) {
   const Eigen::Vector3d q = p_GQ.cwiseAbs() - box.size / 2;
   return q.cwiseMax(0.0).norm() + std::min(q.maxCoeff(), 0.0);
@@ -85,15 +93,217 @@ struct MeshSdf::Impl {
     int left = -1, right = -1;  // children, or -1 for a leaf
     int first = 0, count = 0;   // triangles order[first .. first + count) of a leaf
   };
+  // The tree as searched: 32 bytes a node, boxes in float rounded outwards (so they still hold
+  // their triangles), children or (for a leaf, b < 0) triangles a .. a - b. The search is bound
+  // by memory traffic, so the hot data is kept small.
+  struct FlatNode {
+    float lo[3], hi[3];
+    int32_t a, b;
+    double squaredExteriorDistance(const Eigen::Vector3d& p) const {
+      double sum = 0;
+      for (int k = 0; k < 3; ++k) {
+        const double below = lo[k] - p[k], above = p[k] - hi[k];
+        const double d = below > 0 ? below : (above > 0 ? above : 0.0);
+        sum += d * d;
+      }
+      return sum;
+    }
+  };
   struct Tri {
     Eigen::Vector3d a, b, c;
-    // Pseudonormals indexed like closestPointOnTriangle's feature: vertices a, b, c; edges ab,
-    // bc, ca; face.
-    std::array<Eigen::Vector3d, 7> normal;
   };
   MeshPtr mesh;
   std::vector<Tri> tris;  // in tree order
-  std::vector<Node> nodes;
+  // Pseudonormals per triangle, indexed like closestPointOnTriangle's feature: vertices a, b, c;
+  // edges ab, bc, ca; face. Read once per query, for the closest feature's sign.
+  std::vector<std::array<Eigen::Vector3d, 7>> pseudo;
+  std::vector<Node> nodes;  // as built
+  std::vector<FlatNode> flat;
+  // The grid: at nodes origin + h (i, j, k), x fastest, the exact signed distance and the
+  // triangle (tree order) that attains it. Its box is the mesh's grown by 1.5 h, so the mesh lies
+  // strictly inside.
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero(), far = Eigen::Vector3d::Zero();
+  Eigen::Vector3i dims = Eigen::Vector3i::Zero();
+  double h = 0, inv_h = 0;
+  std::vector<float> grid;         // the hot part: read by every bound
+  std::vector<int32_t> grid_tri;   // read only to seed a search
+  // Slack for the float rounding of grid values (|g| < 10 m: below 1e-6 m).
+  static constexpr double kGridSlack = 1e-6;
+
+  // The far field: planes of the convex hull's facets (n.x <= o for every mesh point), and per
+  // cell of a cube map of directions from `hull_center`, the few facets that face that way.
+  // Any facet bounds the distance from below; the cube map only picks the ones that bound it
+  // tightly, so a point far off gets a bound within a hair of the truth for a convex-ish link.
+  std::vector<Eigen::Vector4d> planes;  // (n, o)
+  Eigen::Vector3d hull_center = Eigen::Vector3d::Zero();
+  static constexpr int kMap = 8;        // cells per cube-map face side
+  static constexpr int kPerCell = 4;
+  std::vector<std::array<int32_t, kPerCell>> cube;  // 6 * kMap * kMap
+
+  static int cubeCell(const Eigen::Vector3d& u) {
+    int axis;
+    const double m = u.cwiseAbs().maxCoeff(&axis);
+    if (!(m > 0)) return 0;
+    const int face = 2 * axis + (u[axis] < 0);
+    const double a = u[(axis + 1) % 3] / m, b = u[(axis + 2) % 3] / m;  // in [-1, 1]
+    const int i = std::clamp(static_cast<int>((a + 1) * 0.5 * kMap), 0, kMap - 1);
+    const int j = std::clamp(static_cast<int>((b + 1) * 0.5 * kMap), 0, kMap - 1);
+    return (face * kMap + i) * kMap + j;
+  }
+
+  double hullBound(const Eigen::Vector3d& p) const {
+    if (cube.empty()) return -HUGE_VAL;
+    double lb = -HUGE_VAL;
+    for (const int32_t f : cube[cubeCell(p - hull_center)]) {
+      const Eigen::Vector4d& pl = planes[f];
+      lb = std::max(lb, pl.head<3>().dot(p) - pl.w());
+    }
+    return lb;
+  }
+
+  size_t nearestNode(const Eigen::Vector3d& c, double* node_dist) const {
+    const Eigen::Vector3d t = (c - origin) * inv_h;
+    const int i = std::clamp(static_cast<int>(t.x() + 0.5), 0, dims.x() - 1);
+    const int j = std::clamp(static_cast<int>(t.y() + 0.5), 0, dims.y() - 1);
+    const int k = std::clamp(static_cast<int>(t.z() + 0.5), 0, dims.z() - 1);
+    *node_dist = (c - (origin + h * Eigen::Vector3d(i, j, k))).norm();
+    return (static_cast<size_t>(k) * dims.y() + j) * dims.x() + i;
+  }
+
+  double lowerBound(const Eigen::Vector3d& p) const {
+    const Eigen::Vector3d c = p.cwiseMax(origin).cwiseMin(far);
+    double node_dist;
+    const double lb_c = grid[nearestNode(c, &node_dist)] - node_dist - kGridSlack;
+    const double out_sq = (p - c).squaredNorm();
+    double lb = lb_c;
+    if (out_sq > 0) {
+      // p beyond the box: every mesh point x lies in the box, so (p - c).(c - x) >= 0 and
+      // |p - x|^2 >= |p - c|^2 + |c - x|^2; c is outside the mesh, so sd(c) = distance >= lb_c.
+      const double m = std::max(lb_c, 0.0);
+      lb = std::sqrt(out_sq + m * m);
+    }
+    return std::max(lb, hullBound(p) - kGridSlack);
+  }
+
+  // The exact signed distance, the search seeded with the triangle nearest to p's nearest node:
+  // nearly always (within a fraction of a millimetre) the nearest to p as well, so the tree
+  // search only has to confirm it.
+  double exactSigned(const Eigen::Vector3d& p, int seed_tri) const {
+    Eigen::Vector3d c = p, normal = Eigen::Vector3d::UnitZ();
+    double d_sq = 1e300;
+    if (seed_tri >= 0) {
+      const Tri& t = tris[seed_tri];
+      int feature;
+      c = closestPointOnTriangle(p, t.a, t.b, t.c, &feature);
+      normal = pseudo[seed_tri][feature];
+      d_sq = (p - c).squaredNorm();
+    }
+    d_sq = closest(p, d_sq, &c, &normal);
+    const double d = std::sqrt(d_sq);
+    return (p - c).dot(normal) >= 0 ? d : -d;
+  }
+
+  int seedTriangle(const Eigen::Vector3d& p) const {
+    double node_dist;
+    return grid_tri[nearestNode(p.cwiseMax(origin).cwiseMin(far), &node_dist)];
+  }
+
+  void buildGrid() {
+    Eigen::AlignedBox3d box;
+    for (const auto& v : mesh->vertices) box.extend(v);
+    // About 20,000 nodes (80 KB of values): small enough to stay in cache next to the pose tables, fine
+    // enough (a few mm on a robot link) that the bound culls most of what SweptSdf asks.
+    const Eigen::Vector3d size = box.sizes();
+    h = std::cbrt((size.array() + 1e-3).prod() / 20000.0);
+    for (int it = 0; it < 4; ++it) {
+      const Eigen::Vector3d padded = size.array() + 3 * h;
+      h = std::cbrt(padded.prod() / 20000.0);
+    }
+    h = std::max(h, 1e-4);
+    inv_h = 1 / h;
+    origin = box.min().array() - 1.5 * h;
+    for (int a = 0; a < 3; ++a) dims[a] = static_cast<int>(std::ceil((size[a] + 3 * h) / h)) + 1;
+    far = origin + h * (dims - Eigen::Vector3i::Ones()).cast<double>();
+    grid.resize(static_cast<size_t>(dims.x()) * dims.y() * dims.z());
+    grid_tri.resize(grid.size());
+    size_t at = 0;
+    for (int k = 0; k < dims.z(); ++k) {
+      for (int j = 0; j < dims.y(); ++j) {
+        for (int i = 0; i < dims.x(); ++i) {
+          const Eigen::Vector3d x = origin + h * Eigen::Vector3d(i, j, k);
+          // The previous node's triangle seeds the search (neighbours share nearest triangles).
+          const int seed = at > 0 ? grid_tri[at - 1] : -1;
+          int tri = -1;
+          grid[at] = static_cast<float>(exactSignedTri(x, seed, &tri));
+          grid_tri[at++] = tri;
+        }
+      }
+    }
+    // The hull's planes and the cube map (qhull; a mesh too flat for a hull gets no far bound).
+    try {
+      const TriangleMesh hull = convexHull(mesh->vertices, "hull");
+      for (const auto& t : hull.triangles) {
+        const Eigen::Vector3d a = hull.vertices[t[0]], b = hull.vertices[t[1]], c = hull.vertices[t[2]];
+        const Eigen::Vector3d n = (b - a).cross(c - a);
+        if (!(n.norm() > 0)) continue;
+        const Eigen::Vector3d u = n.normalized();
+        // o: the largest u.x over the mesh's vertices, so rounding in qhull cannot cut a vertex off.
+        double o = -HUGE_VAL;
+        for (const auto& v : mesh->vertices) o = std::max(o, u.dot(v));
+        planes.emplace_back(u.x(), u.y(), u.z(), o);
+      }
+    } catch (const std::invalid_argument&) {
+      planes.clear();
+    }
+    if (!planes.empty()) {
+      hull_center = box.center();
+      cube.resize(6 * kMap * kMap);
+      for (int face = 0; face < 6; ++face) {
+        const int axis = face / 2;
+        const double sign = face % 2 ? -1 : 1;
+        for (int i = 0; i < kMap; ++i) {
+          for (int j = 0; j < kMap; ++j) {
+            // The facets whose normals best match the cell's centre and corners.
+            std::array<int32_t, kPerCell> pick;
+            pick.fill(-1);
+            int n = 0;
+            const double probes[5][2] = {{0.5, 0.5}, {0, 0}, {1, 0}, {0, 1}, {1, 1}};
+            for (const auto& pr : probes) {
+              Eigen::Vector3d u;
+              u[axis] = sign;
+              u[(axis + 1) % 3] = -1 + 2.0 * (i + pr[0]) / kMap;
+              u[(axis + 2) % 3] = -1 + 2.0 * (j + pr[1]) / kMap;
+              u.normalize();
+              int best = 0;
+              for (int f = 1; f < static_cast<int>(planes.size()); ++f)
+                if (planes[f].head<3>().dot(u) > planes[best].head<3>().dot(u)) best = f;
+              if (std::find(pick.begin(), pick.begin() + n, best) == pick.begin() + n && n < kPerCell) pick[n++] = best;
+            }
+            for (int r = n; r < kPerCell; ++r) pick[r] = pick[0];
+            cube[(face * kMap + i) * kMap + j] = pick;
+          }
+        }
+      }
+    }
+  }
+
+  double exactSignedTri(const Eigen::Vector3d& p, int seed_tri, int* tri_out) const {
+    Eigen::Vector3d c = p, normal = Eigen::Vector3d::UnitZ();
+    double d_sq = 1e300;
+    int tri = -1;
+    if (seed_tri >= 0) {
+      const Tri& t = tris[seed_tri];
+      int feature;
+      c = closestPointOnTriangle(p, t.a, t.b, t.c, &feature);
+      normal = pseudo[seed_tri][feature];
+      d_sq = (p - c).squaredNorm();
+      tri = seed_tri;
+    }
+    d_sq = closest(p, d_sq, &c, &normal, &tri);
+    *tri_out = tri;
+    const double d = std::sqrt(d_sq);
+    return (p - c).dot(normal) >= 0 ? d : -d;
+  }
 
   int build(std::vector<int>& order, std::vector<Eigen::Vector3d>& centroids, int first, int count) {
     Node node;
@@ -120,38 +330,48 @@ struct MeshSdf::Impl {
     return index;
   }
 
-  // Closest point search; returns squared distance, the closest point and its pseudonormal.
-  double closest(const Eigen::Vector3d& p, double best_sq, Eigen::Vector3d* point, Eigen::Vector3d* normal) const {
+  // Closest point search; returns squared distance, the closest point and its pseudonormal
+  // (left untouched when nothing comes strictly closer than best_sq).
+  double closest(const Eigen::Vector3d& p, double best_sq, Eigen::Vector3d* point, Eigen::Vector3d* normal,
+                 int* tri_index = nullptr) const {
     int stack[128];
     int top = 0;
     stack[top++] = 0;
+    int best_tri = -1, best_feature = 6;
     while (top > 0) {
-      const Node& node = nodes[stack[--top]];
-      if (node.box.squaredExteriorDistance(p) >= best_sq) continue;
-      if (node.left < 0) {
-        for (int i = node.first; i < node.first + node.count; ++i) {
+      const FlatNode& node = flat[stack[--top]];
+      MESH_STAT(g_mesh_nodes);
+      if (node.squaredExteriorDistance(p) >= best_sq) continue;
+      if (node.b < 0) {
+        for (int i = node.a; i < node.a - node.b; ++i) {
           const Tri& t = tris[i];
+          MESH_STAT(g_mesh_tris);
           int feature;
           const Eigen::Vector3d c = closestPointOnTriangle(p, t.a, t.b, t.c, &feature);
           const double d_sq = (p - c).squaredNorm();
           if (d_sq < best_sq) {
             best_sq = d_sq;
             if (point) *point = c;
-            if (normal) *normal = t.normal[feature];
+            best_tri = i;
+            best_feature = feature;
           }
         }
         continue;
       }
-      const double dl = nodes[node.left].box.squaredExteriorDistance(p);
-      const double dr = nodes[node.right].box.squaredExteriorDistance(p);
+      const double dl = flat[node.a].squaredExteriorDistance(p);
+      const double dr = flat[node.b].squaredExteriorDistance(p);
       SWEPT_ASSERT(top + 2 <= 128);  // a median-split tree is log2(n) + 1 deep
       if (dl < dr) {
-        stack[top++] = node.right;
-        stack[top++] = node.left;
+        if (dr < best_sq) stack[top++] = node.b;
+        stack[top++] = node.a;
       } else {
-        stack[top++] = node.left;
-        stack[top++] = node.right;
+        if (dl < best_sq) stack[top++] = node.a;
+        stack[top++] = node.b;
       }
+    }
+    if (best_tri >= 0) {
+      if (normal) *normal = pseudo[best_tri][best_feature];
+      if (tri_index) *tri_index = best_tri;
     }
     return best_sq;
   }
@@ -162,6 +382,9 @@ MeshSdf::MeshSdf(MeshPtr mesh) : impl_(std::make_unique<Impl>()) {
   if (!mesh->isClosed()) {
     throw std::invalid_argument("MeshSdf: expected a closed mesh (every edge shared by two oppositely oriented "
                                 "triangles) for a signed distance, got an open one: " + mesh->source);
+  }
+  if (mesh->triangles.empty()) {
+    throw std::invalid_argument("MeshSdf: expected a closed mesh with triangles, got none: " + mesh->source);
   }
   impl_->mesh = mesh;
   const auto& V = mesh->vertices;
@@ -191,19 +414,39 @@ MeshSdf::MeshSdf(MeshPtr mesh) : impl_(std::make_unique<Impl>()) {
   impl_->nodes.reserve(2 * n);
   impl_->build(order, centroids, 0, n);
   impl_->tris.resize(n);
+  impl_->pseudo.resize(n);
   for (int i = 0; i < n; ++i) {
     const auto& t = T[order[i]];
     auto& tri = impl_->tris[i];
+    auto& normal = impl_->pseudo[i];
     tri.a = V[t[0]];
     tri.b = V[t[1]];
     tri.c = V[t[2]];
     for (int k = 0; k < 3; ++k) {
-      tri.normal[k] = vertex[t[k]];
+      normal[k] = vertex[t[k]];
       const auto key = std::minmax(t[k], t[(k + 1) % 3]);
-      tri.normal[3 + k] = edge.at({key.first, key.second});
+      normal[3 + k] = edge.at({key.first, key.second});
     }
-    tri.normal[6] = face[order[i]];
+    normal[6] = face[order[i]];
   }
+  impl_->flat.resize(impl_->nodes.size());
+  for (size_t i = 0; i < impl_->nodes.size(); ++i) {
+    const auto& node = impl_->nodes[i];
+    auto& f = impl_->flat[i];
+    for (int k = 0; k < 3; ++k) {
+      f.lo[k] = std::nextafter(static_cast<float>(node.box.min()[k]), -HUGE_VALF);
+      f.hi[k] = std::nextafter(static_cast<float>(node.box.max()[k]), HUGE_VALF);
+    }
+    if (node.left < 0) {
+      f.a = node.first;
+      f.b = -node.count;
+    } else {
+      f.a = node.left;
+      f.b = node.right;
+    }
+  }
+  impl_->nodes = {};
+  impl_->buildGrid();
 }
 
 MeshSdf::~MeshSdf() = default;
@@ -217,26 +460,47 @@ double MeshSdf::distance(const Eigen::Vector3d& p_GQ, double upper) const {
 }
 
 double MeshSdf::signedDistance(const Eigen::Vector3d& p_GQ) const {
-  Eigen::Vector3d c = p_GQ, normal = Eigen::Vector3d::UnitZ();
-  const double d = std::sqrt(impl_->closest(p_GQ, 1e300, &c, &normal));
-  return (p_GQ - c).dot(normal) >= 0 ? d : -d;
+  return impl_->exactSigned(p_GQ, impl_->seedTriangle(p_GQ));
+}
+
+double MeshSdf::signedDistance(const Eigen::Vector3d& p_GQ, double cutoff, bool* exact) const {
+  const double lb = impl_->lowerBound(p_GQ);
+  if (lb >= cutoff) {
+    MESH_STAT(g_mesh_bounded);
+    if (exact) *exact = false;
+    return lb;
+  }
+  MESH_STAT(g_mesh_exact);
+  if (exact) *exact = true;
+  return impl_->exactSigned(p_GQ, impl_->seedTriangle(p_GQ));
+}
+
+double MeshSdf::lowerBound(const Eigen::Vector3d& p_GQ) const { return impl_->lowerBound(p_GQ); }
+double MeshSdf::gridSpacing() const { return impl_->h; }
+
+BoundingSphere boundingSphere(const Shape& shape) {
+  BoundingSphere b;
+  if (const auto* box = std::get_if<Box>(&shape)) {
+    b.radius = box->size.norm() / 2;
+  } else if (const auto* cyl = std::get_if<Cylinder>(&shape)) {
+    b.radius = std::hypot(cyl->radius, cyl->length / 2);
+  } else if (const auto* sphere = std::get_if<Sphere>(&shape)) {
+    b.radius = sphere->radius;
+  } else {
+    const auto& mesh = std::get<MeshPtr>(shape);
+    Eigen::AlignedBox3d box;
+    for (const auto& v : mesh->vertices) box.extend(v);
+    b.center = box.center();
+    for (const auto& v : mesh->vertices) b.radius = std::max(b.radius, (v - b.center).norm());
+  }
+  return b;
 }
 
 ShapeSdf::ShapeSdf(const Shape& shape) : shape_(shape) {
-  if (const auto* box = std::get_if<Box>(&shape)) {
-    bound_radius_ = box->size.norm() / 2;
-  } else if (const auto* cyl = std::get_if<Cylinder>(&shape)) {
-    bound_radius_ = std::hypot(cyl->radius, cyl->length / 2);
-  } else if (const auto* sphere = std::get_if<Sphere>(&shape)) {
-    bound_radius_ = sphere->radius;
-  } else {
-    const auto& mesh = std::get<MeshPtr>(shape);
-    mesh_ = std::make_shared<MeshSdf>(mesh);
-    Eigen::AlignedBox3d box;
-    for (const auto& v : mesh->vertices) box.extend(v);
-    bound_center_ = box.center();
-    for (const auto& v : mesh->vertices) bound_radius_ = std::max(bound_radius_, (v - bound_center_).norm());
-  }
+  const BoundingSphere b = boundingSphere(shape);
+  bound_center_ = b.center;
+  bound_radius_ = b.radius;
+  if (const auto* mesh = std::get_if<MeshPtr>(&shape)) mesh_ = std::make_shared<MeshSdf>(*mesh);
 }
 
 double ShapeSdf::signedDistance(const Eigen::Vector3d& p_GQ) const {

@@ -1,6 +1,7 @@
 #include "swept/swept_sdf.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -140,20 +141,56 @@ struct SweptSdf::Sweep::Impl {
 
   static constexpr int kChunk = 128;
 
-  double linkAt(int slot, int sample, const Eigen::Vector3d& p) const {
+  // The link's signed distance at a sample when it may be below `cutoff`. Otherwise, with *exact
+  // false, a lower bound of it that is >= cutoff: mesh elements answer from their grid bound
+  // without a tree search when that bound cannot go below the cutoff (or below an element
+  // already measured), which is what keeps mesh robots near primitive speed.
+  double linkAt(int slot, int sample, const Eigen::Vector3d& p, double cutoff, bool* exact) const {
     STAT(g_link_evals);
     const GeoLink& gl = sdf->links[slot];
-    double best = std::numeric_limits<double>::infinity();
+    double best = std::numeric_limits<double>::infinity(), bound = best;
     const LinkPoseF& X = X_LW[static_cast<size_t>(slot) * S1 + sample];
     const float x = static_cast<float>(p.x()), y = static_cast<float>(p.y()), z = static_cast<float>(p.z());
     const Eigen::Vector3d p_L(X.r[0] * x + X.r[1] * y + X.r[2] * z + X.t[0], X.r[3] * x + X.r[4] * y + X.r[5] * z + X.t[1],
                               X.r[6] * x + X.r[7] * y + X.r[8] * z + X.t[2]);
+    // Primitives first (exact and cheap), then meshes in the order of their grid bounds, each
+    // searched only while its bound is below the cutoff and below the link's best so far.
+    constexpr int kMaxMeshes = 16;
+    int mesh_count = 0;
+    std::array<double, kMaxMeshes> mesh_lb;
+    std::array<int, kMaxMeshes> mesh_element;
+    std::array<Eigen::Vector3d, kMaxMeshes> mesh_p;
     for (int e = gl.first_element; e < gl.first_element + gl.element_count; ++e) {
       const Element& el = sdf->elements[e];
       const Eigen::Vector3d p_G = el.X_GL.leftCols<3>() * p_L + el.X_GL.col(3);
-      best = std::min(best, elementDistance(el, p_G));
+      if (el.kind != Kind::Mesh) {
+        best = std::min(best, elementDistance(el, p_G));
+      } else if (mesh_count < kMaxMeshes) {
+        mesh_lb[mesh_count] = el.mesh->lowerBound(p_G);
+        mesh_element[mesh_count] = e;
+        mesh_p[mesh_count++] = p_G;
+      } else {
+        bool measured = true;
+        const double v = el.mesh->signedDistance(p_G, std::min(cutoff, best), &measured);
+        if (measured) best = std::min(best, v);
+        else bound = std::min(bound, v);
+      }
     }
-    return best;
+    for (int done = 0; done < mesh_count; ++done) {
+      int next = done;
+      for (int i = done + 1; i < mesh_count; ++i)
+        if (mesh_lb[i] < mesh_lb[next]) next = i;
+      std::swap(mesh_lb[done], mesh_lb[next]);
+      std::swap(mesh_element[done], mesh_element[next]);
+      std::swap(mesh_p[done], mesh_p[next]);
+      if (mesh_lb[done] >= std::min(cutoff, best)) {
+        bound = std::min(bound, mesh_lb[done]);  // the smallest bound left: the others are above it
+        break;
+      }
+      best = std::min(best, sdf->elements[mesh_element[done]].mesh->signedDistance(mesh_p[done]));
+    }
+    *exact = best <= bound;
+    return std::min(best, bound);
   }
 
   // The link's distance at an arbitrary s (forward kinematics on the spot; only needed to settle
@@ -219,23 +256,30 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
   int best_slot = -1, best_sample = -1;
   // Knot values are shared by neighbouring intervals: a small direct-mapped cache avoids
   // evaluating them twice.
+  // A value may be a lower bound only (not measured, >= the threshold when it was computed): the
+  // threshold never rises during a query, so a cached bound stays above it, and only measured
+  // values become `best` (d stays a distance attained at some s).
   constexpr int kCache = 64;
   int64_t cache_key[kCache];
   double cache_value[kCache];
+  bool cache_exact[kCache];
   for (int64_t& key : cache_key) key = -1;
   const int64_t samples = S1;
   auto eval = [&](int slot, int sample) {
     const int64_t key = slot * samples + sample;
     const int at = static_cast<int>(key & (kCache - 1));
     double f;
+    bool exact;
     if (cache_key[at] == key) {
       f = cache_value[at];
+      exact = cache_exact[at];
     } else {
-      f = linkAt(slot, sample, p);
+      f = linkAt(slot, sample, p, threshold(best, tol), &exact);
       cache_key[at] = key;
       cache_value[at] = f;
+      cache_exact[at] = exact;
     }
-    if (f < best) {
+    if (exact && f < best) {
       best = f;
       best_slot = slot;
       best_sample = sample;
@@ -389,10 +433,10 @@ SweptSdf::SweptSdf(const RobotModel& model, CollisionVariant variant, double tol
                                       error.what());
         }
       }
-      const ShapeSdf bound(ce.shape);
+      const BoundingSphere bound = boundingSphere(ce.shape);
       Eigen::Vector4d s;
-      s.head<3>() = ce.X_LG * bound.boundCenter();
-      s.w() = bound.boundRadius();
+      s.head<3>() = ce.X_LG * bound.center;
+      s.w() = bound.radius;
       bounds.push_back(s);
       impl_->elements.push_back(std::move(e));
     }

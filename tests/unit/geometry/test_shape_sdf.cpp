@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include "swept/mesh_io.hpp"
 #include "swept/shape_sdf.hpp"
 
 namespace {
@@ -181,4 +182,57 @@ TEST(MeshSdf, OpenMeshIsRefused) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("closed"), std::string::npos) << e.what();
   }
+}
+
+// The grid and hull bounds that SweptSdf culls with, on the torus (holes, saddles) and on a link
+// of the mesh robot (non-convex: a recessed panel), near the surface and far away: a lower bound
+// is never above the exact value (brute force over every triangle), and a cut-off query is either
+// exact or a bound that lies between the cut-off and the truth.
+static void checkBounds(const swept::MeshPtr& m, double extent, uint64_t seed) {
+  const swept::MeshSdf mesh(m);
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(-1, 1);
+  Eigen::AlignedBox3d box;
+  for (const auto& v : m->vertices) box.extend(v);
+  int bounded = 0, tight = 0;
+  for (int n = 0; n < 1500; ++n) {
+    // A third near the surface, a third in the box, a third far out (up to `extent`).
+    Vector3d p;
+    if (n % 3 == 0) {
+      const auto& v = m->vertices[rng() % m->vertices.size()];
+      p = v + 0.005 * Vector3d(u(rng), u(rng), u(rng));
+    } else if (n % 3 == 1) {
+      p = box.center() + 0.6 * box.sizes().cwiseProduct(Vector3d(u(rng), u(rng), u(rng)));
+    } else {
+      p = box.center() + extent * Vector3d(u(rng), u(rng), u(rng));
+    }
+    double brute = 1e300;
+    for (const auto& t : m->triangles) {
+      brute = std::min(brute, (swept::closestPointOnTriangle(p, m->vertices[t[0]], m->vertices[t[1]], m->vertices[t[2]]) - p).norm());
+    }
+    const double d = mesh.signedDistance(p);
+    ASSERT_NEAR(std::abs(d), brute, 1e-12) << p.transpose();
+    const double lb = mesh.lowerBound(p);
+    ASSERT_LE(lb, d + 1e-12) << p.transpose();
+    tight += lb > d - 0.002;
+    for (const double cutoff : {d - 0.01, d - 1e-4, d + 1e-4, d + 0.01}) {
+      bool exact = false;
+      const double v = mesh.signedDistance(p, cutoff, &exact);
+      if (exact) {
+        ASSERT_NEAR(v, d, 1e-12) << p.transpose();
+      } else {
+        ++bounded;
+        ASSERT_GE(v, cutoff) << p.transpose();
+        ASSERT_LE(v, d + 1e-12) << p.transpose();
+      }
+    }
+  }
+  EXPECT_GT(bounded, 1000);  // the bound decided often: the test saw both branches
+  std::printf("%s: grid spacing %.4f m, bound within 2 mm of the truth at %d of 1500 points\n", m->source.c_str(),
+              mesh.gridSpacing(), tight);
+}
+
+TEST(MeshSdf, BoundsNeverExceedTheDistance) {
+  checkBounds(std::make_shared<swept::TriangleMesh>(torusMesh(48, 24)), 1.0, 21);
+  checkBounds(swept::loadMesh(SWEPT_ASSETS_DIR "/robots/kr6r900_mesh/meshes/upper_arm.stl"), 1.0, 22);
 }

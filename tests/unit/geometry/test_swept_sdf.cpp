@@ -116,10 +116,16 @@ struct Stats {
   double worst_over = 0;
 };
 
-void compare(const swept::Path& path, uint64_t seed, int n_points, Stats& stats) {
-  const swept::SweptSdf sdf(kr6());
+const swept::RobotModel& kr6Mesh() {
+  static const auto m = swept::RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900_mesh/kr6r900_mesh.urdf");
+  return m;
+}
+
+void compare(const swept::Path& path, uint64_t seed, int n_points, Stats& stats,
+             const swept::RobotModel& model = kr6(), int steps = 20000) {
+  const swept::SweptSdf sdf(model);
   const auto sweep = sdf.prepare(path);
-  const BruteForce brute(kr6(), path, 20000);
+  const BruteForce brute(model, path, steps);
   std::mt19937_64 rng(seed);
   for (const Vector3d& p : testPoints(brute, sweep.bounds(), rng, n_points)) {
     const double d = sweep.distance(p);
@@ -169,6 +175,21 @@ TEST(SweptSdf, SplineMotionAgainstBruteForce) {
   Stats stats;
   compare(swept::Path::make(kr6(), swept::SplineMotion{q0, q1}), 7, 150, stats);
   EXPECT_GT(stats.inside, 20);
+}
+
+TEST(SweptSdf, MeshRobotAgainstBruteForce) {
+  // kr6r900_mesh: every element a MeshSdf, so the grid and hull bounds decide most of the culling.
+  // A short motion, so that 1,500 brute-force steps (each through every mesh) keep the reference
+  // error small; points as above.
+  std::mt19937_64 rng(31);
+  Stats stats;
+  const Eigen::VectorXd q0 = randomQ(kr6Mesh(), rng);
+  Eigen::VectorXd q1 = q0;
+  for (int i = 0; i < q1.size(); ++i) q1[i] += 0.25 * std::uniform_real_distribution<double>(-1, 1)(rng);
+  compare(swept::Path::make(kr6Mesh(), swept::LinearMotion{q0, q1}), 8, 90, stats, kr6Mesh(), 1500);
+  std::printf("mesh robot: %d points (%d inside), largest d - ref %.3g m\n", stats.points, stats.inside,
+              stats.worst_over);
+  EXPECT_GT(stats.inside, 15);
 }
 
 TEST(SweptSdf, StandingStillIsTheRobotItself) {
