@@ -1,6 +1,6 @@
 # Micro-benchmarks (Google Benchmark): why each exists is in bench/README.md.
-add_executable(swept-microbench micro/kinematics.cpp micro/ground_truth.cpp)
-target_link_libraries(swept-microbench PRIVATE swept_core swept_gen benchmark::benchmark benchmark::benchmark_main)
+add_executable(swept-microbench micro/kinematics.cpp micro/ground_truth.cpp micro/exact_check.cpp)
+target_link_libraries(swept-microbench PRIVATE swept_core swept_gen swept_exact swept_plan benchmark::benchmark benchmark::benchmark_main)
 target_compile_definitions(swept-microbench PRIVATE SWEPT_ASSETS_DIR="${SWEPT_ASSETS_DIR}")
 
 # swept-bench: the paper's tables and the backend comparisons, one subcommand per file

@@ -14,7 +14,7 @@ swept_test(test_robot
   SOURCES unit/robot/test_urdf.cpp unit/robot/test_kinematics.cpp unit/robot/test_convex.cpp
   LIBS swept_core)
 swept_test(test_motion SOURCES unit/motion/test_path.cpp LIBS swept_core)
-swept_test(test_exact SOURCES unit/exact/test_exact_checker.cpp LIBS swept_exact)
+swept_test(test_exact SOURCES unit/exact/test_exact_checker.cpp unit/exact/test_exact_broad_phase.cpp LIBS swept_exact swept_plan)
 swept_test(test_plan SOURCES unit/plan/test_gcc_nn.cpp unit/plan/test_scenes.cpp LIBS swept_plan)
 swept_test(test_net
   SOURCES unit/net/test_network_io.cpp unit/net/test_cpu_evaluator.cpp

@@ -6,6 +6,8 @@
 //  - BM_SweptSdfQuery: one label, for points drawn like the dataset's (uniform in the robot box,
 //    on the swept surface, Gaussian around it).
 //  - BM_SweptSurface: the surface mesh alone at the generator's default grid.
+// Each runs on the primitive KR6 (argument 0) and on kr6r900_mesh, the same arm as 36,000
+// triangles (argument 1), side by side: mesh robots must label at primitive speed.
 #include <random>
 
 #include <benchmark/benchmark.h>
@@ -15,44 +17,50 @@
 
 namespace {
 
-const swept::RobotModel& kr6() {
-  static const swept::RobotModel model =
+const swept::RobotModel& robot(int which) {
+  static const swept::RobotModel primitive =
       swept::RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf");
-  return model;
+  static const swept::RobotModel mesh =
+      swept::RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900_mesh/kr6r900_mesh.urdf");
+  return which == 0 ? primitive : mesh;
 }
 
-const swept::SweptSdf& kr6Sdf() {
-  static const swept::SweptSdf sdf(kr6());
-  return sdf;
+const swept::SweptSdf& robotSdf(int which) {
+  static const swept::SweptSdf primitive(robot(0));
+  static const swept::SweptSdf mesh(robot(1));
+  return which == 0 ? primitive : mesh;
 }
 
+// The same box for both robots (the primitive KR6's), so that both label the same space.
 swept::gen::SamplingOptions paperSampling() {
-  static const Eigen::AlignedBox3d box = swept::gen::robotBox(kr6());
+  static const Eigen::AlignedBox3d box = swept::gen::robotBox(robot(0));
   swept::gen::SamplingOptions s;
   s.box = box;
   return s;
 }
 
 void BM_GenerateMotion(benchmark::State& state) {
+  const int which = static_cast<int>(state.range(0));
   const auto sampling = paperSampling();
   swept::SweptSdf::Sweep sweep;
   int64_t index = 1000 * state.thread_index();
   int64_t labels = 0;
   for (auto _ : state) {
-    const auto m = swept::gen::generateMotion(kr6Sdf(), swept::MotionType::Linear, sampling, 7, index++, sweep);
+    const auto m = swept::gen::generateMotion(robotSdf(which), swept::MotionType::Linear, sampling, 7, index++, sweep);
     labels += static_cast<int64_t>(m.distance.size());
   }
   state.counters["labels/s"] = benchmark::Counter(static_cast<double>(labels), benchmark::Counter::kIsRate);
   state.counters["motions/s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
   state.counters["labels/motion"] = static_cast<double>(labels) / static_cast<double>(state.iterations());
 }
-BENCHMARK(BM_GenerateMotion)->Unit(benchmark::kMillisecond)->Threads(1)->Threads(2)->UseRealTime()->MinTime(5.0);
+BENCHMARK(BM_GenerateMotion)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Threads(1)->Threads(2)->UseRealTime()->MinTime(5.0);
 
 void BM_SweptSdfQuery(benchmark::State& state) {
   // One motion's dataset points (all kinds, in their natural proportions), labelled in a loop.
+  const int which = static_cast<int>(state.range(0));
   const auto sampling = paperSampling();
   swept::SweptSdf::Sweep sweep;
-  const auto m = swept::gen::generateMotion(kr6Sdf(), swept::MotionType::Linear, sampling, 7, 3, sweep);
+  const auto m = swept::gen::generateMotion(robotSdf(which), swept::MotionType::Linear, sampling, 7, 3, sweep);
   size_t i = 0;
   const size_t n = m.distance.size();
   for (auto _ : state) {
@@ -62,18 +70,25 @@ void BM_SweptSdfQuery(benchmark::State& state) {
   }
   state.counters["labels/s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_SweptSdfQuery)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_SweptSdfQuery)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 void BM_SweptSurface(benchmark::State& state) {
+  const int which = static_cast<int>(state.range(0));
   Eigen::VectorXd q0(6), q1(6);
   q0 << -0.8, -1.4, 1.8, 0.5, 0.9, -1.0;
   q1 << 0.6, -0.9, 1.2, -0.4, -0.6, 1.5;
-  const auto sweep = kr6Sdf().prepare(swept::Path::make(kr6(), swept::LinearMotion{q0, q1}));
+  const auto sweep = robotSdf(which).prepare(swept::Path::make(robot(which), swept::LinearMotion{q0, q1}));
   const swept::gen::SamplingOptions s;
   for (auto _ : state) {
     benchmark::DoNotOptimize(swept::sweptSurface(sweep, {.cell = s.surface_cell, .tolerance = s.surface_tolerance}));
   }
 }
-BENCHMARK(BM_SweptSurface)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SweptSurface)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
+void BM_MeshSdfBuild(benchmark::State& state) {
+  // What the grid costs: building every mesh's MeshSdf (tree, pseudonormals, lower-bound grid).
+  for (auto _ : state) benchmark::DoNotOptimize(swept::SweptSdf(robot(1)));
+}
+BENCHMARK(BM_MeshSdfBuild)->Unit(benchmark::kMillisecond);
 
 }  // namespace

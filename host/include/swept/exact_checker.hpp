@@ -61,6 +61,10 @@ struct ExactCheckerOptions {
   /// part wholly inside a box is missed. false (the default) gives solid fcl::Box objects.
   bool boxes_as_meshes = false;
   double octree_resolution = 0.01;  ///< leaf edge (m) for SceneGeometry::PointCloud
+  /// Detailed variant, discrete and decision modes: a link with mesh elements is first checked as
+  /// its convex hull (the convex variant), and its meshes only where the hull cannot decide. The
+  /// answers are the detailed check's; false checks every element directly.
+  bool convex_broad_phase = true;
   int steps = 200;                  ///< the paper's discretization
   /// Certified: most bisections of one interval, and most distance evaluations of one motion,
   /// before the answer is "undecided" (reported not free).

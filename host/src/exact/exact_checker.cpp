@@ -58,8 +58,13 @@ std::shared_ptr<fcl::CollisionGeometryd> convexGeometry(const TriangleMesh& mesh
   return std::make_shared<fcl::Convexd>(vertices, static_cast<int>(mesh.triangles.size()), faces);
 }
 
+// FCL's BVH settings, chosen for speed: OBBRSS nodes (FCL's fastest for both collide, through the
+// OBB, and distance, through the RSS; AABB or OBB alone are slower for distance, kIOS/RSS for
+// collide) built with FCL's default top-down split at the mean along the OBB's main axis
+// (BV_SPLIT_METHOD_MEAN; median gives no gain on link meshes and builds slower).
 std::shared_ptr<fcl::CollisionGeometryd> bvhGeometry(const TriangleMesh& mesh) {
   auto model = std::make_shared<fcl::BVHModel<fcl::OBBRSSd>>();
+  model->bv_splitter.reset(new fcl::detail::BVSplitter<fcl::OBBRSSd>(fcl::detail::SPLIT_METHOD_MEAN));
   std::vector<fcl::Vector3d> vertices(mesh.vertices.begin(), mesh.vertices.end());
   std::vector<fcl::Triangle> triangles;
   triangles.reserve(mesh.triangles.size());
@@ -68,6 +73,47 @@ std::shared_ptr<fcl::CollisionGeometryd> bvhGeometry(const TriangleMesh& mesh) {
   model->addSubModel(vertices, triangles);
   model->endModel();
   return model;
+}
+
+// The broad phase's stand-in for a link hull: the intersection of the hull's supporting halfspaces
+// in K directions spread over the sphere (a K-DOP), which holds the hull (so it stays conservative)
+// with about 2K vertices instead of the thousands of a finely tessellated link. FCL's convex
+// support search is linear in the vertices, so this is what makes the broad phase cheap; the
+// halfspace intersection is a convex hull of the dual points u_i / h_i (qhull, as convexHull).
+TriangleMesh boundingPolytope(const TriangleMesh& hull, int K) {
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& v : hull.vertices) c += v;
+  c /= static_cast<double>(hull.vertices.size());
+  std::vector<Eigen::Vector3d> dual;
+  std::vector<Eigen::Vector3d> dirs;
+  const double golden = M_PI * (3 - std::sqrt(5.0));
+  for (int i = 0; i < K; ++i) {
+    const double z = 1 - 2 * (i + 0.5) / K, r = std::sqrt(1 - z * z);
+    const Eigen::Vector3d u(r * std::cos(golden * i), r * std::sin(golden * i), z);
+    double h = -kInf;
+    for (const auto& v : hull.vertices) h = std::max(h, u.dot(v - c));
+    if (!(h > 1e-9)) return hull;  // degenerate (flat) hull: keep it as it is
+    h = h * (1 + 1e-9) + 1e-12;  // rounding must not cut a vertex off
+    dual.push_back(u / h);
+  }
+  const TriangleMesh dual_hull = convexHull(dual, "dual");
+  std::vector<Eigen::Vector3d> corners;
+  for (const auto& t : dual_hull.triangles) {
+    const Eigen::Vector3d a = dual_hull.vertices[t[0]], b = dual_hull.vertices[t[1]], e = dual_hull.vertices[t[2]];
+    Eigen::Vector3d n = (b - a).cross(e - a);
+    const double len = n.norm();
+    if (!(len > 0)) continue;
+    n /= len;
+    double d = n.dot(a);
+    if (d < 0) {
+      n = -n;
+      d = -d;
+    }
+    if (!(d > 1e-12)) return hull;
+    corners.push_back(c + n / d);
+  }
+  TriangleMesh out = convexHull(corners, hull.source + " as a " + std::to_string(K) + "-direction bounding polytope");
+  return out;
 }
 
 // A mesh becomes a solid fcl::Convex when it bounds a convex solid (exact, with penetration
@@ -126,6 +172,18 @@ struct ExactChecker::Impl {
   };
   std::vector<Element> elements;
 
+  // Broad phase for the detailed variant: per link, the convex variant's hull (which holds every
+  // element of the link) stands in front of the link's elements when any of them is a mesh. It
+  // decides alone whenever it can: hull apart means every element apart, hull farther than a
+  // threshold means every element farther. Only links whose hull cannot decide touch their
+  // detailed meshes, so the answers are the detailed check's.
+  struct LinkGroup {
+    int hull = -1;              // index into hulls, -1: the elements are checked directly
+    std::vector<int> elements;  // indices into elements
+  };
+  std::vector<LinkGroup> groups;
+  std::vector<Element> hulls;
+
   std::vector<std::unique_ptr<fcl::CollisionObjectd>> scene_objects;
   std::vector<ObjectInfo> scene_info;  // stable addresses: reserved before objects point at it
   std::unique_ptr<fcl::DynamicAABBTreeCollisionManagerd> manager;
@@ -179,6 +237,35 @@ struct ExactChecker::Impl {
     for (auto& e : elements) {
       e.object = std::make_unique<fcl::CollisionObjectd>(e.geometry);
       e.object->setUserData(&e.info);
+    }
+    buildBroadPhase();
+  }
+
+  void buildBroadPhase() {
+    for (int i = 0; i < static_cast<int>(elements.size()); ++i) {
+      if (groups.empty() || elements[groups.back().elements.front()].link != elements[i].link) groups.emplace_back();
+      groups.back().elements.push_back(i);
+    }
+    if (options.robot_geometry != CollisionVariant::Detailed || !options.convex_broad_phase) return;
+    const auto& links = robot->links();
+    for (auto& g : groups) {
+      const int li = elements[g.elements.front()].link;
+      bool meshes = false;
+      for (const int i : g.elements) meshes |= std::holds_alternative<MeshPtr>(robot->collision(li, CollisionVariant::Detailed)[i - g.elements.front()].shape);
+      if (!meshes || !links[li].convex) continue;
+      Element h;
+      h.link = li;
+      h.X_LG = Pose::Identity();
+      h.name = links[li].name + "/hull";
+      h.geometry = convexGeometry(boundingPolytope(*links[li].convex, 80));
+      h.info.robot = true;
+      h.info.depth_known = true;
+      g.hull = static_cast<int>(hulls.size());
+      hulls.push_back(std::move(h));
+    }
+    for (auto& h : hulls) {
+      h.object = std::make_unique<fcl::CollisionObjectd>(h.geometry);
+      h.object->setUserData(&h.info);
     }
   }
 
@@ -239,13 +326,37 @@ struct ExactChecker::Impl {
     manager->setup();
   }
 
-  void place(const Eigen::Ref<const Eigen::VectorXd>& config) {
+  // Poses the elements; with `lazy`, only the hulls (an element is posed by poseLink when its
+  // hull cannot decide).
+  void place(const Eigen::Ref<const Eigen::VectorXd>& config, bool lazy = false) {
     forwardKinematics(*robot, ws, config);
-    for (auto& e : elements) {
+    posed_.assign(groups.size(), true);
+    for (size_t gi = 0; gi < groups.size(); ++gi) {
+      const LinkGroup& g = groups[gi];
+      if (g.hull >= 0) {
+        Element& h = hulls[g.hull];
+        h.object->setTransform(ws.X_WL[h.link]);
+        h.object->computeAABB();
+      }
+      if (lazy && g.hull >= 0) posed_[gi] = false;
+      else poseElements(g);
+    }
+    ++configurations;
+  }
+  std::vector<bool> posed_;
+
+  void poseElements(const LinkGroup& g) {
+    for (const int i : g.elements) {
+      Element& e = elements[i];
       e.object->setTransform(ws.X_WL[e.link] * e.X_LG);
       e.object->computeAABB();
     }
-    ++configurations;
+  }
+  void ensurePosed(size_t group) {
+    if (!posed_[group]) {
+      poseElements(groups[group]);
+      posed_[group] = true;
+    }
   }
 
   // --- narrow phase -------------------------------------------------------------------------
@@ -313,17 +424,20 @@ struct ExactChecker::Impl {
   struct DistanceQuery {
     Impl* self;
     double min = kInf;
-    double threshold = kInf;  // bounded mode: pairs farther than this are never measured
-    bool bounded = false;
+    double threshold = kInf;  // pairs whose boxes are this far apart are never measured
+    bool bounded = false;     // stop at the first pair within the threshold
   };
 
+  // Unbounded (threshold infinite): the exact minimum. With a finite threshold and bounded false:
+  // the exact minimum when it is below the threshold, else a value > it (no pair is closer).
+  // Bounded: some value <= threshold as soon as one pair is that close, else as just said.
   static bool distanceCallback(fcl::CollisionObjectd* o1, fcl::CollisionObjectd* o2, void* data, double& dist) {
     auto* q = static_cast<DistanceQuery*>(data);
-    const double limit = q->bounded ? std::min(q->min, q->threshold) : q->min;
+    const double limit = std::min(q->min, q->threshold);
     if (o1->getAABB().distance(o2->getAABB()) < limit) {
       q->min = std::min(q->min, q->self->pairDistance(o1, o2));
     }
-    dist = q->bounded ? std::min(q->min, q->threshold) : q->min;
+    dist = std::min(q->min, q->threshold);
     return q->bounded && q->min <= q->threshold;
   }
 
@@ -357,39 +471,114 @@ struct ExactChecker::Impl {
     return m;
   }
 
-  double robotDistance() {
+  // Distance of an object to the scene, exact when below `cutoff`, else some value >= cutoff.
+  // A cut-off <= 0: box distances cannot tell penetration depths apart, so an object apart
+  // (distance >= 0 >= cutoff) is answered by a boolean collide, one in contact measured in full.
+  double cutDistance(fcl::CollisionObjectd* object, double cutoff) {
+    if (cutoff <= 0 && !collides(object)) return kInf;
+    DistanceQuery query{this};
+    query.threshold = cutoff > 0 ? cutoff : kInf;
+    manager->distance(object, &query, &Impl::distanceCallback);
+    return query.min;
+  }
+
+  // The robot's distance to the scene (after place(q, true) or place(q)): exact when below
+  // `cutoff`, else some value >= cutoff. A link whose hull is not closer than the cut-off (and
+  // than the best element so far) is never measured in detail: its elements are farther still.
+  double robotDistance(double cutoff = kInf) {
     double m = kInf;
-    for (auto& e : elements) m = std::min(m, elementDistance(e, false, kInf));
+    for (size_t gi = 0; gi < groups.size(); ++gi) {
+      const LinkGroup& g = groups[gi];
+      const double limit = std::min(m, cutoff);
+      // A hull apart decides for its elements; in contact it decides nothing (its depth is no
+      // bound on an element's).
+      if (g.hull >= 0) {
+        if (limit > 0 ? cutDistance(hulls[g.hull].object.get(), limit) >= limit : !collides(hulls[g.hull].object.get()))
+          continue;
+      }
+      ensurePosed(gi);
+      for (const int i : g.elements) m = std::min(m, cutDistance(elements[i].object.get(), std::min(m, cutoff)));
+    }
     return m;
   }
 
+  bool collides(fcl::CollisionObjectd* object) {
+    CollideQuery query{this};
+    manager->collide(object, &query, &Impl::collideCallback);
+    return query.hit;
+  }
+
   bool robotCollides() {
-    for (auto& e : elements) {
-      CollideQuery query{this};
-      manager->collide(e.object.get(), &query, &Impl::collideCallback);
-      if (query.hit) return true;
+    for (size_t gi = 0; gi < groups.size(); ++gi) {
+      const LinkGroup& g = groups[gi];
+      if (g.hull >= 0 && !collides(hulls[g.hull].object.get())) continue;
+      ensurePosed(gi);
+      for (const int i : g.elements)
+        if (collides(elements[i].object.get())) return true;
     }
     return false;
   }
 
   bool robotWithin(double threshold) {
-    for (auto& e : elements)
-      if (elementDistance(e, true, threshold) <= threshold) return true;
+    for (size_t gi = 0; gi < groups.size(); ++gi) {
+      const LinkGroup& g = groups[gi];
+      if (g.hull >= 0 && elementDistance(hulls[g.hull], true, threshold) > threshold) continue;
+      ensurePosed(gi);
+      for (const int i : g.elements)
+        if (elementDistance(elements[i], true, threshold) <= threshold) return true;
+    }
     return false;
   }
 
   // --- modes --------------------------------------------------------------------------------
+  // A lower bound of the robot's distance (after place(q, true)): the hull of a link that has one,
+  // the link's elements otherwise.
+  double robotLowerBound() {
+    double m = kInf;
+    for (const LinkGroup& g : groups) {
+      if (g.hull >= 0) {
+        // Apart, the hull's distance bounds its elements'; in contact, nothing is known.
+        const double h = cutDistance(hulls[g.hull].object.get(), m);
+        m = std::min(m, h > 0 ? h : -kInf);
+      } else {
+        for (const int i : g.elements) m = std::min(m, cutDistance(elements[i].object.get(), m));
+      }
+    }
+    return m;
+  }
+
   void discrete(const Path& path, ExactResult& r) {
     double best = kInf;
-    for (int k = 0; k <= options.steps; ++k) {
+    auto measure = [&](int k) {
       const double s = static_cast<double>(k) / options.steps;
       path.at(s, q);
-      place(q);
-      const double d = robotDistance();
-      if (d < best) {
+      place(q, true);
+      // Only a step at or below the best so far can change the answer: measure exactly there.
+      const double d = robotDistance(std::nextafter(best, kInf));
+      if (d < best || (d == best && k < r.critical_step)) {
         best = d;
         r.critical_step = k;
         r.critical_s = s;
+      }
+    };
+    if (hulls.empty()) {
+      for (int k = 0; k <= options.steps; ++k) measure(k);
+    } else {
+      // Hull bounds at every step first, then the detailed meshes at the steps in the order of
+      // their bounds, until no step left can reach the best: the first step of the smallest
+      // distance, as the plain scan finds it, while most steps never touch a mesh.
+      std::vector<std::pair<double, int>> order;
+      order.reserve(options.steps + 1);
+      for (int k = 0; k <= options.steps; ++k) {
+        path.at(static_cast<double>(k) / options.steps, q);
+        place(q, true);
+        order.emplace_back(robotLowerBound(), k);
+      }
+      std::sort(order.begin(), order.end());
+      for (const auto& [bound, k] : order) {
+        if (bound > best) break;
+        if (bound == best && k > r.critical_step) continue;
+        measure(k);
       }
     }
     r.clearance = best;
@@ -401,7 +590,7 @@ struct ExactChecker::Impl {
       for (int k = 0; k <= options.steps; ++k) {
         const double s = static_cast<double>(k) / options.steps;
         path.at(s, q);
-        place(q);
+        place(q, true);
         if (pass == 0 ? robotCollides() : robotWithin(r.margin)) {
           r.critical_step = k;
           r.critical_s = s;
@@ -633,7 +822,10 @@ std::string ExactChecker::describe() const {
   const auto& o = impl_->options;
   return std::string("FCL ") + FCL_VERSION + ", robot " + impl_->robot->name() + " " +
          (o.robot_geometry == CollisionVariant::Detailed ? "detailed" : "convex") + " (" +
-         std::to_string(impl_->elements.size()) + " elements) vs " + impl_->scene_summary + ", " +
+         std::to_string(impl_->elements.size()) + " elements" +
+         (impl_->hulls.empty() ? std::string()
+                               : ", " + std::to_string(impl_->hulls.size()) + " link hulls as broad phase") +
+         ") vs " + impl_->scene_summary + ", " +
          std::to_string(o.steps) + " steps";
 }
 

@@ -1,0 +1,66 @@
+// The convex broad phase (ExactCheckerOptions::convex_broad_phase) changes the work, never the
+// answer: on kr6r900_mesh (every element a mesh, 12 of them non-convex BVH surfaces) in box
+// worlds, discrete and decision checks with it give the same verdict, critical step and clearance
+// as the plain detailed check that measures every element at every step. Scenes and motions come
+// from the primitive KR6 (its geometry holds the mesh robot's, so the start is free for both) and
+// cover free, touching and colliding motions; a margin makes the decision's second pass count.
+#include <gtest/gtest.h>
+
+#include "swept/box_world.hpp"
+#include "swept/exact_checker.hpp"
+
+namespace {
+
+const swept::RobotModel& robot(bool mesh) {
+  static const auto primitive = swept::RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf");
+  static const auto meshes =
+      swept::RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900_mesh/kr6r900_mesh.urdf");
+  return mesh ? meshes : primitive;
+}
+
+TEST(ExactBroadPhase, SameAnswersAsTheDetailedCheck) {
+  swept::BoxWorldOptions world_options;
+  world_options.goals = 10;
+  world_options.boxes = 25;  // fewer boxes than the paper: free motions too, not only collisions
+  int free = 0, blocked = 0;
+  const auto world = swept::makeBoxWorld(robot(false), 5, world_options);
+  swept::ExactCheckerOptions plain_options;
+  plain_options.convex_broad_phase = false;
+  swept::ExactChecker broad(robot(true), world.scene), plain(robot(true), world.scene, plain_options);
+  EXPECT_NE(broad.describe().find("hulls as broad phase"), std::string::npos) << broad.describe();
+  EXPECT_EQ(plain.describe().find("hulls as broad phase"), std::string::npos) << plain.describe();
+  for (const auto& motion : world.motions) {
+    // The discrete clearance does not depend on the margin; the verdicts do.
+    const auto a = broad.check(motion, swept::CheckMode::Discrete, 0.0);
+    const auto b = plain.check(motion, swept::CheckMode::Discrete, 0.0);
+    ASSERT_EQ(a.critical_step, b.critical_step);
+    ASSERT_TRUE(a.clearance && b.clearance);
+    ASSERT_NEAR(*a.clearance, *b.clearance, 1e-12);
+    for (const double margin : {0.0, 0.02}) {
+      const bool discrete_free = *a.clearance > margin;
+      const auto c = broad.check(motion, swept::CheckMode::Decision, margin);
+      const auto d = plain.check(motion, swept::CheckMode::Decision, margin);
+      ASSERT_EQ(c.free, d.free);
+      ASSERT_EQ(c.critical_step, d.critical_step);
+      ASSERT_EQ(c.free, discrete_free);  // decision agrees with discrete at the same steps
+      (c.free ? free : blocked) += 1;
+    }
+  }
+  // Both verdicts were exercised.
+  EXPECT_GT(free, 3);
+  EXPECT_GT(blocked, 3);
+}
+
+TEST(ExactBroadPhase, SingleConfigurationQueriesAgree) {
+  const auto world = swept::makeBoxWorld(robot(false), 9, {});
+  swept::ExactCheckerOptions plain_options;
+  plain_options.convex_broad_phase = false;
+  swept::ExactChecker broad(robot(true), world.scene), plain(robot(true), world.scene, plain_options);
+  for (const auto& motion : world.motions) {
+    const Eigen::VectorXd& q = swept::goalOf(motion);
+    ASSERT_EQ(broad.collides(q), plain.collides(q));
+    ASSERT_NEAR(broad.distance(q), plain.distance(q), 1e-12);
+  }
+}
+
+}  // namespace
