@@ -7,6 +7,7 @@
 
 #include "commands.hpp"
 #include "experiment.hpp"
+#include "generator.hpp"
 #include "swept/bin_picking.hpp"
 
 namespace swept::bench {
@@ -15,6 +16,7 @@ namespace {
 
 struct BinPickArgs {
   std::string robot = SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900_gripper.urdf";
+  std::vector<std::string> package_path;
   std::string model;
   bool oracle = false;
   int scenes = 22;
@@ -29,7 +31,7 @@ struct BinPickArgs {
 
 void runBinPick(const BinPickArgs& a) {
   using Clock = std::chrono::steady_clock;
-  const RobotModel robot = RobotModel::fromUrdfFile(a.robot);
+  const RobotModel robot = gen::loadRobot(a.robot, a.package_path);
   const CheckMode mode = parseCheckMode(a.mode);
   Predictor predictor = makePredictor(a.model, a.oracle, robot, "spline", a.predictor);
   if (predictor.evaluator == nullptr && mode == CheckMode::Decision)
@@ -122,6 +124,7 @@ void addBinPickCommand(CLI::App& app) {
   auto args = std::make_shared<BinPickArgs>();
   CLI::App* cmd = app.add_subcommand("binpick", "the paper's bin-picking experiment (synthetic scenes): Table V");
   cmd->add_option("--robot", args->robot, "URDF of the arm with gripper (needs a tcp link)")->capture_default_str();
+  cmd->add_option("--package-path", args->package_path, "folder searched for package:// meshes, before ROS_PACKAGE_PATH (repeatable)");
   cmd->add_option("--model", args->model, "trained network (.safetensors) for the arm with gripper, spline motions");
   cmd->add_flag("--oracle", args->oracle, "use the exact clearance as the prediction (the best case) instead of a network");
   cmd->add_option("--scenes", args->scenes, "scenes (the paper: 22)")->capture_default_str()->check(CLI::PositiveNumber);

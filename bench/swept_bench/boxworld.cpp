@@ -7,6 +7,7 @@
 
 #include "commands.hpp"
 #include "experiment.hpp"
+#include "generator.hpp"
 #include "swept/box_world.hpp"
 
 namespace swept::bench {
@@ -15,6 +16,7 @@ namespace {
 
 struct BoxWorldArgs {
   std::string robot = SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf";
+  std::vector<std::string> package_path;
   std::string model;
   bool oracle = false;
   int scenes = 100;
@@ -76,7 +78,7 @@ void compareModes(const BoxWorldArgs& a, const RobotModel& robot, const ExactChe
 
 void runBoxWorld(const BoxWorldArgs& a) {
   using Clock = std::chrono::steady_clock;
-  const RobotModel robot = RobotModel::fromUrdfFile(a.robot);
+  const RobotModel robot = gen::loadRobot(a.robot, a.package_path);
   const CheckMode mode = parseCheckMode(a.mode);
   Predictor predictor = makePredictor(a.model, a.oracle, robot, "linear", a.predictor);
   if (predictor.evaluator == nullptr && mode == CheckMode::Decision)
@@ -185,6 +187,7 @@ void addBoxWorldCommand(CLI::App& app) {
   auto args = std::make_shared<BoxWorldArgs>();
   CLI::App* cmd = app.add_subcommand("boxworld", "the paper's box-world experiment: classification and Table IV");
   cmd->add_option("--robot", args->robot, "URDF of the arm")->capture_default_str();
+  cmd->add_option("--package-path", args->package_path, "folder searched for package:// meshes, before ROS_PACKAGE_PATH (repeatable)");
   cmd->add_option("--model", args->model, "trained network (.safetensors) for the arm, linear motions");
   cmd->add_flag("--oracle", args->oracle, "use the exact clearance as the prediction (the best case) instead of a network");
   cmd->add_option("--scenes", args->scenes, "scenes (the paper: 100); fewer for a quick run")->capture_default_str()->check(CLI::PositiveNumber);

@@ -10,6 +10,7 @@
 #include <memory>
 #include <mutex>
 #include <numbers>
+#include <optional>
 #include <stdexcept>
 
 #include <nlohmann/json.hpp>
@@ -23,6 +24,7 @@
 #include <stb/stb_image_write.h>
 
 #include "npy.hpp"
+#include "swept/error.hpp"
 #include "swept/kinematics.hpp"
 #include "swept/mesh_io.hpp"
 #include "swept/shape_sdf.hpp"
@@ -100,6 +102,7 @@ json samplingJson(const SamplingOptions& s, const Eigen::AlignedBox3d& box) {
           {"surface_cell_m", s.surface_cell},
           {"surface_tolerance_m", s.surface_tolerance},
           {"label_tolerance_m", s.sdf_tolerance},
+          {"spline_goal_span_rad", s.spline_goal_span},
           {"collision_variant", "detailed"},
           {"point_order", "uniform, surface, gaussian, segment (per motion)"}};
 }
@@ -128,6 +131,7 @@ void validate(const GenOptions& o) {
   positive(s.surface_tolerance, "--surface-tolerance");
   positive(s.sdf_tolerance, "--tolerance");
   if (s.max_redraws < 1) bad("--max-redraws: expected >= 1, got " + std::to_string(s.max_redraws));
+  nonnegative(s.spline_goal_span, "--spline-goal-span");
   if (!s.box.isEmpty() && (s.box.sizes().array() <= 0).any()) bad("--box: expected min < max on every axis");
 }
 
@@ -176,6 +180,25 @@ void writeShard(const fs::path& dir, const ShardPlan& plan, const std::vector<Mo
 
 }  // namespace
 
+std::string formatRate(double rate) {
+  char buf[32];
+  if (!std::isfinite(rate)) return "?";
+  if (rate >= 100) std::snprintf(buf, sizeof buf, "%.0f", rate);
+  else if (rate >= 10) std::snprintf(buf, sizeof buf, "%.1f", rate);
+  else std::snprintf(buf, sizeof buf, "%.3g", rate);
+  return buf;
+}
+
+RobotModel loadRobot(const std::string& robot, const std::vector<std::string>& package_path) {
+  LoadOptions options;
+  options.package_path = package_path;
+  try {
+    return RobotModel::fromUrdfFile(robot, options);
+  } catch (const RobotDescriptionError& e) {
+    throw std::invalid_argument("--robot '" + robot + "': " + e.what());
+  }
+}
+
 Eigen::AlignedBox3d robotBox(const RobotModel& model) {
   std::mt19937_64 rng(0x5eed);
   FkWorkspace ws(model);
@@ -187,8 +210,8 @@ Eigen::AlignedBox3d robotBox(const RobotModel& model) {
   std::vector<Bound> bounds;
   for (int li = 0; li < static_cast<int>(model.links().size()); ++li) {
     for (const auto& ce : model.collision(li, CollisionVariant::Detailed)) {
-      const ShapeSdf s(ce.shape);
-      bounds.push_back({li, ce.X_LG * s.boundCenter(), s.boundRadius()});
+      const BoundingSphere s = boundingSphere(ce.shape);
+      bounds.push_back({li, ce.X_LG * s.center, s.radius});
     }
   }
   Eigen::AlignedBox3d box;
@@ -212,14 +235,80 @@ std::mt19937_64 motionRng(uint64_t seed, int64_t index) {
   return std::mt19937_64(seq);
 }
 
+namespace {
+
+// The configuration in which the flange, led along the spline's straight line (and slerp) from
+// FK(q0) to the pose X_W1 by IK seeded from the previous step, arrives; the same steps as
+// Path's spline construction. False when IK fails on the way. Following the line is what finds a
+// q1 that a spline from q0 can land on: a q1 drawn in joint space is one of up to eight IK
+// branches of its pose, and the spline lands on the one its continuation reaches.
+bool followLine(const RobotModel& model, FkWorkspace& ws, const Eigen::VectorXd& q0, const Pose& X_W1,
+                const PathOptions& options, Eigen::VectorXd& q1) {
+  const int tip = model.flangeLink();
+  forwardKinematics(model, ws, q0);
+  const Pose X_W0 = ws.X_WL[tip];
+  const Eigen::Quaterniond r0(X_W0.linear()), r1(X_W1.linear());
+  const double length = std::hypot((X_W1.translation() - X_W0.translation()).norm(),
+                                   options.spline_rotation_radius * r0.angularDistance(r1));
+  const int steps = std::max(options.spline_min_steps, static_cast<int>(std::ceil(length / options.spline_step)));
+  q1 = q0;
+  for (int k = 1; k <= steps; ++k) {
+    const double s = static_cast<double>(k) / steps;
+    Pose X = Pose::Identity();
+    X.translation() = X_W0.translation() + s * (X_W1.translation() - X_W0.translation());
+    X.linear() = r0.slerp(s, r1).toRotationMatrix();
+    const IkResult ik = inverseKinematics(model, ws, tip, X, q1, options.ik);
+    if (!ik.converged || (ik.q - q1).cwiseAbs().maxCoeff() > options.spline_max_joint_step) return false;
+    q1 = ik.q;
+  }
+  return true;
+}
+
+}  // namespace
+
 Path drawMotion(const RobotModel& model, MotionType type, std::mt19937_64& rng, int max_redraws, Eigen::VectorXd& q0,
-                Eigen::VectorXd& q1, int& redraws) {
+                Eigen::VectorXd& q1, int& redraws, double goal_span) {
   redraws = 0;
-  for (;;) {
+  if (type == MotionType::Linear) {
     q0 = drawQ(model, rng);
     q1 = drawQ(model, rng);
-    if (type == MotionType::Linear) return Path::make(model, LinearMotion{q0, q1});
-    if (auto path = Path::tryMake(model, SplineMotion{q0, q1})) return std::move(*path);
+    return Path::make(model, LinearMotion{q0, q1});
+  }
+  // Spline: q0 uniform in the limits; the goal a task-space pose the arm can reach, the flange
+  // pose of a second configuration (uniform in the limits, or within goal_span of q0 per joint);
+  // q1 where following the line from q0 arrives. Path
+  // then checks the whole motion (IK, branch jumps, singularities, landing on q1) as for any
+  // spline, and a failure is an infeasible draw, counted and drawn again.
+  thread_local std::optional<FkWorkspace> ws;
+  thread_local const RobotModel* ws_model = nullptr;
+  if (ws_model != &model) {
+    ws.emplace(model);
+    ws_model = &model;
+  }
+  const PathOptions options;
+  for (;;) {
+    q0 = drawQ(model, rng);
+    Eigen::VectorXd target = drawQ(model, rng);
+    if (goal_span > 0) {
+      // The same uniform draw mapped to q0 +- goal_span per joint, clamped to the limits.
+      const Eigen::VectorXd lo = model.samplingLower(), hi = model.samplingUpper();
+      const Eigen::VectorXd unit = (2 * target - lo - hi).cwiseQuotient(hi - lo);  // in [-1, 1]
+      target = (q0 + goal_span * unit).cwiseMax(lo).cwiseMin(hi);
+    }
+    forwardKinematics(model, *ws, target);
+    const Pose X_W1 = ws->X_WL[model.flangeLink()];
+    if (followLine(model, *ws, q0, X_W1, options, q1)) {
+      // IK keeps iterates within the limits; a last check guards the contract of SplineMotion.
+      bool within = true;
+      try {
+        model.checkConfiguration(q1, "q1");
+      } catch (const std::invalid_argument&) {
+        within = false;
+      }
+      if (within) {
+        if (auto path = Path::tryMake(model, SplineMotion{q0, q1}, options)) return std::move(*path);
+      }
+    }
     if (++redraws >= max_redraws) {
       throw std::runtime_error("no feasible spline motion in " + std::to_string(max_redraws) + " draws");
     }
@@ -231,7 +320,7 @@ MotionSample generateMotion(const SweptSdf& sdf, MotionType type, const Sampling
   const RobotModel& model = sdf.model();
   std::mt19937_64 rng = motionRng(seed, index);
   MotionSample out;
-  const Path path = drawMotion(model, type, rng, s.max_redraws, out.q0, out.q1, out.redraws);
+  const Path path = drawMotion(model, type, rng, s.max_redraws, out.q0, out.q1, out.redraws, s.spline_goal_span);
   sdf.prepare(path, sweep);
   const Eigen::AlignedBox3d box = s.box;
   // Uniform points in the fixed box: the same count for every motion.
@@ -293,7 +382,7 @@ RunSummary runGenerator(const GenOptions& options_in) {
   GenOptions o = options_in;
   validate(o);
   const auto start = std::chrono::steady_clock::now();
-  const RobotModel model = RobotModel::fromUrdfFile(o.robot);
+  const RobotModel model = loadRobot(o.robot, o.package_path);
   if (o.sampling.box.isEmpty()) o.sampling.box = robotBox(model);
   const SweptSdf sdf(model, CollisionVariant::Detailed, o.sampling.sdf_tolerance);
   const fs::path dir(o.out);
@@ -405,9 +494,9 @@ RunSummary runGenerator(const GenOptions& options_in) {
               last_report = now;
               const double t = std::chrono::duration<double>(now - start).count();
               const double rate = dm / t;
-              std::fprintf(stderr, "\rswept-gen: %lld/%zu motions (%.1f%%), %.1f motions/s, %.0f labels/s, ETA %s   ",
-                           static_cast<long long>(dm), todo.size(), 100.0 * dm / todo.size(), rate, dp / t,
-                           formatSeconds((todo.size() - dm) / rate).c_str());
+              std::fprintf(stderr, "\rswept-gen: %lld/%zu motions (%.1f%%), %s motions/s, %s labels/s, ETA %s   ",
+                           static_cast<long long>(dm), todo.size(), 100.0 * dm / todo.size(), formatRate(rate).c_str(),
+                           formatRate(dp / t).c_str(), formatSeconds((todo.size() - dm) / rate).c_str());
               std::fflush(stderr);
             }
           }
@@ -463,13 +552,13 @@ void writePreview(const GenOptions& options, int64_t index, double cell, double 
                   const std::string& png) {
   GenOptions o = options;
   validate(o);
-  const RobotModel model = RobotModel::fromUrdfFile(o.robot);
+  const RobotModel model = loadRobot(o.robot, o.package_path);
   if (o.sampling.box.isEmpty()) o.sampling.box = robotBox(model);
   const SweptSdf sdf(model, CollisionVariant::Detailed, o.sampling.sdf_tolerance);
   std::mt19937_64 rng = motionRng(o.seed, index);
   Eigen::VectorXd q0, q1;
   int redraws = 0;
-  const Path path = drawMotion(model, o.motion, rng, o.sampling.max_redraws, q0, q1, redraws);
+  const Path path = drawMotion(model, o.motion, rng, o.sampling.max_redraws, q0, q1, redraws, o.sampling.spline_goal_span);
   const auto sweep = sdf.prepare(path);
   writePly(sweptSurface(sweep, {.cell = cell, .tolerance = std::min(1e-3, cell / 10)}), ply);
 

@@ -16,7 +16,9 @@
 
 namespace swept::gen {
 
-inline constexpr const char* kVersion = "0.1.0";
+// 0.2.0: spline goals are task-space poses followed from q0 (tools/gen/README.md); linear
+// datasets are byte for byte those of 0.1.0.
+inline constexpr const char* kVersion = "0.2.0";
 
 struct SamplingOptions {
   double box_density = 0.25;       ///< uniform points per dm^3 in the fixed box
@@ -29,10 +31,15 @@ struct SamplingOptions {
   double sdf_tolerance = 5e-4;     ///< label tolerance outside (m)
   Eigen::AlignedBox3d box;         ///< the fixed box (m); empty = robotBox()
   int max_redraws = 10000;         ///< per motion, for infeasible splines
+  /// Spline goals: the flange pose of a configuration within this many radians of q0 per joint
+  /// (clamped to the limits); 0 = anywhere in the limits. Long task-space lines cross the wrist
+  /// and shoulder singularities: on the KR6, 0 wastes about 80 % of the draws, 0.8 under half.
+  double spline_goal_span = 0.8;
 };
 
 struct GenOptions {
   std::string robot;  ///< URDF path
+  std::vector<std::string> package_path;  ///< searched for package:// URIs before ROS_PACKAGE_PATH
   MotionType motion = MotionType::Linear;
   int64_t motions = 0;
   uint64_t seed = 0;
@@ -60,9 +67,18 @@ struct MotionSample {
 
 /// The random stream of motion `index` under `seed`: independent of threads and of other motions.
 std::mt19937_64 motionRng(uint64_t seed, int64_t index);
-/// Draws (q0, q1) for motion `index` (redrawing infeasible splines) and returns its path.
+/// Draws (q0, q1) for motion `index` and returns its path. Linear: both uniform in the limits.
+/// Spline: q0 uniform, the goal the flange pose of another configuration (uniform, or within
+/// `goal_span` rad of q0 per joint when > 0), q1 where IK
+/// following the line from q0 arrives; infeasible draws are drawn again and counted in `redraws`.
 Path drawMotion(const RobotModel& model, MotionType type, std::mt19937_64& rng, int max_redraws, Eigen::VectorXd& q0,
-                Eigen::VectorXd& q1, int& redraws);
+                Eigen::VectorXd& q1, int& redraws, double goal_span = 0.8);
+/// A rate for progress lines with enough digits to be read when it is small: "1234", "12.3",
+/// "0.0523" (three significant digits below 100).
+std::string formatRate(double rate);
+/// Loads `robot` for a CLI tool: a RobotDescriptionError becomes std::invalid_argument naming
+/// --robot (and --package-path where a package was not found).
+RobotModel loadRobot(const std::string& robot, const std::vector<std::string>& package_path);
 /// Draws, samples and labels motion `index`. `sweep` is scratch reused between calls.
 MotionSample generateMotion(const SweptSdf& sdf, MotionType type, const SamplingOptions& sampling, uint64_t seed,
                             int64_t index, SweptSdf::Sweep& sweep);

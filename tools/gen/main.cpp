@@ -20,7 +20,32 @@ Eigen::AlignedBox3d parseBox(const std::string& text) {
       throw std::invalid_argument("--box: expected xmin,ymin,zmin,xmax,ymax,zmax in metres, got '" + text + "'");
     }
   }
+  in >> std::ws;
+  if (!in.eof()) throw std::invalid_argument("--box: expected six comma-separated numbers, got '" + text + "'");
+  const char* axes = "xyz";
+  for (int a = 0; a < 3; ++a) {
+    if (!(v[a] < v[a + 3]) || !std::isfinite(v[a]) || !std::isfinite(v[a + 3])) {
+      throw std::invalid_argument(std::string("--box: expected ") + axes[a] + "min < " + axes[a] + "max (finite), got " +
+                                  std::to_string(v[a]) + " and " + std::to_string(v[a + 3]) + " in '" + text + "'");
+    }
+  }
   return Eigen::AlignedBox3d(Eigen::Vector3d(v[0], v[1], v[2]), Eigen::Vector3d(v[3], v[4], v[5]));
+}
+
+// A seed is 0 .. 2^64 - 1; CLI11 would wrap a negative one into that range silently.
+uint64_t parseSeed(const std::string& text) {
+  size_t used = 0;
+  unsigned long long v = 0;
+  const bool digits = !text.empty() && text.find_first_not_of("0123456789") == std::string::npos;
+  try {
+    if (digits) v = std::stoull(text, &used);
+  } catch (const std::out_of_range&) {
+    used = 0;
+  }
+  if (!digits || used != text.size()) {
+    throw std::invalid_argument("--seed: expected an integer 0 .. 18446744073709551615, got '" + text + "'");
+  }
+  return v;
 }
 
 }  // namespace
@@ -28,13 +53,15 @@ Eigen::AlignedBox3d parseBox(const std::string& text) {
 int main(int argc, char** argv) {
   CLI::App app{"swept-gen: swept-volume signed distance datasets (paper section V-D)"};
   swept::gen::GenOptions o;
-  std::string motion = "linear", box;
+  std::string motion = "linear", box, seed;
   int64_t preview = -1;
   double preview_cell = 0.01, slice_z = NAN;
   app.add_option("--robot", o.robot, "URDF of the robot")->required();
+  app.add_option("--package-path", o.package_path,
+                 "folder searched for package:// meshes, before ROS_PACKAGE_PATH (repeatable)");
   app.add_option("--motion", motion, "linear | spline")->check(CLI::IsMember({"linear", "spline"}));
   app.add_option("--motions", o.motions, "number of motions N")->required();
-  app.add_option("--seed", o.seed, "random seed: motion i is drawn from (seed, i)")->required();
+  app.add_option("--seed", seed, "random seed >= 0: motion i is drawn from (seed, i)")->required();
   app.add_option("--out", o.out, "output folder (created; an interrupted run there is resumed)")->required();
   app.add_option("--shard-motions", o.shard_motions, "motions per shard")->capture_default_str();
   app.add_option("--threads", o.threads, "worker threads, 0 = every core")->capture_default_str();
@@ -52,6 +79,9 @@ int main(int argc, char** argv) {
   app.add_option("--tolerance", o.sampling.sdf_tolerance, "label tolerance outside the volume (m)")->capture_default_str();
   app.add_option("--max-redraws", o.sampling.max_redraws, "give up after this many infeasible splines in a row")
       ->capture_default_str();
+  app.add_option("--spline-goal-span", o.sampling.spline_goal_span,
+                 "spline goals: flange pose of a configuration within this many rad of q0 per joint; 0 = anywhere")
+      ->capture_default_str();
   app.add_option("--box", box, "fixed box xmin,ymin,zmin,xmax,ymax,zmax (m); default: from the robot's reach");
   app.add_option("--preview", preview, "also write motion K's swept mesh (PLY) and an SDF slice (PNG) into --out");
   app.add_option("--preview-cell", preview_cell, "grid spacing of the preview mesh (m)")->capture_default_str();
@@ -60,6 +90,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   try {
     o.motion = swept::parseMotionType(motion);
+    o.seed = parseSeed(seed);
     if (!box.empty()) o.sampling.box = parseBox(box);
     if (preview >= 0) {
       if (!(preview_cell > 0)) throw std::invalid_argument("--preview-cell: expected > 0");
@@ -71,12 +102,14 @@ int main(int argc, char** argv) {
     }
     const auto s = swept::gen::runGenerator(o);
     const double t = s.seconds > 0 ? s.seconds : 1e-9;
+    const double draws = static_cast<double>(s.motions + s.infeasible_redraws);
     std::printf("swept-gen: %lld motions, %lld points (%lld motions and %lld points made now, the rest resumed), "
-                "%lld infeasible redraws; %.1f s on %d threads: %.2f motions/s, %.0f labels/s\n",
+                "%lld infeasible draws (%.1f%% of all draws); %.1f s on %d threads: %s motions/s, %s labels/s\n",
                 static_cast<long long>(s.motions), static_cast<long long>(s.points),
                 static_cast<long long>(s.motions_done_now), static_cast<long long>(s.points_done_now),
-                static_cast<long long>(s.infeasible_redraws), s.seconds, s.threads, s.motions_done_now / t,
-                s.points_done_now / t);
+                static_cast<long long>(s.infeasible_redraws), draws > 0 ? 100.0 * s.infeasible_redraws / draws : 0.0,
+                s.seconds, s.threads, swept::gen::formatRate(s.motions_done_now / t).c_str(),
+                swept::gen::formatRate(s.points_done_now / t).c_str());
     return 0;
   } catch (const std::invalid_argument& e) {
     std::fprintf(stderr, "swept-gen: error: %s\n", e.what());

@@ -17,6 +17,7 @@
 #include "mesh_compare.hpp"
 #include "network_grid.hpp"
 #include "render.hpp"
+#include "generator.hpp"
 #include "swept/mesh_io.hpp"
 #include "swept/shape_sdf.hpp"
 #include "swept/swept_sdf.hpp"
@@ -26,6 +27,7 @@ namespace {
 struct Args {
   std::string model, robot = SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf";
   std::string q0_text, q1_text, dataset, out = "swept-mesh";
+  std::vector<std::string> package_path;
   int64_t test_motion = -1;
   double cell = 0.01, pad = 0.05, truth_cell = -1;
   int64_t samples = 20000;
@@ -63,7 +65,7 @@ void run(const Args& a) {
   // The output folder first: a typo should not cost the whole grid evaluation.
   const std::filesystem::path out_dir = std::filesystem::path(a.out).parent_path();
   if (!out_dir.empty()) std::filesystem::create_directories(out_dir);
-  const swept::RobotModel robot = swept::RobotModel::fromUrdfFile(a.robot);
+  const swept::RobotModel robot = swept::gen::loadRobot(a.robot, a.package_path);
   swept::Network net = swept::Network::load(a.model);
   const int dof = robot.dof();
 
@@ -174,6 +176,8 @@ int main(int argc, char** argv) {
   Args a;
   app.add_option("--model", a.model, "network file (.safetensors)")->required();
   app.add_option("--robot", a.robot, "robot URDF")->capture_default_str();
+  app.add_option("--package-path", a.package_path,
+                 "folder searched for package:// meshes, before ROS_PACKAGE_PATH (repeatable)");
   app.add_option("--q0", a.q0_text, "start configuration, comma-separated radians");
   app.add_option("--q1", a.q1_text, "goal configuration, comma-separated radians");
   app.add_option("--dataset", a.dataset, "swept-gen dataset folder: take the motion from its test split");

@@ -43,7 +43,7 @@ enum class CollisionVariant { Detailed, Convex };
 struct LoadOptions {
   /// Directories searched for `package://NAME/...` URIs, in order: a directory whose last path
   /// component is NAME is that package, otherwise NAME is looked up inside it (the ROS_PACKAGE_PATH
-  /// convention). When empty, ROS_PACKAGE_PATH from the environment is used. Last, the URDF's own
+  /// convention). Then the folders of ROS_PACKAGE_PATH from the environment. Last, the URDF's own
   /// folder and its ancestors are tried, so a description shipped as a package finds its meshes.
   std::vector<std::string> package_path;
   /// Sample spacing on curved surfaces when building convex hulls (metres).

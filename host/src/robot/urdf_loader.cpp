@@ -84,8 +84,8 @@ struct UrdfBuilder {
       }
       const std::string package = rest.substr(0, slash), relative = rest.substr(slash + 1);
       std::vector<std::string> search = options.package_path;
-      if (search.empty()) {
-        if (const char* env = std::getenv("ROS_PACKAGE_PATH")) search = splitPath(env);
+      if (const char* env = std::getenv("ROS_PACKAGE_PATH")) {
+        for (const auto& dir : splitPath(env)) search.push_back(dir);
       }
       for (const auto& dir : search) {
         const fs::path d(dir);
@@ -99,7 +99,7 @@ struct UrdfBuilder {
       for (const auto& dir : search) tried += (tried.empty() ? "" : ", ") + dir;
       throw RobotDescriptionError(where(element) + ": '" + relative + "' of package '" + package +
                                   "' not found in the package path [" + tried +
-                                  "] nor above the URDF (set LoadOptions::package_path or ROS_PACKAGE_PATH)");
+                                  "] nor above the URDF (tools: pass --package-path DIR; C++: LoadOptions::package_path; or set ROS_PACKAGE_PATH)");
     } else if (uri.rfind("file://", 0) == 0) {
       path = uri.substr(7);
     } else {

@@ -210,3 +210,65 @@ TEST(SweptGen, BadFlagsAndOutputsGetClearErrors) {
   EXPECT_NE(r.output.find("/nonexistent.urdf"), std::string::npos) << r.output;
   fs::remove_all(out);
 }
+
+TEST(SweptGen, ForeignRobotFlagsAndSmallRates) {
+  const std::string robot = std::string("--robot ") + SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf";
+  const std::string out = scratch("foreign").string();
+  // A box with min > max is refused, not silently replaced by the default box.
+  auto r = runBinary(robot + " --motions 1 --seed 1 --box 1,0,0,0,1,1 --out " + out);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("--box: expected xmin < xmax"), std::string::npos) << r.output;
+  // A negative seed is refused, not wrapped to 2^64 - 1.
+  r = runBinary(robot + " --motions 1 --seed -1 --out " + out);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("--seed: expected an integer 0 .. 18446744073709551615, got '-1'"), std::string::npos)
+      << r.output;
+  // A mesh package that is not found: the error names the flag that fixes it, and the flag does.
+  const fs::path urdf = fs::path(out) / "elsewhere" / "arm.urdf";
+  fs::create_directories(urdf.parent_path());
+  {
+    std::ofstream f(urdf);
+    f << R"(<?xml version="1.0"?><robot name="arm"><link name="base"><collision><geometry>
+<mesh filename="package://kr6r900/meshes/gripper_palm.stl"/></geometry></collision></link>
+<joint name="j" type="revolute"><parent link="base"/><child link="tip"/><axis xyz="0 0 1"/>
+<limit lower="-1" upper="1" effort="0" velocity="1"/></joint><link name="tip"/></robot>)";
+  }
+  const std::string args = " --motions 1 --seed 1 --box-density 0.01 --surface-density 0 --quiet --out " + out + "/data";
+  r = runBinary("--robot " + urdf.string() + args);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("--robot"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("--package-path"), std::string::npos) << r.output;
+  r = runBinary("--robot " + urdf.string() + " --package-path /nonexistent --package-path " SWEPT_ASSETS_DIR
+                "/robots" + args);
+  EXPECT_EQ(r.status, 0) << r.output;
+  fs::remove_all(out);
+  EXPECT_EQ(swept::gen::formatRate(0.0523), "0.0523");
+  EXPECT_EQ(swept::gen::formatRate(3.14159), "3.14");
+  EXPECT_EQ(swept::gen::formatRate(42.26), "42.3");
+  EXPECT_EQ(swept::gen::formatRate(34012.4), "34012");
+}
+
+TEST(SweptGen, SplineGoalsAreReachableSoFewDrawsAreWasted) {
+  // Spline motions of the KR6 drawn as the generator draws them: every returned path is feasible
+  // (Path::make accepts it again) and lands on its q1, and fewer than half of all draws are
+  // infeasible with the default goal span (joint-space goals wasted about 99% of them: a q1 drawn
+  // in joint space is one IK branch of its pose, and the spline's continuation reaches another;
+  // task-space goals anywhere still lose most draws to singularities on long lines).
+  const auto model = swept::RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf");
+  int64_t redraws_total = 0;
+  const int motions = 40;
+  for (int i = 0; i < motions; ++i) {
+    auto rng = swept::gen::motionRng(11, i);
+    Eigen::VectorXd q0, q1;
+    int redraws = 0;
+    const auto path = swept::gen::drawMotion(model, swept::MotionType::Spline, rng, 1000, q0, q1, redraws,
+                                             swept::gen::SamplingOptions{}.spline_goal_span);
+    redraws_total += redraws;
+    EXPECT_LE((path.knots().col(path.steps()) - q1).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_NO_THROW(swept::Path::make(model, swept::SplineMotion{q0, q1}));
+  }
+  const double share = static_cast<double>(redraws_total) / static_cast<double>(redraws_total + motions);
+  std::printf("spline: %lld infeasible draws for %d motions (%.1f%% of all draws)\n",
+              static_cast<long long>(redraws_total), motions, 100 * share);
+  EXPECT_LT(share, 0.5);
+}
