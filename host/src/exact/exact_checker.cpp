@@ -818,14 +818,22 @@ std::string ExactChecker::reproduction(const Motion& motion, double s, const std
   return os.str();
 }
 
+namespace {
+std::string broadPhaseSummary(size_t hulls) {
+  if (hulls == 0) return {};
+  std::string out = ", ";
+  out += std::to_string(hulls);
+  out += " link hulls as broad phase";
+  return out;
+}
+}  // namespace
+
 std::string ExactChecker::describe() const {
   const auto& o = impl_->options;
   return std::string("FCL ") + FCL_VERSION + ", robot " + impl_->robot->name() + " " +
          (o.robot_geometry == CollisionVariant::Detailed ? "detailed" : "convex") + " (" +
-         std::to_string(impl_->elements.size()) + " elements" +
-         (impl_->hulls.empty() ? std::string()
-                               : ", " + std::to_string(impl_->hulls.size()) + " link hulls as broad phase") +
-         ") vs " + impl_->scene_summary + ", " +
+         std::to_string(impl_->elements.size()) + " elements" + broadPhaseSummary(impl_->hulls.size()) + ") vs " +
+         impl_->scene_summary + ", " +
          std::to_string(o.steps) + " steps";
 }
 
