@@ -62,7 +62,7 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
     throw std::invalid_argument(origin + ": expected JSON: " + e.what());
   }
   DaemonConfig c;
-  r.onlyKeys(j, "", {"models", "backend", "device", "cpu_threads", "workers", "limits", "exact", "dds", "log_level"});
+  r.onlyKeys(j, "", {"models", "backend", "device", "cpu_threads", "workers", "limits", "exact", "cull", "dds", "log_level"});
   if (!j.contains("models") || !j["models"].is_array() || j["models"].empty()) {
     r.fail("models", "expected a non-empty array of {\"file\", \"robot\", \"name\"}");
   }
@@ -132,6 +132,26 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
       }
     }
     if (e.contains("steps")) c.exact.steps = static_cast<int>(r.unsignedValue(e["steps"], "exact.steps", 1, 100'000));
+  }
+  if (j.contains("cull")) {
+    const json& cu = j["cull"];
+    r.onlyKeys(cu, "cull", {"enabled", "cap_m", "allowance_m"});
+    if (cu.contains("enabled")) {
+      if (!cu["enabled"].is_boolean()) r.fail("cull.enabled", std::string("expected true or false, got ") + cu["enabled"].dump());
+      c.cull.enabled = cu["enabled"].get<bool>();
+    }
+    // A cap or allowance of 0 would cull nothing useful and is a typo more likely than a wish; the
+    // upper end (10 m) is far beyond any cell and keeps the float cap exact enough.
+    auto metres = [&](const char* key, double& out) {
+      if (!cu.contains(key)) return;
+      const std::string name = std::string("cull.") + key;
+      if (!cu[key].is_number()) r.fail(name, std::string("expected a number of metres, got ") + cu[key].dump());
+      const double v = cu[key].get<double>();
+      if (!(v > 0) || !(v <= 10)) r.fail(name, "expected a value in (0, 10] m, got " + cu[key].dump());
+      out = v;
+    };
+    metres("cap_m", c.cull.cap_m);
+    metres("allowance_m", c.cull.allowance_m);
   }
   if (j.contains("dds")) {
     const json& d = j["dds"];

@@ -46,6 +46,18 @@ struct ExactConfig {
   int steps = 200;                          ///< the paper's discretization
 };
 
+/// Culling (issue 11, swept/swept_bound.hpp): the network skips every (point, motion) pair whose
+/// certified lower bound of the distance to the swept volume is >= a cap (service/README.md,
+/// "Culling"). Evaluate: cap = cap_m + the model's allowance. FindFirstFree: cap = margin + allowance.
+/// The allowance is the model's measured p99 error (test_p99_mm of the network file's training
+/// record), allowance_m when the file records none.
+struct CullConfig {
+  bool enabled = true;
+  double cap_m = 0.1;
+  /// The shipped LINEAR model's measured p99 error (assets/models/kr6r900_linear.md), the fallback.
+  double allowance_m = 0.084;
+};
+
 struct DaemonConfig {
   std::vector<ModelConfig> models;
   std::string backend = "auto";  ///< "cpu", "vulkan" or "auto" (vulkan when a GPU is there)
@@ -57,6 +69,7 @@ struct DaemonConfig {
   static int defaultWorkers();
   Limits limits;
   ExactConfig exact;
+  CullConfig cull;
   DdsConfig dds;
   std::string log_level = "info";
 

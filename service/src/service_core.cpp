@@ -42,18 +42,33 @@ std::string modelNames(const std::vector<LoadedModel>& models) {
 
 }  // namespace
 
-double measuredMae(const std::string& training_json) {
+namespace {
+
+// The first of `metres_keys` (else of `mm_keys`, converted) that the training JSON holds, or -1.
+double trainingFigure(const std::string& training_json, std::initializer_list<const char*> metres_keys,
+                      std::initializer_list<const char*> mm_keys) {
   if (training_json.empty()) return -1;
   const auto j = nlohmann::json::parse(training_json, nullptr, /*allow_exceptions=*/false);
   if (!j.is_object()) return -1;
   // Metres first; a record in millimetres is converted.
-  for (const char* key : {"measured_mae_m", "test_mae_m", "mae_m", "val_mae_m"}) {
+  for (const char* key : metres_keys) {
     if (j.contains(key) && j[key].is_number()) return j[key].get<double>();
   }
-  for (const char* key : {"measured_mae_mm", "test_mae_mm", "mae_mm", "val_mae_mm"}) {
+  for (const char* key : mm_keys) {
     if (j.contains(key) && j[key].is_number()) return j[key].get<double>() / 1000.0;
   }
   return -1;
+}
+
+}  // namespace
+
+double measuredMae(const std::string& training_json) {
+  return trainingFigure(training_json, {"measured_mae_m", "test_mae_m", "mae_m", "val_mae_m"},
+                        {"measured_mae_mm", "test_mae_mm", "mae_mm", "val_mae_mm"});
+}
+
+double measuredP99(const std::string& training_json) {
+  return trainingFigure(training_json, {"measured_p99_m", "test_p99_m", "p99_m"}, {"measured_p99_mm", "test_p99_mm", "p99_mm"});
 }
 
 ServiceCore::ServiceCore(DaemonConfig config)
@@ -69,9 +84,12 @@ ServiceCore::ServiceCore(DaemonConfig config)
   const int sets = backend == "vulkan" ? 1 : config_.workers;
   evaluators_.resize(sets);
   std::map<std::string, std::shared_ptr<const RobotModel>> robots;
+  std::map<std::string, std::shared_ptr<const SweptBound>> bounds;  // one per robot, when culling
   for (const ModelConfig& mc : config_.models) {
     auto& robot = robots[mc.robot_urdf];
     if (!robot) robot = std::make_shared<const RobotModel>(RobotModel::fromUrdfFile(mc.robot_urdf));
+    auto& bound = bounds[mc.robot_urdf];
+    if (config_.cull.enabled && !bound) bound = std::make_shared<const SweptBound>(*robot, SphereModel::build(*robot));
     Network net = Network::load(mc.file);
     const MotionType type = parseMotionType(net.info.motion_type);
     try {
@@ -100,6 +118,10 @@ ServiceCore::ServiceCore(DaemonConfig config)
     lm.description.dof = static_cast<uint32_t>(net.dof);
     lm.description.measured_mae_m = measuredMae(net.info.training);
     lm.description.training = net.info.training;
+    lm.bound = bound;
+    const double p99 = measuredP99(net.info.training);
+    lm.cull_allowance_m = p99 > 0 ? p99 : config_.cull.allowance_m;
+    lm.allowance_source = p99 > 0 ? "test_p99 of the training record" : "cull.allowance_m, the file records no p99";
     for (int w = 0; w < sets; ++w) {
       evaluators_[w].push_back(makeEvaluator(config_, backend, w + 1 < sets ? net : std::move(net)));
     }
@@ -107,6 +129,18 @@ ServiceCore::ServiceCore(DaemonConfig config)
   }
   device_ = evaluators_.front().front()->name();
   if (sets > 1) device_ += ", " + std::to_string(sets) + " workers";
+  // Info has no culling field (the IDL stays as it is): the device line says it.
+  if (config_.cull.enabled) {
+    std::ostringstream cull;
+    cull.precision(4);
+    cull << "; culling on (Evaluate cap cull.cap_m " << config_.cull.cap_m * 1e3
+         << " mm + allowance, FindFirstFree cap margin + allowance; allowance:";
+    for (const auto& m : models_) cull << " " << m.config.name << " " << m.cull_allowance_m * 1e3 << " mm (" << m.allowance_source << ")";
+    cull << ")";
+    device_ += cull.str();
+  } else {
+    device_ += "; culling off (cull.enabled false: every point evaluated)";
+  }
   for (auto& set : evaluators_) idle_.push_back(&set);
 }
 
@@ -283,10 +317,28 @@ ResolvedMotions ServiceCore::resolve(const std::vector<MotionSpec>& motions, con
   return out;
 }
 
-std::vector<MotionClearance> ServiceCore::predictRows(const ResolvedMotions& resolved, const PointCloud& cloud) {
+float ServiceCore::evaluateCap(int index) const {
+  return static_cast<float>(config_.cull.cap_m + models_.at(index).cull_allowance_m);
+}
+
+CullCounters ServiceCore::cullCounters() const {
+  return {offered_pairs_.load(), network_pairs_.load(), culled_rows_.load()};
+}
+
+std::vector<MotionClearance> ServiceCore::predictRows(const ResolvedMotions& resolved, const PointCloud& cloud,
+                                                      const std::function<float(int)>& cap_of_model) {
   std::vector<int> row_motion;
   const MotionBatch rows = networkRows(resolved.motions, row_motion);  // the rows GccNn gives a network
   SWEPT_ASSERT(row_motion == resolved.row_motion);
+  // One robot per request (resolve()), so one bound prepares every row, in networkRows order. It
+  // runs before the lease: the bound needs no evaluator.
+  std::vector<SweptBoundMotion> bounds;
+  if (config_.cull.enabled) {
+    const auto& bound = models_[resolved.row_model.front()].bound;
+    SWEPT_ASSERT(bound);
+    bounds = bound->prepareRows(resolved.motions);
+    SWEPT_ASSERT(bounds.size() == static_cast<size_t>(rows.rows()));
+  }
   std::vector<MotionClearance> out(static_cast<size_t>(rows.rows()));
   const EvaluatorLease lease(*this);
   for (size_t model = 0; model < models_.size(); ++model) {
@@ -296,12 +348,25 @@ std::vector<MotionClearance> ServiceCore::predictRows(const ResolvedMotions& res
     }
     if (mine.empty()) continue;
     const MotionBatch batch = rows(mine, Eigen::all);
-    const EvaluateResult result = lease.model(static_cast<int>(model)).evaluate(cloud, batch);
+    EvaluateOptions options;
+    std::vector<SweptBoundMotion> my_bounds;
+    if (config_.cull.enabled) {
+      my_bounds.reserve(mine.size());
+      for (const Eigen::Index r : mine) my_bounds.push_back(std::move(bounds[r]));
+      options.bounds = &my_bounds;
+      options.cap = cap_of_model(static_cast<int>(model));
+    }
+    const EvaluateResult result = lease.model(static_cast<int>(model)).evaluate(cloud, batch, options);
     if (result.motions.size() != mine.size()) {
       throw std::runtime_error("evaluator of model '" + models_[model].config.name + "' answered " +
                                std::to_string(result.motions.size()) + " rows for " + std::to_string(mine.size()));
     }
-    for (size_t i = 0; i < mine.size(); ++i) out[mine[i]] = result.motions[i];
+    offered_pairs_ += static_cast<int64_t>(mine.size()) * cloud.rows();
+    network_pairs_ += result.network_pairs;
+    for (size_t i = 0; i < mine.size(); ++i) {
+      out[mine[i]] = result.motions[i];
+      if (result.motions[i].point < 0) ++culled_rows_;
+    }
   }
   return out;
 }
@@ -310,18 +375,28 @@ EvaluateAnswer ServiceCore::evaluate(const std::string& client, const EvaluateCa
   const auto t0 = Clock::now();
   const auto scene = sceneOf(client, call.scene_id);
   const ResolvedMotions resolved = resolve(call.motions, call.model);
-  const std::vector<MotionClearance> rows = predictRows(resolved, scene->cloud);
+  // No margin in an Evaluate: the cap is cull.cap_m + the model's allowance (service/README.md,
+  // "Culling"); a clearance at the cap with point_index kCulledPoint is "at least the cap".
+  const std::vector<MotionClearance> rows =
+      predictRows(resolved, scene->cloud, [this](int model) { return evaluateCap(model); });
   EvaluateAnswer a;
   a.motions.assign(call.motions.size(), MotionClearanceAnswer{std::numeric_limits<float>::infinity(), 0, {0, 0, 0}, 0});
   for (size_t r = 0; r < rows.size(); ++r) {
     const MotionClearance& c = rows[r];
     auto& out = a.motions[resolved.row_motion[r]];
     if (c.distance < out.clearance) {
-      SWEPT_ASSERT(c.point >= 0 && c.point < scene->cloud.rows());
       out.clearance = c.distance;
+      out.segment_index = static_cast<uint32_t>(resolved.row_segment[r]);
+      if (c.point < 0) {  // every point of this row culled: the clearance is the cap, a lower bound
+        SWEPT_ASSERT(config_.cull.enabled);
+        const float nan = std::numeric_limits<float>::quiet_NaN();
+        out.point_index = kCulledPoint;
+        out.point = {nan, nan, nan};
+        continue;
+      }
+      SWEPT_ASSERT(c.point < scene->cloud.rows());
       out.point_index = static_cast<uint32_t>(c.point);
       out.point = {scene->cloud(c.point, 0), scene->cloud(c.point, 1), scene->cloud(c.point, 2)};
-      out.segment_index = static_cast<uint32_t>(resolved.row_segment[r]);
     }
   }
   a.timings.compute_ms = msSince(t0);
@@ -342,7 +417,10 @@ FindFreeAnswer ServiceCore::findFirstFree(const std::string& client, const FindF
                                 "cloud_for_exact with it");
   }
   // The predictions of the Evaluate path; a motion's is the minimum over its rows.
-  const std::vector<MotionClearance> rows = predictRows(resolved, scene->cloud);
+  // Culled at cap = margin + the model's allowance, as GccNn culls (gcc_nn.hpp): a prediction is
+  // min(cap, the network over the points the bound keeps), and only the exact checker says free.
+  const std::vector<MotionClearance> rows = predictRows(
+      resolved, scene->cloud, [&](int model) { return static_cast<float>(call.margin + models_[model].cull_allowance_m); });
   const double network_ms = msSince(t0);
   std::vector<float> predicted(resolved.motions.size(), std::numeric_limits<float>::infinity());
   for (size_t r = 0; r < rows.size(); ++r) {

@@ -18,8 +18,10 @@
 // (one evaluator per model: oneDNN primitives and Vulkan queues are not shared between threads)
 // from a pool of `workers` sets (one on the Vulkan backend: one device queue), and locks the scene's
 // exact checker while it uses it (ExactChecker is not thread-safe); the scene cache is shared.
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -31,6 +33,7 @@
 #include "swept/motion.hpp"
 #include "swept/network.hpp"
 #include "swept/robot_model.hpp"
+#include "swept/swept_bound.hpp"
 #include "swept_client/messages.hpp"
 
 namespace swept::service {
@@ -42,6 +45,19 @@ struct LoadedModel {
   NetworkInfo info;
   int dof = 0;
   ModelInfoAnswer description;
+  /// Culling (config cull): the robot's bound, shared by every model of that robot and every worker
+  /// (SweptBound's queries are const and hold no scratch); null when culling is off.
+  std::shared_ptr<const SweptBound> bound;
+  /// cap - margin (m): the file's measured p99 error, or cull.allowance_m when it records none.
+  double cull_allowance_m = 0;
+  std::string allowance_source;  ///< "test_p99_mm of the training record" or "cull.allowance_m"
+};
+
+/// What culling saved since start, over every Evaluate and FindFirstFree (network rows x points).
+struct CullCounters {
+  int64_t offered_pairs = 0;  ///< (point, row) pairs the requests asked about
+  int64_t network_pairs = 0;  ///< of those, the pairs the network evaluated
+  int64_t culled_rows = 0;    ///< rows whose every point was culled (no network work at all)
 };
 
 /// A request's motions after validation: the library's motions and, for each network row
@@ -68,6 +84,10 @@ class ServiceCore {
   const DaemonConfig& config() const { return config_; }
   const std::vector<LoadedModel>& models() const { return models_; }
   const SceneCache& scenes() const { return scenes_; }
+  bool culling() const { return config_.cull.enabled; }
+  /// Evaluate's cap for model `index`: cull.cap_m + the model's allowance (m).
+  float evaluateCap(int index) const;
+  CullCounters cullCounters() const;
   /// Evaluator sets, i.e. requests whose network part runs at once (config workers; 1 on Vulkan).
   int workers() const { return static_cast<int>(evaluators_.size()); }
 
@@ -84,8 +104,11 @@ class ServiceCore {
   EvaluateAnswer evaluate(const std::string& client, const EvaluateCall& call);
   FindFreeAnswer findFirstFree(const std::string& client, const FindFreeCall& call);
   std::shared_ptr<const ServiceScene> sceneOf(const std::string& client, const std::string& id) const;
-  /// The prediction of every row of `resolved`, each by its segment's model.
-  std::vector<MotionClearance> predictRows(const ResolvedMotions& resolved, const PointCloud& cloud);
+  /// The prediction of every row of `resolved`, each by its segment's model. With culling on, row
+  /// r's is min(cap_of_model(row_model[r]), the network over the points the bound keeps) and its
+  /// point -1 when every point was culled.
+  std::vector<MotionClearance> predictRows(const ResolvedMotions& resolved, const PointCloud& cloud,
+                                           const std::function<float(int)>& cap_of_model);
 
   DaemonConfig config_;
   std::vector<LoadedModel> models_;
@@ -96,9 +119,12 @@ class ServiceCore {
   std::vector<EvaluatorSet*> idle_;
   SceneCache scenes_;
   std::chrono::steady_clock::time_point started_;
+  std::atomic<int64_t> offered_pairs_{0}, network_pairs_{0}, culled_rows_{0};
 };
 
 /// The measured mean absolute error (m) recorded in a network file's training JSON, or -1.
 double measuredMae(const std::string& training_json);
+/// The measured p99 absolute error (m) recorded in a network file's training JSON, or -1.
+double measuredP99(const std::string& training_json);
 
 }  // namespace swept::service

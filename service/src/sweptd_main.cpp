@@ -31,6 +31,8 @@ int main(int argc, char** argv) {
   app.add_option("--config", config_path, "JSON config: models, backend, limits, dds (service/README.md)")
       ->check(CLI::ExistingFile);
   app.add_flag("--check", check_only, "load the config and every model, print what would be served, exit");
+  bool no_cull = false;
+  app.add_flag("--no-cull", no_cull, "evaluate every cloud point (the paper's behaviour; config cull.enabled false)");
   CLI11_PARSE(app, argc, argv);
 
   // Block the stop signals in every thread (the daemon's threads inherit this mask) and take them
@@ -45,6 +47,7 @@ int main(int argc, char** argv) {
     swept::service::DaemonConfig config = config_path.empty()
                                               ? swept::service::DaemonConfig::shippedDefaults(assetsDir())
                                               : swept::service::DaemonConfig::fromFile(config_path);
+    if (no_cull) config.cull.enabled = false;
     if (check_only) {
       swept::service::ServiceCore core(config);
       const auto info = core.info();

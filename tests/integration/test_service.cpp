@@ -73,6 +73,9 @@ DaemonConfig testConfig(const std::string& partition) {
   c.models = {{"lin", lin.string(), kUrdf}, {"spl", spl.string(), kUrdf}};
   c.backend = "cpu";
   c.cpu_threads = 1;
+  // These tests compare the wire's answers with the unculled CpuEvaluator (Reference below);
+  // culling's own answers are tested in tests/unit/service/test_service_core.cpp.
+  c.cull.enabled = false;
   c.limits.points_per_scene = 4000;
   c.limits.motions_per_request = 64;
   c.limits.segments_per_motion = 4;

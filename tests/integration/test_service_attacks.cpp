@@ -286,7 +286,8 @@ TEST_F(Attacks, UnsecuredSpoofedClientIdReachesNoOtherClientsScene) {
   ASSERT_TRUE(spoofer.uploadScene("bin", cloudScene(randomCloud(3000, 3)), true).status.ok());  // its own
   const EvaluateAnswer a = owner.evaluate("bin", someMotions(4));
   ASSERT_TRUE(a.status.ok()) << a.status.message;
-  for (const auto& m : a.motions) EXPECT_LT(m.point_index, 50u);  // still the owner's 50-point cloud
+  // Still the owner's 50-point cloud (or every point culled: kCulledPoint).
+  for (const auto& m : a.motions) EXPECT_TRUE(m.point_index < 50u || m.point_index == kCulledPoint) << m.point_index;
   EXPECT_EQ(daemon_->core().scenes().count(), 2u);
 }
 

@@ -19,6 +19,8 @@ def sweptd(tmp_path, models, partition, exact_mode="discrete"):
         "backend": "cpu", "cpu_threads": 1,
         "limits": {"points_per_scene": 20000, "motions_per_request": 256, "scenes": 8, "scene_memory_mb": 64},
         "exact": {"mode": exact_mode, "robot_geometry": "detailed", "steps": 200},
+        # The tests compare with the unculled in-process CpuEvaluator; culling: test_service_core.
+        "cull": {"enabled": False},
         "dds": {"domain": 0, "partition": partition},
         "log_level": "warn",
     }

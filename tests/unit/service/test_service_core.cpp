@@ -16,6 +16,8 @@
 #include "swept/gcc_nn.hpp"
 #include "swept/network.hpp"
 #include "swept/robot_model.hpp"
+#include "swept/sphere_model.hpp"
+#include "swept/swept_bound.hpp"
 
 namespace fs = std::filesystem;
 using namespace swept;
@@ -210,13 +212,20 @@ TEST(ServiceCoreAnswers, EvaluateIsTheCpuEvaluatorOnNetworkRowsPerModel) {
   const auto scene = core().scenes().find("me", boxSceneId());
   std::vector<int> row_motion;
   const MotionBatch rows = networkRows(motions, row_motion);
+  const SweptBound kr6_bound(kr6(), SphereModel::build(kr6()));
+  const std::vector<SweptBoundMotion> bounds = kr6_bound.prepareRows(motions);
   std::vector<float> expected(motions.size(), std::numeric_limits<float>::infinity());
   for (Eigen::Index r = 0; r < rows.rows(); ++r) {
     const Motion& m = motions[row_motion[r]];
     const bool is_spline = std::holds_alternative<SplineMotion>(m) || (std::holds_alternative<CompositeMotion>(m) && r > 0 &&
                                                                        row_motion[r - 1] == row_motion[r]);
     const MotionBatch one = rows.row(r);
-    const float d = (is_spline ? spl : lin).evaluate(scene->cloud, one).motions[0].distance;
+    // The service culls by default: the reference culls the same row at the same cap.
+    const std::vector<SweptBoundMotion> bound{bounds[r]};
+    EvaluateOptions o;
+    o.bounds = &bound;
+    o.cap = core().evaluateCap(is_spline ? 1 : 0);
+    const float d = (is_spline ? spl : lin).evaluate(scene->cloud, one, o).motions[0].distance;
     expected[row_motion[r]] = std::min(expected[row_motion[r]], d);
   }
   for (size_t m = 0; m < motions.size(); ++m) EXPECT_NEAR(a.motions[m].clearance, expected[m], 1e-5) << "motion " << m;
@@ -252,6 +261,9 @@ TEST(ServiceCoreAnswers, FindFirstFreeIsTheLibrarysGccNn) {
   CpuEvaluator lin(randomNetwork("linear", 21), CpuEvaluator::Precision::Fp32, 1);
   GccOptions go;
   go.margin = 0.02;
+  const SweptBound kr6_bound(kr6(), SphereModel::build(kr6()));
+  go.bound = &kr6_bound;  // the service culls by default, at margin + the model's allowance
+  go.cull_allowance = core().models()[0].cull_allowance_m;
   GccNn gcc(checker, lin, go);
   const GccOutcome ref = gcc.run(motions, core().scenes().find("me", boxSceneId())->cloud);
   ASSERT_EQ(a.found, ref.motion.has_value());
@@ -327,4 +339,214 @@ TEST(ServiceCoreConfig, WorkersIsValidated) {
   }
   EXPECT_GE(DaemonConfig::defaultWorkers(), 1);
   EXPECT_LE(DaemonConfig::defaultWorkers(), 8);
+}
+
+// Culling (issue 11) with the shipped linear model, whose file records its p99 error: culled and
+// unculled services side by side on a box-world-like scene.
+namespace {
+
+const std::string kShippedLinear = std::string(SWEPT_ASSETS_DIR) + "/models/kr6r900_linear.safetensors";
+
+DaemonConfig shippedConfig(bool cull) {
+  DaemonConfig c = config();
+  c.models = {{"lin", kShippedLinear, kUrdf}};
+  c.cull.enabled = cull;
+  return c;
+}
+
+// A small box world: boxes around the arm and a cloud sampled on their surfaces.
+SceneSpec boxWorld() {
+  SceneSpec s;
+  std::mt19937_64 rng(31);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int i = 0; i < 6; ++i) {
+    SceneBoxSpec b;
+    const double a = i * 1.05;
+    b.X_WG.position = {0.65 * std::cos(a), 0.65 * std::sin(a), 0.15 + 0.12 * (i % 3)};
+    b.size = {0.2, 0.2, 0.3};
+    s.boxes.push_back(b);
+    for (int k = 0; k < 60; ++k) {
+      std::array<double, 3> p{u(rng), u(rng), u(rng)};
+      p[k % 3] = p[k % 3] < 0 ? -1 : 1;  // on a face
+      for (int c = 0; c < 3; ++c) s.points.push_back(static_cast<float>(b.X_WG.position[c] + 0.5 * b.size[c] * p[c]));
+    }
+  }
+  return s;
+}
+
+std::vector<MotionSpec> randomLinear(uint64_t seed, int n) {
+  std::mt19937_64 rng(seed);
+  std::vector<MotionSpec> specs;
+  for (int i = 0; i < n; ++i) specs.push_back(linear(randomQ(rng), randomQ(rng)));
+  return specs;
+}
+
+Motion toMotion(const MotionSpec& m) {
+  const auto& s = m.segments.front();
+  return LinearMotion{Eigen::Map<const Eigen::VectorXd>(s.q0.data(), 6), Eigen::Map<const Eigen::VectorXd>(s.q1.data(), 6)};
+}
+
+}  // namespace
+
+TEST(ServiceCoreCulling, EvaluateIsTheUnculledClearanceBelowTheCapAndTheCapAbove) {
+  ServiceCore culled(shippedConfig(true)), full(shippedConfig(false));
+  ASSERT_TRUE(culled.culling());
+  ASSERT_FALSE(full.culling());
+  // The allowance is the file's test_p99_mm (83.7 mm, assets/models/kr6r900_linear.md).
+  EXPECT_NEAR(culled.models()[0].cull_allowance_m, 0.0837, 1e-4);
+  EXPECT_NE(culled.info().device.find("culling on"), std::string::npos) << culled.info().device;
+  EXPECT_NE(full.info().device.find("culling off"), std::string::npos) << full.info().device;
+  const SceneSpec world = boxWorld();
+  for (ServiceCore* c : {&culled, &full}) ASSERT_TRUE(statusOf(c->handle("me", SceneCall{"w", SceneOp::Upload, world})).ok());
+  const float cap = culled.evaluateCap(0);
+  const SweptBound bound(kr6(), SphereModel::build(kr6()));
+  const auto cloud = culled.scenes().find("me", "w")->cloud;
+  int below = 0, above = 0, network_erred = 0, all_culled = 0;
+  for (uint64_t seed : {41, 42}) {
+    EvaluateCall call;
+    call.scene_id = "w";
+    call.motions = randomLinear(seed, 16);
+    const auto a = std::get<EvaluateAnswer>(culled.handle("me", call));
+    const auto b = std::get<EvaluateAnswer>(full.handle("me", call));
+    ASSERT_TRUE(a.status.ok()) << a.status.message;
+    ASSERT_TRUE(b.status.ok()) << b.status.message;
+    for (size_t m = 0; m < call.motions.size(); ++m) {
+      const float c = a.motions[m].clearance, u = b.motions[m].clearance;
+      EXPECT_LE(c, cap) << "motion " << m;
+      // Never lower than the network and the cap: culling only removes points.
+      EXPECT_GE(c, std::min(u, cap) - 1e-5f) << "motion " << m;
+      if (a.motions[m].point_index == kCulledPoint) {
+        ++all_culled;
+        EXPECT_EQ(c, cap);
+        EXPECT_TRUE(std::isnan(a.motions[m].point[0]));
+      }
+      if (u >= cap) {
+        ++above;
+        EXPECT_EQ(c, cap) << "motion " << m;
+        continue;
+      }
+      ++below;
+      const SweptBoundMotion prepared = bound.prepareRows({toMotion(call.motions[m])}).front();
+      const float* p = cloud.row(b.motions[m].point_index).data();
+      if (SweptBound::beyond(prepared, p, cap)) {
+        // The network put a point certified >= cap below every other: the culled answer is higher.
+        ++network_erred;
+        EXPECT_GT(c, u) << "motion " << m;
+      } else {
+        EXPECT_NEAR(c, u, 1e-5) << "motion " << m;
+        EXPECT_EQ(a.motions[m].point_index, b.motions[m].point_index) << "motion " << m;
+      }
+    }
+  }
+  std::printf("cap %.1f mm: %d motions below it, %d at or above (%d with every point culled), %d where the network "
+              "put a culled point lowest\n", cap * 1e3, below, above, all_culled, network_erred);
+  EXPECT_GT(below, 0);  // the scene exercises both sides of the cap
+  EXPECT_GT(above, 0);
+  // Culling really skipped work; without it every pair was evaluated.
+  const CullCounters cc = culled.cullCounters(), fc = full.cullCounters();
+  EXPECT_EQ(cc.offered_pairs, 32 * cloud.rows());
+  EXPECT_LT(cc.network_pairs, cc.offered_pairs / 2) << cc.network_pairs;
+  EXPECT_EQ(fc.network_pairs, fc.offered_pairs);
+  EXPECT_EQ(fc.culled_rows, 0);
+  std::printf("network pairs culled %lld of %lld, unculled %lld\n", static_cast<long long>(cc.network_pairs),
+              static_cast<long long>(cc.offered_pairs), static_cast<long long>(fc.network_pairs));
+}
+
+TEST(ServiceCoreCulling, FindFirstFreeAnswersAsUnculledAndAsTheLibrarysCulledGccNn) {
+  ServiceCore culled(shippedConfig(true)), full(shippedConfig(false));
+  const SceneSpec world = boxWorld();
+  for (ServiceCore* c : {&culled, &full}) ASSERT_TRUE(statusOf(c->handle("me", SceneCall{"w", SceneOp::Upload, world})).ok());
+  Scene scene;
+  for (const auto& b : world.boxes) {
+    BoxObstacle o;
+    o.size = Eigen::Vector3d(b.size[0], b.size[1], b.size[2]);
+    o.X_WB.translation() = Eigen::Vector3d(b.X_WG.position[0], b.X_WG.position[1], b.X_WG.position[2]);
+    scene.boxes.push_back(o);
+  }
+  ExactCheckerOptions eo;
+  eo.steps = 40;
+  ExactChecker checker(kr6(), scene, eo);
+  const SweptBound bound(kr6(), SphereModel::build(kr6()));
+  CpuEvaluator lin(Network::load(kShippedLinear), CpuEvaluator::Precision::Fp32, 1);
+  int same = 0, found = 0;
+  for (uint64_t seed : {51, 52, 53}) {
+    FindFreeCall f;
+    f.scene_id = "w";
+    f.motions = randomLinear(seed, 16);
+    f.margin = 0.005;
+    const auto a = std::get<FindFreeAnswer>(culled.handle("me", f));
+    const auto b = std::get<FindFreeAnswer>(full.handle("me", f));
+    ASSERT_TRUE(a.status.ok()) << a.status.message;
+    ASSERT_TRUE(b.status.ok()) << b.status.message;
+    // Algorithm 1 exact-checks every motion before it says none: found is culling-independent.
+    ASSERT_EQ(a.found, b.found) << "seed " << seed;
+    // The culled answer is the library's culled GccNn (cap = margin + the file's p99).
+    std::vector<Motion> motions;
+    for (const auto& m : f.motions) motions.push_back(toMotion(m));
+    GccOptions go;
+    go.margin = f.margin;
+    go.bound = &bound;
+    go.cull_allowance = culled.models()[0].cull_allowance_m;
+    GccNn gcc(checker, lin, go);
+    const GccOutcome ref = gcc.run(motions, culled.scenes().find("me", "w")->cloud);
+    ASSERT_EQ(a.found, ref.motion.has_value());
+    EXPECT_EQ(a.exact_checks, static_cast<uint32_t>(ref.exact_checks)) << "seed " << seed;
+    if (!a.found) continue;
+    EXPECT_EQ(a.motion_index, static_cast<uint32_t>(*ref.motion)) << "seed " << seed;
+    EXPECT_GT(a.exact_clearance, f.margin);
+    EXPECT_GT(b.exact_clearance, f.margin);
+    // Whichever each picked, the exact checker (independent of both services) says free.
+    EXPECT_TRUE(checker.check(motions[a.motion_index], CheckMode::Discrete, f.margin).free);
+    ++found;
+    same += a.motion_index == b.motion_index;
+    // Culling may lift a prediction over the margin and so reorder the exact checks (both answers
+    // are then verified free); on these requests it does not: the same motion.
+    EXPECT_EQ(a.motion_index, b.motion_index) << "seed " << seed;
+  }
+  std::printf("FindFirstFree: %d of 3 requests found a free motion, the same culled and unculled in %d\n", found, same);
+  EXPECT_GT(found, 0);
+  EXPECT_LT(culled.cullCounters().network_pairs, culled.cullCounters().offered_pairs);
+}
+
+TEST(ServiceCoreConfig, CullKeysAreValidated) {
+  const std::string model = R"({"models": [{"file": "a.safetensors", "robot": "r.urdf"}])";
+  const auto parsed = DaemonConfig::fromJsonText(model + R"(, "cull": {"enabled": false, "cap_m": 0.05, "allowance_m": 0.02}})",
+                                                 "/x", "t.json");
+  EXPECT_FALSE(parsed.cull.enabled);
+  EXPECT_DOUBLE_EQ(parsed.cull.cap_m, 0.05);
+  EXPECT_DOUBLE_EQ(parsed.cull.allowance_m, 0.02);
+  const auto defaults = DaemonConfig::fromJsonText(model + "}", "/x", "t.json");
+  EXPECT_TRUE(defaults.cull.enabled);
+  EXPECT_DOUBLE_EQ(defaults.cull.cap_m, 0.1);
+  const std::vector<std::pair<std::string, std::vector<std::string>>> bad = {
+      {R"({"enabled": "yes"})", {"cull.enabled", "expected true or false", "\"yes\""}},
+      {R"({"cap_m": -1})", {"cull.cap_m", "expected a value in (0, 10] m", "-1"}},
+      {R"({"cap_m": 0})", {"cull.cap_m", "(0, 10]"}},
+      {R"({"cap_m": "0.1"})", {"cull.cap_m", "expected a number of metres"}},
+      {R"({"allowance_m": 11})", {"cull.allowance_m", "(0, 10]", "11"}},
+      {R"({"cap": 0.1})", {"cull.cap", "unknown key", "cap_m"}},
+      {R"(true)", {"cull", "expected an object"}},
+  };
+  for (const auto& [cull, parts] : bad) {
+    try {
+      DaemonConfig::fromJsonText(model + R"(, "cull": )" + cull + "}", "/x", "t.json");
+      ADD_FAILURE() << cull << " accepted";
+    } catch (const std::invalid_argument& e) {
+      for (const auto& part : parts) EXPECT_NE(std::string(e.what()).find(part), std::string::npos) << part << " not in: " << e.what();
+    }
+  }
+}
+
+TEST(ServiceCoreCulling, AllowanceFallsBackToTheConfigWhenTheFileRecordsNone) {
+  DaemonConfig c = config();
+  c.cull.allowance_m = 0.03;
+  c.cull.cap_m = 0.05;
+  ServiceCore s(c);
+  EXPECT_DOUBLE_EQ(s.models()[0].cull_allowance_m, 0.03);  // a random network: no training record
+  EXPECT_FLOAT_EQ(s.evaluateCap(0), 0.08f);
+  EXPECT_NE(s.info().device.find("cull.allowance_m"), std::string::npos) << s.info().device;
+  EXPECT_DOUBLE_EQ(measuredP99(R"({"test_p99_mm": 83.7})"), 0.0837);
+  EXPECT_DOUBLE_EQ(measuredP99(R"({"test_p99_m": 0.05})"), 0.05);
+  EXPECT_EQ(measuredP99(R"({"test_mae_mm": 11})"), -1);
+  EXPECT_EQ(measuredP99("not json"), -1);
 }

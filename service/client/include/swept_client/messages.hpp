@@ -91,9 +91,14 @@ struct SceneAnswer {
   uint32_t scenes_cached = 0;
 };
 
+/// point_index of a motion whose every cloud point sweptd culled (service/README.md, "Culling"):
+/// its clearance is then the cap, a lower bound ("at least"), and its point is NaN.
+inline constexpr uint32_t kCulledPoint = 0xFFFFFFFFu;
+
 struct MotionClearanceAnswer {
-  float clearance = 0;  ///< predicted minimum signed distance over the cloud (m)
-  uint32_t point_index = 0;
+  /// predicted minimum signed distance over the cloud (m); with culling, min(cap, the network)
+  float clearance = 0;
+  uint32_t point_index = 0;  ///< kCulledPoint: every point was culled, clearance is "at least"
   std::array<float, 3> point{0, 0, 0};  ///< p_WQ of that point (m)
   uint32_t segment_index = 0;
 };
