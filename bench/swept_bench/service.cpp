@@ -52,6 +52,7 @@ struct ServiceOptions {
   std::vector<int> clients{1, 4, 16};
   std::vector<int> workers{1, 2};  // sweptd's config key "workers"; one daemon per value
   bool in_process = false;
+  bool no_cull = false;  // sweptd's cull.enabled false: every point evaluated
 };
 
 // sweptd beside this executable, as a child with its log in a file; stopped by SIGTERM.
@@ -212,6 +213,7 @@ void runServiceBench(const ServiceOptions& o) {
     // One log line per request would dominate a soak's time and disk; warnings still go to the log.
     config.log_level = "warn";
     config.workers = workers;
+    config.cull.enabled = !o.no_cull;
     std::unique_ptr<Daemon> in_process;
     std::unique_ptr<ChildDaemon> child;
     const auto tmp = std::filesystem::temp_directory_path();
@@ -224,7 +226,8 @@ void runServiceBench(const ServiceOptions& o) {
                                  << "\"}], \"backend\": \"" << o.backend << "\", \"cpu_threads\": " << o.threads << ", \"workers\": " << workers
                                  << ", \"log_level\": \"warn\", \"limits\": {\"points_per_scene\": " << config.limits.points_per_scene
                                  << ", \"motions_per_request\": " << config.limits.motions_per_request
-                                 << ", \"queue_per_client\": 8}, \"dds\": {\"partition\": \"" << config.dds.partition << "\"}}";
+                                 << ", \"queue_per_client\": 8}, \"cull\": {\"enabled\": " << (o.no_cull ? "false" : "true")
+                                 << "}, \"dds\": {\"partition\": \"" << config.dds.partition << "\"}}";
       child = std::make_unique<ChildDaemon>(config_path, config_path + ".log");
     }
     const pid_t daemon_pid = child ? child->pid : 0;
@@ -295,6 +298,7 @@ void addServiceCommand(CLI::App& app) {
   cmd->add_option("--backend", o->backend, "cpu, vulkan or auto")->capture_default_str();
   cmd->add_option("--threads", o->threads, "CPU evaluator threads (0: all cores)")->capture_default_str();
   cmd->add_flag("--in-process", o->in_process, "run the daemon inside swept-bench (Cyclone's local delivery)");
+  cmd->add_flag("--no-cull", o->no_cull, "sweptd evaluates every point (config cull.enabled false; default: it culls)");
   cmd->callback([o] { runServiceBench(*o); });
 }
 

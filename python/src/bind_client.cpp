@@ -110,7 +110,7 @@ void bindClient(py::module_& m) {
 
   py::class_<PyEvaluateAnswer>(m, "EvaluateAnswer", "sweptd's predicted clearance per motion.")
       .def_readonly("clearance", &PyEvaluateAnswer::clearance, "(K,) float32: minimum predicted signed distance over the cloud (m)")
-      .def_readonly("point_index", &PyEvaluateAnswer::point_index, "(K,) uint32: the cloud point attaining it")
+      .def_readonly("point_index", &PyEvaluateAnswer::point_index, "(K,) uint32: the cloud point attaining it; 0xFFFFFFFF: every point culled, the clearance is the cap (at least)")
       .def_readonly("point", &PyEvaluateAnswer::point, "(K, 3) float32: p_WQ of that point")
       .def_readonly("segment_index", &PyEvaluateAnswer::segment_index, "(K,) uint32: the segment attaining it")
       .def_readonly("queue_ms", &PyEvaluateAnswer::queue_ms)
