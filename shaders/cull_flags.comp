@@ -1,7 +1,8 @@
 #version 450
 // Culling, pass 1 of 3: per (motion, point) pair e = motion * N + point, flag = keepPair(...) into
 // scan[e], and per workgroup of 1024 pairs (4 consecutive per invocation) the number kept into
-// scan[N K + group].
+// scan[N K + group]. Dispatched once per slice of chunks [cull_c0, cull_c1) (cull_bound.glsl): a
+// later slice tests only the pairs no earlier one kept, and the last slice's counts stand.
 #extension GL_GOOGLE_include_directive : require
 #include "engine_layout.glsl"
 #include "cull_bound.glsl"
@@ -18,7 +19,8 @@ void main() {
   for (uint j = 0u; j < 4u; ++j) {
     const uint e = first + j;
     if (e >= total) break;
-    const uint flag = keepPair(e / pc.total_points, e % pc.total_points) ? 1u : 0u;
+    const bool before = pc.cull_c0 > 0u && scan[e] != 0u;
+    const uint flag = before || keepPair(e / pc.total_points, e % pc.total_points, pc.cull_c0, pc.cull_c1) ? 1u : 0u;
     scan[e] = flag;
     kept += flag;
   }

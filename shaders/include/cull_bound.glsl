@@ -5,7 +5,7 @@
 //   cull_index, per motion 8 uints: links, substeps, chunks, chunk, first float of its nodes, of
 //   its link capsules, of its sphere capsules, first uint of its meta: the first float of its group
 //   capsules, then per link (sphere offset, group offset, group count) in capsules.
-#define CULL_GROUP 8u  // SweptBound::kGroup
+#define CULL_GROUP 8u  // SweptBound::kGroup (keepPair writes its 8 spheres out)
 layout(std430, binding = BINDING_CULL_DATA) readonly buffer CullData { float cull_data[]; };
 layout(std430, binding = BINDING_CULL_INDEX) readonly buffer CullIndex { uint cull_index[]; };
 layout(std430, binding = BINDING_POINTS) readonly buffer Points { float points[]; };
@@ -26,8 +26,13 @@ float sphereDistance(vec3 p, uint s) {
   return sqrt(d.x * d.x + d.y * d.y + d.z * d.z) - cull_data[s + 3];
 }
 
-// True when the pair must go to the network: its bound is below the cap (or the motion has none).
-bool keepPair(uint motion, uint point) {
+// True when the pair must go to the network: its bound over the chunks [c0, c1) of sub-steps is
+// below the cap (or the motion has none). The flag pass calls it once per slice of chunks: every
+// loop iteration counts against llvmpipe's 65535 per invocation (LP_MAX_TGSI_LOOP_ITERATIONS, all
+// loops together; past it every loop exits early and pairs were lost), so the host cuts the chunks
+// into slices whose worst case stays under that (cullSlices in vk_engine.cpp, which counts these
+// loops: keep the two in step).
+bool keepPair(uint motion, uint point, uint c0, uint c1) {
   const uint h = 8u * motion;
   const uint L = cull_index[h], S = cull_index[h + 1], C = cull_index[h + 2], chunk = cull_index[h + 3];
   if (L == 0u) return true;
@@ -42,7 +47,7 @@ bool keepPair(uint motion, uint point) {
     const uint first = cull_index[meta + 1u + 3u * l];
     const uint group_first = cull_index[meta + 2u + 3u * l];
     const uint groups = cull_index[meta + 3u + 3u * l];
-    for (uint c = 0u; c < C && !keep; ++c) {
+    for (uint c = c0; c < min(C, c1) && !keep; ++c) {
       if (sphereDistance(p, nodes + 4u * (l * C + c)) >= cap) continue;
       const uint k1 = min(S, (c + 1u) * chunk);
       for (uint k = c * chunk; k < k1 && !keep; ++k) {
@@ -51,7 +56,18 @@ bool keepPair(uint motion, uint point) {
         const uint sk = sphere_caps + 8u * (first + k * groups * CULL_GROUP);
         for (uint g = 0u; g < groups && !keep; ++g) {
           if (capsuleDistance(p, gk + 8u * g) >= cap) continue;
-          for (uint i = g * CULL_GROUP; i < (g + 1u) * CULL_GROUP && !keep; ++i) keep = capsuleDistance(p, sk + 8u * i) < cap;
+          // The group's CULL_GROUP = 8 spheres written out, not looped: no loop iterations spent
+          // (see above). Some distance below the cap is the same test as their minimum below it.
+          const uint s0 = sk + 8u * CULL_GROUP * g;
+          float d = capsuleDistance(p, s0);
+          d = min(d, capsuleDistance(p, s0 + 8u));
+          d = min(d, capsuleDistance(p, s0 + 16u));
+          d = min(d, capsuleDistance(p, s0 + 24u));
+          d = min(d, capsuleDistance(p, s0 + 32u));
+          d = min(d, capsuleDistance(p, s0 + 40u));
+          d = min(d, capsuleDistance(p, s0 + 48u));
+          d = min(d, capsuleDistance(p, s0 + 56u));
+          keep = d < cap;
         }
       }
     }

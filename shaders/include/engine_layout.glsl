@@ -46,6 +46,8 @@ layout(push_constant) uniform EnginePush {
   uint pair_offset;
   float cap;           // culling: a pair whose bound is >= cap is culled
   uint scan_groups;    // culling: workgroups of the flag pass (1024 pairs each)
+  uint cull_c0;        // culling: this flag dispatch tests the bound's chunks [cull_c0, cull_c1)
+  uint cull_c1;        //   (slices keep a shader's loop iterations under llvmpipe's cap; vk_engine.cpp)
 } pc;
 
 // Written by cull_scatter.comp, read by every shader that maps a row to its pair.

@@ -6,7 +6,8 @@ swept_embed_shaders(swept_vk_test_shaders FUNCTION testShader VARIANTS
   "fp16_arithmetic|${d}/fp16_arithmetic.comp"
   "subgroup_min|${d}/subgroup_min.comp"
   "push_constants|${d}/push_constants.comp"
-  "spec_constants|${d}/spec_constants.comp")
+  "spec_constants|${d}/spec_constants.comp"
+  "loop_iterations|${d}/loop_iterations.comp")
 
 swept_test(test_vk_features SOURCES test_vk_features.cpp LIBS swept_vk swept_vk_shaders swept_vk_test_shaders Vulkan::Vulkan)
 target_include_directories(test_vk_features PRIVATE ${PROJECT_SOURCE_DIR}/host/src/vk)

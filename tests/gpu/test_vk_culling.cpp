@@ -5,10 +5,13 @@
 // two engines are not asked to agree on rounding. Then the kept pairs must be the same set (their
 // count equal, every culled distance exactly the cap on both) and the answers equal within the
 // fp32 tolerance of test_vk_engine.cpp. Outputs are poisoned before every run.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <random>
+#include <stdexcept>
+#include <string>
 
 #include <gtest/gtest.h>
 
@@ -30,11 +33,12 @@ struct Case {
   std::vector<SweptBoundMotion> bounds;
 };
 
-Case makeCase(int n_points, int n_motions, float cap, uint64_t seed) {
-  // The default cover and sub-steps. (With a finer cover, 40 MB of bound arrays for these six
-  // full-range motions, lavapipe once culled far more than the CPU: see the README's culling
-  // section; that size is not covered here.)
+const SweptBound& defaultBound() {
   static const SweptBound bound(kr6(), SphereModel::build(kr6()));
+  return bound;
+}
+
+Case makeCase(int n_points, int n_motions, float cap, uint64_t seed, const SweptBound& bound = defaultBound()) {
   std::mt19937_64 rng(seed);
   const Eigen::VectorXd lo = kr6().samplingLower(), hi = kr6().samplingUpper();
   std::vector<Motion> motions;
@@ -126,6 +130,65 @@ TEST(VkCulling, FarCloudCostsNoNetworkWorkAndUnculledStillWorks) {
   std::vector<SweptBoundMotion> wrong(2);
   o.bounds = &wrong;
   EXPECT_THROW(vk.evaluate(c.points, c.rows, o), std::invalid_argument);
+}
+
+// A finer cover (cell 50 mm, 30 mm sub-steps: 28 MB of bound arrays for these six motions, up to
+// 400 sub-steps each). Before the flag pass was cut into slices of chunks, a pair's loops ran past
+// llvmpipe's 65535 loop iterations per invocation (VulkanFeature.LoopIterationsOfOneInvocation)
+// and lavapipe kept 43 of the 231 pairs the CPU keeps (or reported a garbage count at cell 45 mm).
+TEST(VkCulling, FinerCoverKeepsTheSamePairsAsCpu) {
+  SphereModelOptions cover;
+  cover.cell = 0.05;
+  SweptBoundOptions steps;
+  steps.max_step = 0.03;
+  const SweptBound bound(kr6(), SphereModel::build(kr6(), cover), steps);
+  const float cap = 0.25f;
+  const Case c = makeCase(200, 6, cap, 9, bound);
+  int max_substeps = 0;
+  for (const auto& b : c.bounds) max_substeps = std::max(max_substeps, b.substeps);
+  ASSERT_GE(max_substeps, 400) << "the case should need many sub-steps (it failed at 400)";
+  const Network net = Network::random(6, 64, 3, 31);
+  VkEngine vk = makeEngine(net);
+  CpuEvaluator cpu(net, CpuEvaluator::Precision::Fp32, 2);
+  EvaluateOptions o;
+  o.all_distances = true;
+  o.bounds = &c.bounds;
+  o.cap = cap;
+  const EvaluateResult a = vk.evaluate(c.points, c.rows, o), b = cpu.evaluate(c.points, c.rows, o);
+  EXPECT_EQ(a.network_pairs, b.network_pairs);
+  EXPECT_GT(b.network_pairs, 0);
+  ASSERT_EQ(a.all.size(), b.all.size());
+  int64_t host_kept = 0;
+  for (size_t e = 0; e < a.all.size(); ++e) {
+    const size_t k = e / c.points.rows(), i = e % c.points.rows();
+    const bool kept = !SweptBound::beyond(c.bounds[k], &c.points(static_cast<Eigen::Index>(i), 0), cap);
+    host_kept += kept;
+    EXPECT_EQ(a.all[e] != cap, kept) << "motion " << k << " point " << i;
+    EXPECT_EQ(b.all[e] != cap, kept) << "motion " << k << " point " << i;
+  }
+  EXPECT_EQ(a.network_pairs, host_kept);
+}
+
+TEST(VkCulling, RefusesOnLavapipeAChunkAboveItsLoopLimit) {
+  // All 400 sub-steps in one chunk: one chunk alone needs more loop iterations than llvmpipe runs
+  // per invocation, so no slicing of chunks can help there; elsewhere it is merely slow.
+  SweptBoundOptions steps;
+  steps.max_step = 0.03;
+  steps.chunk = 512;
+  const SweptBound bound(kr6(), SphereModel::build(kr6()), steps);
+  const Case c = makeCase(50, 2, 0.25f, 9, bound);
+  VkEngine vk = makeEngine(Network::random(6, 64, 3, 31));
+  EvaluateOptions o;
+  o.bounds = &c.bounds;
+  o.cap = 0.25f;
+  if (vk.info().device_name.find("llvmpipe") == std::string::npos) GTEST_SKIP() << "not llvmpipe";
+  try {
+    vk.evaluate(c.points, c.rows, o);
+    ADD_FAILURE() << "expected std::invalid_argument";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("65535"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("SweptBoundOptions::chunk"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

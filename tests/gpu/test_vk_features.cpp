@@ -3,8 +3,10 @@
 // from tests/gpu/shaders on the chosen device (lavapipe in CI) and checks every element against a
 // value computed here. Output buffers are poisoned first, so an element left unwritten fails.
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <memory>
+#include <string>
 #include <string_view>
 #include <vector>
 
@@ -131,6 +133,31 @@ TEST_F(VulkanFeature, PushConstantsReachTheShader) {
   const auto* out = static_cast<const float*>(output.mapped());
   for (uint32_t i = 0; i < push.count; ++i) EXPECT_EQ(out[i], push.scale * static_cast<float>(i) + push.offset) << i;
   for (uint32_t i = push.count; i < 128; ++i) EXPECT_TRUE(std::isnan(out[i])) << "element " << i << " past count was written";
+}
+
+TEST_F(VulkanFeature, LoopIterationsOfOneInvocation) {
+  // The platform fact behind the culling flag pass's slices (vk_engine.cpp, kShaderLoopCap): on
+  // llvmpipe all loops of one invocation together stop after 65535 iterations, silently; a
+  // conformant GPU runs them all. 40,000 + 40,000 iterations: each loop alone fits, both do not.
+  struct Push {
+    uint32_t first, second;
+  };
+  const Push push{40000, 40000};
+  Buffer ones = hostBuffer(4 * 4), done = hostBuffer(2 * 4);
+  for (int i = 0; i < 4; ++i) static_cast<uint32_t*>(ones.mapped())[i] = 1;
+  ComputePipeline pipeline(*context, testShader("loop_iterations"), 2, sizeof(Push), {}, "loop_iterations");
+  run(pipeline, {&ones, &done}, push, 1);
+  const auto* out = static_cast<const uint32_t*>(done.mapped());
+  std::printf("loop iterations done on %s: %u + %u of %u + %u\n", context->deviceName().c_str(), out[0], out[1],
+              push.first, push.second);
+  EXPECT_EQ(out[0], push.first);
+  if (context->deviceName().find("llvmpipe") != std::string::npos) {
+    EXPECT_LT(out[1], push.second) << "llvmpipe ran past 65535 loop iterations: kShaderLoopCap may be relaxed";
+    EXPECT_GE(out[0] + out[1], 65530u);
+    EXPECT_LE(out[0] + out[1], 65535u);
+  } else {
+    EXPECT_EQ(out[1], push.second);
+  }
 }
 
 TEST_F(VulkanFeature, SpecializationConstantsSetWorkgroupSizeAndArrays) {

@@ -39,6 +39,7 @@ struct EnginePush {
   uint32_t compact = 0, pair_offset = 0;
   float cap = 0;
   uint32_t scan_groups = 0;
+  uint32_t cull_c0 = 0, cull_c1 = 0;
 };
 constexpr uint32_t kBindings = 15;  // engine_layout.glsl: BINDING_H_IN .. BINDING_SCAN
 enum Binding : uint32_t {
@@ -86,6 +87,57 @@ CullPack packBounds(const std::vector<SweptBoundMotion>& bounds) {
     (void)h;
   }
   return pack;
+}
+
+// llvmpipe (lavapipe) ends every loop of a shader invocation after 65535 iterations of all its
+// loops together (gallivm's LP_MAX_TGSI_LOOP_ITERATIONS, a guard against endless loops, not
+// reported anywhere): past it the bound's loops stop early and the flag pass culls pairs it must
+// keep. So the flag pass runs once per slice of the bounds' chunks, each slice's worst case (every
+// test passing, in every loop of cull_bound.glsl and cull_flags.comp) under that cap. Other
+// devices have no such cap; the slices still bound the work of one dispatch there.
+constexpr uint64_t kShaderLoopCap = 65535;
+
+// Worst-case loop iterations of one flag-pass invocation testing `chunks` chunks of `bounds`
+// (counted as llvmpipe counts them: one per pass through a loop body, the pass that exits included;
+// lanes of other motions at most take the largest counts of each loop).
+uint64_t cullSliceIterations(const std::vector<SweptBoundMotion>& bounds, uint64_t chunks) {
+  uint64_t links = 0, chunk = 0;
+  std::vector<uint64_t> groups;  // per link index, the largest group count
+  for (const SweptBoundMotion& b : bounds) {
+    if (b.empty()) continue;
+    links = std::max<uint64_t>(links, b.links);
+    chunk = std::max<uint64_t>(chunk, b.chunk);
+    groups.resize(links, 0);
+    for (int l = 0; l < b.links; ++l) groups[l] = std::max<uint64_t>(groups[l], b.group_count[l]);
+  }
+  uint64_t per_pair = links + 1;  // the links loop
+  for (uint64_t l = 0; l < links; ++l)
+    per_pair += (chunks + 1) + chunks * ((chunk + 1) + chunk * (groups[l] + 1));  // chunks, sub-steps, groups
+  const uint64_t pairs = kCullPairsPerGroup / 256;  // per invocation (cull_flags.comp)
+  return pairs * per_pair + (pairs + 1) + 9;        // + its pairs loop and the 8-step reduction
+}
+
+// Chunks per flag-pass slice: the most whose worst case stays under the cap. Throws
+// std::invalid_argument on llvmpipe when not even one chunk fits.
+uint64_t cullSliceChunks(const std::vector<SweptBoundMotion>& bounds, bool llvmpipe, const std::string& device) {
+  uint64_t max_chunks = 1;
+  for (const SweptBoundMotion& b : bounds) max_chunks = std::max<uint64_t>(max_chunks, b.chunks);
+  uint64_t lo = 0, hi = max_chunks;  // the largest count within the cap, by bisection (monotone)
+  while (lo < hi) {
+    const uint64_t mid = (lo + hi + 1) / 2;
+    if (cullSliceIterations(bounds, mid) <= kShaderLoopCap) lo = mid;
+    else hi = mid - 1;
+  }
+  if (lo == 0 && llvmpipe) {
+    throw std::invalid_argument(
+        "VkEngine::evaluate: culling on " + device + " needs up to " +
+        std::to_string(cullSliceIterations(bounds, 1)) +
+        " shader loop iterations per invocation for one chunk of the motion bounds, above llvmpipe's " +
+        "limit of " + std::to_string(kShaderLoopCap) +
+        " (LP_MAX_TGSI_LOOP_ITERATIONS); expected fewer spheres per link (a larger SphereModelOptions::cell) " +
+        "or fewer sub-steps per chunk (a smaller SweptBoundOptions::chunk)");
+  }
+  return std::max<uint64_t>(lo, 1);
 }
 
 // Where the small fp32 tensors live in the aux buffer (engine_layout.glsl), in floats.
@@ -472,6 +524,9 @@ struct VkEngine::Impl {
       throw BatchTooLarge("VkEngine::evaluate: culling handles at most " +
                           std::to_string(uint64_t{ctx->properties().limits.maxComputeWorkGroupCount[0]} * kCullPairsPerGroup) +
                           " (point, motion) pairs per call, got " + std::to_string(total_pairs));
+    const uint64_t slice_chunks =
+        culling ? cullSliceChunks(*opt.bounds, info.device_name.find("llvmpipe") != std::string::npos, info.device_name)
+                : 0;
     ensureRequestBuffers(n_points, n_motions, p.chunk_points * p.chunk_motions, opt.all_distances, pack.data.size(),
                          pack.index.size());
 
@@ -527,8 +582,14 @@ struct VkEngine::Impl {
       // Flags, offsets, compaction; then the host reads the count to plan the network's chunks.
       push.cap = opt.cap;
       push.scan_groups = static_cast<uint32_t>(scan_groups);
-      dispatch(cmd, cull_flags, 0, push, static_cast<uint32_t>(scan_groups));
-      vk::Context::barrier(cmd);
+      uint64_t max_chunks = 1;
+      for (const SweptBoundMotion& b : *opt.bounds) max_chunks = std::max<uint64_t>(max_chunks, b.chunks);
+      for (uint64_t c0 = 0; c0 < max_chunks; c0 += slice_chunks) {
+        push.cull_c0 = static_cast<uint32_t>(c0);
+        push.cull_c1 = static_cast<uint32_t>(std::min(max_chunks, c0 + slice_chunks));
+        dispatch(cmd, cull_flags, 0, push, static_cast<uint32_t>(scan_groups));
+        vk::Context::barrier(cmd);
+      }
       dispatch(cmd, cull_scan, 0, push, 1);
       vk::Context::barrier(cmd);
       dispatch(cmd, cull_scatter, 0, push, static_cast<uint32_t>(scan_groups));
