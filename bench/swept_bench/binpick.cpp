@@ -40,16 +40,8 @@ void runBinPick(const BinPickArgs& a) {
     throw std::invalid_argument("--oracle needs a mode that gives a clearance (discrete or certified), got decision");
   ExactCheckerOptions checker_options;
   checker_options.robot_geometry = a.convex ? CollisionVariant::Convex : CollisionVariant::Detailed;
-  std::unique_ptr<SweptBound> bound;
+  const std::unique_ptr<SweptBound> bound = makeBound(robot, a.cull);
   const float cap = static_cast<float>(a.margin + a.cull.allowance);
-  if (!a.cull.no_cull) {
-    SphereModelOptions so;
-    so.cell = a.cull.sphere_cell;
-    SweptBoundOptions bo;
-    bo.max_step = a.cull.bound_step;
-    bound = std::make_unique<SweptBound>(robot, SphereModel::build(robot, so), bo);
-    std::printf("%s", bound->spheres().summary(robot).c_str());
-  }
 
   std::vector<SceneRecord> into, out;
   std::string checker_description;

@@ -96,16 +96,8 @@ void runBoxWorld(const BoxWorldArgs& a) {
   if (a.compare_modes > 0) compareModes(a, robot, checker_options, world, log);
 
   // Issue 11: the sphere cover and the swept bound in front of the network, unless --no-cull.
-  std::unique_ptr<SweptBound> bound;
+  const std::unique_ptr<SweptBound> bound = makeBound(robot, a.cull);
   const float cap = static_cast<float>(a.margin + a.cull.allowance);
-  if (!a.cull.no_cull) {
-    SphereModelOptions so;
-    so.cell = a.cull.sphere_cell;
-    SweptBoundOptions bo;
-    bo.max_step = a.cull.bound_step;
-    bound = std::make_unique<SweptBound>(robot, SphereModel::build(robot, so), bo);
-    std::printf("%s", bound->spheres().summary(robot).c_str());
-  }
 
   std::vector<SceneRecord> scenes;
   std::string checker_description;

@@ -172,6 +172,17 @@ void addCullOptions(CLI::App& cmd, CullOptions& o, const std::string& allowance_
       ->capture_default_str()->check(CLI::PositiveNumber);
 }
 
+std::unique_ptr<SweptBound> makeBound(const RobotModel& robot, const CullOptions& o) {
+  if (o.no_cull) return nullptr;
+  SphereModelOptions so;
+  so.cell = o.sphere_cell;
+  SweptBoundOptions bo;
+  bo.max_step = o.bound_step;
+  auto bound = std::make_unique<SweptBound>(robot, SphereModel::build(robot, so), bo);
+  std::printf("%s", bound->spheres().summary(robot).c_str());
+  return bound;
+}
+
 void addPredictorOptions(CLI::App& cmd, PredictorOptions& o) {
   cmd.add_option("--evaluator", o.evaluator, "where the network runs: cpu (CpuEvaluator) or vulkan (VkEngine)")
       ->capture_default_str()

@@ -121,6 +121,8 @@ struct CullOptions {
   double bound_step = 0.1;
 };
 void addCullOptions(CLI::App& cmd, CullOptions& options, const std::string& allowance_why);
+/// The bound the options ask for (null with --no-cull); prints its sphere cover.
+std::unique_ptr<SweptBound> makeBound(const RobotModel& robot, const CullOptions& options);
 
 /// Classification at the margin: positive = predicted collision (predicted clearance <= margin).
 struct Classification {

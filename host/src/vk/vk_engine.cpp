@@ -488,6 +488,25 @@ struct VkEngine::Impl {
     vkCmdDispatch(cmd, gx, gy, 1);
   }
 
+  // The network over push.rows rows (set up by the caller: compacted pairs or a chunk of points x
+  // motions): the input layer, the blocks ping-ponging between the two activation sets, the output.
+  void runNetwork(VkCommandBuffer cmd, EnginePush& push, uint32_t tile_m, uint32_t tile_n) {
+    const uint32_t n = static_cast<uint32_t>(net.width);
+    dispatch(cmd, init_rows, 0, push, groups(uint64_t{push.rows} * n, 256));
+    vk::Context::barrier(cmd);
+    for (int b = 0; b < net.blocks; ++b) {
+      push.layer = static_cast<uint32_t>(b) + 1;
+      push.weight_offset = static_cast<uint32_t>(b) * n * n;
+      push.aux_a = aux_layout.blockPointCols(b, net.width);
+      push.aux_b = aux_layout.blockScale(b, net.width);
+      dispatch(cmd, block, b % 2 == 0 ? 1 : 0, push, (push.rows + tile_m - 1) / tile_m, (n + tile_n - 1) / tile_n);
+      vk::Context::barrier(cmd);
+    }
+    push.aux_a = aux_layout.output;
+    dispatch(cmd, output, net.blocks % 2 == 0 ? 1 : 0, push, (push.rows + kOutputRowsPerGroup - 1) / kOutputRowsPerGroup);
+    vk::Context::barrier(cmd);
+  }
+
   EvaluateResult evaluate(const PointCloud& cloud, const MotionBatch& batch, const EvaluateOptions& opt) {
     validate(cloud, batch);
     const std::lock_guard<std::mutex> lock(mutex);
@@ -610,20 +629,7 @@ struct VkEngine::Impl {
       for (uint32_t r0 = 0; r0 < kept; r0 += static_cast<uint32_t>(p.max_rows)) {
         push.rows = std::min<uint32_t>(static_cast<uint32_t>(p.max_rows), kept - r0);
         push.pair_offset = r0;
-        dispatch(cmd, init_rows, 0, push, groups(uint64_t{push.rows} * n, 256));
-        vk::Context::barrier(cmd);
-        for (int b = 0; b < net.blocks; ++b) {
-          push.layer = static_cast<uint32_t>(b) + 1;
-          push.weight_offset = static_cast<uint32_t>(b) * n * n;
-          push.aux_a = aux_layout.blockPointCols(b, net.width);
-          push.aux_b = aux_layout.blockScale(b, net.width);
-          dispatch(cmd, block, b % 2 == 0 ? 1 : 0, push, (push.rows + tile_m - 1) / tile_m, (n + tile_n - 1) / tile_n);
-          vk::Context::barrier(cmd);
-        }
-        push.aux_a = aux_layout.output;
-        dispatch(cmd, output, net.blocks % 2 == 0 ? 1 : 0, push,
-                 (push.rows + kOutputRowsPerGroup - 1) / kOutputRowsPerGroup);
-        vk::Context::barrier(cmd);
+        runNetwork(cmd, push, tile_m, tile_n);
       }
       push.compact = 0;
     }
@@ -636,21 +642,8 @@ struct VkEngine::Impl {
         push.chunk_points = chunk_points;
         push.point_offset = p0;
         push.motion_offset = k0;
-        dispatch(cmd, init_rows, 0, push, groups(uint64_t{push.rows} * n, 256));
-        vk::Context::barrier(cmd);
         const uint32_t tile_m = coop ? 64 : kTileM, tile_n = coop ? 64 : kTileN;
-        for (int b = 0; b < net.blocks; ++b) {
-          push.layer = static_cast<uint32_t>(b) + 1;
-          push.weight_offset = static_cast<uint32_t>(b) * n * n;
-          push.aux_a = aux_layout.blockPointCols(b, net.width);
-          push.aux_b = aux_layout.blockScale(b, net.width);
-          dispatch(cmd, block, b % 2 == 0 ? 1 : 0, push, (push.rows + tile_m - 1) / tile_m, (n + tile_n - 1) / tile_n);
-          vk::Context::barrier(cmd);
-        }
-        push.aux_a = aux_layout.output;
-        dispatch(cmd, output, net.blocks % 2 == 0 ? 1 : 0, push,
-                 (push.rows + kOutputRowsPerGroup - 1) / kOutputRowsPerGroup);
-        vk::Context::barrier(cmd);
+        runNetwork(cmd, push, tile_m, tile_n);
       }
     }
     dispatch(cmd, reduce, 0, push, n_motions);
