@@ -25,6 +25,7 @@
 
 #include <gtest/gtest.h>
 
+#include "../support/kr6_fixture.hpp"
 #include "daemon.hpp"
 #include "swept/cpu_evaluator.hpp"
 #include "swept/network.hpp"
@@ -40,21 +41,10 @@ using namespace std::chrono_literals;
 
 namespace {
 
-const std::string kUrdf = std::string(SWEPT_ASSETS_DIR) + "/robots/kr6r900/kr6r900.urdf";
+using test::kr6;
+using test::kUrdf;
 
-const RobotModel& kr6() {
-  static const RobotModel robot = RobotModel::fromUrdfFile(kUrdf);
-  return robot;
-}
-
-fs::path testDir() {
-  static const fs::path dir = [] {
-    fs::path d = fs::temp_directory_path() / ("swept_it_" + std::to_string(::getpid()));
-    fs::create_directories(d);
-    return d;
-  }();
-  return dir;
-}
+fs::path testDir() { return test::scratchDir("swept_it"); }
 
 Network randomNetwork(const std::string& motion_type, uint64_t seed, int width = 32, int blocks = 2) {
   Network net = Network::random(kr6().dof(), width, blocks, seed);

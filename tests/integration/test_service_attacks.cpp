@@ -26,6 +26,7 @@
 #include <spdlog/sinks/ostream_sink.h>
 #include <spdlog/spdlog.h>
 
+#include "../support/kr6_fixture.hpp"
 #include "daemon.hpp"
 #include "dds_support.hpp"
 #include "swept/network.hpp"
@@ -44,12 +45,8 @@ namespace ds = swept::service::dds_support;
 
 namespace {
 
-const std::string kUrdf = std::string(SWEPT_ASSETS_DIR) + "/robots/kr6r900/kr6r900.urdf";
-
-const RobotModel& kr6() {
-  static const RobotModel robot = RobotModel::fromUrdfFile(kUrdf);
-  return robot;
-}
+using test::kr6;
+using test::kUrdf;
 
 fs::path testDir() {
   const fs::path d = fs::temp_directory_path() / ("swept_attacks_" + std::to_string(::getuid()));

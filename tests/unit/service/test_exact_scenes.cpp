@@ -10,6 +10,7 @@
 
 #include <gtest/gtest.h>
 
+#include "../../support/kr6_fixture.hpp"
 #include "service_core.hpp"
 #include "swept/exact_checker.hpp"
 #include "swept/network.hpp"
@@ -21,21 +22,10 @@ using namespace swept::service;
 
 namespace {
 
-const std::string kUrdf = std::string(SWEPT_ASSETS_DIR) + "/robots/kr6r900/kr6r900.urdf";
+using test::kr6;
+using test::kUrdf;
 
-const RobotModel& kr6() {
-  static const RobotModel robot = RobotModel::fromUrdfFile(kUrdf);
-  return robot;
-}
-
-fs::path testDir() {
-  static const fs::path dir = [] {
-    fs::path d = fs::temp_directory_path() / ("swept_exact_scenes_" + std::to_string(::getpid()));
-    fs::create_directories(d);
-    return d;
-  }();
-  return dir;
-}
+fs::path testDir() { return test::scratchDir("swept_exact_scenes"); }
 
 DaemonConfig coreConfig() {
   DaemonConfig c;

@@ -10,6 +10,7 @@
 
 #include <gtest/gtest.h>
 
+#include "../../support/kr6_fixture.hpp"
 #include "service_core.hpp"
 #include "swept/cpu_evaluator.hpp"
 #include "swept/exact_checker.hpp"
@@ -25,21 +26,10 @@ using namespace swept::service;
 
 namespace {
 
-const std::string kUrdf = std::string(SWEPT_ASSETS_DIR) + "/robots/kr6r900/kr6r900.urdf";
+using test::kr6;
+using test::kUrdf;
 
-const RobotModel& kr6() {
-  static const RobotModel robot = RobotModel::fromUrdfFile(kUrdf);
-  return robot;
-}
-
-fs::path testDir() {
-  static const fs::path dir = [] {
-    fs::path d = fs::temp_directory_path() / ("swept_service_core_" + std::to_string(::getpid()));
-    fs::create_directories(d);
-    return d;
-  }();
-  return dir;
-}
+fs::path testDir() { return test::scratchDir("swept_service_core"); }
 
 Network randomNetwork(const std::string& type, uint64_t seed) {
   Network net = Network::random(kr6().dof(), 16, 1, seed);

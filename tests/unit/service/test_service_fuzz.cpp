@@ -13,6 +13,7 @@
 
 #include <gtest/gtest.h>
 
+#include "../../support/kr6_fixture.hpp"
 #include "service_core.hpp"
 #include "swept/kinematics.hpp"
 #include "swept/network.hpp"
@@ -24,12 +25,8 @@ using namespace swept::service;
 
 namespace {
 
-const std::string kUrdf = std::string(SWEPT_ASSETS_DIR) + "/robots/kr6r900/kr6r900.urdf";
-
-const RobotModel& kr6() {
-  static const RobotModel robot = RobotModel::fromUrdfFile(kUrdf);
-  return robot;
-}
+using test::kr6;
+using test::kUrdf;
 
 uint64_t envOr(const char* name, uint64_t fallback) {
   const char* v = std::getenv(name);
