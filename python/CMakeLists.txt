@@ -32,7 +32,9 @@ if(TARGET swept_client)
   list(APPEND swept_py_sources src/bind_client.cpp)
   list(APPEND swept_py_libs swept_client)
   # A static library linked into a shared module must be position-independent.
-  set_target_properties(swept_client PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  # swept_messages is swept_client's (core's DDS-free message helpers); without -fPIC the Asan build's
+  # link of the module fails on its relocations.
+  set_target_properties(swept_client swept_messages PROPERTIES POSITION_INDEPENDENT_CODE ON)
 endif()
 
 # NO_EXTRAS: no LTO (the static libraries are not LTO objects; it only slowed the link) and no strip.
