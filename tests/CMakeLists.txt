@@ -28,11 +28,16 @@ set(SWEPT_FRESH_GOLDEN ${CMAKE_BINARY_DIR}/tests/net-golden-fresh)
 add_test(NAME train_export COMMAND /usr/bin/python3 ${SWEPT_TRAIN_DIR}/test_export.py)
 add_test(NAME train_gpu_dry_run COMMAND ${SWEPT_TRAIN_DIR}/test_gpu_dry_run.sh $<TARGET_FILE:swept-gen>)
 add_test(NAME train_distributed COMMAND /usr/bin/python3 ${SWEPT_TRAIN_DIR}/test_distributed.py)
-add_test(NAME train_pipeline COMMAND /usr/bin/python3 ${SWEPT_TRAIN_DIR}/test_train.py --out ${SWEPT_FRESH_GOLDEN})
+add_test(NAME train_pipeline COMMAND /usr/bin/python3 ${SWEPT_TRAIN_DIR}/test_train.py --out ${SWEPT_FRESH_GOLDEN}
+  --out-bound ${SWEPT_FRESH_GOLDEN}-bound)
 set_tests_properties(train_pipeline PROPERTIES FIXTURES_SETUP net_fresh_export)
 add_test(NAME net_golden_fresh COMMAND test_net_golden)
 set_tests_properties(net_golden_fresh PROPERTIES FIXTURES_REQUIRED net_fresh_export
   ENVIRONMENT SWEPT_GOLDEN_DIR=${SWEPT_FRESH_GOLDEN})
+# The same for the bound-input model the pipeline test trains (issue 12).
+add_test(NAME net_golden_fresh_bound COMMAND test_net_golden)
+set_tests_properties(net_golden_fresh_bound PROPERTIES FIXTURES_REQUIRED net_fresh_export
+  ENVIRONMENT SWEPT_GOLDEN_DIR=${SWEPT_FRESH_GOLDEN}-bound)
 if(SWEPT_WITH_VULKAN)
   add_subdirectory(gpu)
 endif()
@@ -93,4 +98,5 @@ add_dependencies(test_accuracy swept-bench)
 # Issue 11: the sphere cover, the swept bound (against SweptSdf) and culling in the evaluators.
 swept_test(test_bound
   SOURCES unit/geometry/test_sphere_model.cpp unit/geometry/test_swept_bound.cpp unit/net/test_culling.cpp
+          unit/net/test_bound_input.cpp
   LIBS swept_core)

@@ -16,3 +16,6 @@ target_link_libraries(swept_meshtool PUBLIC swept_core)
 add_executable(swept-mesh mesh/main.cpp)
 target_link_libraries(swept-mesh PRIVATE swept_meshtool swept_gen CLI11::CLI11)
 target_compile_definitions(swept-mesh PRIVATE SWEPT_ASSETS_DIR="${SWEPT_ASSETS_DIR}")
+# swept-label-bound: the swept-sphere bound of a dataset's points, for networks that take it as input.
+add_executable(swept-label-bound gen/label_bound.cpp)
+target_link_libraries(swept-label-bound PRIVATE swept_gen CLI11::CLI11 TBB::tbb nlohmann_json::nlohmann_json)

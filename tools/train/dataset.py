@@ -33,16 +33,20 @@ class Split:
     motion: torch.Tensor     # (P,) int64, row of `motions`
     motions: torch.Tensor    # (M, 2 dof) float32, radians
     motion_id: torch.Tensor  # (M,) int64, global motion index
+    bound: torch.Tensor = None  # (P,) float32, metres: b = min(LB, clamp) (bound.npy), or None
 
     def __len__(self) -> int:
         return self.points.shape[0]
 
     def inputs(self, index: torch.Tensor) -> torch.Tensor:
-        """(len(index), 3 + 2 dof) network inputs in SI units."""
+        """(len(index), 3 + 2 dof) network inputs in SI units; (x, b, q0, q1) with the bound."""
+        if self.bound is not None:
+            return torch.cat([self.points[index], self.bound[index, None], self.motions[self.motion[index]]], dim=1)
         return torch.cat([self.points[index], self.motions[self.motion[index]]], dim=1)
 
     def to(self, device) -> "Split":
-        return Split(*(t.to(device) for t in (self.points, self.distance, self.motion, self.motions, self.motion_id)))
+        return Split(*(t.to(device) for t in (self.points, self.distance, self.motion, self.motions, self.motion_id)),
+                     bound=None if self.bound is None else self.bound.to(device))
 
 
 def _load_array(path: str, dtype, ndim: int, what: str) -> np.ndarray:
@@ -65,8 +69,11 @@ def _find_pair(d: dict, pairs):
 
 
 class SweptDataset:
-    def __init__(self, root: str, splits=("train", "val", "test")):
+    def __init__(self, root: str, splits=("train", "val", "test"), bound: bool = False):
+        """bound: also read each shard's bound.npy (swept-label-bound), whose settings
+        DIR/bound.json holds (self.bound)."""
         self.root = root
+        self.bound = None
         manifest_path = os.path.join(root, "manifest.json")
         try:
             with open(manifest_path) as f:
@@ -82,11 +89,23 @@ class SweptDataset:
                 raise DatasetError(f"{manifest_path}: missing key '{key}'")
         self.dof = int(m["dof"])
         self.robot, self.robot_hash, self.motion_type = m["robot"], m["robot_hash"], m["motion_type"]
+        if bound:
+            path = os.path.join(root, "bound.json")
+            try:
+                with open(path) as f:
+                    b = json.load(f)
+            except (OSError, json.JSONDecodeError) as e:
+                raise DatasetError(f"{path}: cannot read the bound labels' settings ({e}); run swept-label-bound "
+                                   f"--data {root} first") from e
+            if b.get("format") != "swept-bound-labels" or b.get("robot_hash") != self.robot_hash:
+                raise DatasetError(f"{path}: expected swept-bound-labels for robot hash {self.robot_hash}, got "
+                                   f"{b.get('format')!r} for {b.get('robot_hash')!r}")
+            self.bound = {k: b[k] for k in ("sphere_cell", "max_step", "chunk", "clamp_m", "base")}
         self.splits = {name: self._load_split(name) for name in splits}
 
     def _load_split(self, split: str) -> Split:
         shards = [s for s in self.manifest["shards"] if s.get("split") == split]
-        points, distance, motion, motions, motion_id = [], [], [], [], []
+        points, distance, motion, motions, motion_id, bound = [], [], [], [], [], []
         motion_base = 0
         for s in shards:
             d = os.path.join(self.root, s["name"])
@@ -105,6 +124,11 @@ class SweptDataset:
                                    f"files hold {n_p} / {n_m}")
             if n_p and (mi.min() < 0 or mi.max() >= n_m):
                 raise DatasetError(f"{d}: motion.npy indexes outside [0, {n_m})")
+            if self.bound is not None:
+                b = _load_array(os.path.join(d, "bound.npy"), np.float32, 1, "swept-sphere bound")
+                if b.shape[0] != n_p:
+                    raise DatasetError(f"{d}: bound.npy holds {b.shape[0]} values for {n_p} points")
+                bound.append(torch.from_numpy(np.array(b)))
             points.append(torch.from_numpy(np.array(p)))
             distance.append(torch.from_numpy(np.array(dist)))
             motion.append(torch.from_numpy(mi.astype(np.int64)) + motion_base)
@@ -113,8 +137,10 @@ class SweptDataset:
             motion_base += n_m
         if not shards:
             empty = torch.zeros(0)
-            return Split(empty.reshape(0, 3), empty, empty.long(), empty.reshape(0, 2 * self.dof), empty.long())
-        return Split(torch.cat(points), torch.cat(distance), torch.cat(motion), torch.cat(motions), torch.cat(motion_id))
+            return Split(empty.reshape(0, 3), empty, empty.long(), empty.reshape(0, 2 * self.dof), empty.long(),
+                         bound=None if self.bound is None else empty)
+        return Split(torch.cat(points), torch.cat(distance), torch.cat(motion), torch.cat(motions), torch.cat(motion_id),
+                     bound=torch.cat(bound) if self.bound is not None else None)
 
     def normalization(self):
         """(offset, scale, source): u_n = (u - offset) * scale maps the sampling box and the joint
@@ -148,8 +174,14 @@ class SweptDataset:
             source.append("q: training motions' extent")
         else:
             source.append("q: manifest joint limits")
-        lo = np.concatenate([box[0], limits[0], limits[0]])
-        hi = np.concatenate([box[1], limits[1], limits[1]])
+        if self.bound is not None:  # b in [-clamp / 4, clamp] (inside the capsules it is rarely deeper)
+            c = float(self.bound["clamp_m"])
+            lo = np.concatenate([box[0], [-c / 4], limits[0], limits[0]])
+            hi = np.concatenate([box[1], [c], limits[1], limits[1]])
+            source.append("b: [-clamp/4, clamp]")
+        else:
+            lo = np.concatenate([box[0], limits[0], limits[0]])
+            hi = np.concatenate([box[1], limits[1], limits[1]])
         half = np.maximum((hi - lo) / 2, 1e-6)
         offset = (hi + lo) / 2
         return offset.astype(np.float32), (1.0 / half).astype(np.float32), "; ".join(source)
@@ -200,3 +232,18 @@ def write_synthetic(root: str, dof: int = 6, motions: int = 30, points_per_motio
     with open(os.path.join(root, "manifest.json"), "w") as f:
         json.dump(manifest, f, indent=1)
     return root
+
+
+def add_synthetic_bound(root: str, clamp: float = 0.5, slack: float = 0.03, base: bool = True) -> dict:
+    """bound.npy and bound.json for a synthetic dataset, as swept-label-bound writes them for a real
+    one: b = min(d - slack, clamp) is a lower bound of every stored distance d (a real bound comes
+    from the robot's sphere cover; only the format and the training path matter here)."""
+    with open(os.path.join(root, "manifest.json")) as f:
+        m = json.load(f)
+    for s in m["shards"]:
+        d = np.load(os.path.join(root, s["name"], "distance.npy"))
+        np.save(os.path.join(root, s["name"], "bound.npy"), np.minimum(d - slack, clamp).astype(np.float32))
+    settings = {"sphere_cell": 0.07, "max_step": 0.1, "chunk": 8, "clamp_m": clamp, "base": base}
+    with open(os.path.join(root, "bound.json"), "w") as f:
+        json.dump(dict(settings, format="swept-bound-labels", version=1, robot_hash=m["robot_hash"]), f)
+    return settings

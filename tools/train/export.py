@@ -28,7 +28,7 @@ import torch
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from model import OUTPUT_SCALE, OUTPUT_UNIT, SweptNet  # noqa: E402
 
-FORMAT, FORMAT_VERSION = "swept-net", "1"
+FORMAT, FORMAT_VERSION, FORMAT_VERSION_BOUND = "swept-net", "1", "2"
 _DTYPES = {"F32": np.dtype("<f4"), "F16": np.dtype("<f2"), "F64": np.dtype("<f8")}
 
 
@@ -57,7 +57,7 @@ def fold(model: SweptNet) -> dict:
     return tensors
 
 
-def folded_forward(tensors: dict, u: np.ndarray) -> np.ndarray:
+def folded_forward(tensors: dict, u: np.ndarray, base: bool = False) -> np.ndarray:
     """network.hpp's equations in float64 (what evaluateReference computes): (P, in_dim) SI -> (P,) output units."""
     u = np.asarray(u, dtype=np.float64)
     u_n = (u - tensors["input_offset"]) * tensors["input_scale"]
@@ -68,15 +68,23 @@ def folded_forward(tensors: dict, u: np.ndarray) -> np.ndarray:
         a = z @ tensors[f"blocks.{i}.weight"].T + tensors[f"blocks.{i}.bias"]
         h = h + tensors[f"blocks.{i}.scale"] * np.maximum(a, 0.0)
         i += 1
-    return h @ tensors["output.weight"][0] + tensors["output.bias"][0]
+    out = h @ tensors["output.weight"][0] + tensors["output.bias"][0]
+    return out + (u[:, 3] / OUTPUT_SCALE if base else 0.0)
 
 
 def metadata_for(model: SweptNet, robot: str, robot_hash: str, motion_type: str, training: dict) -> dict:
     dof = model.dof
-    return {"format": FORMAT, "format_version": FORMAT_VERSION, "robot": robot, "robot_hash": robot_hash,
+    meta = {"format": FORMAT, "format_version": FORMAT_VERSION_BOUND if model.bound else FORMAT_VERSION,
+            "robot": robot, "robot_hash": robot_hash,
             "motion_type": motion_type, "dof": str(dof), "blocks": str(model.n_b), "width": str(model.n_dim),
-            "input_layout": f"x,y,z,q0[{dof}],q1[{dof}]", "output_unit": OUTPUT_UNIT,
+            "input_layout": f"x,y,z,{'b,' if model.bound else ''}q0[{dof}],q1[{dof}]", "output_unit": OUTPUT_UNIT,
             "output_scale": repr(OUTPUT_SCALE), "training": json.dumps(training, sort_keys=True)}
+    if model.bound:  # the keys and order of BoundInput::json (network.hpp)
+        b = model.bound
+        meta["bound_input"] = json.dumps({"sphere_cell": float(b["sphere_cell"]), "max_step": float(b["max_step"]),
+                                          "chunk": int(b["chunk"]), "clamp_m": float(b["clamp_m"]),
+                                          "base": bool(b["base"])})
+    return meta
 
 
 def write_safetensors(path: str, tensors: dict, metadata: dict, dtypes: dict) -> None:
@@ -127,21 +135,30 @@ def export(model: SweptNet, path: str, robot: str, robot_hash: str, motion_type:
     return tensors
 
 
-def write_golden(model: SweptNet, path: str, points: np.ndarray, motions: np.ndarray, model_file: str) -> None:
+def write_golden(model: SweptNet, path: str, points: np.ndarray, motions: np.ndarray, model_file: str,
+                 bound: np.ndarray = None) -> None:
     """Golden inputs and outputs for the C++ parity test: every point against every motion, the
-    reference computed by PyTorch itself (the unfolded eval-mode model, in float64)."""
+    reference computed by PyTorch itself (the unfolded eval-mode model, in float64). A model with
+    a bound input takes `bound` [k][i] (metres), which the file then holds too."""
     points = np.asarray(points, dtype=np.float32)
     motions = np.asarray(motions, dtype=np.float32)
+    if model.bound is not None and (bound is None or np.shape(bound) != (len(motions), len(points))):
+        raise ValueError("write_golden: a model with a bound input needs bound[k][i] for every motion and point")
     m = model.to(torch.float64).eval()
     with torch.no_grad():
         rows = []
-        for q in motions:
-            u = torch.cat([torch.from_numpy(points).double(), torch.from_numpy(q).double().expand(len(points), -1)], 1)
-            rows.append((m(u) * OUTPUT_SCALE).numpy())
+        for k, q in enumerate(motions):
+            cols = [torch.from_numpy(points).double()]
+            if model.bound is not None:
+                cols.append(torch.from_numpy(np.asarray(bound[k], dtype=np.float32)).double()[:, None])
+            cols.append(torch.from_numpy(q).double().expand(len(points), -1))
+            rows.append((m(torch.cat(cols, 1)) * OUTPUT_SCALE).numpy())
     model.to(torch.float32)
     golden = {"model": os.path.basename(model_file), "unit": "m", "layout": "distance[k][i]: motion k, point i",
               "points": points.astype(np.float64).tolist(), "motions": motions.astype(np.float64).tolist(),
               "distance": [r.tolist() for r in rows]}
+    if model.bound is not None:
+        golden["bound"] = np.asarray(bound, dtype=np.float32).astype(np.float64).tolist()
     with open(path, "w") as f:
         json.dump(golden, f)
 
@@ -149,7 +166,7 @@ def write_golden(model: SweptNet, path: str, points: np.ndarray, motions: np.nda
 def load_checkpoint(path: str) -> tuple:
     ckpt = torch.load(path, map_location="cpu")
     arch = ckpt["architecture"]
-    model = SweptNet(arch["dof"], arch["n_b"], arch["n_dim"])
+    model = SweptNet(arch["dof"], arch["n_b"], arch["n_dim"], bound=arch.get("bound"))
     model.load_state_dict(ckpt["model"])
     model.eval()
     return model, ckpt

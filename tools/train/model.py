@@ -16,6 +16,11 @@ layer without a concatenation. This is exactly swept/network.hpp's inference for
 each BatchNorm into it.
 
 Output unit: millimetres, as the paper trains (so a 16-bit variant keeps sub-mm resolution).
+
+Bound input (issue 12; swept/network.hpp "Bound input"): with `bound` (the settings dict that
+swept-label-bound wrote to the dataset's bound.json: sphere_cell, max_step, chunk, clamp_m, base)
+the input is u = (x, y, z, b, q0, q1), b = min(LB(x), clamp) the certified swept-sphere lower
+bound in metres, and with base the output is b (in mm) plus the network's correction.
 """
 import torch
 from torch import nn
@@ -36,10 +41,12 @@ class Block(nn.Module):
 
 class SweptNet(nn.Module):
     def __init__(self, dof: int = 6, n_b: int = 5, n_dim: int = 512,
-                 input_offset=None, input_scale=None):
+                 input_offset=None, input_scale=None, bound=None):
         super().__init__()
         self.dof, self.n_b, self.n_dim = dof, n_b, n_dim
-        self.in_dim = 3 + 2 * dof
+        self.bound = dict(bound) if bound else None
+        self.base = bool(self.bound and self.bound.get("base", True))
+        self.in_dim = 3 + 2 * dof + (1 if self.bound else 0)
         offset = torch.zeros(self.in_dim) if input_offset is None else torch.as_tensor(input_offset, dtype=torch.float32)
         scale = torch.ones(self.in_dim) if input_scale is None else torch.as_tensor(input_scale, dtype=torch.float32)
         if offset.shape != (self.in_dim,) or scale.shape != (self.in_dim,):
@@ -56,10 +63,16 @@ class SweptNet(nn.Module):
         h = self.input(u_n)
         for block in self.blocks:
             h = block(h, u_n)
-        return self.output(h).squeeze(1)
+        out = self.output(h).squeeze(1)
+        if self.base:
+            out = out + u[:, 3].to(out.dtype) / OUTPUT_SCALE
+        return out
 
     def architecture(self) -> dict:
-        return {"dof": self.dof, "n_b": self.n_b, "n_dim": self.n_dim}
+        a = {"dof": self.dof, "n_b": self.n_b, "n_dim": self.n_dim}
+        if self.bound:
+            a["bound"] = self.bound
+        return a
 
 
 OUTPUT_UNIT = "mm"

@@ -19,9 +19,10 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import export  # noqa: E402
 import train  # noqa: E402
-from dataset import DatasetError, SweptDataset, write_synthetic  # noqa: E402
+from dataset import DatasetError, SweptDataset, add_synthetic_bound, write_synthetic  # noqa: E402
 
 OUT = None
+OUT_BOUND = None
 
 
 class TrainPipelineTest(unittest.TestCase):
@@ -87,9 +88,64 @@ class TrainPipelineTest(unittest.TestCase):
             np.testing.assert_allclose(out_m, golden["distance"][k], rtol=1e-5, atol=1e-6)
 
 
+class TrainBoundPipelineTest(unittest.TestCase):
+    """The same with the bound as an input that the network corrects (--bound)."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.mkdtemp(prefix="swept-train-bound-test-")
+        cls.data = write_synthetic(os.path.join(cls.tmp, "data"), motions=40, points_per_motion=300, seed=6)
+        cls.settings = add_synthetic_bound(cls.data, clamp=2.0, slack=0.03)
+        cls.run_dir = OUT_BOUND or os.path.join(cls.tmp, "run")
+        if os.path.isdir(cls.run_dir):
+            shutil.rmtree(cls.run_dir)
+        cls.results = train.main(["--data", cls.data, "--out", cls.run_dir, "--blocks", "2", "--width", "16",
+                                  "--epochs", "2", "--batch", "256", "--threads", "1", "--precision", "fp32",
+                                  "--seed", "3", "--bound", "--near-weight", "4"])
+
+    @classmethod
+    def tearDownClass(cls):
+        shutil.rmtree(cls.tmp)
+
+    def test_dataset_needs_the_bound_labels(self):
+        bare = write_synthetic(os.path.join(self.tmp, "bare"), motions=10, points_per_motion=20, seed=1)
+        with self.assertRaisesRegex(DatasetError, "swept-label-bound"):
+            SweptDataset(bare, bound=True)
+        ds = SweptDataset(self.data, bound=True)
+        split = ds.splits["train"]
+        self.assertEqual(split.inputs(torch_arange(5)).shape, (5, 3 + 1 + 12))
+        np.testing.assert_allclose(split.inputs(torch_arange(5))[:, 3].numpy(), split.bound[:5].numpy())
+
+    def test_correcting_the_bound_beats_the_bound(self):
+        # b is d - 30 mm: the output must be b plus a learnt correction (without the base the error
+        # is hundreds of mm after two epochs, as in TrainPipelineTest).
+        self.assertLess(self.results["test_mae_mm"], 20.0)
+
+    def test_export_says_bound_input_and_matches_golden(self):
+        tensors, _, meta = export.read_safetensors(os.path.join(self.run_dir, "model.safetensors"))
+        self.assertEqual(meta["format_version"], "2")
+        self.assertEqual(meta["input_layout"], "x,y,z,b,q0[6],q1[6]")
+        self.assertEqual(json.loads(meta["bound_input"]), self.settings)
+        self.assertEqual(tensors["input.weight"].shape, (16, 16))
+        with open(os.path.join(self.run_dir, "golden.json")) as f:
+            golden = json.load(f)
+        points, motions, bound = np.array(golden["points"]), np.array(golden["motions"]), np.array(golden["bound"])
+        for k, q in enumerate(motions):
+            u = np.concatenate([points, bound[k][:, None], np.repeat(q[None], len(points), 0)], 1)
+            out_m = export.folded_forward(tensors, u, base=True) * 0.001
+            np.testing.assert_allclose(out_m, golden["distance"][k], rtol=1e-5, atol=1e-6)
+
+
+def torch_arange(n):
+    import torch
+    return torch.arange(n)
+
+
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", help="keep the run directory here (for the C++ golden check)")
+    ap.add_argument("--out-bound", help="keep the bound-input run directory here (for the C++ golden check)")
     args, rest = ap.parse_known_args()
     OUT = args.out
+    OUT_BOUND = args.out_bound
     unittest.main(argv=[sys.argv[0]] + rest)

@@ -176,6 +176,14 @@ def main(argv=None):
                     help="train no more: evaluate, plot and export the best checkpoint and log.csv already in --out "
                          "(for a run that was stopped)")
     ap.add_argument("--no-export", action="store_true")
+    ap.add_argument("--bound", action="store_true",
+                    help="the network takes the swept-sphere bound b as an input and corrects it (issue 12): the "
+                         "dataset must carry swept-label-bound's bound.npy; see model.py")
+    ap.add_argument("--bound-feature-only", action="store_true",
+                    help="with --bound: b is an input only, the output is not b plus a correction")
+    ap.add_argument("--near-weight", type=float, default=1.0,
+                    help="loss weight of points with |d| < --near-band relative to the others (1: plain L1)")
+    ap.add_argument("--near-band", type=float, default=0.1, help="metres; see --near-weight")
     args = ap.parse_args(argv)
 
     torch.set_num_threads(args.threads)
@@ -192,7 +200,9 @@ def main(argv=None):
     os.makedirs(args.out, exist_ok=True)
 
     t_load = time.time()
-    ds = SweptDataset(args.data)
+    ds = SweptDataset(args.data, bound=args.bound)
+    if args.bound and args.bound_feature_only:
+        ds.bound["base"] = False
     offset, scale, norm_source = ds.normalization()
     train, val, test = (ds.splits[s].to(device) for s in ("train", "val", "test"))
     if len(train) < 2 or len(val) == 0 or len(test) == 0:
@@ -201,11 +211,13 @@ def main(argv=None):
     log(f"data: {len(train)} train / {len(val)} val / {len(test)} test points, robot {ds.robot}, "
           f"{ds.motion_type}, loaded in {time.time() - t_load:.1f} s; normalization from {norm_source}", flush=True)
 
-    model = SweptNet(ds.dof, args.blocks, args.width, offset, scale).to(device)
-    # Start the output at the median training distance: distances are hundreds of mm, and with
-    # Adam's ~lr-sized steps a zero-mean start spends thousands of steps only learning that offset.
+    model = SweptNet(ds.dof, args.blocks, args.width, offset, scale, bound=ds.bound).to(device)
+    # Start the output at the median training distance (or, correcting the bound, at the median
+    # correction): distances are hundreds of mm, and with Adam's ~lr-sized steps a zero-mean start
+    # spends thousands of steps only learning that offset.
     with torch.no_grad():
-        model.output.bias.fill_(float(train.distance.median()) / OUTPUT_SCALE)
+        start = train.distance - train.bound if model.base else train.distance
+        model.output.bias.fill_(float(start.median()) / OUTPUT_SCALE)
     # Every rank seeded the same, so every rank starts from the same weights (DDP also broadcasts
     # rank 0's at wrap time); `net` is what trains, `model` the plain module we evaluate and save.
     net = ddp.wrap(model)
@@ -214,7 +226,14 @@ def main(argv=None):
     optimizer = torch.optim.Adam(net.parameters(), lr=args.lr, betas=(0.9, 0.999))
     scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimizer, mode="min", factor=0.1, patience=args.patience)
     scaler = torch.cuda.amp.GradScaler(enabled=(precision == "fp16" and device.type == "cuda"))
-    loss_fn = torch.nn.L1Loss()
+    if args.near_weight <= 0:
+        raise SystemExit("train: --near-weight must be > 0")
+
+    def loss_fn(pred, target):
+        if args.near_weight == 1.0:
+            return (pred - target).abs().mean()
+        w = torch.where(target.abs() < args.near_band / OUTPUT_SCALE, args.near_weight, 1.0)
+        return ((pred - target).abs() * w).sum() / w.sum()
     log(f"model: {args.blocks}x{args.width}, {sum(p.numel() for p in model.parameters())} parameters, "
         f"{device.type} {precision}, {args.threads} threads, batch {args.batch}"
         f"{f' over {ddp.world} processes' if ddp.world > 1 else ''}", flush=True)
@@ -311,7 +330,9 @@ def main(argv=None):
                "wall_seconds": wall, "precision": precision, "device": device.type, "threads": args.threads,
                "processes": ddp.world,
                "architecture": f"{args.blocks}x{args.width}", "batch": batch, "steps_per_epoch": steps,
-               "loss": "L1 on signed distance in mm", "command": " ".join([sys.executable] + sys.argv),
+               "loss": "L1 on signed distance in mm" + (
+                   f", weight {args.near_weight:g} within {args.near_band:g} m" if args.near_weight != 1.0 else ""),
+               "bound_input": ds.bound, "command": " ".join([sys.executable] + sys.argv),
                "torch": torch.__version__, "dataset": dataset_record}
     with open(os.path.join(args.out, "results.json"), "w") as f:
         json.dump(results, f, indent=1)
@@ -327,8 +348,11 @@ def main(argv=None):
         # Golden parity data: the first test motions against points of theirs.
         k = min(4, test.motions.shape[0])
         sel = torch.arange(0, len(test), max(1, len(test) // 64))[:64]
+        # A bound-input model's golden grid gives each point its own b for every motion: the parity
+        # test checks the arithmetic on given inputs (b of other pairs would need the robot).
+        golden_bound = None if test.bound is None else np.tile(test.bound[sel].cpu().numpy(), (k, 1))
         exporter.write_golden(model, os.path.join(args.out, "golden.json"), test.points[sel].cpu().numpy(),
-                              test.motions[:k].cpu().numpy(), "model.safetensors")
+                              test.motions[:k].cpu().numpy(), "model.safetensors", golden_bound)
         print(f"export: {args.out}/model.safetensors, model-fp16.safetensors, golden.json", flush=True)
     ddp.close()
     return results

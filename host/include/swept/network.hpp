@@ -20,13 +20,36 @@
 // __metadata__ (string values): format = "swept-net", format_version = "1", robot, robot_hash,
 // motion_type ("linear" | "spline"), dof, blocks, width, input_layout ("x,y,z,q0[dof],q1[dof]"),
 // output_unit ("mm" | "m"), output_scale (metres per output unit), training (JSON text).
+//
+// Bound input (format_version "2", issue 12): the network also takes b = min(LB(x), clamp), the
+// certified swept-sphere lower bound of swept/swept_bound.hpp for the row's motion, as a fourth
+// per-point input right after x: u = (x, y, z, b, q0[dof], q1[dof]), input_layout
+// "x,y,z,b,q0[dof],q1[dof]", and __metadata__ bound_input = JSON {"sphere_cell", "max_step",
+// "chunk", "clamp_m", "base"} says which bound (the SweptBound that boundFor in swept_bound.hpp
+// builds from it). With base, the network predicts the bound's correction:
+//     signed distance (m) = b + out * output_scale.
+// A reader that only knows version 1 refuses such a file by its version, not by a shape.
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <Eigen/Core>
 
 namespace swept {
+
+/// The bound a network takes as input (see the file comment). Plain numbers, so that this header
+/// does not depend on the bound's.
+struct BoundInput {
+  double sphere_cell = 0.07;  ///< SphereModelOptions::cell (m)
+  double max_step = 0.1;      ///< SweptBoundOptions::max_step (m)
+  int chunk = 8;              ///< SweptBoundOptions::chunk
+  double clamp = 1.0;         ///< b = min(LB, clamp) (m), > 0
+  bool base = true;           ///< the output corrects b (else b is only an input)
+  bool operator==(const BoundInput&) const = default;
+  /// The metadata text ({"sphere_cell": ..., ...}).
+  std::string json() const;
+};
 
 struct DenseLayer {
   Eigen::MatrixXf weight;  ///< out x in, row-major semantics as in PyTorch (y = W x + b)
@@ -53,16 +76,20 @@ struct Network {
   std::vector<Eigen::VectorXf> block_scale;   ///< blocks x width, the folded BatchNorm sign
   DenseLayer output;                          ///< 1 x width
   float output_scale = 0.001f;                ///< metres per output unit
+  std::optional<BoundInput> bound_input;      ///< set: the input holds b after x (file comment)
 
-  int inputDim() const { return 3 + 2 * dof; }
+  /// 3 + 2 dof, plus one for the bound input.
+  int inputDim() const { return 3 + 2 * dof + (bound_input ? 1 : 0); }
+  /// Per-point input columns ahead of q0: 3 (x) or 4 (x, b).
+  int pointInputs() const { return bound_input ? 4 : 3; }
   /// Multiply-adds per point and motion, for GFLOP/s figures (2 flops each).
   double flopsPerEvaluation() const;
   /// Throws std::invalid_argument naming the first tensor whose shape or values are wrong.
   void validate() const;
 
   /// Random weights (He-like scale, scales of +-1, a realistic normalization) for tests and
-  /// benches. Deterministic in `seed`.
-  static Network random(int dof, int width, int blocks, uint64_t seed);
+  /// benches. Deterministic in `seed`. With `bound`, a network with that bound input.
+  static Network random(int dof, int width, int blocks, uint64_t seed, std::optional<BoundInput> bound = std::nullopt);
 
   /// Loads a safetensors file. Throws std::invalid_argument naming the file and what is wrong:
   /// unreadable, truncated, corrupt header, wrong format/version, missing or mis-shaped tensor.
@@ -77,6 +104,11 @@ struct Network {
 /// The oracle: one evaluation in double precision, straight from the equations above. Returns the
 /// signed distance in metres. Slow; every fast backend is tested against it.
 double evaluateReference(const Network& net, const Eigen::Vector3d& p_WQ,
+                         const Eigen::VectorXd& q0, const Eigen::VectorXd& q1);
+/// The same for a network with a bound input: `bound` is b = min(LB(x), clamp) of the row's
+/// motion. Throws std::invalid_argument when the network has no bound input (and the overload
+/// above throws when it has one).
+double evaluateReference(const Network& net, const Eigen::Vector3d& p_WQ, double bound,
                          const Eigen::VectorXd& q0, const Eigen::VectorXd& q1);
 
 }  // namespace swept

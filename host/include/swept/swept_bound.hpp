@@ -28,6 +28,7 @@
 
 #include "swept/evaluator.hpp"
 #include "swept/motion.hpp"
+#include "swept/network.hpp"
 #include "swept/sphere_model.hpp"
 
 namespace swept {
@@ -67,6 +68,12 @@ class SweptBound {
   /// `spheres` must come from `model` (same URDF hash). Throws std::invalid_argument otherwise and
   /// for options out of range. `model` must outlive this object.
   SweptBound(const RobotModel& model, SphereModel spheres, const SweptBoundOptions& options = {});
+  /// The bound a network with a bound input takes (Network::bound_input: its sphere cell, sub-step
+  /// and chunk; the detailed collision geometry). `model` must outlive it.
+  static SweptBound forNetwork(const RobotModel& model, const BoundInput& input);
+  /// Whether this bound is the one `input` names (so a caller may share it between culling and a
+  /// network's input).
+  bool matches(const BoundInput& input) const;
 
   const SphereModel& spheres() const { return spheres_; }
   const SweptBoundOptions& options() const { return options_; }
@@ -86,8 +93,11 @@ class SweptBound {
   /// Appends to `out` the indices of the points of `cloud` that are not beyond `cap`.
   static void survivors(const SweptBoundMotion& motion, const PointCloud& cloud, float cap, std::vector<int32_t>& out);
   /// The culling fields of `options` checked against a batch of `motions` rows (see
-  /// EvaluateOptions); `who` names the caller in the message. Returns whether culling is on.
-  static bool checkCulling(const EvaluateOptions& options, int64_t motions, const std::string& who);
+  /// EvaluateOptions); `who` names the caller in the message. Returns whether culling is on. With
+  /// `bound_input` (the network takes the bound as an input) the bounds are required and a cap of
+  /// +infinity means "bounds as input only, no culling".
+  static bool checkCulling(const EvaluateOptions& options, int64_t motions, const std::string& who,
+                           bool bound_input = false);
 
  private:
   const RobotModel* model_;

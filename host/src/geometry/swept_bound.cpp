@@ -333,14 +333,36 @@ void SweptBound::survivors(const SweptBoundMotion& motion, const PointCloud& clo
     if (!beyond(motion, &cloud(i, 0), cap)) out.push_back(static_cast<int32_t>(i));
 }
 
-bool SweptBound::checkCulling(const EvaluateOptions& options, int64_t motions, const std::string& who) {
-  if (!options.bounds) return false;
+bool SweptBound::checkCulling(const EvaluateOptions& options, int64_t motions, const std::string& who, bool bound_input) {
+  if (!options.bounds) {
+    if (bound_input)
+      throw std::invalid_argument(who + ": the network takes the swept-sphere bound as an input (bound_input in its "
+                                  "file); pass EvaluateOptions::bounds, one per motion row, from SweptBound::forNetwork");
+    return false;
+  }
   if (static_cast<int64_t>(options.bounds->size()) != motions)
     throw std::invalid_argument(who + ": culling expects one bound per motion row (" + std::to_string(motions) +
                                 "), got " + std::to_string(options.bounds->size()));
+  if (bound_input && options.cap == std::numeric_limits<float>::infinity()) return false;
   if (!(options.cap > 0) || !std::isfinite(options.cap))
-    throw std::invalid_argument(who + ": culling expects a finite cap > 0 m, got " + std::to_string(options.cap));
+    throw std::invalid_argument(who + ": culling expects a finite cap > 0 m" +
+                                (bound_input ? std::string(" (or +infinity: no culling)") : std::string()) + ", got " +
+                                std::to_string(options.cap));
   return true;
+}
+
+SweptBound SweptBound::forNetwork(const RobotModel& model, const BoundInput& input) {
+  SphereModelOptions so;
+  so.cell = input.sphere_cell;
+  SweptBoundOptions bo;
+  bo.max_step = input.max_step;
+  bo.chunk = input.chunk;
+  return SweptBound(model, SphereModel::build(model, so), bo);
+}
+
+bool SweptBound::matches(const BoundInput& input) const {
+  return spheres_.options().cell == input.sphere_cell && spheres_.options().variant == CollisionVariant::Detailed &&
+         options_.max_step == input.max_step && options_.chunk == input.chunk;
 }
 
 std::vector<SweptBoundMotion> SweptBound::prepareRows(const std::vector<Motion>& motions, const PathOptions& options) const {

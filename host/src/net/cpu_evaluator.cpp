@@ -16,6 +16,9 @@
 // Culling (EvaluateOptions::bounds): the surviving (point, motion) pairs are compacted, still
 // motion-major, into a list of row numbers k * N + i, and the tiles run over that list, so every
 // tile is full of pairs the network must see and a motion whose points are all culled costs nothing.
+// A network with a bound input (Network::bound_input) always runs over such a list, with each
+// pair's b = min(LB, clamp) beside it: b is a fourth per-point column of the input layer and of
+// every block (one more FMA per element), and with `base` the output adds b.
 //
 // The per-motion minimum is merged across tiles with an atomic 64-bit minimum of
 // (order-preserving bits of the distance, point index): the smallest distance wins and ties go to
@@ -112,7 +115,8 @@ struct CpuEvaluator::Impl {
 
   // Split weights (see the file comment); W_h^T row-major is the K x N operand both GEMMs take.
   std::vector<RowMatrix> block_hidden_t;  ///< W_h^T per block, width x width
-  RowMatrix point_weights;                ///< (blocks + 1) x 3 rows of width: W_x^T of input then blocks
+  int point_inputs;                       ///< 3 (x) or 4 (x, b)
+  RowMatrix point_weights;                ///< (blocks + 1) x point_inputs rows of width: W_x^T (and W_b^T)
   RowMatrix motion_weights_t;             ///< 2 dof x ((blocks + 1) width): W_q^T of input then blocks
   Eigen::RowVectorXf motion_bias;         ///< (blocks + 1) width: b_in then b_i
   Eigen::VectorXf scale_all;              ///< blocks x width, the folded BatchNorm signs
@@ -135,17 +139,19 @@ struct CpuEvaluator::Impl {
         tile_rows(tileRowsFor(net.width)),
         arena(threads) {
     const int w = net.width, nq = 2 * net.dof, nb = net.blocks;
-    point_weights.resize(3 * (nb + 1), w);
+    point_inputs = net.pointInputs();
+    const int pi = point_inputs;
+    point_weights.resize(pi * (nb + 1), w);
     motion_weights_t.resize(nq, (nb + 1) * w);
     motion_bias.resize((nb + 1) * w);
-    point_weights.topRows(3) = net.input.weight.leftCols(3).transpose();
+    point_weights.topRows(pi) = net.input.weight.leftCols(pi).transpose();
     motion_weights_t.leftCols(w) = net.input.weight.rightCols(nq).transpose();
     motion_bias.head(w) = net.input.bias.transpose();
     scale_all.resize(static_cast<Eigen::Index>(nb) * w);
     for (int b = 0; b < nb; ++b) {
-      const Eigen::MatrixXf& W = net.block[b].weight;  // w x (w + in): [h | x | q]
+      const Eigen::MatrixXf& W = net.block[b].weight;  // w x (w + in): [h | x (b) | q]
       block_hidden_t.push_back(W.leftCols(w).transpose());
-      point_weights.middleRows(3 * (b + 1), 3) = W.middleCols(w, 3).transpose();
+      point_weights.middleRows(pi * (b + 1), pi) = W.middleCols(w, pi).transpose();
       motion_weights_t.middleCols((b + 1) * w, w) = W.rightCols(nq).transpose();
       motion_bias.segment((b + 1) * w, w) = net.block[b].bias.transpose();
       scale_all.segment(static_cast<Eigen::Index>(b) * w, w) = net.block_scale[b];
@@ -158,10 +164,14 @@ struct CpuEvaluator::Impl {
   }
 
   // Runs one tile: rows [row_begin, row_end) of the flattened (motion, point) grid.
-  // `rows` (may be null: the identity) maps tile positions to rows k * N + i.
+  // `rows` (may be null: the identity) maps tile positions to rows k * N + i; `row_bound` (null
+  // unless the network takes the bound) holds each position's b in metres.
   void runTile(Scratch& s, int64_t row_begin, int64_t row_end, int64_t num_points, const RowMatrix& x_norm,
                const RowMatrix& motion_terms, float* all, std::vector<std::atomic<uint64_t>>& best,
-               const int64_t* rows_index) {
+               const int64_t* rows_index, const float* row_bound) {
+    const int pi = point_inputs;
+    const float b_offset = row_bound ? net.input_offset[3] : 0.0f, b_scale = row_bound ? net.input_scale[3] : 0.0f;
+    const bool base = row_bound && net.bound_input->base;
     const int w = net.width;
     const int rows = static_cast<int>(row_end - row_begin);
     if (s.h.rows() != tile_rows || s.h.cols() != w) {  // first use on this thread only
@@ -184,7 +194,13 @@ struct CpuEvaluator::Impl {
       const float* c = &motion_terms(k, 0);
       const float *w0 = &point_weights(0, 0), *w1 = &point_weights(1, 0), *w2 = &point_weights(2, 0);
       float* h = &s.h(r, 0);
-      for (int j = 0; j < w; ++j) h[j] = c[j] + x0 * w0[j] + x1 * w1[j] + x2 * w2[j];
+      if (row_bound) {
+        const float bn = (row_bound[row_begin + r] - b_offset) * b_scale;
+        const float* w3 = &point_weights(3, 0);
+        for (int j = 0; j < w; ++j) h[j] = c[j] + x0 * w0[j] + x1 * w1[j] + x2 * w2[j] + bn * w3[j];
+      } else {
+        for (int j = 0; j < w; ++j) h[j] = c[j] + x0 * w0[j] + x1 * w1[j] + x2 * w2[j];
+      }
       if (h_bf16) {
         uint16_t* hb = h_bf16 + static_cast<int64_t>(r) * w;
         for (int j = 0; j < w; ++j) hb[j] = toBf16(h[j]);
@@ -198,8 +214,9 @@ struct CpuEvaluator::Impl {
         a.noalias() = h * block_hidden_t[b];
       }
       const float* sc = scale_all.data() + static_cast<int64_t>(b) * w;
-      const float *w0 = &point_weights(3 * (b + 1), 0), *w1 = &point_weights(3 * (b + 1) + 1, 0),
-                  *w2 = &point_weights(3 * (b + 1) + 2, 0);
+      const float *w0 = &point_weights(pi * (b + 1), 0), *w1 = &point_weights(pi * (b + 1) + 1, 0),
+                  *w2 = &point_weights(pi * (b + 1) + 2, 0);
+      const float* w3 = row_bound ? &point_weights(pi * (b + 1) + 3, 0) : nullptr;
       for (int r = 0; r < rows; ++r) {
         const int64_t row = rows_index ? rows_index[row_begin + r] : row_begin + r;
         const int64_t k = row / num_points, i = row % num_points;
@@ -207,9 +224,17 @@ struct CpuEvaluator::Impl {
         const float* c = &motion_terms(k, (b + 1) * w);
         const float* a = &s.a(r, 0);
         float* h = &s.h(r, 0);
-        for (int j = 0; j < w; ++j) {
-          const float pre = a[j] + c[j] + x0 * w0[j] + x1 * w1[j] + x2 * w2[j];
-          h[j] += sc[j] * std::max(pre, 0.0f);
+        if (w3) {
+          const float bn = (row_bound[row_begin + r] - b_offset) * b_scale;
+          for (int j = 0; j < w; ++j) {
+            const float pre = a[j] + c[j] + x0 * w0[j] + x1 * w1[j] + x2 * w2[j] + bn * w3[j];
+            h[j] += sc[j] * std::max(pre, 0.0f);
+          }
+        } else {
+          for (int j = 0; j < w; ++j) {
+            const float pre = a[j] + c[j] + x0 * w0[j] + x1 * w1[j] + x2 * w2[j];
+            h[j] += sc[j] * std::max(pre, 0.0f);
+          }
         }
         if (h_bf16 && b + 1 < net.blocks) {
           uint16_t* hb = h_bf16 + static_cast<int64_t>(r) * w;
@@ -225,7 +250,7 @@ struct CpuEvaluator::Impl {
     for (int r = 0; r < rows; ++r) {
       const int64_t row = rows_index ? rows_index[row_begin + r] : row_begin + r;
       const int64_t k = row / num_points, i = row % num_points;
-      const float d = (s.out[r] + output_bias) * out_scale;
+      const float d = (s.out[r] + output_bias) * out_scale + (base ? row_bound[row_begin + r] : 0.0f);
       if (all) all[row] = d;
       if (k != segment_motion) {
         if (segment_motion >= 0) atomicMin(best[segment_motion], segment_best);
@@ -288,10 +313,55 @@ EvaluateResult CpuEvaluator::evaluate(const PointCloud& points, const MotionBatc
   motion_terms.rowwise() += m.motion_bias;
 
   EvaluateResult result;
-  const bool culling = SweptBound::checkCulling(options, num_motions, "CpuEvaluator::evaluate");
+  const bool bound_input = net.bound_input.has_value();
+  const bool culling = SweptBound::checkCulling(options, num_motions, "CpuEvaluator::evaluate", bound_input);
   if (options.all_distances) result.all.assign(static_cast<size_t>(num_points * num_motions), culling ? options.cap : 0.0f);
   std::vector<int64_t> surviving;
-  if (culling) {
+  std::vector<float> surviving_bound;  // b of each surviving pair (bound-input networks)
+  std::vector<char> no_bound;          // per motion: a bound-input network without its bound
+  if (bound_input) {
+    // Every pair's b = min(LB, clamp); with culling also the test LB >= cap. One query up to the
+    // cap when culling (lowerBound is exact below its argument: a kept pair's value is its LB, and
+    // the search prunes at the cap, usually centimetres), else up to the clamp.
+    const auto t0 = std::chrono::steady_clock::now();
+    const float clamp = static_cast<float>(net.bound_input->clamp);
+    const float cap = culling ? options.cap : std::numeric_limits<float>::infinity();
+    const float query_cap = culling ? cap : clamp;
+    constexpr int64_t kBlock = 512;
+    const int64_t blocks = (num_points + kBlock - 1) / kBlock;
+    std::vector<std::vector<int32_t>> kept(static_cast<size_t>(num_motions * blocks));
+    std::vector<std::vector<float>> kept_bound(kept.size());
+    no_bound.assign(static_cast<size_t>(num_motions), 0);
+    for (int64_t k = 0; k < num_motions; ++k) no_bound[k] = (*options.bounds)[k].empty();
+    m.arena.execute([&] {
+      tbb::parallel_for(tbb::blocked_range<int64_t>(0, num_motions * blocks, 1), [&](const tbb::blocked_range<int64_t>& range) {
+        for (int64_t task = range.begin(); task < range.end(); ++task) {
+          const int64_t k = task / blocks, i0 = (task % blocks) * kBlock, i1 = std::min(num_points, i0 + kBlock);
+          if (no_bound[k]) continue;
+          const SweptBoundMotion& bound = (*options.bounds)[k];
+          for (int64_t i = i0; i < i1; ++i) {
+            const float v = SweptBound::lowerBound(bound, &points(i, 0), query_cap);
+            if (v >= cap) continue;
+            kept[task].push_back(static_cast<int32_t>(i));
+            kept_bound[task].push_back(std::min(v, clamp));
+          }
+        }
+      });
+    });
+    size_t total = 0;
+    for (const auto& v : kept) total += v.size();
+    surviving.reserve(total);
+    surviving_bound.reserve(total);
+    for (int64_t task = 0; task < num_motions * blocks; ++task) {
+      for (int32_t i : kept[task]) surviving.push_back((task / blocks) * num_points + i);
+      surviving_bound.insert(surviving_bound.end(), kept_bound[task].begin(), kept_bound[task].end());
+    }
+    if (options.all_distances)
+      for (int64_t k = 0; k < num_motions; ++k)
+        if (no_bound[k])
+          std::fill_n(result.all.begin() + k * num_points, num_points, -std::numeric_limits<float>::infinity());
+    result.cull_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  } else if (culling) {
     const auto t0 = std::chrono::steady_clock::now();
     // Tasks of (motion, block of points), so that a single-motion call uses every core too.
     constexpr int64_t kBlock = 512;
@@ -317,8 +387,10 @@ EvaluateResult CpuEvaluator::evaluate(const PointCloud& points, const MotionBatc
   std::vector<std::atomic<uint64_t>> best(static_cast<size_t>(num_motions));
   for (auto& b : best) b.store(std::numeric_limits<uint64_t>::max(), std::memory_order_relaxed);
 
-  const int64_t total_rows = culling ? static_cast<int64_t>(surviving.size()) : num_points * num_motions;
-  const int64_t* rows_index = culling ? surviving.data() : nullptr;
+  const bool listed = culling || bound_input;
+  const int64_t total_rows = listed ? static_cast<int64_t>(surviving.size()) : num_points * num_motions;
+  const int64_t* rows_index = listed ? surviving.data() : nullptr;
+  const float* row_bound = bound_input ? surviving_bound.data() : nullptr;
   result.network_pairs = total_rows;
   const int64_t tiles = (total_rows + m.tile_rows - 1) / m.tile_rows;
   float* all = options.all_distances ? result.all.data() : nullptr;
@@ -328,7 +400,7 @@ EvaluateResult CpuEvaluator::evaluate(const PointCloud& points, const MotionBatc
       for (int64_t t = range.begin(); t < range.end(); ++t) {
         const int64_t begin = t * m.tile_rows;
         m.runTile(s, begin, std::min(begin + m.tile_rows, total_rows), num_points, x_norm, motion_terms, all, best,
-                  rows_index);
+                  rows_index, row_bound);
       }
     });
   });
@@ -340,6 +412,7 @@ EvaluateResult CpuEvaluator::evaluate(const PointCloud& points, const MotionBatc
     result.motions[k].distance = fromOrderedBits(bits);
     result.motions[k].point = bits == 0xffffffffu ? -1 : static_cast<int32_t>(key & 0xffffffffu);
     if (culling && !(result.motions[k].distance < options.cap)) result.motions[k] = {options.cap, -1};
+    if (bound_input && no_bound[k]) result.motions[k] = {-std::numeric_limits<float>::infinity(), -1};
   }
   return result;
 }

@@ -2,9 +2,17 @@
 #include <random>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include "swept/network.hpp"
 
 namespace swept {
+
+std::string BoundInput::json() const {
+  nlohmann::ordered_json j = {{"sphere_cell", sphere_cell}, {"max_step", max_step}, {"chunk", chunk},
+                              {"clamp_m", clamp}, {"base", base}};
+  return j.dump();
+}
 
 double Network::flopsPerEvaluation() const {
   const double in = inputDim();
@@ -48,14 +56,22 @@ void Network::validate() const {
   if (!(std::isfinite(output_scale) && output_scale > 0)) {
     fail("output_scale", "a positive number of metres per output unit", std::to_string(output_scale));
   }
+  if (bound_input) {
+    const BoundInput& b = *bound_input;
+    if (!(std::isfinite(b.sphere_cell) && b.sphere_cell > 0) || !(std::isfinite(b.max_step) && b.max_step > 0) ||
+        b.chunk < 1 || !(std::isfinite(b.clamp) && b.clamp > 0)) {
+      fail("bound_input", "sphere_cell > 0, max_step > 0, chunk >= 1 and clamp_m > 0 (finite)", b.json());
+    }
+  }
 }
 
-Network Network::random(int dof, int width, int blocks, uint64_t seed) {
+Network Network::random(int dof, int width, int blocks, uint64_t seed, std::optional<BoundInput> bound) {
   std::mt19937_64 rng(seed);
   Network net;
   net.dof = dof;
   net.width = width;
   net.blocks = blocks;
+  net.bound_input = bound;
   net.info.robot = "random";
   net.info.motion_type = "linear";
   const int in = net.inputDim();
@@ -70,6 +86,10 @@ Network Network::random(int dof, int width, int blocks, uint64_t seed) {
   net.input_offset.head(3) << 0.0f, 0.0f, 0.4f;
   net.input_scale = Eigen::VectorXf::Constant(in, 1.0f / 3.0f);
   net.input_scale.head(3).setConstant(1.0f);
+  if (bound) {  // b in [-0.1 m, clamp] to about [-1, 1]
+    net.input_offset[3] = static_cast<float>(bound->clamp / 2);
+    net.input_scale[3] = static_cast<float>(2.0 / bound->clamp);
+  }
   net.input.weight = fill(width, in, in);
   net.input.bias = fill(width, 1, 4.0 * width);
   for (int b = 0; b < blocks; ++b) {
@@ -97,11 +117,14 @@ void Network::requireCompatible(const std::string& robot_hash, const std::string
   }
 }
 
-double evaluateReference(const Network& net, const Eigen::Vector3d& p_WQ, const Eigen::VectorXd& q0,
-                         const Eigen::VectorXd& q1) {
+namespace {
+
+double reference(const Network& net, const Eigen::Vector3d& p_WQ, const double* bound, const Eigen::VectorXd& q0,
+                 const Eigen::VectorXd& q1) {
   const int in = net.inputDim();
   Eigen::VectorXd u(in);
-  u << p_WQ, q0, q1;
+  if (bound) u << p_WQ, *bound, q0, q1;
+  else u << p_WQ, q0, q1;
   u = (u - net.input_offset.cast<double>()).cwiseProduct(net.input_scale.cast<double>());
   Eigen::VectorXd h = net.input.weight.cast<double>() * u + net.input.bias.cast<double>();
   Eigen::VectorXd z(net.width + in);
@@ -111,7 +134,25 @@ double evaluateReference(const Network& net, const Eigen::Vector3d& p_WQ, const 
     h += net.block_scale[b].cast<double>().cwiseProduct(a.cwiseMax(0.0));
   }
   const double out = net.output.weight.cast<double>().row(0).dot(h) + net.output.bias[0];
-  return out * net.output_scale;
+  return out * net.output_scale + (bound && net.bound_input->base ? *bound : 0.0);
+}
+
+}  // namespace
+
+double evaluateReference(const Network& net, const Eigen::Vector3d& p_WQ, const Eigen::VectorXd& q0,
+                         const Eigen::VectorXd& q1) {
+  if (net.bound_input) {
+    throw std::invalid_argument("evaluateReference: this network takes the swept-sphere bound as an input; pass it");
+  }
+  return reference(net, p_WQ, nullptr, q0, q1);
+}
+
+double evaluateReference(const Network& net, const Eigen::Vector3d& p_WQ, double bound, const Eigen::VectorXd& q0,
+                         const Eigen::VectorXd& q1) {
+  if (!net.bound_input) {
+    throw std::invalid_argument("evaluateReference: this network takes no bound input, got one");
+  }
+  return reference(net, p_WQ, &bound, q0, q1);
 }
 
 }  // namespace swept

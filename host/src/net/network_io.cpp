@@ -25,12 +25,13 @@ static_assert(std::endian::native == std::endian::little, "safetensors stores li
 
 constexpr const char* kFormat = "swept-net";
 constexpr const char* kFormatVersion = "1";
+constexpr const char* kFormatVersionBound = "2";  // with a bound input (swept/network.hpp)
 // safetensors' own reference implementation refuses headers above 100 MB; so do we, which also
 // keeps a garbage length from turning into a huge allocation.
 constexpr uint64_t kMaxHeaderBytes = 100u << 20;
 
-std::string inputLayout(int dof) {
-  return "x,y,z,q0[" + std::to_string(dof) + "],q1[" + std::to_string(dof) + "]";
+std::string inputLayout(int dof, bool bound) {
+  return std::string(bound ? "x,y,z,b," : "x,y,z,") + "q0[" + std::to_string(dof) + "],q1[" + std::to_string(dof) + "]";
 }
 
 struct TensorRef {
@@ -233,16 +234,41 @@ Network Network::load(const std::string& path) {
   Reader r(path);
   r.read();
   if (r.meta("format") != kFormat) r.fail("format is '" + r.meta("format") + "', expected '" + kFormat + "'");
-  if (r.meta("format_version") != kFormatVersion) {
-    r.fail("format_version is '" + r.meta("format_version") + "', this build reads version " + kFormatVersion);
+  const std::string& version = r.meta("format_version");
+  if (version != kFormatVersion && version != kFormatVersionBound) {
+    r.fail("format_version is '" + version + "', this build reads versions " + kFormatVersion + " and " +
+           kFormatVersionBound);
   }
   Network net;
   net.dof = r.metaInt("dof", 1, 64);
   net.blocks = r.metaInt("blocks", 0, 1024);
   net.width = r.metaInt("width", 1, 65536);
+  if (version == kFormatVersionBound) {
+    // The bound input's settings: JSON with exactly the keys BoundInput::json writes.
+    nlohmann::json j;
+    try {
+      j = nlohmann::json::parse(r.meta("bound_input"));
+    } catch (const nlohmann::json::parse_error& e) {
+      r.fail(std::string("__metadata__ 'bound_input' is not JSON: ") + e.what());
+    }
+    BoundInput b;
+    try {
+      if (!j.is_object() || j.size() != 5) throw std::invalid_argument("");
+      b.sphere_cell = j.at("sphere_cell").get<double>();
+      b.max_step = j.at("max_step").get<double>();
+      b.chunk = j.at("chunk").get<int>();
+      b.clamp = j.at("clamp_m").get<double>();
+      b.base = j.at("base").get<bool>();
+    } catch (const std::exception&) {
+      r.fail("__metadata__ 'bound_input': expected {\"sphere_cell\": m, \"max_step\": m, \"chunk\": n, \"clamp_m\": m, "
+             "\"base\": true|false}, got '" + r.meta("bound_input") + "'");
+    }
+    net.bound_input = b;
+  }
   const std::string& layout = r.meta("input_layout");
-  if (layout != inputLayout(net.dof) && layout != "x,y,z,q0[dof],q1[dof]") {
-    r.fail("input_layout is '" + layout + "', expected '" + inputLayout(net.dof) + "'");
+  const bool bound = net.bound_input.has_value();
+  if (layout != inputLayout(net.dof, bound) && (bound || layout != "x,y,z,q0[dof],q1[dof]")) {
+    r.fail("input_layout is '" + layout + "', expected '" + inputLayout(net.dof, bound) + "' (format_version " + version + ")");
   }
   net.info.robot = r.meta("robot");
   net.info.robot_hash = r.meta("robot_hash");
@@ -320,18 +346,19 @@ void Network::save(const std::string& path, bool fp16) const {
   scale_text << output_scale;
   header["__metadata__"] = {
       {"format", kFormat},
-      {"format_version", kFormatVersion},
+      {"format_version", bound_input ? kFormatVersionBound : kFormatVersion},
       {"robot", info.robot},
       {"robot_hash", info.robot_hash},
       {"motion_type", info.motion_type},
       {"dof", std::to_string(dof)},
       {"blocks", std::to_string(blocks)},
       {"width", std::to_string(width)},
-      {"input_layout", inputLayout(dof)},
+      {"input_layout", inputLayout(dof, bound_input.has_value())},
       {"output_unit", info.output_unit},
       {"output_scale", scale_text.str()},
       {"training", info.training},
   };
+  if (bound_input) header["__metadata__"]["bound_input"] = bound_input->json();
   std::vector<uint8_t> data;
   for (const Entry& e : entries) {
     const Eigen::MatrixXf& m = *e.values;

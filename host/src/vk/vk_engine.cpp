@@ -249,6 +249,11 @@ struct VkEngine::Impl {
 
   Impl(Network network, VkEngineOptions opts) : net(std::move(network)), options(std::move(opts)) {
     net.validate();
+    if (net.bound_input) {
+      throw std::invalid_argument("VkEngine: this network takes the swept-sphere bound as an input (bound_input " +
+                                  net.bound_input->json() + "), which the device path does not compute yet; run it "
+                                  "on the CPU backend");
+    }
     build();
   }
 

@@ -21,6 +21,7 @@ struct Golden {
   PointCloud points;
   MotionBatch motions;
   std::vector<std::vector<double>> distance;  // [motion][point], metres
+  std::vector<std::vector<double>> bound;     // [motion][point], metres: b of a bound-input model
   std::string dir;
 };
 
@@ -41,7 +42,30 @@ Golden loadGolden() {
     for (size_t c = 0; c < m[k].size(); ++c)
       g.motions(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(c)) = m[k][c].get<float>();
   g.distance = j.at("distance").get<std::vector<std::vector<double>>>();
+  if (j.contains("bound")) g.bound = j.at("bound").get<std::vector<std::vector<double>>>();
   return g;
+}
+
+// Every distance of the grid. CpuEvaluator computes a bound-input model's b itself from the robot
+// (test_bound's BoundInputEvaluator checks that against evaluateReference); on the golden grid's
+// given b, this model is checked through evaluateReference with float32 weights, so the file,
+// the fold and the base are checked all the same.
+std::vector<float> gridDistances(const Network& net, const Golden& g) {
+  if (!net.bound_input) {
+    CpuEvaluator evaluator(net, CpuEvaluator::Precision::Fp32, 2);
+    return evaluator.evaluate(g.points, g.motions, {.all_distances = true}).all;
+  }
+  EXPECT_EQ(g.bound.size(), static_cast<size_t>(g.motions.rows())) << "a bound-input model's golden file holds b";
+  std::vector<float> all;
+  for (Eigen::Index k = 0; k < g.motions.rows(); ++k) {
+    const Eigen::VectorXd q0 = g.motions.row(k).head(net.dof).transpose().cast<double>();
+    const Eigen::VectorXd q1 = g.motions.row(k).tail(net.dof).transpose().cast<double>();
+    for (Eigen::Index i = 0; i < g.points.rows(); ++i) {
+      const float b = static_cast<float>(g.bound.at(k).at(i));
+      all.push_back(static_cast<float>(evaluateReference(net, g.points.row(i).transpose().cast<double>(), b, q0, q1)));
+    }
+  }
+  return all;
 }
 
 // Largest |error| over the grid, relative to the largest |distance| of the same motion (single
@@ -62,11 +86,13 @@ TEST(NetGolden, Fp32ExportMatchesPyTorchToOneIn1e4) {
   const Network net = Network::load(g.dir + "/model.safetensors");
   ASSERT_EQ(g.motions.cols(), 2 * net.dof);
   ASSERT_EQ(g.distance.size(), static_cast<size_t>(g.motions.rows()));
-  CpuEvaluator evaluator(net, CpuEvaluator::Precision::Fp32, 2);
-  const EvaluateResult r = evaluator.evaluate(g.points, g.motions, {.all_distances = true});
-  const double worst = worstRelativeError(g, r.all);
+  const std::vector<float> all = gridDistances(net, g);
+  const double worst = worstRelativeError(g, all);
   RecordProperty("worst_relative_error", std::to_string(worst));
   EXPECT_LT(worst, 1e-4) << "model " << g.dir;
+  if (net.bound_input) return;
+  CpuEvaluator evaluator(net, CpuEvaluator::Precision::Fp32, 2);
+  const EvaluateResult r = evaluator.evaluate(g.points, g.motions);
   // The minimum per motion is the golden grid's minimum (within the same tolerance).
   for (size_t k = 0; k < g.distance.size(); ++k) {
     const double ref = *std::min_element(g.distance[k].begin(), g.distance[k].end());
@@ -84,7 +110,9 @@ TEST(NetGolden, DoubleReferenceMatchesPyTorch) {
     const Eigen::VectorXd q0 = g.motions.row(k).head(net.dof).transpose().cast<double>();
     const Eigen::VectorXd q1 = g.motions.row(k).tail(net.dof).transpose().cast<double>();
     for (Eigen::Index i = 0; i < g.points.rows(); ++i) {
-      const double d = evaluateReference(net, g.points.row(i).transpose().cast<double>(), q0, q1);
+      const Eigen::Vector3d p = g.points.row(i).transpose().cast<double>();
+      const double d = net.bound_input ? evaluateReference(net, p, static_cast<float>(g.bound.at(k).at(i)), q0, q1)
+                                       : evaluateReference(net, p, q0, q1);
       ASSERT_NEAR(d, g.distance[k][i], 1e-5 * std::max(1.0, std::abs(g.distance[k][i])) + 1e-6)
           << "motion " << k << " point " << i;
     }
@@ -97,9 +125,7 @@ TEST(NetGolden, Fp16VariantStaysWithinHalfPrecision) {
   const Golden g = loadGolden();
   const Network net = Network::load(g.dir + "/model-fp16.safetensors");
   EXPECT_TRUE(net.info.fp16_weights);
-  CpuEvaluator evaluator(net, CpuEvaluator::Precision::Fp32, 2);
-  const EvaluateResult r = evaluator.evaluate(g.points, g.motions, {.all_distances = true});
-  const double worst = worstRelativeError(g, r.all);
+  const double worst = worstRelativeError(g, gridDistances(net, g));
   RecordProperty("worst_relative_error", std::to_string(worst));
   EXPECT_LT(worst, 1e-2);
   EXPECT_GT(worst, 0.0) << "the F16 file holds exactly the F32 weights: was it really rounded?";
