@@ -14,7 +14,9 @@
 #include "commands.hpp"
 #include "dataset.hpp"
 #include "experiment.hpp"
+#include "generator.hpp"
 #include "swept/cpu_evaluator.hpp"
+#include "swept/swept_bound.hpp"
 
 namespace swept::bench {
 
@@ -27,6 +29,8 @@ struct AccuracyArgs {
   bool bf16 = false;
   int threads = 0;
   int64_t max_motions = 0;
+  std::vector<std::string> robots;  ///< URDFs for bound-input models, matched by urdf hash
+  std::vector<std::string> package_path;
 };
 
 struct ModelResult {
@@ -61,6 +65,24 @@ ModelResult evaluateModel(const AccuracyArgs& a, const std::string& file) {
   r.name = std::filesystem::path(file).stem().string() + " (" + std::to_string(net.blocks) + "x" + std::to_string(net.width) +
            (net.info.fp16_weights ? ", fp16 weights" : "") + (a.bf16 ? ", bf16" : "") + ")";
   const int dof = net.dof;
+  // A bound-input network needs its robot: each test motion's bound is prepared as the evaluators
+  // prepare it (SweptBound::forNetwork on the motion's path).
+  std::unique_ptr<RobotModel> robot;
+  std::unique_ptr<SweptBound> bound;
+  if (net.bound_input) {
+    for (const std::string& urdf : a.robots) {
+      auto m = std::make_unique<RobotModel>(gen::loadRobot(urdf, a.package_path));
+      if (m->urdfHash() == manifest.robot_hash) {
+        robot = std::move(m);
+        break;
+      }
+    }
+    if (!robot) {
+      throw std::invalid_argument("--model " + file + " takes the swept-sphere bound as an input: give --robot URDF of " +
+                                  manifest.robot + " (urdf hash " + manifest.robot_hash + ")");
+    }
+    bound = std::make_unique<SweptBound>(SweptBound::forNetwork(*robot, *net.bound_input));
+  }
   CpuEvaluator evaluator(std::move(net), a.bf16 ? CpuEvaluator::Precision::Bf16 : CpuEvaluator::Precision::Fp32, a.threads);
 
   int64_t total = 0;
@@ -71,7 +93,8 @@ ModelResult evaluateModel(const AccuracyArgs& a, const std::string& file) {
 
   AccuracyAccumulator acc(a.margin);
   const auto start = std::chrono::steady_clock::now();
-  const EvaluateOptions all{.all_distances = true};
+  EvaluateOptions all{.all_distances = true};
+  std::vector<SweptBoundMotion> motion_bound;
   PointCloud points;
   MotionBatch motion(1, 2 * dof);
   std::vector<float> labels;
@@ -91,6 +114,12 @@ ModelResult evaluateModel(const AccuracyArgs& a, const std::string& file) {
         labels[r] = shard.distance[rows[r]];
       }
       for (int c = 0; c < 2 * dof; ++c) motion(0, c) = shard.motions[m * 2 * dof + c];
+      if (bound) {
+        const Eigen::VectorXd q0 = motion.row(0).head(dof).transpose().cast<double>();
+        const Eigen::VectorXd q1 = motion.row(0).tail(dof).transpose().cast<double>();
+        motion_bound = bound->prepareRows({type == "spline" ? Motion(SplineMotion{q0, q1}) : Motion(LinearMotion{q0, q1})});
+        all.bounds = &motion_bound;
+      }
       const EvaluateResult result = evaluator.evaluate(points, motion, all);
       acc.addMotion(result.all.data(), labels.data(), static_cast<int64_t>(rows.size()));
       progress("accuracy " + r.name + " test motions", static_cast<int>(acc.motions()), static_cast<int>(total),
@@ -161,6 +190,10 @@ void addAccuracyCommand(CLI::App& app) {
   cmd->add_flag("--bf16", args->bf16, "evaluate in bf16 (oneDNN, CPUs with AVX512_BF16)");
   cmd->add_option("--threads", args->threads, "evaluator threads (0: all cores)")->capture_default_str();
   cmd->add_option("--max-motions", args->max_motions, "evaluate only the first N test motions (0: all)")->capture_default_str();
+  cmd->add_option("--robot", args->robots,
+                  "URDF of a dataset's robot, for models that take the swept-sphere bound as an input (repeatable; "
+                  "matched by urdf hash)");
+  cmd->add_option("--package-path", args->package_path, "folder searched for package:// meshes (repeatable)");
   cmd->callback([args] { runAccuracy(*args); });
 }
 

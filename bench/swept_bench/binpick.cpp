@@ -40,7 +40,7 @@ void runBinPick(const BinPickArgs& a) {
     throw std::invalid_argument("--oracle needs a mode that gives a clearance (discrete or certified), got decision");
   ExactCheckerOptions checker_options;
   checker_options.robot_geometry = a.convex ? CollisionVariant::Convex : CollisionVariant::Detailed;
-  const std::unique_ptr<SweptBound> bound = makeBound(robot, a.cull);
+  const std::unique_ptr<SweptBound> bound = makeBound(robot, a.cull, &predictor);
   const float cap = static_cast<float>(a.margin + a.cull.allowance);
 
   std::vector<SceneRecord> into, out;

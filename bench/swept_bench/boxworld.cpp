@@ -96,7 +96,7 @@ void runBoxWorld(const BoxWorldArgs& a) {
   if (a.compare_modes > 0) compareModes(a, robot, checker_options, world, log);
 
   // Issue 11: the sphere cover and the swept bound in front of the network, unless --no-cull.
-  const std::unique_ptr<SweptBound> bound = makeBound(robot, a.cull);
+  const std::unique_ptr<SweptBound> bound = makeBound(robot, a.cull, &predictor);
   const float cap = static_cast<float>(a.margin + a.cull.allowance);
 
   std::vector<SceneRecord> scenes;

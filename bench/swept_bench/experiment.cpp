@@ -172,8 +172,15 @@ void addCullOptions(CLI::App& cmd, CullOptions& o, const std::string& allowance_
       ->capture_default_str()->check(CLI::PositiveNumber);
 }
 
-std::unique_ptr<SweptBound> makeBound(const RobotModel& robot, const CullOptions& o) {
+std::unique_ptr<SweptBound> makeBound(const RobotModel& robot, const CullOptions& o, const Predictor* predictor) {
   if (o.no_cull) return nullptr;
+  if (predictor && predictor->input_bound) {
+    const SweptBound& nb = *predictor->input_bound;
+    std::printf("culling with the network's own bound (sphere cell %.3g m, sub-step %.3g m; --sphere-cell and "
+                "--bound-step do not apply)\n%s",
+                nb.spheres().options().cell, nb.options().max_step, nb.spheres().summary(robot).c_str());
+    return std::make_unique<SweptBound>(nb);
+  }
   SphereModelOptions so;
   so.cell = o.sphere_cell;
   SweptBoundOptions bo;
@@ -214,7 +221,9 @@ Predictor makePredictor(const std::string& model, bool oracle, const RobotModel&
   Network net = Network::load(model);
   net.requireCompatible(robot.urdfHash(), motion_type);
   const std::string card = "model " + model + " (" + std::to_string(net.blocks) + "x" + std::to_string(net.width) +
-                           (net.info.fp16_weights ? ", 16-bit file" : ", 32-bit file") + ", " + net.info.motion_type + ")";
+                           (net.info.fp16_weights ? ", 16-bit file" : ", 32-bit file") + ", " + net.info.motion_type +
+                           (net.bound_input ? ", corrects the bound " + net.bound_input->json() : std::string()) + ")";
+  if (net.bound_input) p.input_bound = std::make_unique<SweptBound>(SweptBound::forNetwork(robot, *net.bound_input));
   if (o.evaluator == "vulkan") {
 #ifdef SWEPT_BENCH_HAVE_VULKAN
     VkEngineOptions v;
@@ -241,8 +250,20 @@ void predictScene(Predictor& predictor, const PointCloud& cloud, const std::vect
   }
   std::vector<int> owner;
   const MotionBatch rows = networkRows(motions, owner);
+  // A bound-input network's rows need their bounds even unculled (cap +infinity): their
+  // preparation is part of this network's time.
+  const auto inputOptions = [&](const std::vector<Motion>& of, std::vector<SweptBoundMotion>& bounds) {
+    EvaluateOptions o;
+    if (predictor.input_bound) {
+      bounds = predictor.input_bound->prepareRows(of);
+      o.bounds = &bounds;
+    }
+    return o;
+  };
   auto t = Clock::now();
-  const EvaluateResult all = predictor.evaluator->evaluate(cloud, rows);
+  std::vector<SweptBoundMotion> input_bounds;
+  const EvaluateOptions batch_options = inputOptions(motions, input_bounds);
+  const EvaluateResult all = predictor.evaluator->evaluate(cloud, rows, batch_options);
   record.network_batch_seconds = since(t);
   if (all.motions.size() != owner.size())
     throw std::runtime_error("evaluator " + predictor.evaluator->name() + " answered " + std::to_string(all.motions.size()) +
@@ -264,7 +285,8 @@ void predictScene(Predictor& predictor, const PointCloud& cloud, const std::vect
     const Eigen::Index count = record.motions[k].rows;
     const MotionBatch one = rows.middleRows(begin, count);
     t = Clock::now();
-    predictor.evaluator->evaluate(cloud, one);
+    std::vector<SweptBoundMotion> one_bounds;
+    predictor.evaluator->evaluate(cloud, one, inputOptions({motions[k]}, one_bounds));
     total += since(t);
     begin += count;
   }

@@ -82,6 +82,9 @@ void printCullingSummary(const std::vector<SceneRecord>& scenes, double margin, 
 struct Predictor {
   std::unique_ptr<ClearanceEvaluator> evaluator;  ///< null: the oracle
   std::string description;
+  /// The bound a network with a bound input takes (issue 12; null for other networks): its rows'
+  /// bounds are prepared for every call, culled or not, and culling uses this bound too.
+  std::unique_ptr<SweptBound> input_bound;
 };
 
 /// How the benches evaluate a network: the CPU (CpuEvaluator, fp32 or bf16) or Vulkan (VkEngine
@@ -121,8 +124,11 @@ struct CullOptions {
   double bound_step = 0.1;
 };
 void addCullOptions(CLI::App& cmd, CullOptions& options, const std::string& allowance_why);
-/// The bound the options ask for (null with --no-cull); prints its sphere cover.
-std::unique_ptr<SweptBound> makeBound(const RobotModel& robot, const CullOptions& options);
+/// The bound the options ask for (null with --no-cull); prints its sphere cover. A network with a
+/// bound input culls with its own bound (the one it was trained with), whatever --sphere-cell and
+/// --bound-step say; the line printed says so.
+std::unique_ptr<SweptBound> makeBound(const RobotModel& robot, const CullOptions& options,
+                                      const Predictor* predictor = nullptr);
 
 /// Classification at the margin: positive = predicted collision (predicted clearance <= margin).
 struct Classification {

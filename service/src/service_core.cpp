@@ -84,13 +84,19 @@ ServiceCore::ServiceCore(DaemonConfig config)
   const int sets = backend == "vulkan" ? 1 : config_.workers;
   evaluators_.resize(sets);
   std::map<std::string, std::shared_ptr<const RobotModel>> robots;
-  std::map<std::string, std::shared_ptr<const SweptBound>> bounds;  // one per robot, when culling
+  // One bound per robot when culling, and one per robot and bound-input setting for the networks
+  // that take the bound as an input.
+  std::map<std::string, std::shared_ptr<const SweptBound>> bounds;
   for (const ModelConfig& mc : config_.models) {
     auto& robot = robots[mc.robot_urdf];
     if (!robot) robot = std::make_shared<const RobotModel>(RobotModel::fromUrdfFile(mc.robot_urdf));
-    auto& bound = bounds[mc.robot_urdf];
-    if (config_.cull.enabled && !bound) bound = std::make_shared<const SweptBound>(*robot, SphereModel::build(*robot));
     Network net = Network::load(mc.file);
+    auto& bound = bounds[mc.robot_urdf + (net.bound_input ? " " + net.bound_input->json() : std::string())];
+    if (net.bound_input && !bound) {
+      bound = std::make_shared<const SweptBound>(SweptBound::forNetwork(*robot, *net.bound_input));
+    } else if (config_.cull.enabled && !bound) {
+      bound = std::make_shared<const SweptBound>(*robot, SphereModel::build(*robot));
+    }
     const MotionType type = parseMotionType(net.info.motion_type);
     try {
       net.requireCompatible(robot->urdfHash(), net.info.motion_type);
@@ -113,12 +119,13 @@ ServiceCore::ServiceCore(DaemonConfig config)
     lm.description.robot_hash = net.info.robot_hash;
     lm.description.motion_type = net.info.motion_type;
     lm.description.architecture = std::to_string(net.blocks) + " blocks x " + std::to_string(net.width) +
-                                  ", input x,y,z,q0[" + std::to_string(net.dof) + "],q1[" + std::to_string(net.dof) +
+                                  ", input x,y,z," + (net.bound_input ? "b," : "") + "q0[" + std::to_string(net.dof) + "],q1[" + std::to_string(net.dof) +
                                   "]" + (net.info.fp16_weights ? ", fp16 weights" : "");
     lm.description.dof = static_cast<uint32_t>(net.dof);
     lm.description.measured_mae_m = measuredMae(net.info.training);
     lm.description.training = net.info.training;
     lm.bound = bound;
+    lm.bound_input = net.bound_input.has_value();
     const double p99 = measuredP99(net.info.training);
     lm.cull_allowance_m = p99 > 0 ? p99 : config_.cull.allowance_m;
     lm.allowance_source = p99 > 0 ? "test_p99 of the training record" : "cull.allowance_m, the file records no p99";
@@ -330,14 +337,21 @@ std::vector<MotionClearance> ServiceCore::predictRows(const ResolvedMotions& res
   std::vector<int> row_motion;
   const MotionBatch rows = networkRows(resolved.motions, row_motion);  // the rows GccNn gives a network
   SWEPT_ASSERT(row_motion == resolved.row_motion);
-  // One robot per request (resolve()), so one bound prepares every row, in networkRows order. It
-  // runs before the lease: the bound needs no evaluator.
+  // One robot per request (resolve()), so each model's bound prepares its rows, in networkRows
+  // order (the same bound for every model when culling alone asks for it). It runs before the
+  // lease: the bound needs no evaluator.
   std::vector<SweptBoundMotion> bounds;
-  if (config_.cull.enabled) {
-    const auto& bound = models_[resolved.row_model.front()].bound;
-    SWEPT_ASSERT(bound);
-    bounds = bound->prepareRows(resolved.motions);
-    SWEPT_ASSERT(bounds.size() == static_cast<size_t>(rows.rows()));
+  std::vector<char> prepared(models_.size(), 0);
+  for (const int model : resolved.row_model) {
+    const LoadedModel& lm = models_[model];
+    if (prepared[model] || !(config_.cull.enabled || lm.bound_input)) continue;
+    SWEPT_ASSERT(lm.bound);
+    std::vector<SweptBoundMotion> all = lm.bound->prepareRows(resolved.motions);
+    SWEPT_ASSERT(all.size() == static_cast<size_t>(rows.rows()));
+    if (bounds.empty()) bounds.resize(all.size());
+    for (size_t r = 0; r < all.size(); ++r)
+      if (resolved.row_model[r] == model) bounds[r] = std::move(all[r]);
+    prepared[model] = 1;
   }
   std::vector<MotionClearance> out(static_cast<size_t>(rows.rows()));
   const EvaluatorLease lease(*this);
@@ -350,11 +364,11 @@ std::vector<MotionClearance> ServiceCore::predictRows(const ResolvedMotions& res
     const MotionBatch batch = rows(mine, Eigen::all);
     EvaluateOptions options;
     std::vector<SweptBoundMotion> my_bounds;
-    if (config_.cull.enabled) {
+    if (prepared[model]) {
       my_bounds.reserve(mine.size());
       for (const Eigen::Index r : mine) my_bounds.push_back(std::move(bounds[r]));
       options.bounds = &my_bounds;
-      options.cap = cap_of_model(static_cast<int>(model));
+      options.cap = config_.cull.enabled ? cap_of_model(static_cast<int>(model)) : std::numeric_limits<float>::infinity();
     }
     const EvaluateResult result = lease.model(static_cast<int>(model)).evaluate(cloud, batch, options);
     if (result.motions.size() != mine.size()) {
@@ -365,7 +379,7 @@ std::vector<MotionClearance> ServiceCore::predictRows(const ResolvedMotions& res
     network_pairs_ += result.network_pairs;
     for (size_t i = 0; i < mine.size(); ++i) {
       out[mine[i]] = result.motions[i];
-      if (result.motions[i].point < 0) ++culled_rows_;
+      if (config_.cull.enabled && result.motions[i].point < 0 && std::isfinite(result.motions[i].distance)) ++culled_rows_;
     }
   }
   return out;

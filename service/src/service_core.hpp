@@ -46,8 +46,10 @@ struct LoadedModel {
   int dof = 0;
   ModelInfoAnswer description;
   /// Culling (config cull): the robot's bound, shared by every model of that robot and every worker
-  /// (SweptBound's queries are const and hold no scratch); null when culling is off.
+  /// (SweptBound's queries are const and hold no scratch); null when culling is off. For a network
+  /// with a bound input (bound_input below) it is the network's own bound, culling or not.
   std::shared_ptr<const SweptBound> bound;
+  bool bound_input = false;  ///< the network takes the bound as an input (issue 12)
   /// cap - margin (m): the file's measured p99 error, or cull.allowance_m when it records none.
   double cull_allowance_m = 0;
   std::string allowance_source;  ///< "test_p99_mm of the training record" or "cull.allowance_m"

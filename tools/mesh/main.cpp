@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <exception>
 #include <filesystem>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -117,6 +118,8 @@ void run(const Args& a) {
   Eigen::AlignedBox3d box = sweep.bounds();
   box.min().array() -= a.pad;
   box.max().array() += a.pad;
+  std::optional<swept::SweptBoundMotion> bound;
+  if (net.bound_input) bound = swept::SweptBound::forNetwork(robot, *net.bound_input).prepare(path);
   swept::CpuEvaluator evaluator(std::move(net),
                                 a.bf16 ? swept::CpuEvaluator::Precision::Bf16 : swept::CpuEvaluator::Precision::Fp32, a.threads);
   t0 = Clock::now();
@@ -124,7 +127,7 @@ void run(const Args& a) {
     const double elapsed = std::chrono::duration<double>(Clock::now() - t0).count();
     std::fprintf(stderr, "\rnetwork grid %lld/%lld points, %.0f s elapsed, ETA %.0f s   ", static_cast<long long>(done),
                  static_cast<long long>(total), elapsed, elapsed / static_cast<double>(done) * static_cast<double>(total - done));
-  });
+  }, bound ? &*bound : nullptr);
   const double grid_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   std::fprintf(stderr, "\n");
   const int64_t cut = grid.closeAtBoundary();  // a volume reaching past the box is capped there

@@ -7,7 +7,8 @@
 namespace swept::mesh {
 
 SdfGrid networkGrid(CpuEvaluator& evaluator, const Eigen::VectorXd& q0, const Eigen::VectorXd& q1,
-                    const Eigen::AlignedBox3d& box, double cell, int64_t batch, const GridProgress& progress) {
+                    const Eigen::AlignedBox3d& box, double cell, int64_t batch, const GridProgress& progress,
+                    const SweptBoundMotion* bound) {
   const int dof = evaluator.network().dof;
   if (q0.size() != dof || q1.size() != dof) {
     throw std::invalid_argument("networkGrid: expected q0 and q1 of " + std::to_string(dof) + " joints, got " +
@@ -22,7 +23,9 @@ SdfGrid networkGrid(CpuEvaluator& evaluator, const Eigen::VectorXd& q0, const Ei
     motion(0, a) = static_cast<float>(q0[a]);
     motion(0, dof + a) = static_cast<float>(q1[a]);
   }
-  const EvaluateOptions all{.all_distances = true};
+  EvaluateOptions all{.all_distances = true};
+  const std::vector<SweptBoundMotion> bounds = bound ? std::vector<SweptBoundMotion>{*bound} : std::vector<SweptBoundMotion>{};
+  if (bound) all.bounds = &bounds;
   PointCloud points(std::min(batch, total), 3);
   for (int64_t start = 0; start < total; start += batch) {
     const int64_t n = std::min(batch, total - start);

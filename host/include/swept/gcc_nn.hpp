@@ -41,6 +41,11 @@ struct GccOptions {
   /// (assets/models/kr6r900_linear.md): a culled point is then one the network would have put
   /// beyond the margin anyway unless it erred by more than its p99.
   double cull_allowance = 0.084;
+  /// The bound of a network that takes it as an input (Network::bound_input, SweptBound::forNetwork;
+  /// issue 12): every call's rows get their bounds from it, culled or not (cap +infinity without
+  /// `bound`). With `bound` set too, both must be the same object: one bound serves both. It must
+  /// outlive the GccNn.
+  const SweptBound* input_bound = nullptr;
 };
 
 struct GccOutcome {
@@ -53,7 +58,7 @@ struct GccOutcome {
   bool second_loop = false;      ///< GccNn reached its second loop
   double exact_seconds = 0;
   double network_seconds = 0;    ///< evaluator calls, culling on the device or CPU included
-  double bound_seconds = 0;      ///< preparing the motions' bounds on the host (culling only)
+  double bound_seconds = 0;      ///< preparing the motions' bounds on the host (culling or a bound input)
   int64_t network_pairs = 0;     ///< (point, row) pairs the network evaluated
   int64_t offered_pairs = 0;     ///< (point, row) pairs it was offered (before culling)
   std::vector<int> checked;      ///< motions exact-checked, in order

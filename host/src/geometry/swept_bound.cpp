@@ -44,10 +44,44 @@ void putCapsule(float* out, const Eigen::Vector3d& a, const Eigen::Vector3d& b, 
   out[7] = 0;
 }
 
+// Above this cap a full query first looks for a close sphere capsule (seedBest): with a cap of
+// decimetres nothing prunes the search of a point far from the robot (every node is nearer than the
+// cap), which then tests every sphere capsule of the motion, ~100x the work of a near point.
+constexpr float kSeedAbove = 0.15f;
+
+// An upper value of the bound below `cap`: the sphere capsules of the nearest group capsule (the
+// group level of every link and sub-step, then one group's spheres). Any sphere capsule's distance
+// is >= LB, so starting the search from it leaves the search's result unchanged: the minimum of
+// the sphere capsules below the starting value, with the seed's own capsule among them.
+inline float seedBest(const SweptBoundMotion& m, const float* p, float cap) {
+  constexpr int G = SweptBound::kGroup;
+  float nearest = std::numeric_limits<float>::infinity();
+  int best_link = -1;
+  size_t best_index = 0;
+  for (int l = 0; l < m.links; ++l) {
+    const float* block = m.group_capsules.data() + static_cast<size_t>(m.group_offset[l]) * 8;
+    const size_t count = static_cast<size_t>(m.substeps) * m.group_count[l];
+    for (size_t g = 0; g < count; ++g) {
+      const float d = capsuleDistance(p, block + 8 * g);
+      if (d < nearest) {
+        nearest = d;
+        best_link = l;
+        best_index = g;
+      }
+    }
+  }
+  if (best_link < 0) return cap;
+  // Group capsule g = k * groups + j of a link covers its sphere capsules g * G .. g * G + G - 1.
+  const float* spheres = m.sphere_capsules.data() + (static_cast<size_t>(m.sphere_offset[best_link]) + best_index * G) * 8;
+  float best = cap;
+  for (int i = 0; i < G; ++i) best = std::min(best, capsuleDistance(p, spheres + 8 * i));
+  return best;
+}
+
 // The query both public functions share; with `first` it returns as soon as a value below cap is
 // found (then the value is below cap but not necessarily the minimum).
 inline float query(const SweptBoundMotion& m, const float* p, float cap, bool first) {
-  float best = cap;
+  float best = cap > kSeedAbove && !first ? seedBest(m, p, cap) : cap;
   const int S = m.substeps, C = m.chunks;
   constexpr int G = SweptBound::kGroup;
   for (int l = 0; l < m.links; ++l) {

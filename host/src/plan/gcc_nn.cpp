@@ -166,6 +166,8 @@ GccNn::GccNn(ExactChecker& exact, ClearanceEvaluator& network, const GccOptions&
   checkMargin(options.margin);
   if (options.bound && (!(options.cull_allowance > 0) || !std::isfinite(options.cull_allowance)))
     throw std::invalid_argument("GccNn: expected a finite cull allowance > 0 m, got " + std::to_string(options.cull_allowance));
+  if (options.bound && options.input_bound && options.bound != options.input_bound)
+    throw std::invalid_argument("GccNn: culling and the network's bound input must use one bound (the network's), got two");
 }
 
 GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& cloud) {
@@ -183,15 +185,16 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
   std::vector<SweptBoundMotion> bounds;
   const auto evaluateRows = [&](Eigen::Index begin, Eigen::Index count) {
     EvaluateOptions eo;
-    if (options_.bound) {
+    if (const SweptBound* bound = options_.bound ? options_.bound : options_.input_bound) {
       // The rows [begin, begin + count) belong to whole motions (networkRows keeps a motion's rows
       // together): prepare exactly those motions' bounds, once.
       const auto tb = Clock::now();
       const std::vector<Motion> part(motions.begin() + row_motion[begin], motions.begin() + row_motion[begin + count - 1] + 1);
-      bounds = options_.bound->prepareRows(part);
+      bounds = bound->prepareRows(part);
       timing.bound_seconds += since(tb);
       eo.bounds = &bounds;
-      eo.cap = static_cast<float>(options_.margin + options_.cull_allowance);
+      eo.cap = options_.bound ? static_cast<float>(options_.margin + options_.cull_allowance)
+                              : std::numeric_limits<float>::infinity();
     }
     const auto t = Clock::now();
     const MotionBatch part = rows.middleRows(begin, count);

@@ -217,7 +217,7 @@ TEST_F(NetworkFileTest, RefusesWrongFormat) {
 }
 
 TEST_F(NetworkFileTest, RefusesWrongVersion) {
-  expectRefused([](nlohmann::json& h, auto&) { h["__metadata__"]["format_version"] = "2"; }, "format_version");
+  expectRefused([](nlohmann::json& h, auto&) { h["__metadata__"]["format_version"] = "3"; }, "format_version");
 }
 
 TEST_F(NetworkFileTest, RefusesMissingMetadataKey) {

@@ -241,3 +241,45 @@ TEST(GccNn, CullingSkipsFarPairsAndStillReturnsOnlyProvenFreeMotions) {
   bad.cull_allowance = 0;
   EXPECT_THROW(GccNn refused(checker, net, bad), std::invalid_argument);
 }
+
+// A network that takes the bound as an input (issue 12): GccNn gives every call its rows' bounds
+// from GccOptions::input_bound, culled or not, and its predictions are the evaluator's on those
+// bounds; culling and the input must share one bound.
+TEST(GccNn, BoundInputNetworksGetTheirRowsBoundsCulledOrNot) {
+  std::mt19937_64 rng(6);
+  Scene s = randomBoxes(rng, 8);
+  ExactChecker checker(kr6(), s);
+  PointCloud cloud(300, 3);
+  std::uniform_real_distribution<float> u(-1.2f, 1.2f);
+  for (int i = 0; i < cloud.rows(); ++i) cloud.row(i) << u(rng), u(rng), 0.6f + u(rng);
+  std::vector<Motion> motions;
+  for (int k = 0; k < 6; ++k) motions.push_back(LinearMotion{randomQ(rng), randomQ(rng)});
+  BoundInput settings;
+  settings.clamp = 0.3;
+  CpuEvaluator net(Network::random(6, 32, 2, 42, settings), CpuEvaluator::Precision::Fp32, 1);
+  const SweptBound bound = SweptBound::forNetwork(kr6(), settings);
+  std::vector<int> owner;
+  const MotionBatch rows = networkRows(motions, owner);
+  const std::vector<SweptBoundMotion> bounds = bound.prepareRows(motions);
+  GccOptions options;
+  GccNn without(checker, net, options);
+  EXPECT_THROW(without.run(motions, cloud), std::invalid_argument) << "no bound for a bound-input network";
+  options.input_bound = &bound;
+  GccNn unculled(checker, net, options);
+  unculled.run(motions, cloud);
+  EvaluateOptions eo;
+  eo.bounds = &bounds;
+  const EvaluateResult direct = net.evaluate(cloud, rows, eo);
+  for (size_t k = 0; k < motions.size(); ++k) EXPECT_EQ(unculled.predictions()[k], direct.motions[k].distance) << k;
+  options.bound = &bound;
+  options.cull_allowance = 0.05;
+  GccNn culled(checker, net, options);
+  const GccOutcome c = culled.run(motions, cloud);
+  EXPECT_LT(c.network_pairs, c.offered_pairs);
+  eo.cap = static_cast<float>(options.margin + options.cull_allowance);
+  const EvaluateResult direct_culled = net.evaluate(cloud, rows, eo);
+  for (size_t k = 0; k < motions.size(); ++k) EXPECT_EQ(culled.predictions()[k], direct_culled.motions[k].distance) << k;
+  const SweptBound other(kr6(), SphereModel::build(kr6()));
+  options.bound = &other;
+  EXPECT_THROW(GccNn two(checker, net, options), std::invalid_argument);
+}

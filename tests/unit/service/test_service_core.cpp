@@ -540,3 +540,48 @@ TEST(ServiceCoreCulling, AllowanceFallsBackToTheConfigWhenTheFileRecordsNone) {
   EXPECT_EQ(measuredP99(R"({"test_mae_mm": 11})"), -1);
   EXPECT_EQ(measuredP99("not json"), -1);
 }
+
+// Issue 12: a network that takes the swept-sphere bound as an input is served with its own bound
+// (SweptBound::forNetwork of its settings, not the culling default), culled or not, and answers as
+// the CpuEvaluator given that bound does.
+TEST(ServiceCoreBoundInput, EvaluateUsesTheNetworksOwnBoundCulledOrNot) {
+  BoundInput settings;
+  settings.sphere_cell = 0.09;  // not the culling default (0.07): the service must build this one
+  settings.clamp = 0.4;
+  Network net = Network::random(kr6().dof(), 16, 2, 31, settings);
+  net.info.robot = kr6().name();
+  net.info.robot_hash = kr6().urdfHash();
+  net.info.motion_type = "linear";
+  const fs::path file = testDir() / "bound31.safetensors";
+  net.save(file.string());
+  std::mt19937_64 rng(14);
+  std::vector<MotionSpec> specs;
+  std::vector<Motion> motions;
+  for (int i = 0; i < 5; ++i) {
+    const auto a = randomQ(rng), b = randomQ(rng);
+    motions.push_back(LinearMotion{Eigen::Map<const Eigen::VectorXd>(a.data(), 6), Eigen::Map<const Eigen::VectorXd>(b.data(), 6)});
+    specs.push_back(MotionSpec::from(motions.back()));
+  }
+  const SweptBound own = SweptBound::forNetwork(kr6(), settings);
+  const std::vector<SweptBoundMotion> bounds = own.prepareRows(motions);
+  CpuEvaluator reference(net, CpuEvaluator::Precision::Fp32, 1);
+  for (const bool cull : {true, false}) {
+    DaemonConfig c = config();
+    c.models = {{"bound", file.string(), kUrdf}};
+    c.cull.enabled = cull;
+    ServiceCore sc(c);
+    ASSERT_TRUE(statusOf(sc.handle("me", SceneCall{"boxes", SceneOp::Upload, boxScene()})).ok());
+    EvaluateCall call;
+    call.scene_id = "boxes";
+    call.motions = specs;
+    const auto a = std::get<EvaluateAnswer>(sc.handle("me", call));
+    ASSERT_TRUE(a.status.ok()) << a.status.message;
+    EvaluateOptions o;
+    o.bounds = &bounds;
+    if (cull) o.cap = sc.evaluateCap(0);
+    std::vector<int> row_motion;
+    const EvaluateResult r = reference.evaluate(sc.scenes().find("me", "boxes")->cloud, networkRows(motions, row_motion), o);
+    for (size_t m = 0; m < motions.size(); ++m)
+      EXPECT_NEAR(a.motions[m].clearance, r.motions[m].distance, 1e-5) << (cull ? "culled" : "unculled") << " motion " << m;
+  }
+}
