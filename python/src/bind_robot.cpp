@@ -201,7 +201,7 @@ Raises ValueError (naming file and element) for a bad description.)doc")
                     [](LinearMotion& x, const py::object& v) { x.q0 = toVector(v, "q0"); })
       .def_property("q1", [](const LinearMotion& x) { return vectorArray(x.q1); },
                     [](LinearMotion& x, const py::object& v) { x.q1 = toVector(v, "q1"); })
-      .def_property_readonly("type", [](const LinearMotion&) { return "linear"; })
+      .def_property_readonly("type", [](const LinearMotion&) { return MotionTraits<LinearMotion>::name; })
       .def("__repr__", [](const LinearMotion& x) {
         return "LinearMotion(q0=" + py::repr(vectorArray(x.q0)).cast<std::string>() + ", q1=" +
                py::repr(vectorArray(x.q1)).cast<std::string>() + ")";
@@ -214,7 +214,7 @@ FK(q0) to FK(q1), joints by IK at equidistant flange steps; it must end on q1 it
                     [](SplineMotion& x, const py::object& v) { x.q0 = toVector(v, "q0"); })
       .def_property("q1", [](const SplineMotion& x) { return vectorArray(x.q1); },
                     [](SplineMotion& x, const py::object& v) { x.q1 = toVector(v, "q1"); })
-      .def_property_readonly("type", [](const SplineMotion&) { return "spline"; })
+      .def_property_readonly("type", [](const SplineMotion&) { return MotionTraits<SplineMotion>::name; })
       .def("__repr__", [](const SplineMotion& x) {
         return "SplineMotion(q0=" + py::repr(vectorArray(x.q0)).cast<std::string>() + ", q1=" +
                py::repr(vectorArray(x.q1)).cast<std::string>() + ")";
@@ -223,7 +223,7 @@ FK(q0) to FK(q1), joints by IK at equidistant flange steps; it must end on q1 it
                               "Segments (LinearMotion or SplineMotion) through via points; each starts where the previous ended.")
       .def(py::init([](std::vector<Segment> segments) { return CompositeMotion{std::move(segments)}; }), py::arg("segments"))
       .def_readwrite("segments", &CompositeMotion::segments)
-      .def_property_readonly("type", [](const CompositeMotion&) { return "composite"; })
+      .def_property_readonly("type", [](const CompositeMotion&) { return MotionTraits<CompositeMotion>::name; })
       .def_property_readonly("q0", [](const CompositeMotion& x) {
         const Motion motion{x};
         return vectorArray(startOf(motion));

@@ -1,5 +1,6 @@
 #include "service_core.hpp"
 
+#include <cctype>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -32,6 +33,22 @@ Eigen::VectorXd toVector(const std::vector<double>& v, const RobotModel& robot, 
 
 const Eigen::VectorXd& goalOfSegment(const Segment& s) {
   return std::visit([](const auto& m) -> const Eigen::VectorXd& { return m.q1; }, s);
+}
+
+// Motion types as the wire spells them (MOTION_LINEAR is "LINEAR" in messages).
+std::string wireTypeName(MotionType type) {
+  if (!isMotionType(type)) return std::to_string(static_cast<int>(type));
+  std::string name = toString(type);
+  for (char& c : name) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+  return name;
+}
+std::string wireTypeList(bool segments_only) {
+  const std::vector<MotionType> types = motionTypes(segments_only);
+  std::string list;
+  for (size_t i = 0; i < types.size(); ++i) {
+    list += (i == 0 ? "" : i + 1 == types.size() ? " or " : ", ") + wireTypeName(types[i]);
+  }
+  return list;
 }
 
 std::string modelNames(const std::vector<LoadedModel>& models) {
@@ -173,10 +190,12 @@ class ServiceCore::EvaluatorLease {
 
 Answer ServiceCore::handle(const std::string& client, const Call& call) {
   try {
-    if (const auto* s = std::get_if<SceneCall>(&call)) return scene(client, *s);
-    if (const auto* e = std::get_if<EvaluateCall>(&call)) return evaluate(client, *e);
-    if (const auto* f = std::get_if<FindFreeCall>(&call)) return findFirstFree(client, *f);
-    return info();
+    // One lambda per request kind: a new kind of Call fails to compile here until it is served.
+    return std::visit(Overloaded{[&](const SceneCall& s) -> Answer { return scene(client, s); },
+                                 [&](const EvaluateCall& e) -> Answer { return evaluate(client, e); },
+                                 [&](const FindFreeCall& f) -> Answer { return findFirstFree(client, f); },
+                                 [&](const InfoCall&) -> Answer { return info(); }},
+                      call);
   } catch (const NotFoundError& e) {
     return refusal(call, {StatusCode::NotFound, e.what()});
   } catch (const LimitError& e) {
@@ -262,9 +281,8 @@ ResolvedMotions ServiceCore::resolve(const std::vector<MotionSpec>& motions, con
   for (size_t m = 0; m < motions.size(); ++m) {
     const MotionSpec& spec = motions[m];
     const std::string what = "motion " + std::to_string(m);
-    const int type = static_cast<int>(spec.type);
-    if (type < 0 || type > 2) {
-      throw std::invalid_argument(what + " type: expected LINEAR, SPLINE or COMPOSITE, got " + std::to_string(type));
+    if (!isMotionType(spec.type)) {
+      throw std::invalid_argument(what + " type: expected " + wireTypeList(false) + ", got " + wireTypeName(spec.type));
     }
     const bool composite = spec.type == MotionType::Composite;
     if (spec.segments.empty()) throw std::invalid_argument(what + ": expected at least one segment, got none");
@@ -281,10 +299,8 @@ ResolvedMotions ServiceCore::resolve(const std::vector<MotionSpec>& motions, con
     for (size_t s = 0; s < spec.segments.size(); ++s) {
       const SegmentSpec& seg = spec.segments[s];
       const std::string swhat = what + " segment " + std::to_string(s);
-      const int stype = static_cast<int>(seg.type);
-      if (stype != 0 && stype != 1) {
-        throw std::invalid_argument(swhat + " type: expected LINEAR or SPLINE, got " +
-                                    (stype == 2 ? std::string("COMPOSITE") : std::to_string(stype)));
+      if (!isSegmentType(seg.type)) {
+        throw std::invalid_argument(swhat + " type: expected " + wireTypeList(true) + ", got " + wireTypeName(seg.type));
       }
       if (!composite && seg.type != spec.type) {
         throw std::invalid_argument(swhat + " type: a " + std::string(toString(spec.type)) + " motion's segment is " +
@@ -304,15 +320,13 @@ ResolvedMotions ServiceCore::resolve(const std::vector<MotionSpec>& motions, con
         throw std::invalid_argument(field + "q0: a composite's segments must chain: expected segment " + std::to_string(s - 1) +
                                     "'s q1");
       }
-      if (seg.type == MotionType::Linear) segments.push_back(LinearMotion{std::move(q0), std::move(q1)});
-      else segments.push_back(SplineMotion{std::move(q0), std::move(q1)});
+      segments.push_back(makeSegment(seg.type, std::move(q0), std::move(q1)));
       out.row_motion.push_back(static_cast<int>(m));
       out.row_segment.push_back(static_cast<int>(s));
       out.row_model.push_back(model);
     }
     if (composite) out.motions.push_back(CompositeMotion{std::move(segments)});
-    else if (spec.type == MotionType::Linear) out.motions.push_back(std::get<LinearMotion>(segments.front()));
-    else out.motions.push_back(std::get<SplineMotion>(segments.front()));
+    else out.motions.push_back(toMotion(std::move(segments.front())));
   }
   return out;
 }

@@ -30,6 +30,10 @@
 #include "swept/shape_sdf.hpp"
 #include "swept/swept_surface.hpp"
 
+// A switch over MotionType below that misses a value is an error, not a warning: a new motion type
+// must be decided here (CONTRIBUTING.md).
+#pragma GCC diagnostic error "-Wswitch"
+
 namespace fs = std::filesystem;
 using json = nlohmann::json;
 
@@ -114,7 +118,7 @@ void validate(const GenOptions& o) {
   if (o.motions < 0) bad("--motions: expected a count >= 0, got " + std::to_string(o.motions));
   if (o.shard_motions < 1) bad("--shard-motions: expected >= 1, got " + std::to_string(o.shard_motions));
   if (o.threads < 0) bad("--threads: expected >= 0 (0 = every core), got " + std::to_string(o.threads));
-  if (o.motion != MotionType::Linear && o.motion != MotionType::Spline) bad("--motion: expected linear or spline");
+  if (!isSegmentType(o.motion)) bad("--motion: expected " + motionTypeList(true) + ", got " + toString(o.motion));
   const auto& s = o.sampling;
   auto positive = [&](double v, const char* flag) {
     if (!(v > 0) || !std::isfinite(v)) bad(std::string(flag) + ": expected a value > 0, got " + std::to_string(v));
@@ -274,16 +278,14 @@ bool followLine(const RobotModel& model, FkWorkspace& ws, const Eigen::VectorXd&
   return true;
 }
 
-}  // namespace
+Path drawLinear(const RobotModel& model, std::mt19937_64& rng, Eigen::VectorXd& q0, Eigen::VectorXd& q1) {
+  q0 = drawQ(model, rng);
+  q1 = drawQ(model, rng);
+  return Path::make(model, LinearMotion{q0, q1});
+}
 
-Path drawMotion(const RobotModel& model, MotionType type, std::mt19937_64& rng, int max_redraws, Eigen::VectorXd& q0,
+Path drawSpline(const RobotModel& model, std::mt19937_64& rng, int max_redraws, Eigen::VectorXd& q0,
                 Eigen::VectorXd& q1, int& redraws, double goal_span) {
-  redraws = 0;
-  if (type == MotionType::Linear) {
-    q0 = drawQ(model, rng);
-    q1 = drawQ(model, rng);
-    return Path::make(model, LinearMotion{q0, q1});
-  }
   // Spline: q0 uniform in the limits; the goal a task-space pose the arm can reach, the flange
   // pose of a second configuration (uniform in the limits, or within goal_span of q0 per joint);
   // q1 where following the line from q0 arrives. Path
@@ -323,6 +325,20 @@ Path drawMotion(const RobotModel& model, MotionType type, std::mt19937_64& rng, 
       throw std::runtime_error("no feasible spline motion in " + std::to_string(max_redraws) + " draws");
     }
   }
+}
+
+}  // namespace
+
+Path drawMotion(const RobotModel& model, MotionType type, std::mt19937_64& rng, int max_redraws, Eigen::VectorXd& q0,
+                Eigen::VectorXd& q1, int& redraws, double goal_span) {
+  redraws = 0;
+  switch (type) {
+    case MotionType::Linear: return drawLinear(model, rng, q0, q1);
+    case MotionType::Spline: return drawSpline(model, rng, max_redraws, q0, q1, redraws, goal_span);
+    case MotionType::Composite: break;
+  }
+  throw std::invalid_argument(std::string("drawMotion: expected a segment type (") + motionTypeList(true) + "), got " +
+                              toString(type));
 }
 
 MotionSample generateMotion(const SweptSdf& sdf, MotionType type, const SamplingOptions& s, uint64_t seed,

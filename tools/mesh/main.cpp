@@ -100,8 +100,7 @@ void run(const Args& a) {
     throw std::invalid_argument("--model " + a.model + " refused: " + e.what());
   }
   const swept::MotionType type = swept::parseMotionType(motion_type);
-  const swept::Motion motion = type == swept::MotionType::Spline ? swept::Motion(swept::SplineMotion{q0, q1})
-                                                                 : swept::Motion(swept::LinearMotion{q0, q1});
+  const swept::Motion motion = swept::toMotion(swept::makeSegment(type, q0, q1));
   const swept::Path path = swept::Path::make(robot, motion);
 
   // Ground truth.

@@ -11,8 +11,14 @@
 //    (not another IK branch reaching the same pose), else the motion is infeasible.
 //  - CompositeMotion: segments (linear or spline) through via points; each segment starts where the
 //    previous one ended. The composite's s is split between segments by their step counts.
+//
+// Adding a motion type: CONTRIBUTING.md lists the files. Code that depends on the type visits the
+// variant with one lambda per alternative (swept/visit.hpp) or reads MotionTraits, so the
+// compiler names every place that must decide.
+#include <cstddef>
 #include <optional>
 #include <string>
+#include <type_traits>
 #include <variant>
 #include <vector>
 
@@ -20,6 +26,7 @@
 
 #include "swept/kinematics.hpp"
 #include "swept/robot_model.hpp"
+#include "swept/visit.hpp"
 
 namespace swept {
 
@@ -39,11 +46,84 @@ struct CompositeMotion {
 
 using Motion = std::variant<LinearMotion, SplineMotion, CompositeMotion>;
 
+/// The motion types as a plain value (files, messages, the wire). Values are the wire's
+/// (proto/swept.idl MotionType), converted by name in wire_convert.cpp, never by cast.
 enum class MotionType { Linear, Spline, Composite };
-MotionType typeOf(const Motion& motion);
+
+/// One entry per alternative of Motion, and the only place that names a type's enumerator and
+/// text. There is deliberately no primary definition: an alternative without its entry fails to
+/// compile in typeOf, toString, parseMotionType and makeSegment.
+template <typename M>
+struct MotionTraits;
+template <>
+struct MotionTraits<LinearMotion> {
+  static constexpr MotionType type = MotionType::Linear;
+  static constexpr const char* name = "linear";
+  static constexpr const char* cpp_name = "swept::LinearMotion";
+};
+template <>
+struct MotionTraits<SplineMotion> {
+  static constexpr MotionType type = MotionType::Spline;
+  static constexpr const char* name = "spline";
+  static constexpr const char* cpp_name = "swept::SplineMotion";
+};
+template <>
+struct MotionTraits<CompositeMotion> {
+  static constexpr MotionType type = MotionType::Composite;
+  static constexpr const char* name = "composite";
+  static constexpr const char* cpp_name = "swept::CompositeMotion";
+};
+
+template <typename M, typename Variant>
+struct IsAlternativeOf : std::false_type {};
+template <typename M, typename... S>
+struct IsAlternativeOf<M, std::variant<S...>> : std::bool_constant<(std::is_same_v<M, S> || ...)> {};
+/// True for the motion types that can be a Segment (each has a network file of its own).
+template <typename M>
+inline constexpr bool kIsSegment = IsAlternativeOf<M, Segment>::value;
+
+inline MotionType typeOf(const Motion& motion) {
+  return std::visit([](const auto& m) { return MotionTraits<std::decay_t<decltype(m)>>::type; }, motion);
+}
+inline MotionType typeOf(const Segment& segment) {
+  return std::visit([](const auto& m) { return MotionTraits<std::decay_t<decltype(m)>>::type; }, segment);
+}
+/// "linear", "spline", "composite"; "?" for a value outside the enumeration (e.g. off the wire).
 const char* toString(MotionType type);
-/// Parses "linear" or "spline" (as in network files and CLI flags); throws std::invalid_argument.
+/// Parses "linear", "spline" or "composite" (as in network files and CLI flags); throws
+/// std::invalid_argument naming the types it knows.
 MotionType parseMotionType(const std::string& text);
+/// Every motion type, or with segments_only those that can be a segment, in variant order.
+std::vector<MotionType> motionTypes(bool segments_only = false);
+/// "linear, spline or composite", or with segments_only "linear or spline": for messages.
+std::string motionTypeList(bool segments_only = false);
+/// Whether `type` is one of the enumeration's values (a value off the wire may not be).
+bool isMotionType(MotionType type);
+/// Whether `type` can be a segment (and so has a network file of its own).
+bool isSegmentType(MotionType type);
+/// The segment of type `type` from q0 to q1; throws std::invalid_argument for a type that is not
+/// a segment type.
+Segment makeSegment(MotionType type, Eigen::VectorXd q0, Eigen::VectorXd q1);
+/// A one-segment motion as the Motion alternative of the same type.
+Motion toMotion(Segment segment);
+/// The motion's segments: its own for a composite, itself for the others.
+std::vector<Segment> segmentsOf(const Motion& motion);
+/// The number of network rows of a motion: its segments (0 for an empty composite).
+std::size_t segmentCount(const Motion& motion);
+/// Calls f(segment) with each segment of the motion as its concrete type (LinearMotion,
+/// SplineMotion ...), in order, without copying.
+template <typename F>
+void forEachSegment(const Motion& motion, F&& f) {
+  std::visit(Overloaded{[&](const CompositeMotion& c) {
+                          for (const auto& s : c.segments) std::visit(f, s);
+                        },
+                        [&](const auto& single) {
+                          static_assert(kIsSegment<std::decay_t<decltype(single)>>,
+                                        "a motion type is either a segment or a composite of them");
+                          f(single);
+                        }},
+             motion);
+}
 
 const Eigen::VectorXd& startOf(const Motion& motion);
 const Eigen::VectorXd& goalOf(const Motion& motion);

@@ -886,27 +886,24 @@ std::string ExactChecker::reproduction(const Motion& motion, double s, const std
   os << "// robot " << robot.name() << " (urdf hash " << robot.urdfHash() << ", " << robot.sourcePath() << ")\n";
   os << "// checker: " << describe() << "\n";
   const auto segment = [&](const Segment& seg) {
-    if (const auto* l = std::get_if<LinearMotion>(&seg))
-      os << "  swept::LinearMotion{Eigen::VectorXd{{" << formatVector(l->q0).substr(1) << "}, Eigen::VectorXd{{"
-         << formatVector(l->q1).substr(1) << "}},\n";
-    else {
-      const auto& sp = std::get<SplineMotion>(seg);
-      os << "  swept::SplineMotion{Eigen::VectorXd{{" << formatVector(sp.q0).substr(1) << "}, Eigen::VectorXd{{"
-         << formatVector(sp.q1).substr(1) << "}},\n";
-    }
+    std::visit(
+        [&](const auto& m) {
+          os << "  " << MotionTraits<std::decay_t<decltype(m)>>::cpp_name << "{Eigen::VectorXd{{"
+             << formatVector(m.q0).substr(1) << "}, Eigen::VectorXd{{" << formatVector(m.q1).substr(1) << "}},\n";
+        },
+        seg);
   };
   os << "const swept::Motion motion = ";
-  if (const auto* c = std::get_if<CompositeMotion>(&motion)) {
-    os << "swept::CompositeMotion{{\n";
-    for (const auto& seg : c->segments) segment(seg);
-    os << "}};\n";
-  } else if (const auto* l = std::get_if<LinearMotion>(&motion)) {
-    os << "\n";
-    segment(*l);
-  } else {
-    os << "\n";
-    segment(std::get<SplineMotion>(motion));
-  }
+  std::visit(Overloaded{[&](const CompositeMotion& c) {
+                          os << "swept::CompositeMotion{{\n";
+                          for (const auto& seg : c.segments) segment(seg);
+                          os << "}};\n";
+                        },
+                        [&](const auto& single) {
+                          os << "\n";
+                          segment(Segment{single});
+                        }},
+             motion);
   std::string why;
   const auto path = Path::tryMake(robot, motion, impl_->options.path, &why);
   if (!path) {

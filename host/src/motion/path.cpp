@@ -1,4 +1,5 @@
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <sstream>
 
@@ -9,22 +10,85 @@
 
 namespace swept {
 
-MotionType typeOf(const Motion& motion) { return static_cast<MotionType>(motion.index()); }
+namespace {
+
+// The Motion and Segment alternatives as tables of their traits, in variant order.
+template <typename Variant>
+struct TypeTable;
+template <typename... Ms>
+struct TypeTable<std::variant<Ms...>> {
+  static constexpr std::array<MotionType, sizeof...(Ms)> types{MotionTraits<Ms>::type...};
+  static constexpr std::array<const char*, sizeof...(Ms)> names{MotionTraits<Ms>::name...};
+  static bool has(MotionType t) { return std::find(types.begin(), types.end(), t) != types.end(); }
+  static std::string list() {
+    std::string out;
+    for (size_t i = 0; i < names.size(); ++i) out += (i == 0 ? "" : i + 1 == names.size() ? " or " : ", ") + std::string(names[i]);
+    return out;
+  }
+};
+using MotionTable = TypeTable<Motion>;
+using SegmentTable = TypeTable<Segment>;
+
+template <typename... Ss>
+std::optional<Segment> segmentOfType(const std::variant<Ss...>*, MotionType type, Eigen::VectorXd& q0,
+                                     Eigen::VectorXd& q1) {
+  std::optional<Segment> out;
+  ((MotionTraits<Ss>::type == type ? (void)out.emplace(Ss{std::move(q0), std::move(q1)}) : (void)0), ...);
+  return out;
+}
+
+}  // namespace
 
 const char* toString(MotionType type) {
-  switch (type) {
-    case MotionType::Linear: return "linear";
-    case MotionType::Spline: return "spline";
-    case MotionType::Composite: return "composite";
+  for (size_t i = 0; i < MotionTable::types.size(); ++i) {
+    if (MotionTable::types[i] == type) return MotionTable::names[i];
   }
   return "?";
 }
 
 MotionType parseMotionType(const std::string& text) {
-  if (text == "linear") return MotionType::Linear;
-  if (text == "spline") return MotionType::Spline;
-  if (text == "composite") return MotionType::Composite;
-  throw std::invalid_argument("motion type '" + text + "': expected linear, spline or composite");
+  for (size_t i = 0; i < MotionTable::names.size(); ++i) {
+    if (text == MotionTable::names[i]) return MotionTable::types[i];
+  }
+  throw std::invalid_argument("motion type '" + text + "': expected " + MotionTable::list());
+}
+
+std::vector<MotionType> motionTypes(bool segments_only) {
+  if (segments_only) return {SegmentTable::types.begin(), SegmentTable::types.end()};
+  return {MotionTable::types.begin(), MotionTable::types.end()};
+}
+std::string motionTypeList(bool segments_only) { return segments_only ? SegmentTable::list() : MotionTable::list(); }
+bool isMotionType(MotionType type) { return MotionTable::has(type); }
+bool isSegmentType(MotionType type) { return SegmentTable::has(type); }
+
+Segment makeSegment(MotionType type, Eigen::VectorXd q0, Eigen::VectorXd q1) {
+  if (auto segment = segmentOfType(static_cast<const Segment*>(nullptr), type, q0, q1)) return std::move(*segment);
+  throw std::invalid_argument(std::string("segment type: expected ") + SegmentTable::list() + ", got " + toString(type));
+}
+
+Motion toMotion(Segment segment) {
+  // Every segment type is a Motion alternative of its own.
+  return std::visit([](auto&& s) -> Motion { return std::move(s); }, std::move(segment));
+}
+
+std::vector<Segment> segmentsOf(const Motion& motion) {
+  return std::visit(Overloaded{[](const CompositeMotion& c) { return c.segments; },
+                               [](const auto& single) {
+                                 static_assert(kIsSegment<std::decay_t<decltype(single)>>,
+                                               "a motion type is either a segment or a composite of them");
+                                 return std::vector<Segment>{Segment{single}};
+                               }},
+                    motion);
+}
+
+std::size_t segmentCount(const Motion& motion) {
+  return std::visit(Overloaded{[](const CompositeMotion& c) { return c.segments.size(); },
+                               [](const auto& single) -> std::size_t {
+                                 static_assert(kIsSegment<std::decay_t<decltype(single)>>,
+                                               "a motion type is either a segment or a composite of them");
+                                 return 1;
+                               }},
+                    motion);
 }
 
 namespace {
@@ -114,29 +178,31 @@ Eigen::MatrixXd splineKnots(const RobotModel& model, const Eigen::VectorXd& q0, 
 }
 
 Eigen::MatrixXd segmentKnots(const RobotModel& model, const Segment& segment, const PathOptions& options) {
-  if (const auto* l = std::get_if<LinearMotion>(&segment)) return linearKnots(l->q0, l->q1, options.linear_steps);
-  const auto& s = std::get<SplineMotion>(segment);
-  return splineKnots(model, s.q0, s.q1, options);
+  return std::visit(
+      Overloaded{[&](const LinearMotion& l) { return linearKnots(l.q0, l.q1, options.linear_steps); },
+                 [&](const SplineMotion& s) { return splineKnots(model, s.q0, s.q1, options); }},
+      segment);
+}
+
+const std::vector<Segment>& nonEmpty(const CompositeMotion& c) {
+  if (c.segments.empty()) throw std::invalid_argument("composite motion: expected at least one segment, got none");
+  return c.segments;
 }
 
 }  // namespace
 
 const Eigen::VectorXd& startOf(const Motion& motion) {
-  if (const auto* c = std::get_if<CompositeMotion>(&motion)) {
-    if (c->segments.empty()) throw std::invalid_argument("composite motion: expected at least one segment, got none");
-    return segmentStart(c->segments.front());
-  }
-  if (const auto* l = std::get_if<LinearMotion>(&motion)) return l->q0;
-  return std::get<SplineMotion>(motion).q0;
+  return std::visit(Overloaded{[](const CompositeMotion& c) -> const Eigen::VectorXd& { return segmentStart(nonEmpty(c).front()); },
+                               [](const LinearMotion& l) -> const Eigen::VectorXd& { return l.q0; },
+                               [](const SplineMotion& s) -> const Eigen::VectorXd& { return s.q0; }},
+                    motion);
 }
 
 const Eigen::VectorXd& goalOf(const Motion& motion) {
-  if (const auto* c = std::get_if<CompositeMotion>(&motion)) {
-    if (c->segments.empty()) throw std::invalid_argument("composite motion: expected at least one segment, got none");
-    return segmentGoal(c->segments.back());
-  }
-  if (const auto* l = std::get_if<LinearMotion>(&motion)) return l->q1;
-  return std::get<SplineMotion>(motion).q1;
+  return std::visit(Overloaded{[](const CompositeMotion& c) -> const Eigen::VectorXd& { return segmentGoal(nonEmpty(c).back()); },
+                               [](const LinearMotion& l) -> const Eigen::VectorXd& { return l.q1; },
+                               [](const SplineMotion& s) -> const Eigen::VectorXd& { return s.q1; }},
+                    motion);
 }
 
 Path Path::make(const RobotModel& model, const Motion& motion, const PathOptions& options) {
@@ -146,15 +212,8 @@ Path Path::make(const RobotModel& model, const Motion& motion, const PathOptions
   if (!(options.spline_step > 0)) {
     throw std::invalid_argument("PathOptions::spline_step: expected > 0 m, got " + std::to_string(options.spline_step));
   }
-  std::vector<Segment> segments;
-  if (const auto* c = std::get_if<CompositeMotion>(&motion)) {
-    if (c->segments.empty()) throw std::invalid_argument("composite motion: expected at least one segment, got none");
-    segments = c->segments;
-  } else if (const auto* l = std::get_if<LinearMotion>(&motion)) {
-    segments.emplace_back(*l);
-  } else {
-    segments.emplace_back(std::get<SplineMotion>(motion));
-  }
+  const std::vector<Segment> segments = segmentsOf(motion);
+  if (segments.empty()) throw std::invalid_argument("composite motion: expected at least one segment, got none");
   const bool composite = std::holds_alternative<CompositeMotion>(motion);
   for (size_t i = 0; i < segments.size(); ++i) {
     const std::string prefix = composite ? "segment " + std::to_string(i) + " " : "";

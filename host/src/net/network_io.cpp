@@ -3,6 +3,7 @@
 // safetensors is small enough to read by hand (8-byte length, JSON, raw bytes), and Debian has no
 // C++ safetensors library; nlohmann-json parses the header. Every check names the file, so a
 // message from the service says which model file is broken and how.
+#include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstring>
@@ -16,6 +17,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "swept/motion.hpp"
 #include "swept/network.hpp"
 
 namespace swept {
@@ -247,8 +249,11 @@ Network Network::load(const std::string& path) {
   net.info.robot = r.meta("robot");
   net.info.robot_hash = r.meta("robot_hash");
   net.info.motion_type = r.meta("motion_type");
-  if (net.info.motion_type != "linear" && net.info.motion_type != "spline") {
-    r.fail("motion_type is '" + net.info.motion_type + "', expected 'linear' or 'spline'");
+  // A network is trained for one segment type (swept/motion.hpp); composites use one per segment.
+  const std::vector<MotionType> segment_types = motionTypes(true);
+  if (std::none_of(segment_types.begin(), segment_types.end(),
+                   [&](MotionType t) { return net.info.motion_type == toString(t); })) {
+    r.fail("motion_type is '" + net.info.motion_type + "', expected " + motionTypeList(true));
   }
   net.info.output_unit = r.meta("output_unit");
   net.output_scale = r.metaFloat("output_scale");

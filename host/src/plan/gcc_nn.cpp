@@ -100,9 +100,7 @@ MotionBatch networkRows(const std::vector<Motion>& motions, std::vector<int>& ro
   if (motions.empty()) throw std::invalid_argument("networkRows: expected at least one motion, got none");
   row_motion.clear();
   for (size_t m = 0; m < motions.size(); ++m) {
-    const size_t rows = std::holds_alternative<CompositeMotion>(motions[m])
-                            ? std::get<CompositeMotion>(motions[m]).segments.size()
-                            : 1;
+    const size_t rows = segmentCount(motions[m]);
     if (rows == 0) throw std::invalid_argument("networkRows: motion " + std::to_string(m) + " is a composite without segments");
     row_motion.insert(row_motion.end(), rows, static_cast<int>(m));
   }
@@ -113,17 +111,8 @@ MotionBatch networkRows(const std::vector<Motion>& motions, std::vector<int>& ro
     if (startOf(motions[m]).size() != dof)
       throw std::invalid_argument("networkRows: expected motions of " + std::to_string(dof) + " joints, motion " +
                                   std::to_string(m) + " has " + std::to_string(startOf(motions[m]).size()));
-    std::visit(
-        [&](const auto& mo) {
-          using T = std::decay_t<decltype(mo)>;
-          if constexpr (std::is_same_v<T, CompositeMotion>) {
-            for (const auto& seg : mo.segments)
-              std::visit([&](const auto& s) { appendRow(batch, r++, s.q0, s.q1); }, seg);
-          } else {
-            appendRow(batch, r++, mo.q0, mo.q1);
-          }
-        },
-        motions[m]);
+    // One row (q0, q1) per segment, whatever its type: the row's model decides how it is read.
+    forEachSegment(motions[m], [&](const auto& s) { appendRow(batch, r++, s.q0, s.q1); });
   }
   return batch;
 }

@@ -245,10 +245,10 @@ Answer Client::call(const Call& call, std::chrono::milliseconds timeout) {
   }
   Answer answer = std::move(*it->second);
   m.pending.erase(it);
-  if (answer.index() != call.index() && statusOf(answer).ok()) {
+  if (!answers(answer, call) && statusOf(answer).ok()) {
     return refusal(call, {StatusCode::Internal, "reply of another kind than the request"});
   }
-  if (answer.index() != call.index()) return refusal(call, statusOf(answer));
+  if (!answers(answer, call)) return refusal(call, statusOf(answer));
   return answer;
 }
 

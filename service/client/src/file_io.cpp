@@ -254,11 +254,10 @@ std::vector<double> numbers(const nlohmann::json& j, const std::string& path, co
 }
 
 MotionType motionType(const std::string& text, const std::string& path, size_t line, bool allow_composite) {
-  if (text == "linear") return MotionType::Linear;
-  if (text == "spline") return MotionType::Spline;
-  if (allow_composite && text == "composite") return MotionType::Composite;
-  fail(path, line, std::string("motion type: expected linear, spline") + (allow_composite ? " or composite" : "") +
-                       ", got '" + text + "'");
+  for (const MotionType type : motionTypes(!allow_composite)) {
+    if (text == toString(type)) return type;
+  }
+  fail(path, line, "motion type: expected " + motionTypeList(!allow_composite) + ", got '" + text + "'");
 }
 
 nlohmann::json readJson(const std::string& path) {

@@ -21,25 +21,15 @@ const char* toString(StatusCode code) {
 }
 
 MotionSpec MotionSpec::from(const Motion& motion) {
-  auto segmentOf = [](const Segment& segment) {
-    SegmentSpec spec;
-    const bool linear = std::holds_alternative<LinearMotion>(segment);
-    spec.type = linear ? MotionType::Linear : MotionType::Spline;
-    const Eigen::VectorXd& q0 = linear ? std::get<LinearMotion>(segment).q0 : std::get<SplineMotion>(segment).q0;
-    const Eigen::VectorXd& q1 = linear ? std::get<LinearMotion>(segment).q1 : std::get<SplineMotion>(segment).q1;
-    spec.q0.assign(q0.data(), q0.data() + q0.size());
-    spec.q1.assign(q1.data(), q1.data() + q1.size());
-    return spec;
-  };
   MotionSpec spec;
   spec.type = typeOf(motion);
-  if (const auto* c = std::get_if<CompositeMotion>(&motion)) {
-    for (const auto& s : c->segments) spec.segments.push_back(segmentOf(s));
-  } else if (const auto* l = std::get_if<LinearMotion>(&motion)) {
-    spec.segments.push_back(segmentOf(Segment{*l}));
-  } else {
-    spec.segments.push_back(segmentOf(Segment{std::get<SplineMotion>(motion)}));
-  }
+  forEachSegment(motion, [&](const auto& segment) {
+    SegmentSpec seg;
+    seg.type = MotionTraits<std::decay_t<decltype(segment)>>::type;
+    seg.q0.assign(segment.q0.data(), segment.q0.data() + segment.q0.size());
+    seg.q1.assign(segment.q1.data(), segment.q1.data() + segment.q1.size());
+    spec.segments.push_back(std::move(seg));
+  });
   return spec;
 }
 
@@ -51,17 +41,19 @@ Status& statusOf(Answer& answer) {
 }
 
 Answer refusal(const Call& call, Status status) {
-  switch (call.index()) {
-    case 0: return withStatus<SceneAnswer>(std::move(status));
-    case 1: return withStatus<EvaluateAnswer>(std::move(status));
-    case 2: return withStatus<FindFreeAnswer>(std::move(status));
-    default: return withStatus<InfoAnswer>(std::move(status));
-  }
+  return std::visit(
+      [&](const auto& c) -> Answer { return withStatus<typename CallTraits<std::decay_t<decltype(c)>>::Answer>(std::move(status)); },
+      call);
 }
 
 const char* kindName(const Call& call) {
-  static const char* names[] = {"scene", "evaluate", "find_first_free", "info"};
-  return names[call.index()];
+  return std::visit([](const auto& c) { return CallTraits<std::decay_t<decltype(c)>>::name; }, call);
+}
+
+bool answers(const Answer& answer, const Call& call) {
+  return std::visit(
+      [&](const auto& c) { return std::holds_alternative<typename CallTraits<std::decay_t<decltype(c)>>::Answer>(answer); },
+      call);
 }
 
 }  // namespace swept::service

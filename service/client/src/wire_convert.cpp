@@ -5,6 +5,10 @@
 #include <stdexcept>
 #include <string>
 
+// A switch over MotionType below that misses a value is an error, not a warning: a new motion type
+// must be decided here (CONTRIBUTING.md).
+#pragma GCC diagnostic error "-Wswitch"
+
 namespace swept::service {
 
 // toString(StatusCode), MotionSpec::from, statusOf, refusal, kindName: messages.cpp (no DDS).
@@ -66,9 +70,25 @@ WirePose poseFromWire(const swept_wire_Pose& w) {
   return p;
 }
 
-swept_wire_MotionType motionTypeToWire(MotionType t) { return static_cast<swept_wire_MotionType>(static_cast<int>(t)); }
-// Out-of-range values pass through unchanged: the daemon's validation refuses them with a message.
-MotionType motionTypeFromWire(swept_wire_MotionType t) { return static_cast<MotionType>(static_cast<int>(t)); }
+// By name, not by cast: a MotionType without its wire value is a compile error here (-Werror=switch).
+// A value outside the enumeration (a client may send anything) passes through unchanged, and the
+// daemon's validation refuses it with a message.
+swept_wire_MotionType motionTypeToWire(MotionType t) {
+  switch (t) {
+    case MotionType::Linear: return swept_wire_MOTION_LINEAR;
+    case MotionType::Spline: return swept_wire_MOTION_SPLINE;
+    case MotionType::Composite: return swept_wire_MOTION_COMPOSITE;
+  }
+  return static_cast<swept_wire_MotionType>(static_cast<int>(t));
+}
+MotionType motionTypeFromWire(swept_wire_MotionType t) {
+  switch (t) {
+    case swept_wire_MOTION_LINEAR: return MotionType::Linear;
+    case swept_wire_MOTION_SPLINE: return MotionType::Spline;
+    case swept_wire_MOTION_COMPOSITE: return MotionType::Composite;
+  }
+  return static_cast<MotionType>(static_cast<int>(t));
+}
 
 StatusCode statusFromWire(swept_wire_StatusCode c) {
   switch (c) {
@@ -130,24 +150,24 @@ WireRequest::WireRequest(const RequestHeader& header, const Call& call) {
     borrowAs(out, motions_, "motions");
   };
 
-  if (const auto* c = std::get_if<SceneCall>(&call)) {
+  std::visit(Overloaded{[&](const SceneCall& c) {
     sample_.body._d = swept_wire_KIND_SCENE;
     auto& w = sample_.body._u.scene;
-    copyId(w.scene_id, c->scene_id, "scene id");
-    w.op = c->op == SceneOp::Upload ? swept_wire_SCENE_UPLOAD
-           : c->op == SceneOp::Replace ? swept_wire_SCENE_REPLACE
+    copyId(w.scene_id, c.scene_id, "scene id");
+    w.op = c.op == SceneOp::Upload ? swept_wire_SCENE_UPLOAD
+           : c.op == SceneOp::Replace ? swept_wire_SCENE_REPLACE
                                        : swept_wire_SCENE_DROP;
-    borrow(w.points, c->scene.points, "points");
-    boxes_.reserve(c->scene.boxes.size());
-    for (const auto& b : c->scene.boxes) {
+    borrow(w.points, c.scene.points, "points");
+    boxes_.reserve(c.scene.boxes.size());
+    for (const auto& b : c.scene.boxes) {
       swept_wire_SceneBox wb{};
       wb.X_WG = poseToWire(b.X_WG);
       for (int i = 0; i < 3; ++i) wb.size[i] = b.size[i];
       boxes_.push_back(wb);
     }
     borrowAs(w.boxes, boxes_, "boxes");
-    meshes_.reserve(c->scene.meshes.size());
-    for (const auto& m : c->scene.meshes) {
+    meshes_.reserve(c.scene.meshes.size());
+    for (const auto& m : c.scene.meshes) {
       swept_wire_SceneMesh wm{};
       wm.X_WG = poseToWire(m.X_WG);
       borrow(wm.vertices, m.vertices, "mesh vertices");
@@ -155,25 +175,25 @@ WireRequest::WireRequest(const RequestHeader& header, const Call& call) {
       meshes_.push_back(wm);
     }
     borrowAs(w.meshes, meshes_, "meshes");
-    w.cloud_for_exact = c->scene.cloud_for_exact;
-    w.cloud_resolution = c->scene.cloud_resolution;
-  } else if (const auto* e = std::get_if<EvaluateCall>(&call)) {
+    w.cloud_for_exact = c.scene.cloud_for_exact;
+    w.cloud_resolution = c.scene.cloud_resolution;
+  }, [&](const EvaluateCall& e) {
     sample_.body._d = swept_wire_KIND_EVALUATE;
     auto& w = sample_.body._u.evaluate;
-    copyId(w.scene_id, e->scene_id, "scene id");
-    copyId(w.model, e->model, "model name");
-    motionsToWire(e->motions, w.motions);
-  } else if (const auto* f = std::get_if<FindFreeCall>(&call)) {
+    copyId(w.scene_id, e.scene_id, "scene id");
+    copyId(w.model, e.model, "model name");
+    motionsToWire(e.motions, w.motions);
+  }, [&](const FindFreeCall& f) {
     sample_.body._d = swept_wire_KIND_FIND_FIRST_FREE;
     auto& w = sample_.body._u.find_first_free;
-    copyId(w.scene_id, f->scene_id, "scene id");
-    copyId(w.model, f->model, "model name");
-    motionsToWire(f->motions, w.motions);
-    w.margin = f->margin;
-  } else {
+    copyId(w.scene_id, f.scene_id, "scene id");
+    copyId(w.model, f.model, "model name");
+    motionsToWire(f.motions, w.motions);
+    w.margin = f.margin;
+  }, [&](const InfoCall&) {
     sample_.body._d = swept_wire_KIND_INFO;
     sample_.body._u.info.unused = false;
-  }
+  }}, call);
 }
 
 WireReply::WireReply(const std::string& client_id, uint64_t request_id, const Answer& answer) {
@@ -183,36 +203,35 @@ WireReply::WireReply(const std::string& client_id, uint64_t request_id, const An
   sample_.status.code = statusToWire(status.code);
   sample_.status.message = borrowString(status.message);
   // An error reply carries an empty body of the request's kind.
-  if (const auto* s = std::get_if<SceneAnswer>(&answer)) {
+  std::visit(Overloaded{[&](const SceneAnswer& s) {
     sample_.body._d = swept_wire_KIND_SCENE;
     auto& w = sample_.body._u.scene;
-    w.points = s->points;
-    w.bytes = s->bytes;
-    w.scenes_cached = s->scenes_cached;
-  } else if (const auto* e = std::get_if<EvaluateAnswer>(&answer)) {
+    w.points = s.points;
+    w.bytes = s.bytes;
+    w.scenes_cached = s.scenes_cached;
+  }, [&](const EvaluateAnswer& e) {
     sample_.body._d = swept_wire_KIND_EVALUATE;
     auto& w = sample_.body._u.evaluate;
-    clearances_.resize(e->motions.size());
-    for (size_t k = 0; k < e->motions.size(); ++k) {
-      const auto& m = e->motions[k];
+    clearances_.resize(e.motions.size());
+    for (size_t k = 0; k < e.motions.size(); ++k) {
+      const auto& m = e.motions[k];
       clearances_[k] = {m.clearance, m.point_index, {m.point[0], m.point[1], m.point[2]}, m.segment_index};
     }
     borrowAs(w.motions, clearances_, "motions");
-    w.timings = timingsToWire(e->timings);
-  } else if (const auto* f = std::get_if<FindFreeAnswer>(&answer)) {
+    w.timings = timingsToWire(e.timings);
+  }, [&](const FindFreeAnswer& f) {
     sample_.body._d = swept_wire_KIND_FIND_FIRST_FREE;
     auto& w = sample_.body._u.find_first_free;
-    w.found = f->found;
-    w.motion_index = f->motion_index;
-    w.exact_clearance = f->exact_clearance;
-    w.predicted_clearance = f->predicted_clearance;
-    w.exact_checks = f->exact_checks;
-    w.motions_evaluated = f->motions_evaluated;
-    w.network_ms = f->network_ms;
-    w.exact_ms = f->exact_ms;
-    w.timings = timingsToWire(f->timings);
-  } else {
-    const auto& i = std::get<InfoAnswer>(answer);
+    w.found = f.found;
+    w.motion_index = f.motion_index;
+    w.exact_clearance = f.exact_clearance;
+    w.predicted_clearance = f.predicted_clearance;
+    w.exact_checks = f.exact_checks;
+    w.motions_evaluated = f.motions_evaluated;
+    w.network_ms = f.network_ms;
+    w.exact_ms = f.exact_ms;
+    w.timings = timingsToWire(f.timings);
+  }, [&](const InfoAnswer& i) {
     sample_.body._d = swept_wire_KIND_INFO;
     auto& w = sample_.body._u.info;
     models_.resize(i.models.size());
@@ -234,7 +253,7 @@ WireReply::WireReply(const std::string& client_id, uint64_t request_id, const An
     w.motions_per_request_limit = i.motions_per_request_limit;
     w.uptime_s = i.uptime_s;
     w.requests_served = i.requests_served;
-  }
+  }}, answer);
 }
 
 RequestHeader headerFromWire(const swept_wire_RequestHeader& w) {

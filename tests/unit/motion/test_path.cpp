@@ -2,6 +2,9 @@
 // continuity, honest infeasibility), composites through via points, and input checks.
 #include <cmath>
 #include <random>
+#include <stdexcept>
+#include <variant>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -139,4 +142,51 @@ TEST(MotionInput, BadConfigurationsAreRefusedWithTheirName) {
   outside[1] = 1.0;
   EXPECT_NE(message(swept::CompositeMotion{{swept::LinearMotion{kHome, outside}}}).find("segment 0 q1[1] (joint_a2)"),
             std::string::npos);
+}
+
+// The motion types' table (MotionTraits): every type's name parses back to it, the variant's
+// alternative reports its own type, and only segment types make segments. A new alternative of
+// Motion is covered by these loops without editing them.
+TEST(MotionTypes, NamesTypesAndSegmentsAgree) {
+  const std::vector<swept::MotionType> all = swept::motionTypes();
+  ASSERT_EQ(all.size(), std::variant_size_v<swept::Motion>);
+  for (const swept::MotionType t : all) {
+    EXPECT_EQ(swept::parseMotionType(swept::toString(t)), t) << swept::toString(t);
+    EXPECT_TRUE(swept::isMotionType(t));
+  }
+  EXPECT_EQ(swept::motionTypeList(), "linear, spline or composite");
+  EXPECT_EQ(swept::motionTypeList(true), "linear or spline");
+  EXPECT_STREQ(swept::toString(static_cast<swept::MotionType>(7)), "?");
+  EXPECT_FALSE(swept::isMotionType(static_cast<swept::MotionType>(7)));
+  try {
+    swept::parseMotionType("helix");
+    ADD_FAILURE() << "parsed 'helix'";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(), "motion type 'helix': expected linear, spline or composite");
+  }
+
+  ASSERT_EQ(swept::motionTypes(true).size(), std::variant_size_v<swept::Segment>);
+  for (const swept::MotionType t : swept::motionTypes(true)) {
+    EXPECT_TRUE(swept::isSegmentType(t));
+    const swept::Segment s = swept::makeSegment(t, kHome, kNear);
+    EXPECT_EQ(swept::typeOf(s), t);
+    const swept::Motion m = swept::toMotion(s);
+    EXPECT_EQ(swept::typeOf(m), t);
+    EXPECT_EQ(swept::segmentCount(m), 1u);
+    EXPECT_EQ(swept::startOf(m), kHome);
+    EXPECT_EQ(swept::goalOf(m), kNear);
+  }
+  EXPECT_FALSE(swept::isSegmentType(swept::MotionType::Composite));
+  EXPECT_THROW(swept::makeSegment(swept::MotionType::Composite, kHome, kNear), std::invalid_argument);
+
+  const swept::Motion composite =
+      swept::CompositeMotion{{swept::LinearMotion{kHome, kNear}, swept::SplineMotion{kNear, kHome}}};
+  EXPECT_EQ(swept::typeOf(composite), swept::MotionType::Composite);
+  EXPECT_EQ(swept::segmentCount(composite), 2u);
+  EXPECT_EQ(swept::segmentsOf(composite).size(), 2u);
+  std::vector<swept::MotionType> seen;
+  swept::forEachSegment(composite, [&](const auto& s) { seen.push_back(swept::MotionTraits<std::decay_t<decltype(s)>>::type); });
+  EXPECT_EQ(seen, (std::vector<swept::MotionType>{swept::MotionType::Linear, swept::MotionType::Spline}));
+  EXPECT_EQ(swept::segmentCount(swept::CompositeMotion{}), 0u);
+  EXPECT_THROW(swept::startOf(swept::CompositeMotion{}), std::invalid_argument);
 }

@@ -170,6 +170,32 @@ struct InfoCall {};
 using Call = std::variant<SceneCall, EvaluateCall, FindFreeCall, InfoCall>;
 using Answer = std::variant<SceneAnswer, EvaluateAnswer, FindFreeAnswer, InfoAnswer>;
 
+/// One entry per request kind: the answer it expects and its name in logs. There is no primary
+/// definition, so a new alternative of Call without its entry fails to compile in refusal,
+/// kindName and answers (adding a kind: CONTRIBUTING.md).
+template <typename C>
+struct CallTraits;
+template <>
+struct CallTraits<SceneCall> {
+  using Answer = SceneAnswer;
+  static constexpr const char* name = "scene";
+};
+template <>
+struct CallTraits<EvaluateCall> {
+  using Answer = EvaluateAnswer;
+  static constexpr const char* name = "evaluate";
+};
+template <>
+struct CallTraits<FindFreeCall> {
+  using Answer = FindFreeAnswer;
+  static constexpr const char* name = "find_first_free";
+};
+template <>
+struct CallTraits<InfoCall> {
+  using Answer = InfoAnswer;
+  static constexpr const char* name = "info";
+};
+
 struct RequestHeader {
   std::string client_id;
   uint64_t request_id = 0;
@@ -192,5 +218,7 @@ Status& statusOf(Answer& answer);
 Answer refusal(const Call& call, Status status);
 /// "scene", "evaluate", "find_first_free", "info".
 const char* kindName(const Call& call);
+/// Whether `answer` is of the kind `call` expects.
+bool answers(const Answer& answer, const Call& call);
 
 }  // namespace swept::service
