@@ -4,20 +4,16 @@ target_link_libraries(swept-microbench PRIVATE swept_core swept_gen swept_exact 
 target_compile_definitions(swept-microbench PRIVATE SWEPT_ASSETS_DIR="${SWEPT_ASSETS_DIR}")
 
 # swept-bench: the paper's tables and the backend comparisons, one subcommand per file
-# (bench/README.md). Backends are compiled in where their libraries are: the CPU evaluator
-# (swept_core) always, Vulkan (swept_vk) where found.
+# (bench/README.md). Backends come from the registry (swept_backends): the CPU evaluator always,
+# Vulkan where found.
 add_executable(swept-bench swept_bench/main.cpp swept_bench/cpu.cpp swept_bench/latency.cpp
   swept_bench/experiment.cpp swept_bench/boxworld.cpp swept_bench/binpick.cpp swept_bench/accuracy.cpp)
 # The accuracy numbers are a library so tests check them on hand-made inputs.
 add_library(swept_accuracy STATIC swept_bench/accuracy_metrics.cpp)
 target_include_directories(swept_accuracy PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/swept_bench)
-target_link_libraries(swept-bench PRIVATE swept_core swept_plan swept_gen swept_accuracy CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(swept-bench PRIVATE swept_core swept_plan swept_gen swept_accuracy swept_backends CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_definitions(swept-bench PRIVATE SWEPT_BENCH_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
   SWEPT_ASSETS_DIR="${SWEPT_ASSETS_DIR}")
-if(SWEPT_WITH_VULKAN)
-  target_link_libraries(swept-bench PRIVATE swept_vk)
-  target_compile_definitions(swept-bench PRIVATE SWEPT_BENCH_HAVE_VULKAN)
-endif()
 if(TARGET swept_service)
   # The service bench needs DDS, which is optional (top-level CMakeLists.txt).
   target_sources(swept-bench PRIVATE swept_bench/service.cpp)

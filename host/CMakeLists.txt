@@ -19,6 +19,7 @@ add_library(swept_core
   src/net/network_io.cpp
   src/net/cpu_evaluator.cpp
   src/net/dnnl_block_gemm.cpp
+  src/net/random_inputs.cpp
 )
 target_include_directories(swept_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(swept_core

@@ -39,10 +39,8 @@ target_link_libraries(swept_service
   PUBLIC swept_service_core swept_client spdlog::spdlog
   PRIVATE swept_proto nlohmann_json::nlohmann_json)
 
-if(TARGET swept_vk)
-  target_link_libraries(swept_service_core PRIVATE swept_vk)
-  target_compile_definitions(swept_service_core PRIVATE SWEPT_SERVICE_HAVE_VK=1)
-endif()
+# Backends (CpuEvaluator, VkEngine where built) come from the registry (swept/backends.hpp).
+target_link_libraries(swept_service_core PRIVATE swept_backends)
 
 add_executable(sweptd src/sweptd_main.cpp)
 target_link_libraries(sweptd PRIVATE swept_service CLI11::CLI11)

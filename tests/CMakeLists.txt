@@ -20,6 +20,8 @@ swept_test(test_net
   SOURCES unit/net/test_network_io.cpp unit/net/test_cpu_evaluator.cpp
   LIBS swept_core nlohmann_json::nlohmann_json)
 swept_test(test_net_golden SOURCES unit/net/test_golden.cpp LIBS swept_core nlohmann_json::nlohmann_json)
+# Every backend of the registry against the double-precision oracle (the table of allowed error in it).
+swept_test(test_backends SOURCES unit/net/test_backend_parity.cpp LIBS swept_backends)
 
 # The Python side (tools/train): fold and file-writer tests, and the whole pipeline (synthetic
 # dataset -> 2 epochs of training -> export), whose fresh export the C++ golden test then checks.

@@ -1,10 +1,7 @@
 #include "experiment.hpp"
 
-#include "swept/cpu_evaluator.hpp"
+#include "swept/backends.hpp"
 #include "swept/network.hpp"
-#ifdef SWEPT_BENCH_HAVE_VULKAN
-#include "swept/vk_engine.hpp"
-#endif
 
 #include <chrono>
 #include <cmath>
@@ -184,9 +181,11 @@ std::unique_ptr<SweptBound> makeBound(const RobotModel& robot, const CullOptions
 }
 
 void addPredictorOptions(CLI::App& cmd, PredictorOptions& o) {
-  cmd.add_option("--evaluator", o.evaluator, "where the network runs: cpu (CpuEvaluator) or vulkan (VkEngine)")
+  std::vector<std::string> names;
+  for (const Backend& b : backends()) names.push_back(b.name);
+  cmd.add_option("--evaluator", o.evaluator, "where the network runs: one of " + backendNames() + " (swept/backends.hpp)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"cpu", "vulkan"}));
+      ->check(CLI::IsMember(names));
   cmd.add_option("--threads", o.threads, "CPU evaluator threads (0: all cores)")->capture_default_str();
   cmd.add_flag("--bf16", o.bf16, "CPU evaluator in bf16 (oneDNN, CPUs with AVX512_BF16)");
   cmd.add_flag("--fp16", o.fp16, "Vulkan engine in fp16 arithmetic (the paper's 16 bit)");
@@ -198,8 +197,7 @@ Predictor makePredictor(const std::string& model, bool oracle, const RobotModel&
   if (oracle == !model.empty())
     throw std::invalid_argument("expected exactly one of --model FILE (a trained network) or --oracle, got " +
                                 std::string(oracle ? "both" : "neither"));
-  if (o.evaluator != "cpu" && o.evaluator != "vulkan")
-    throw std::invalid_argument("--evaluator: expected cpu or vulkan, got '" + o.evaluator + "'");
+  findBackend(o.evaluator);  // throws naming the backends this build has
   if (o.bf16 && o.evaluator != "cpu")
     throw std::invalid_argument("--bf16 is the CPU evaluator's 16-bit format; for --evaluator vulkan use --fp16");
   if (o.fp16 && o.evaluator != "vulkan")
@@ -215,19 +213,11 @@ Predictor makePredictor(const std::string& model, bool oracle, const RobotModel&
   net.requireCompatible(robot.urdfHash(), motion_type);
   const std::string card = "model " + model + " (" + std::to_string(net.blocks) + "x" + std::to_string(net.width) +
                            (net.info.fp16_weights ? ", 16-bit file" : ", 32-bit file") + ", " + net.info.motion_type + ")";
-  if (o.evaluator == "vulkan") {
-#ifdef SWEPT_BENCH_HAVE_VULKAN
-    VkEngineOptions v;
-    v.device = o.vk_device;
-    v.precision = o.fp16 ? VkPrecision::Fp16 : VkPrecision::Fp32;
-    p.evaluator = std::make_unique<VkEngine>(net, v);
-#else
-    throw std::invalid_argument("--evaluator vulkan: this swept-bench was built without Vulkan (see CMakeLists.txt)");
-#endif
-  } else {
-    p.evaluator = std::make_unique<CpuEvaluator>(std::move(net), o.bf16 ? CpuEvaluator::Precision::Bf16
-                                                                        : CpuEvaluator::Precision::Fp32, o.threads);
-  }
+  BackendOptions b;
+  b.reduced_precision = o.bf16 || o.fp16;  // each checked above to be the chosen backend's own
+  b.threads = o.threads;
+  b.device = o.vk_device;
+  p.evaluator = findBackend(o.evaluator).make(std::move(net), b);
   p.description = card + " on " + p.evaluator->name();
   return p;
 }

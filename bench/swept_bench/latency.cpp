@@ -3,7 +3,7 @@
 // Rows are architectures (blocks x width, the paper's 5x512 also in 16 bit), columns the point
 // counts of the box world (1,000), bin picking (3,000) and a large cloud (20,000). The paper
 // checks one motion per call; we also time 100 motions per call (the box world's motion set in one
-// submission). A backend is a ClearanceEvaluator factory; each cell is warmed up, then timed by
+// submission). Backends come from the registry (swept/backends.hpp); each cell is warmed up, then timed by
 // wall clock around evaluate() (upload, compute, readback of the per-motion minima), and reports
 // the median, the p99 and GFLOP/s from Network::flopsPerEvaluation. Random weights: timing does
 // not depend on their values.
@@ -11,21 +11,16 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <functional>
-#include <map>
 #include <memory>
-#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include "commands.hpp"
+#include "swept/backends.hpp"
 #include "swept/evaluator.hpp"
 #include "swept/network.hpp"
-#ifdef SWEPT_BENCH_HAVE_VULKAN
-#include "swept/vk_engine.hpp"
-#endif
-#include "swept/cpu_evaluator.hpp"
+#include "swept/random_inputs.hpp"
 
 namespace swept::bench {
 namespace {
@@ -60,44 +55,16 @@ struct LatencyOptions {
   int cpu_threads = 0;
 };
 
-// A backend builds an evaluator for a network; `fp16` asks for its 16-bit variant.
-using EvaluatorFactory =
-    std::function<std::unique_ptr<ClearanceEvaluator>(const Network&, bool fp16, const LatencyOptions&)>;
-
-std::map<std::string, EvaluatorFactory> backendFactories() {
-  std::map<std::string, EvaluatorFactory> f;
-#ifdef SWEPT_BENCH_HAVE_VULKAN
-  f["vulkan"] = [](const Network& net, bool fp16, const LatencyOptions& o) -> std::unique_ptr<ClearanceEvaluator> {
-    VkEngineOptions v;
-    v.device = o.vk_device;
-    v.precision = fp16 ? VkPrecision::Fp16 : VkPrecision::Fp32;
-    v.cooperative_matrix = o.vk_cooperative_matrix;
-    return std::make_unique<VkEngine>(net, v);
-  };
-#endif
-  f["cpu"] = [](const Network& net, bool fp16, const LatencyOptions& o) -> std::unique_ptr<ClearanceEvaluator> {
-    // The CPU's 16-bit format is bf16, where the CPU has it.
-    const bool bf16 = fp16 && CpuEvaluator::bf16Supported();
-    return std::make_unique<CpuEvaluator>(net, bf16 ? CpuEvaluator::Precision::Bf16 : CpuEvaluator::Precision::Fp32,
-                                          o.cpu_threads);
-  };
-  return f;
-}
-
-PointCloud randomCloud(int n, uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<float> xy(-1.0f, 1.0f), z(0.0f, 1.5f);
-  PointCloud p(n, 3);
-  for (int i = 0; i < n; ++i) p.row(i) << xy(rng), xy(rng), z(rng);
-  return p;
-}
-
-MotionBatch randomMotions(int k, uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<float> q(-3.0f, 3.0f);
-  MotionBatch m(k, 2 * kDof);
-  for (int i = 0; i < m.size(); ++i) m.data()[i] = q(rng);
-  return m;
+// A backend's evaluator for a network (swept/backends.hpp); `fp16` asks for its 16-bit variant,
+// where the backend has one here (the CPU's is bf16, where the CPU has AVX512_BF16).
+std::unique_ptr<ClearanceEvaluator> makeEvaluator(const Backend& backend, const Network& net, bool fp16,
+                                                  const LatencyOptions& o) {
+  BackendOptions options;
+  options.reduced_precision = fp16 && backend.has_reduced_precision();
+  options.threads = o.cpu_threads;
+  options.device = o.vk_device;
+  options.cooperative_matrix = o.vk_cooperative_matrix;
+  return backend.make(net, options);
 }
 
 struct Cell {
@@ -120,18 +87,10 @@ std::string formatMs(double ms) {
 }
 
 void runLatency(const LatencyOptions& o) {
-  const auto factories = backendFactories();
-  std::vector<std::string> backends = o.backends;
-  if (backends.empty()) {
-    for (const auto& [name, f] : factories) backends.push_back(name);
-  }
-  if (backends.empty()) throw std::invalid_argument("swept-bench latency: this build has no backend (needs Vulkan or CpuEvaluator)");
-  for (const std::string& b : backends) {
-    if (!factories.count(b)) {
-      std::string known;
-      for (const auto& [name, f] : factories) known += (known.empty() ? "" : ", ") + name;
-      throw std::invalid_argument("swept-bench latency: unknown backend '" + b + "', expected one of: " + known);
-    }
+  std::vector<const Backend*> backends;
+  for (const std::string& b : o.backends) backends.push_back(&findBackend(b));  // throws naming the known ones
+  if (o.backends.empty()) {
+    for (const Backend& b : swept::backends()) backends.push_back(&b);
   }
   std::vector<const ModelRow*> rows;
   for (const std::string& r : o.rows) {
@@ -151,15 +110,15 @@ void runLatency(const LatencyOptions& o) {
   size_t done = 0;
   double seconds_spent = 0;
   std::vector<Cell> cells;
-  for (const std::string& backend : backends) {
+  for (const Backend* backend : backends) {
     for (const ModelRow* row : rows) {
       const Network net = Network::random(kDof, row->width, row->blocks, 42);
-      std::unique_ptr<ClearanceEvaluator> evaluator = factories.at(backend)(net, row->fp16, o);
+      std::unique_ptr<ClearanceEvaluator> evaluator = makeEvaluator(*backend, net, row->fp16, o);
       for (int motions : o.motions) {
         for (int points : o.points) {
           const auto cell_start = std::chrono::steady_clock::now();
           const PointCloud cloud = randomCloud(points, 1);
-          const MotionBatch batch = randomMotions(motions, 2);
+          const MotionBatch batch = randomMotions(motions, kDof, 2);
           using clock = std::chrono::steady_clock;
           auto timed = [&] {
             const auto t0 = clock::now();
@@ -176,7 +135,7 @@ void runLatency(const LatencyOptions& o) {
           std::vector<double> ms(static_cast<size_t>(runs));
           for (double& t : ms) t = timed();
           Cell c;
-          c.backend = backend;
+          c.backend = backend->name;
           c.evaluator = evaluator->name();
           c.row = row->label;
           c.points = points;
@@ -191,7 +150,7 @@ void runLatency(const LatencyOptions& o) {
           ++done;
           seconds_spent += std::chrono::duration<double>(clock::now() - cell_start).count();
           std::fprintf(stderr, "[%zu/%zu] %s %s %d points x %d motions: median %s ms over %d runs (eta %.0f s)\n", done,
-                       total, backend.c_str(), row->label.c_str(), points, motions, formatMs(c.median_ms).c_str(), runs,
+                       total, backend->name.c_str(), row->label.c_str(), points, motions, formatMs(c.median_ms).c_str(), runs,
                        seconds_spent / static_cast<double>(done) * static_cast<double>(total - done));
         }
       }
@@ -217,7 +176,7 @@ void addLatencyCommand(CLI::App& app) {
   cmd->add_option("--rows", options->rows, "models: 11x1024, 11x512, 5x512, 5x512fp16")->delimiter(',');
   cmd->add_option("--points", options->points, "points per call")->delimiter(',');
   cmd->add_option("--motions", options->motions, "motions per call")->delimiter(',');
-  cmd->add_option("--backends", options->backends, "backends (default: every one built: vulkan, cpu)")->delimiter(',');
+  cmd->add_option("--backends", options->backends, "backends (default: every one this build has: " + backendNames() + ")")->delimiter(',');
   cmd->add_option("--reps", options->repetitions, "timed calls per cell (fewer when --max-seconds would be exceeded)");
   cmd->add_option("--warmup", options->warmup, "untimed calls per cell after the first");
   cmd->add_option("--max-seconds", options->max_seconds_per_cell, "time budget per cell, seconds");

@@ -11,6 +11,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "swept/backends.hpp"
+
 namespace swept::service {
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -83,9 +85,14 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
   }
   if (j.contains("backend")) {
     c.backend = r.string(j["backend"], "backend");
-    if (c.backend != "cpu" && c.backend != "vulkan" && c.backend != "auto") {
-      r.fail("backend", "expected \"cpu\", \"vulkan\" or \"auto\", got \"" + c.backend + "\"");
+    // The backends of this build (swept/backends.hpp), or "auto".
+    std::string expected;
+    bool known = c.backend == "auto";
+    for (const Backend& b : backends()) {
+      expected += "\"" + b.name + "\", ";
+      known |= c.backend == b.name;
     }
+    if (!known) r.fail("backend", "expected " + expected + "or \"auto\", got \"" + c.backend + "\"");
   }
   if (j.contains("device")) c.device = r.string(j["device"], "device");
   if (j.contains("cpu_threads")) c.cpu_threads = static_cast<int>(r.unsignedValue(j["cpu_threads"], "cpu_threads", 0, 1024));

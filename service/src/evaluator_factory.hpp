@@ -1,5 +1,6 @@
 #pragma once
-// The backend is a config choice: every model gets a ClearanceEvaluator of the configured kind.
+// The backend is a config choice: every model gets a ClearanceEvaluator of the configured kind,
+// built by the backend registry (swept/backends.hpp).
 #include <memory>
 #include <string>
 
@@ -9,8 +10,9 @@
 
 namespace swept::service {
 
-/// "cpu" or "vulkan" for config.backend "auto": vulkan when this build has it and a GPU (not a CPU
-/// implementation such as lavapipe) is present, else cpu.
+/// The backend config.backend names; for "auto", the first backend of the registry with a GPU (not a
+/// CPU implementation such as lavapipe) present, else the reference (cpu). Throws
+/// std::invalid_argument for a backend this build does not have.
 std::string resolveBackend(const DaemonConfig& config);
 
 /// Throws std::invalid_argument when the backend cannot run this network (saying why).

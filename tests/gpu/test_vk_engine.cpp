@@ -15,7 +15,6 @@
 #include <cmath>
 #include <ostream>
 #include <cstdlib>
-#include <random>
 #include <string>
 #include <vector>
 
@@ -23,6 +22,7 @@
 
 #include "swept/cpu_evaluator.hpp"
 #include "swept/network.hpp"
+#include "swept/random_inputs.hpp"
 #include "swept/vk_engine.hpp"
 
 namespace swept {
@@ -30,22 +30,8 @@ namespace {
 
 constexpr int kDof = 6;  // the KR6 arm of assets/robots
 
-PointCloud randomCloud(int n, uint64_t seed) {
-  // The box world's volume (x, y in +-1 m, z in 0..1.5 m).
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<float> xy(-1.0f, 1.0f), z(0.0f, 1.5f);
-  PointCloud p(n, 3);
-  for (int i = 0; i < n; ++i) p.row(i) << xy(rng), xy(rng), z(rng);
-  return p;
-}
-
-MotionBatch randomMotions(int k, uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<float> q(-3.0f, 3.0f);  // about the KR6 joint ranges
-  MotionBatch m(k, 2 * kDof);
-  for (int i = 0; i < m.size(); ++i) m.data()[i] = q(rng);
-  return m;
-}
+// Points in the box world's volume (swept/random_inputs.hpp), joints in +-3 rad (about the KR6's).
+MotionBatch randomMotions(int k, uint64_t seed) { return swept::randomMotions(k, kDof, seed); }
 
 std::vector<double> reference(const Network& net, const PointCloud& p, const MotionBatch& m) {
   std::vector<double> ref(static_cast<size_t>(p.rows() * m.rows()));

@@ -2,31 +2,20 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
-#include <random>
 #include <tuple>
 
 #include <gtest/gtest.h>
 
 #include "swept/cpu_evaluator.hpp"
+#include "swept/random_inputs.hpp"
 
 namespace swept {
 namespace {
 
-// Points in the ~2 m box of a KR6 workspace, joints in +-3 rad, fixed seed.
+// Points in the ~2 m box of a KR6 workspace, joints in +-3 rad (randomMotions' default), fixed
+// seeds: the shared generator of swept/random_inputs.hpp.
 PointCloud randomCloud(int n, uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
-  PointCloud p(n, 3);
-  for (int i = 0; i < n; ++i) p.row(i) << u(rng), u(rng), 0.4f + u(rng);
-  return p;
-}
-
-MotionBatch randomMotions(int k, int dof, uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<float> u(-3.0f, 3.0f);
-  MotionBatch m(k, 2 * dof);
-  for (int i = 0; i < m.size(); ++i) m.data()[i] = u(rng);
-  return m;
+  return swept::randomCloud(n, seed, Eigen::Vector3f(-1.0f, -1.0f, -0.6f), Eigen::Vector3f(1.0f, 1.0f, 1.4f));
 }
 
 struct Case {
