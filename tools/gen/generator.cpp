@@ -291,12 +291,9 @@ Path drawSpline(const RobotModel& model, std::mt19937_64& rng, int max_redraws, 
   // q1 where following the line from q0 arrives. Path
   // then checks the whole motion (IK, branch jumps, singularities, landing on q1) as for any
   // spline, and a failure is an infeasible draw, counted and drawn again.
-  thread_local std::optional<FkWorkspace> ws;
-  thread_local const RobotModel* ws_model = nullptr;
-  if (ws_model != &model) {
-    ws.emplace(model);
-    ws_model = &model;
-  }
+  // This draw's own workspace (the model-plus-workspace rule; no per-thread state keyed by the
+  // model's address): one allocation per motion, against dozens of IK solves.
+  FkWorkspace ws(model);
   const PathOptions options;
   for (;;) {
     q0 = drawQ(model, rng);
@@ -307,9 +304,9 @@ Path drawSpline(const RobotModel& model, std::mt19937_64& rng, int max_redraws, 
       const Eigen::VectorXd unit = (2 * target - lo - hi).cwiseQuotient(hi - lo);  // in [-1, 1]
       target = (q0 + goal_span * unit).cwiseMax(lo).cwiseMin(hi);
     }
-    forwardKinematics(model, *ws, target);
-    const Pose X_W1 = ws->X_WL[model.flangeLink()];
-    if (followLine(model, *ws, q0, X_W1, options, q1)) {
+    forwardKinematics(model, ws, target);
+    const Pose X_W1 = ws.X_WL[model.flangeLink()];
+    if (followLine(model, ws, q0, X_W1, options, q1)) {
       // IK keeps iterates within the limits; a last check guards the contract of SplineMotion.
       bool within = true;
       try {

@@ -138,7 +138,8 @@ class ExactChecker {
   /// for the scene. Throws std::invalid_argument for an invalid scene (Scene::validate), a robot
   /// without collision geometry, a PointCloud scene without points, geometry beyond ExactLimits
   /// (an octree leaf that cannot address every point, boxes or vertices out of range), or options
-  /// out of range.
+  /// out of range. Lifetimes: the checker keeps a pointer to `robot`, which must outlive it; the
+  /// scene is copied into FCL objects and may go as soon as the constructor returns.
   ExactChecker(const RobotModel& robot, const Scene& scene, const ExactCheckerOptions& options = {});
   ~ExactChecker();
   ExactChecker(ExactChecker&&) noexcept;

@@ -41,6 +41,8 @@ class SweptSdf {
  public:
   /// `tolerance` (m, > 0): the outside error bound. Throws std::invalid_argument for a bad
   /// tolerance, a robot without collision geometry in that variant, or an open mesh element.
+  /// Lifetimes: the SweptSdf keeps a pointer to `model`, which must outlive it (and every Sweep
+  /// made from it). It keeps no other state: each query makes the scratch it needs.
   explicit SweptSdf(const RobotModel& model, CollisionVariant variant = CollisionVariant::Detailed,
                     double tolerance = 5e-4);
   ~SweptSdf();

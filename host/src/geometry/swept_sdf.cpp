@@ -194,33 +194,23 @@ struct SweptSdf::Sweep::Impl {
   }
 
   // The link's distance at an arbitrary s (forward kinematics on the spot; only needed to settle
-  // the sign within a tolerance of the surface).
-  double linkAtS(int slot, double s, const Eigen::Vector3d& p) const {
+  // the sign within a tolerance of the surface). `ws` and `q` are the caller's scratch for the
+  // model (the model-plus-workspace rule: no hidden per-thread state).
+  double linkAtS(int slot, double s, const Eigen::Vector3d& p, FkWorkspace& ws, Eigen::VectorXd& q) const {
     STAT(g_s_evals);
-    struct Scratch {
-      const RobotModel* model = nullptr;
-      std::optional<FkWorkspace> ws;
-      Eigen::VectorXd q;
-    };
-    thread_local Scratch scratch;
     const RobotModel& model = *sdf->model;
-    if (scratch.model != &model) {
-      scratch.ws.emplace(model);
-      scratch.q.resize(model.dof());
-      scratch.model = &model;
-    }
     const int K = static_cast<int>(knot_s.size()) - 1;
     const int k = std::clamp(static_cast<int>(std::upper_bound(knot_s.begin(), knot_s.end(), s) - knot_s.begin()) - 1,
                              0, K - 1);
     const double span = knot_s[k + 1] - knot_s[k];
     const double t = span > 0 ? std::clamp((s - knot_s[k]) / span, 0.0, 1.0) : 0.0;
-    scratch.q = knots.col(k) + t * (knots.col(k + 1) - knots.col(k));
-    forwardKinematics(model, *scratch.ws, scratch.q);
+    q = knots.col(k) + t * (knots.col(k + 1) - knots.col(k));
+    forwardKinematics(model, ws, q);
     const GeoLink& gl = sdf->links[slot];
     double best = std::numeric_limits<double>::infinity();
     for (int e = gl.first_element; e < gl.first_element + gl.element_count; ++e) {
       const Element& el = sdf->elements[e];
-      const Pose X_WG = scratch.ws->X_WL[el.link] * el.X_LG;
+      const Pose X_WG = ws.X_WL[el.link] * el.X_LG;
       best = std::min(best, elementDistance(el, X_WG.inverse() * p));
     }
     return best;
@@ -371,22 +361,27 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
     const double s_lo = sample_s[std::max(best_sample - 1, 0)];
     const double s_hi = sample_s[std::min(best_sample + 1, S1 - 1)];
     const double g = 0.5 * (std::sqrt(5.0) - 1);
+    // This query's own scratch: made only here, where the sign is open (rare), and reused by the
+    // search's ~26 evaluations.
+    FkWorkspace ws(*sdf->model);
+    Eigen::VectorXd q(sdf->model->dof());
+    auto atS = [&](double s) { return linkAtS(best_slot, s, p, ws, q); };
     double a = s_lo, b = s_hi;
     double c = b - g * (b - a), d = a + g * (b - a);
-    double fc = linkAtS(best_slot, c, p), fd = linkAtS(best_slot, d, p);
+    double fc = atS(c), fd = atS(d);
     for (int it = 0; it < 24 && std::min(fc, fd) > 0; ++it) {
       if (fc < fd) {
         b = d;
         d = c;
         fd = fc;
         c = b - g * (b - a);
-        fc = linkAtS(best_slot, c, p);
+        fc = atS(c);
       } else {
         a = c;
         c = d;
         fc = fd;
         d = a + g * (b - a);
-        fd = linkAtS(best_slot, d, p);
+        fd = atS(d);
       }
     }
     best = std::min({best, fc, fd});
