@@ -15,6 +15,16 @@ swept_test(test_robot
   LIBS swept_core)
 swept_test(test_motion SOURCES unit/motion/test_path.cpp LIBS swept_core)
 swept_test(test_exact SOURCES unit/exact/test_exact_checker.cpp unit/exact/test_exact_broad_phase.cpp LIBS swept_exact swept_plan)
+# The exact checker's reproductions compile and pass as printed: a program prints one case per
+# motion type (and an infeasible one) at build time, and test_exact_reproduction is built from it.
+add_executable(exact_reproduction_cases unit/exact/reproduction_cases.cpp)
+target_link_libraries(exact_reproduction_cases PRIVATE swept_exact)
+target_compile_definitions(exact_reproduction_cases PRIVATE SWEPT_ASSETS_DIR="${SWEPT_ASSETS_DIR}")
+add_custom_command(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/exact_reproductions.cpp
+  COMMAND exact_reproduction_cases ${CMAKE_CURRENT_BINARY_DIR}/exact_reproductions.cpp
+  DEPENDS exact_reproduction_cases
+  COMMENT "Printing the exact checker's reproductions")
+swept_test(test_exact_reproduction SOURCES ${CMAKE_CURRENT_BINARY_DIR}/exact_reproductions.cpp LIBS swept_exact)
 swept_test(test_plan SOURCES unit/plan/test_gcc_nn.cpp unit/plan/test_scenes.cpp LIBS swept_plan)
 swept_test(test_net
   SOURCES unit/net/test_network_io.cpp unit/net/test_cpu_evaluator.cpp

@@ -155,9 +155,10 @@ class ExactChecker {
   /// True when the robot at q touches or penetrates the scene.
   bool collides(const Eigen::VectorXd& q);
 
-  /// Everything needed to reproduce a check of `motion` at path parameter `s`, as C++ you can paste
-  /// into a test (after FCL's failed_at_this_configuration): robot, URDF hash, configurations and
-  /// every collision element's pose at full precision.
+  /// Everything needed to reproduce a check of `motion` at path parameter `s`, as a GoogleTest case
+  /// that compiles where pasted (after FCL's failed_at_this_configuration): it loads the robot,
+  /// checks its URDF hash, and asserts q(s) and every collision element's pose at full precision
+  /// (tests/unit/exact/ compiles and runs such cases). The scene is not in it.
   std::string reproduction(const Motion& motion, double s, const std::string& what);
 
   /// "FCL 0.7, robot convex (8 elements) vs 50 solid boxes + 0 meshes (discrete steps 200)".

@@ -17,6 +17,7 @@
 #include "swept/error.hpp"
 #include "swept/exact_checker.hpp"
 #include "swept/kinematics.hpp"
+#include "reproduction.hpp"
 
 namespace swept {
 
@@ -142,16 +143,6 @@ double shapeReach(const Shape& shape, const Pose& X_LG) {
   double r = 0;
   for (const auto& v : mesh.vertices) r = std::max(r, (X_LG * v).norm());
   return r;
-}
-
-std::string formatVector(const Eigen::VectorXd& v) {
-  std::string out = "{";
-  char buf[40];
-  for (Eigen::Index i = 0; i < v.size(); ++i) {
-    std::snprintf(buf, sizeof buf, "%s%.17g", i ? ", " : "", v[i]);
-    out += buf;
-  }
-  return out + "}";
 }
 
 using CloudRef = Eigen::Ref<const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>>;
@@ -880,55 +871,14 @@ bool ExactChecker::collides(const Eigen::VectorXd& q) {
 }
 
 std::string ExactChecker::reproduction(const Motion& motion, double s, const std::string& what) {
-  const RobotModel& robot = *impl_->robot;
-  std::ostringstream os;
-  os << "// swept ExactChecker reproduction: " << what << "\n";
-  os << "// robot " << robot.name() << " (urdf hash " << robot.urdfHash() << ", " << robot.sourcePath() << ")\n";
-  os << "// checker: " << describe() << "\n";
-  const auto segment = [&](const Segment& seg) {
-    std::visit(
-        [&](const auto& m) {
-          os << "  " << MotionTraits<std::decay_t<decltype(m)>>::cpp_name << "{Eigen::VectorXd{{"
-             << formatVector(m.q0).substr(1) << "}, Eigen::VectorXd{{" << formatVector(m.q1).substr(1) << "}},\n";
-        },
-        seg);
-  };
-  os << "const swept::Motion motion = ";
-  std::visit(Overloaded{[&](const CompositeMotion& c) {
-                          os << "swept::CompositeMotion{{\n";
-                          for (const auto& seg : c.segments) segment(seg);
-                          os << "}};\n";
-                        },
-                        [&](const auto& single) {
-                          os << "\n";
-                          segment(Segment{single});
-                        }},
-             motion);
-  std::string why;
-  const auto path = Path::tryMake(robot, motion, impl_->options.path, &why);
-  if (!path) {
-    os << "// the motion is infeasible: " << why << "\n";
-    return os.str();
+  exact::ReproductionInput in{*impl_->robot, impl_->options, describe(), motion, s, what, {}, {}, {}};
+  const auto path = Path::tryMake(*impl_->robot, motion, impl_->options.path, &in.infeasible);
+  if (path) {
+    in.q = path->at(s);
+    impl_->place(*in.q);
+    for (const auto& e : impl_->elements) in.X_WG.emplace_back(e.name, impl_->ws.X_WL[e.link] * e.X_LG);
   }
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.17g", s);
-  const Eigen::VectorXd q = path->at(s);
-  os << "const double s = " << buf << ";\nconst Eigen::VectorXd q_at_s" << formatVector(q) << ";\n";
-  impl_->place(q);
-  for (const auto& e : impl_->elements) {
-    const Pose X_WG = impl_->ws.X_WL[e.link] * e.X_LG;
-    os << "// X_WG " << e.name << " =";
-    for (int r = 0; r < 3; ++r) {
-      os << " [";
-      for (int c = 0; c < 4; ++c) {
-        std::snprintf(buf, sizeof buf, "%s%.17g", c ? " " : "", X_WG.matrix()(r, c));
-        os << buf;
-      }
-      os << "]";
-    }
-    os << "\n";
-  }
-  return os.str();
+  return exact::printReproduction(in);
 }
 
 namespace {
