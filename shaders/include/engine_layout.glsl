@@ -5,7 +5,7 @@
 // chunk, motion-major: row = local_motion * chunk_points + local_point. Distances are motion-major
 // over the whole request: dist[motion * total_points + point].
 //
-// aux (fp32) holds the small tensors; offsets are in floats (host/src/vk/weight_layout.hpp):
+// aux (fp32) holds the small tensors; offsets are in floats (AuxLayout in host/src/vk/vk_engine.cpp):
 //   input_offset[in], input_scale[in], input point columns [width][3],
 //   motion columns of every layer [layers][width][2 dof], biases [layers][width],
 //   per block: point columns [width][3], scale [width]; output weight [width], output bias, scale.

@@ -77,10 +77,11 @@ MotionBatch networkRows(const std::vector<Motion>& motions, std::vector<int>& ro
 
 class GccNn {
  public:
-  /// `exact` and `network` must outlive this object; `cloud` is what the network is given.
+  /// `exact` and `network` must outlive this object.
   GccNn(ExactChecker& exact, ClearanceEvaluator& network, const GccOptions& options = {});
-  /// Runs Algorithm 1 over `motions` in their given order. An infeasible motion (a spline the arm
-  /// cannot follow) counts as an exact check that is not free. Throws std::invalid_argument for
+  /// Runs Algorithm 1 over `motions` in their given order, the network given `cloud` (points
+  /// p_WQ). An infeasible motion (a spline the arm cannot follow) counts as an exact check that is
+  /// not free. Throws std::invalid_argument for
   /// an empty set or a bad motion, std::runtime_error when the evaluator answers with the wrong
   /// number of motions.
   GccOutcome run(const std::vector<Motion>& motions, const PointCloud& cloud);
