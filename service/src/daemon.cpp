@@ -617,22 +617,13 @@ Daemon::Daemon(DaemonConfig config, std::shared_ptr<spdlog::logger> log) {
   }
   m.participant = Entity(dds_support::createParticipant(dds.domain, dds.security));
   const dds_entity_t pp = m.participant.get();
-  const dds_entity_t request_topic =
-      check(dds_create_topic(pp, &swept_wire_Request_desc, wire::kRequestTopic, nullptr, nullptr), "dds_create_topic");
-  m.reply_topic =
-      check(dds_create_topic(pp, &swept_wire_Reply_desc, wire::kReplyTopic, nullptr, nullptr), "dds_create_topic");
-  dds_qos_t* pqos = dds_support::partitionQos(dds.partition);
-  const dds_entity_t subscriber = check(dds_create_subscriber(pp, pqos, nullptr), "dds_create_subscriber");
-  dds_delete_qos(pqos);
-  dds_qos_t* rqos = dds_support::topicQos(dds_support::kRequestSamples);
-  m.request_reader = check(dds_create_reader(subscriber, request_topic, rqos, nullptr), "dds_create_reader");
-  dds_delete_qos(rqos);
+  const wire::Topics topics = wire::createTopics(pp);
+  m.reply_topic = topics.reply;
+  m.request_reader = dds_support::createReader(pp, topics.request, dds.partition, dds_support::kRequestSamples);
   check(dds_set_status_mask(m.request_reader, DDS_SUBSCRIPTION_MATCHED_STATUS), "dds_set_status_mask");
-  m.waitset = check(dds_create_waitset(pp), "dds_create_waitset");
-  const dds_entity_t readcond = check(dds_create_readcondition(m.request_reader, DDS_ANY_STATE), "dds_create_readcondition");
-  m.stop_guard = check(dds_create_guardcondition(pp), "dds_create_guardcondition");
-  check(dds_waitset_attach(m.waitset, readcond, 0), "dds_waitset_attach");
-  check(dds_waitset_attach(m.waitset, m.stop_guard, 1), "dds_waitset_attach");
+  const dds_support::ReaderWaitset waitset = dds_support::createReaderWaitset(pp, m.request_reader);
+  m.waitset = waitset.waitset;
+  m.stop_guard = waitset.stop_guard;
   check(dds_waitset_attach(m.waitset, m.request_reader, 2), "dds_waitset_attach");
   m.replier = std::thread([&m] { m.replyLater(); });
   for (int w = 0; w < m.core.workers(); ++w) m.workers.emplace_back([&m] { m.work(); });

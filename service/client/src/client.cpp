@@ -127,30 +127,14 @@ Client::Client(ClientOptions options) : impl_(std::make_unique<Impl>()) {
   const dds_entity_t pp = m.participant.get();
   m.participant_guid = dds_support::guidOf(pp);
   m.reply_partition = dds_support::replyPartition(m.options.partition, m.participant_guid);
-  const dds_entity_t request_topic =
-      check(dds_create_topic(pp, &swept_wire_Request_desc, wire::kRequestTopic, nullptr, nullptr), "dds_create_topic");
-  const dds_entity_t reply_topic =
-      check(dds_create_topic(pp, &swept_wire_Reply_desc, wire::kReplyTopic, nullptr, nullptr), "dds_create_topic");
+  const wire::Topics topics = wire::createTopics(pp);
   // Requests in the daemon's partition; replies in our own, which only sweptd writes to.
-  dds_qos_t* pqos = dds_support::partitionQos(m.options.partition);
-  const dds_entity_t publisher = check(dds_create_publisher(pp, pqos, nullptr), "dds_create_publisher");
-  dds_delete_qos(pqos);
-  dds_qos_t* sqos = dds_support::partitionQos(m.reply_partition);
-  const dds_entity_t subscriber = check(dds_create_subscriber(pp, sqos, nullptr), "dds_create_subscriber");
-  dds_delete_qos(sqos);
-  dds_qos_t* wqos = dds_support::topicQos(dds_support::kRequestSamples);
-  m.request_writer = check(dds_create_writer(publisher, request_topic, wqos, nullptr), "dds_create_writer");
-  dds_delete_qos(wqos);
-  dds_qos_t* rqos = dds_support::topicQos(dds_support::kReplySamples);
-  m.reply_reader = check(dds_create_reader(subscriber, reply_topic, rqos, nullptr), "dds_create_reader");
-  dds_delete_qos(rqos);
+  m.request_writer = dds_support::createWriter(pp, topics.request, m.options.partition, dds_support::kRequestSamples);
+  m.reply_reader = dds_support::createReader(pp, topics.reply, m.reply_partition, dds_support::kReplySamples);
   m.reply_guid = dds_support::guidOf(m.reply_reader);
-
-  m.waitset = check(dds_create_waitset(pp), "dds_create_waitset");
-  const dds_entity_t readcond = check(dds_create_readcondition(m.reply_reader, DDS_ANY_STATE), "dds_create_readcondition");
-  m.stop_guard = check(dds_create_guardcondition(pp), "dds_create_guardcondition");
-  check(dds_waitset_attach(m.waitset, readcond, 0), "dds_waitset_attach");
-  check(dds_waitset_attach(m.waitset, m.stop_guard, 1), "dds_waitset_attach");
+  const dds_support::ReaderWaitset waitset = dds_support::createReaderWaitset(pp, m.reply_reader);
+  m.waitset = waitset.waitset;
+  m.stop_guard = waitset.stop_guard;
   // Request ids start at the wall clock in microseconds, so that two runs under the same client id
   // (two swept-client invocations on one host) never reuse an id and take each other's replies.
   m.next_request_id = static_cast<uint64_t>(

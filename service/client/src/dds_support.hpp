@@ -68,6 +68,51 @@ inline dds_qos_t* partitionQos(const std::string& partition) {
   return qos;
 }
 
+// The endpoints of the client and sweptd are set up alike: a publisher or subscriber of its own in
+// one partition, the topic QoS above, and a waitset woken by data or by a stop guard.
+
+/// A reader of `topic` with topicQos(max_samples), in a subscriber of its own in `partition`.
+inline dds_entity_t createReader(dds_entity_t participant, dds_entity_t topic, const std::string& partition,
+                                 int32_t max_samples) {
+  dds_qos_t* pqos = partitionQos(partition);
+  const dds_entity_t subscriber = dds_create_subscriber(participant, pqos, nullptr);
+  dds_delete_qos(pqos);
+  check(subscriber, "dds_create_subscriber");
+  dds_qos_t* rqos = topicQos(max_samples);
+  const dds_entity_t reader = dds_create_reader(subscriber, topic, rqos, nullptr);
+  dds_delete_qos(rqos);
+  return check(reader, "dds_create_reader");
+}
+
+/// A writer of `topic` with topicQos(max_samples), in a publisher of its own in `partition`.
+inline dds_entity_t createWriter(dds_entity_t participant, dds_entity_t topic, const std::string& partition,
+                                 int32_t max_samples) {
+  dds_qos_t* pqos = partitionQos(partition);
+  const dds_entity_t publisher = dds_create_publisher(participant, pqos, nullptr);
+  dds_delete_qos(pqos);
+  check(publisher, "dds_create_publisher");
+  dds_qos_t* wqos = topicQos(max_samples);
+  const dds_entity_t writer = dds_create_writer(publisher, topic, wqos, nullptr);
+  dds_delete_qos(wqos);
+  return check(writer, "dds_create_writer");
+}
+
+/// A waitset on `reader`'s data (attached with argument 0) and a guard condition to stop it
+/// (argument 1); set the guard to wake the waiting thread for good.
+struct ReaderWaitset {
+  dds_entity_t waitset = 0;
+  dds_entity_t stop_guard = 0;
+};
+inline ReaderWaitset createReaderWaitset(dds_entity_t participant, dds_entity_t reader) {
+  ReaderWaitset w;
+  w.waitset = check(dds_create_waitset(participant), "dds_create_waitset");
+  const dds_entity_t readcond = check(dds_create_readcondition(reader, DDS_ANY_STATE), "dds_create_readcondition");
+  w.stop_guard = check(dds_create_guardcondition(participant), "dds_create_guardcondition");
+  check(dds_waitset_attach(w.waitset, readcond, 0), "dds_waitset_attach");
+  check(dds_waitset_attach(w.waitset, w.stop_guard, 1), "dds_waitset_attach");
+  return w;
+}
+
 using Guid = std::array<uint8_t, 16>;
 inline Guid guidOf(dds_entity_t entity) {
   dds_guid_t g;

@@ -1,5 +1,7 @@
 #include "wire_convert.hpp"
 
+#include "dds_support.hpp"
+
 #include <cstring>
 #include <limits>
 #include <stdexcept>
@@ -125,6 +127,14 @@ swept_wire_Timings timingsToWire(const Timings& t) { return {t.queue_ms, t.compu
 Timings timingsFromWire(const swept_wire_Timings& t) { return {t.queue_ms, t.compute_ms}; }
 
 }  // namespace
+
+Topics createTopics(dds_entity_t participant) {
+  using dds_support::check;
+  Topics t;
+  t.request = check(dds_create_topic(participant, &swept_wire_Request_desc, kRequestTopic, nullptr, nullptr), "dds_create_topic");
+  t.reply = check(dds_create_topic(participant, &swept_wire_Reply_desc, kReplyTopic, nullptr, nullptr), "dds_create_topic");
+  return t;
+}
 
 WireRequest::WireRequest(const RequestHeader& header, const Call& call) {
   copyId(sample_.header.client_id, header.client_id, "client id");

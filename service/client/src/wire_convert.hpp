@@ -8,6 +8,8 @@
 #include <memory>
 #include <vector>
 
+#include <dds/dds.h>
+
 #include "swept.h"
 #include "swept_client/messages.hpp"
 
@@ -17,6 +19,14 @@ inline constexpr const char* kRequestTopic = "swept_Request";
 inline constexpr const char* kReplyTopic = "swept_Reply";
 /// Longest id the wire carries (string<64> in the IDL).
 inline constexpr size_t kMaxIdLength = 64;
+
+/// The request and reply topics in `participant`, as the client and sweptd both create them.
+/// Throws std::runtime_error when Cyclone refuses.
+struct Topics {
+  dds_entity_t request = 0;
+  dds_entity_t reply = 0;
+};
+Topics createTopics(dds_entity_t participant);
 
 class WireRequest {
  public:
