@@ -7,6 +7,7 @@ add_library(swept_core
   src/geometry/scene.cpp
   src/geometry/shape_sdf.cpp
   src/geometry/swept_sdf.cpp
+  src/geometry/swept_sdf_prepare.cpp
   src/geometry/swept_surface.cpp
   src/geometry/sphere_model.cpp
   src/geometry/swept_bound.cpp
@@ -31,7 +32,7 @@ set_target_properties(swept_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # swept_exact: the FCL exact checker; FCL and octomap stay private (pImpl in exact_checker.hpp).
 find_package(fcl REQUIRED)
 find_package(octomap REQUIRED)
-add_library(swept_exact src/exact/exact_checker.cpp src/exact/reproduction.cpp)
+add_library(swept_exact src/exact/exact_checker.cpp src/exact/certifier.cpp src/exact/reproduction.cpp)
 target_include_directories(swept_exact PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 target_link_libraries(swept_exact PUBLIC swept_core PRIVATE fcl ${OCTOMAP_LIBRARIES})
 set_target_properties(swept_exact PROPERTIES POSITION_INDEPENDENT_CODE ON)
