@@ -1,0 +1,242 @@
+#pragma once
+// SweptSdf's private data: the element and link tables of a SweptSdf and the tabulated motion of a
+// Sweep (swept/swept_sdf.hpp says what the value is and how it is searched). Included only by
+// swept_sdf.cpp (construction of the SweptSdf, queries) and swept_sdf_prepare.cpp (a Sweep's
+// construction).
+#include "swept/swept_sdf.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+#include <optional>
+#include <stdexcept>
+#include <string>
+
+#include <Eigen/Eigenvalues>
+
+#include "swept/error.hpp"
+#include "swept/kinematics.hpp"
+#include "swept/shape_sdf.hpp"
+
+namespace swept {
+
+// Search counters for profiling (compile with -DSWEPT_SDF_STATS; defined in swept_sdf.cpp);
+// compiled out otherwise.
+#ifdef SWEPT_SDF_STATS
+extern long g_link_evals, g_leaves, g_s_evals, g_nodes;
+#define STAT(x) ++(x)
+#else
+#define STAT(x) (void)0
+#endif
+
+// What SweptSdf and its Sweeps hold, shared by the construction of a Sweep (swept_sdf_prepare.cpp)
+// and its queries (swept_sdf.cpp).
+namespace sdf_detail {
+
+enum class Kind { Box, Cylinder, Sphere, Mesh };
+
+struct Element {
+  Kind kind = Kind::Sphere;
+  Eigen::Vector3d param = Eigen::Vector3d::Zero();  // box: half sizes; cylinder: (r, half length); sphere: (r)
+  std::shared_ptr<const MeshSdf> mesh;
+  Pose X_LG = Pose::Identity();
+  Eigen::Matrix<double, 3, 4> X_GL = Eigen::Matrix<double, 3, 4>::Zero();  // link frame -> element frame
+  int link = -1;
+};
+
+// World -> link frame at one sample, in float and padded to one cache line: the pose table is
+// the hot data of every query and must stay small (float rounding is ~0.1 um at 1 m).
+struct alignas(64) LinkPoseF {
+  float r[9];  // row-major rotation R_LW
+  float t[3];  // p_L = R_LW p_W + t
+  float pad[4];
+};
+
+// A link that carries geometry, with what its motion bound needs.
+struct GeoLink {
+  int link = -1;
+  int first_element = 0, element_count = 0;
+  Eigen::Vector3d center_L = Eigen::Vector3d::Zero();  // bounding sphere of the link's geometry, in L
+  double radius = 0;
+  // A capsule (segment a_L b_L, radius rho) holding the geometry: links are long and thin, and a
+  // capsule culls far better than a sphere.
+  Eigen::Vector3d a_L = Eigen::Vector3d::Zero(), b_L = Eigen::Vector3d::Zero();
+  double rho = 0;
+  std::vector<std::pair<int, double>> levers;  // (configuration index, lever arm R_lj in m, 1 for prismatic)
+  struct Axis {
+    int q_index;
+    int frame;  // the joint's child link: its frame is the joint frame
+    Eigen::Vector3d axis;
+    bool prismatic;
+  };
+  std::vector<Axis> axes;  // the same joints, for the lever arms measured at each pose
+};
+
+inline double elementDistance(const Element& e, const Eigen::Vector3d& p_GQ) {
+  switch (e.kind) {
+    case Kind::Box: {
+      const Eigen::Vector3d q = p_GQ.cwiseAbs() - e.param;
+      return q.cwiseMax(0.0).norm() + std::min(q.maxCoeff(), 0.0);
+    }
+    case Kind::Cylinder: {
+      const double dr = std::sqrt(p_GQ.x() * p_GQ.x() + p_GQ.y() * p_GQ.y()) - e.param.x();
+      const double dz = std::abs(p_GQ.z()) - e.param.y();
+      const double ox = std::max(dr, 0.0), oz = std::max(dz, 0.0);
+      return std::sqrt(ox * ox + oz * oz) + std::min(std::max(dr, dz), 0.0);
+    }
+    case Kind::Sphere:
+      return p_GQ.norm() - e.param.x();
+    case Kind::Mesh:
+      return e.mesh->signedDistance(p_GQ);
+  }
+  return 0;
+}
+
+// Smallest sphere holding spheres a and b (x, y, z, r).
+inline Eigen::Vector4d enclose(const Eigen::Vector4d& a, const Eigen::Vector4d& b) {
+  if (a.w() < 0) return b;
+  if (b.w() < 0) return a;
+  const Eigen::Vector3d d = b.head<3>() - a.head<3>();
+  const double dist = d.norm();
+  if (dist + b.w() <= a.w()) return a;
+  if (dist + a.w() <= b.w()) return b;
+  const double r = (dist + a.w() + b.w()) / 2;
+  Eigen::Vector4d out;
+  out.head<3>() = a.head<3>() + d * ((r - a.w()) / dist);
+  out.w() = r;
+  return out;
+}
+
+using Transform34 = Eigen::Matrix<double, 3, 4>;
+
+inline Transform34 inverseOf(const Pose& X_WG) {
+  Transform34 M;
+  M.leftCols<3>() = X_WG.linear().transpose();
+  M.col(3) = -(X_WG.linear().transpose() * X_WG.translation());
+  return M;
+}
+
+}  // namespace sdf_detail
+
+using sdf_detail::Element;
+using sdf_detail::GeoLink;
+using sdf_detail::Kind;
+using sdf_detail::LinkPoseF;
+using sdf_detail::Transform34;
+using sdf_detail::elementDistance;
+using sdf_detail::enclose;
+using sdf_detail::inverseOf;
+
+struct SweptSdf::Impl {
+  const RobotModel* model = nullptr;
+  double tolerance = 5e-4;
+  std::vector<Element> elements;  // grouped by GeoLink
+  std::vector<GeoLink> links;
+};
+
+struct SweptSdf::Sweep::Impl {
+  const SweptSdf::Impl* sdf = nullptr;
+  Eigen::MatrixXd knots;
+  std::vector<double> knot_s;
+  int E = 0, L = 0;                       // elements, geometry links
+  int S1 = 0;                             // samples (sub-steps + 1)
+  int chunks = 0;                         // tree leaves per link: runs of kChunk sub-steps
+  int P = 1;                              // power of two >= chunks
+  std::vector<double> sample_s;           // path parameter of every sample
+  std::vector<LinkPoseF> X_LW;            // links x samples: world -> link frame
+  // L x S1: motion bound summed from sample 0 (m): no point of link l moves more than
+  // reach[l][b] - reach[l][a] between samples a and b.
+  std::vector<double> reach;
+  std::vector<Eigen::Vector4d> spheres;   // L x 2P: heap-ordered sphere tree, node 1 is the root
+  // L x chunks: the capsule at the midpoints of the chunk's end poses, radius grown by half the
+  // chunk's motion bound: any point of the link at any s of the chunk lies within it.
+  std::vector<Eigen::Vector3d> cap_a, cap_b;
+  std::vector<double> cap_r;
+  Eigen::AlignedBox3d bounds;
+  std::optional<FkWorkspace> ws;          // for prepare only
+
+  static constexpr int kChunk = 128;
+
+  // The link's signed distance at a sample when it may be below `cutoff`. Otherwise, with *exact
+  // false, a lower bound of it that is >= cutoff: mesh elements answer from their grid bound
+  // without a tree search when that bound cannot go below the cutoff (or below an element
+  // already measured), which is what keeps mesh robots near primitive speed.
+  double linkAt(int slot, int sample, const Eigen::Vector3d& p, double cutoff, bool* exact) const {
+    STAT(g_link_evals);
+    const GeoLink& gl = sdf->links[slot];
+    double best = std::numeric_limits<double>::infinity(), bound = best;
+    const LinkPoseF& X = X_LW[static_cast<size_t>(slot) * S1 + sample];
+    const float x = static_cast<float>(p.x()), y = static_cast<float>(p.y()), z = static_cast<float>(p.z());
+    const Eigen::Vector3d p_L(X.r[0] * x + X.r[1] * y + X.r[2] * z + X.t[0], X.r[3] * x + X.r[4] * y + X.r[5] * z + X.t[1],
+                              X.r[6] * x + X.r[7] * y + X.r[8] * z + X.t[2]);
+    // Primitives first (exact and cheap), then meshes in the order of their grid bounds, each
+    // searched only while its bound is below the cutoff and below the link's best so far.
+    constexpr int kMaxMeshes = 16;
+    int mesh_count = 0;
+    std::array<double, kMaxMeshes> mesh_lb;
+    std::array<int, kMaxMeshes> mesh_element;
+    std::array<Eigen::Vector3d, kMaxMeshes> mesh_p;
+    for (int e = gl.first_element; e < gl.first_element + gl.element_count; ++e) {
+      const Element& el = sdf->elements[e];
+      const Eigen::Vector3d p_G = el.X_GL.leftCols<3>() * p_L + el.X_GL.col(3);
+      if (el.kind != Kind::Mesh) {
+        best = std::min(best, elementDistance(el, p_G));
+      } else if (mesh_count < kMaxMeshes) {
+        mesh_lb[mesh_count] = el.mesh->lowerBound(p_G);
+        mesh_element[mesh_count] = e;
+        mesh_p[mesh_count++] = p_G;
+      } else {
+        bool measured = true;
+        const double v = el.mesh->signedDistance(p_G, std::min(cutoff, best), &measured);
+        if (measured) best = std::min(best, v);
+        else bound = std::min(bound, v);
+      }
+    }
+    for (int done = 0; done < mesh_count; ++done) {
+      int next = done;
+      for (int i = done + 1; i < mesh_count; ++i)
+        if (mesh_lb[i] < mesh_lb[next]) next = i;
+      std::swap(mesh_lb[done], mesh_lb[next]);
+      std::swap(mesh_element[done], mesh_element[next]);
+      std::swap(mesh_p[done], mesh_p[next]);
+      if (mesh_lb[done] >= std::min(cutoff, best)) {
+        bound = std::min(bound, mesh_lb[done]);  // the smallest bound left: the others are above it
+        break;
+      }
+      best = std::min(best, sdf->elements[mesh_element[done]].mesh->signedDistance(mesh_p[done]));
+    }
+    *exact = best <= bound;
+    return std::min(best, bound);
+  }
+
+  // The link's distance at an arbitrary s (forward kinematics on the spot; only needed to settle
+  // the sign within a tolerance of the surface). `ws` and `q` are the caller's scratch for the
+  // model (the model-plus-workspace rule: no hidden per-thread state).
+  double linkAtS(int slot, double s, const Eigen::Vector3d& p, FkWorkspace& ws, Eigen::VectorXd& q) const {
+    STAT(g_s_evals);
+    const RobotModel& model = *sdf->model;
+    const int K = static_cast<int>(knot_s.size()) - 1;
+    const int k = std::clamp(static_cast<int>(std::upper_bound(knot_s.begin(), knot_s.end(), s) - knot_s.begin()) - 1,
+                             0, K - 1);
+    const double span = knot_s[k + 1] - knot_s[k];
+    const double t = span > 0 ? std::clamp((s - knot_s[k]) / span, 0.0, 1.0) : 0.0;
+    q = knots.col(k) + t * (knots.col(k + 1) - knots.col(k));
+    forwardKinematics(model, ws, q);
+    const GeoLink& gl = sdf->links[slot];
+    double best = std::numeric_limits<double>::infinity();
+    for (int e = gl.first_element; e < gl.first_element + gl.element_count; ++e) {
+      const Element& el = sdf->elements[e];
+      const Pose X_WG = ws.X_WL[el.link] * el.X_LG;
+      best = std::min(best, elementDistance(el, X_WG.inverse() * p));
+    }
+    return best;
+  }
+
+  double leafBound(int slot, int c, const Eigen::Vector3d& p) const;
+  // With decide_at set, answers only whether f > decide_at: the search prunes at decide_at and
+  // stops at the first value <= decide_at, which it returns.
+  double query(const Eigen::Vector3d& p, double tol, bool refine_sign, double decide_at = HUGE_VAL) const;
+};
+
+}  // namespace swept
