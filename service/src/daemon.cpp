@@ -97,40 +97,43 @@ std::string callIdProblem(const Call& call) {
     const std::string p = idProblem(id);
     return p.empty() ? "" : std::string(field) + ": " + p + " (\"" + escapedBytes(id) + "\")";
   };
-  if (const auto* s = std::get_if<SceneCall>(&call)) return check("scene id", s->scene_id, false);
-  if (const auto* e = std::get_if<EvaluateCall>(&call)) {
-    std::string p = check("scene id", e->scene_id, false);
-    return p.empty() ? check("model", e->model, true) : p;
-  }
-  if (const auto* f = std::get_if<FindFreeCall>(&call)) {
-    std::string p = check("scene id", f->scene_id, false);
-    return p.empty() ? check("model", f->model, true) : p;
-  }
-  return "";
+  auto sceneAndModel = [&](const std::string& scene_id, const std::string& model) {
+    std::string p = check("scene id", scene_id, false);
+    return p.empty() ? check("model", model, true) : p;
+  };
+  // One lambda per request kind: a new kind must say which of its ids reach the log.
+  return std::visit(Overloaded{[&](const SceneCall& s) { return check("scene id", s.scene_id, false); },
+                               [&](const EvaluateCall& e) { return sceneAndModel(e.scene_id, e.model); },
+                               [&](const FindFreeCall& f) { return sceneAndModel(f.scene_id, f.model); },
+                               [&](const InfoCall&) { return std::string(); }},
+                    call);
 }
 
 double msBetween(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
 
 // What a log line says about a request's size (its ids passed callIdProblem).
 std::string sizes(const Call& call) {
-  if (const auto* s = std::get_if<SceneCall>(&call)) {
-    return fmt::format("scene={} op={} points={} boxes={} meshes={}", s->scene_id,
-                       s->op == SceneOp::Upload ? "upload" : s->op == SceneOp::Replace ? "replace" : "drop",
-                       s->scene.points.size() / 3, s->scene.boxes.size(), s->scene.meshes.size());
-  }
   auto motionSizes = [](const std::string& scene, const std::vector<MotionSpec>& motions) {
     size_t segments = 0;
     for (const auto& m : motions) segments += m.segments.size();
     return fmt::format("scene={} motions={} segments={}", scene, motions.size(), segments);
   };
-  if (const auto* e = std::get_if<EvaluateCall>(&call)) return motionSizes(e->scene_id, e->motions);
-  if (const auto* f = std::get_if<FindFreeCall>(&call)) return motionSizes(f->scene_id, f->motions) + fmt::format(" margin={}", f->margin);
-  return "";
+  return std::visit(
+      Overloaded{[](const SceneCall& s) {
+                   return fmt::format("scene={} op={} points={} boxes={} meshes={}", s.scene_id,
+                                      s.op == SceneOp::Upload ? "upload" : s.op == SceneOp::Replace ? "replace" : "drop",
+                                      s.scene.points.size() / 3, s.scene.boxes.size(), s.scene.meshes.size());
+                 },
+                 [&](const EvaluateCall& e) { return motionSizes(e.scene_id, e.motions); },
+                 [&](const FindFreeCall& f) { return motionSizes(f.scene_id, f.motions) + fmt::format(" margin={}", f.margin); },
+                 [](const InfoCall&) { return std::string(); }},
+      call);
 }
 
 void setTimings(Answer& answer, double queue_ms, double compute_ms) {
-  if (auto* e = std::get_if<EvaluateAnswer>(&answer)) e->timings = {queue_ms, compute_ms};
-  if (auto* f = std::get_if<FindFreeAnswer>(&answer)) f->timings = {queue_ms, compute_ms};
+  std::visit(Overloaded{[](SceneAnswer&) {}, [&](EvaluateAnswer& e) { e.timings = {queue_ms, compute_ms}; },
+                        [&](FindFreeAnswer& f) { f.timings = {queue_ms, compute_ms}; }, [](InfoAnswer&) {}},
+             answer);
 }
 
 }  // namespace
