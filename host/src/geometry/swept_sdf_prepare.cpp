@@ -9,6 +9,33 @@
 
 namespace swept {
 
+namespace {
+
+// The motion bound of link `gl` over a step in which joint j moves by dq(j) (>= 0), with lever
+// arms measured at the pose in `ws`: the capsule's (ends a, b in W) distance from each joint's
+// axis, largest at an end (distance to a line is convex), grown by the capsule radius and by
+// `global`, the link's pose-free bound over the step, which covers how far that distance can
+// change within it. The caller takes the smaller of this and `global`.
+template <typename JointStep>
+double leverBound(const GeoLink& gl, const FkWorkspace& ws, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                  double global, JointStep dq) {
+  double tight = 0;
+  for (const auto& ax : gl.axes) {
+    const double step = dq(ax.q_index);
+    if (ax.prismatic) {
+      tight += step;
+      continue;
+    }
+    const Pose& X_WJ = ws.X_WL[ax.frame];
+    const Eigen::Vector3d o = X_WJ.translation(), u = X_WJ.linear() * ax.axis;
+    auto lineDistance = [&](const Eigen::Vector3d& x) { return (x - o - (x - o).dot(u) * u).norm(); };
+    tight += step * (std::max(lineDistance(a), lineDistance(b)) + gl.rho + global);
+  }
+  return tight;
+}
+
+}  // namespace
+
 SweptSdf::Sweep SweptSdf::prepare(const Path& path) const {
   Sweep sweep;
   prepare(path, sweep);
@@ -48,17 +75,7 @@ void SweptSdf::prepare(const Path& path, Sweep& sweep) const {
       // Tightened with the lever arms at the knot's pose: an arm can grow by at most the link's
       // own motion bound over the interval (relative motion below the joint is part of it).
       const Eigen::Vector3d a = w.ws->X_WL[gl.link] * gl.a_L, b = w.ws->X_WL[gl.link] * gl.b_L;
-      double tight = 0;
-      for (const auto& ax : gl.axes) {
-        if (ax.prismatic) {
-          tight += std::abs(dq[ax.q_index]);
-          continue;
-        }
-        const Pose& X_WJ = w.ws->X_WL[ax.frame];
-        const Eigen::Vector3d o = X_WJ.translation(), u = X_WJ.linear() * ax.axis;
-        auto lineDistance = [&](const Eigen::Vector3d& x) { return (x - o - (x - o).dot(u) * u).norm(); };
-        tight += std::abs(dq[ax.q_index]) * (std::max(lineDistance(a), lineDistance(b)) + gl.rho + global);
-      }
+      const double tight = leverBound(gl, *w.ws, a, b, global, [&](int qi) { return std::abs(dq[qi]); });
       const double d = std::min(global, tight);
       delta[static_cast<size_t>(l) * K + k] = d;
       worst = std::max(worst, d);
@@ -100,24 +117,12 @@ void SweptSdf::prepare(const Path& path, Sweep& sweep) const {
         ends_a[at] = w.ws->X_WL[gl.link] * gl.a_L;
         ends_b[at] = w.ws->X_WL[gl.link] * gl.b_L;
         if (k < K) {
-          // The motion bound of the coming sub-step, with lever arms measured at this pose: the
-          // capsule's distance from joint j's axis (largest at an end, distance to a line being
-          // convex), grown by the link's whole sub-step bound, which covers how far that distance
-          // can change before the next sample. Never above the pose-free bound.
+          // The motion bound of the coming sub-step, lever arms measured at this pose; never above
+          // the pose-free bound.
           const double global = delta[static_cast<size_t>(l) * K + k] / n;
-          double tight = 0;
-          for (const auto& ax : gl.axes) {
-            const double dq = std::abs(w.knots(ax.q_index, k + 1) - w.knots(ax.q_index, k)) / n;
-            if (ax.prismatic) {
-              tight += dq;
-              continue;
-            }
-            const Pose& X_WJ = w.ws->X_WL[ax.frame];
-            const Eigen::Vector3d o = X_WJ.translation(), u = X_WJ.linear() * ax.axis;
-            auto lineDistance = [&](const Eigen::Vector3d& x) { return (x - o - (x - o).dot(u) * u).norm(); };
-            const double arm = std::max(lineDistance(ends_a[at]), lineDistance(ends_b[at])) + gl.rho + global;
-            tight += dq * arm;
-          }
+          const double tight = leverBound(gl, *w.ws, ends_a[at], ends_b[at], global, [&](int qi) {
+            return std::abs(w.knots(qi, k + 1) - w.knots(qi, k)) / n;
+          });
           w.reach[at + 1] = w.reach[at] + std::min(tight, global);
         }
       }
