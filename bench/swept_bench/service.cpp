@@ -28,6 +28,7 @@
 
 #include "commands.hpp"
 #include "daemon.hpp"
+#include "swept/backends.hpp"
 #include "swept/network.hpp"
 #include "swept/robot_model.hpp"
 #include "swept_client/client.hpp"
@@ -295,7 +296,7 @@ void addServiceCommand(CLI::App& app) {
   cmd->add_option("--soak", o->soak, "requests in the soak (0: none)")->capture_default_str();
   cmd->add_option("--clients", o->clients, "client counts to run")->capture_default_str();
   cmd->add_option("--workers", o->workers, "sweptd worker counts to run (one daemon each)")->capture_default_str();
-  cmd->add_option("--backend", o->backend, "cpu, vulkan or auto")->capture_default_str();
+  cmd->add_option("--backend", o->backend, "sweptd's backend: one of " + backendNames() + " (swept/backends.hpp), or auto")->capture_default_str();
   cmd->add_option("--threads", o->threads, "CPU evaluator threads (0: all cores)")->capture_default_str();
   cmd->add_flag("--in-process", o->in_process, "run the daemon inside swept-bench (Cyclone's local delivery)");
   cmd->add_flag("--no-cull", o->no_cull, "sweptd evaluates every point (config cull.enabled false; default: it culls)");
