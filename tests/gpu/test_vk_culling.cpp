@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <limits>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -188,6 +189,80 @@ TEST(VkCulling, RefusesOnLavapipeAChunkAboveItsLoopLimit) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("65535"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("SweptBoundOptions::chunk"), std::string::npos) << e.what();
+  }
+}
+
+// evaluateGroups (issue 13: the service batches requests this way): every group's answer is bit
+// for bit the answer evaluate() gives it alone, whatever the other groups are (other clouds, sizes,
+// caps, culling on or off, every distance asked for or not), and a bad group gets the error it
+// would get alone while the others are answered. Groups chosen to cover: culled with partly culled
+// motions (A), unculled with every distance (B), bad input (C: NaN point; E: wrong row width), a
+// larger cap with every distance (D), a far cloud whose every motion is culled (F, point -1).
+TEST(VkEngineGroups, EachGroupGetsWhatItGetsAlone) {
+  const Network net = Network::random(6, 64, 3, 33);
+  VkEngine vk = makeEngine(net);
+  Case a = makeCase(300, 4, 0.15f, 11), b = makeCase(200, 3, 0.2f, 12), d = makeCase(250, 5, 0.3f, 13),
+       f = makeCase(100, 2, 0.1f, 14);
+  f.points.col(2).array() += 20.0f;
+  PointCloud bad_points = b.points;
+  bad_points(17, 1) = std::numeric_limits<float>::quiet_NaN();
+  const MotionBatch bad_rows = MotionBatch::Zero(2, 10);
+  std::vector<EvaluateGroup> groups(6);
+  groups[0] = {&a.points, &a.rows, {}};
+  groups[0].options.bounds = &a.bounds;
+  groups[0].options.cap = 0.15f;
+  groups[1] = {&b.points, &b.rows, {}};
+  groups[1].options.all_distances = true;
+  groups[2] = {&bad_points, &b.rows, {}};
+  groups[3] = {&d.points, &d.rows, {}};
+  groups[3].options.bounds = &d.bounds;
+  groups[3].options.cap = 0.3f;
+  groups[3].options.all_distances = true;
+  groups[4] = {&a.points, &bad_rows, {}};
+  groups[5] = {&f.points, &f.rows, {}};
+  groups[5].options.bounds = &f.bounds;
+  groups[5].options.cap = 0.1f;
+  // Twice: the second time the buffers exist already (the grown-buffer and the reuse paths).
+  for (int round = 0; round < 2; ++round) {
+    SCOPED_TRACE(round);
+    const std::vector<GroupOutcome> together = vk.evaluateGroups(groups);
+    ASSERT_EQ(together.size(), groups.size());
+    int culled_rows = 0, partly_culled = 0;
+    for (size_t g = 0; g < groups.size(); ++g) {
+      SCOPED_TRACE(g);
+      std::string alone_error;
+      EvaluateResult alone;
+      try {
+        alone = vk.evaluate(*groups[g].points, *groups[g].motions, groups[g].options);
+      } catch (const std::exception& e) {
+        alone_error = e.what();
+      }
+      if (!alone_error.empty()) {
+        ASSERT_TRUE(together[g].error) << "expected the error alone gives: " << alone_error;
+        try {
+          std::rethrow_exception(together[g].error);
+        } catch (const std::invalid_argument& e) {
+          EXPECT_EQ(std::string(e.what()), alone_error);
+        }
+        continue;
+      }
+      ASSERT_FALSE(together[g].error);
+      const EvaluateResult& t = together[g].result;
+      ASSERT_EQ(t.motions.size(), alone.motions.size());
+      for (size_t k = 0; k < t.motions.size(); ++k) {
+        EXPECT_EQ(t.motions[k].distance, alone.motions[k].distance) << "motion " << k;
+        EXPECT_EQ(t.motions[k].point, alone.motions[k].point) << "motion " << k;
+        culled_rows += t.motions[k].point == -1;
+      }
+      EXPECT_EQ(t.network_pairs, alone.network_pairs);
+      if (groups[g].options.bounds) partly_culled += t.network_pairs > 0 && t.network_pairs < groups[g].points->rows() * groups[g].motions->rows();
+      EXPECT_EQ(t.all, alone.all);
+    }
+    EXPECT_TRUE(together[2].error && together[4].error);
+    EXPECT_EQ(culled_rows, 2) << "group F's two motions are culled whole, no other";
+    EXPECT_EQ(together[5].result.network_pairs, 0);
+    EXPECT_GE(partly_culled, 2) << "groups A and D should cull some pairs, not all";
+    EXPECT_EQ(together[1].result.all.size(), size_t{200 * 3});
   }
 }
 

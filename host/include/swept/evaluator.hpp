@@ -4,6 +4,7 @@
 // that attains it, optionally every distance. Conventions: swept/conventions.hpp (metres, radians,
 // negative inside).
 #include <cstdint>
+#include <exception>
 #include <limits>
 #include <string>
 #include <vector>
@@ -46,6 +47,19 @@ struct EvaluateResult {
   double cull_seconds = 0;               ///< time spent on the bound and the compaction
 };
 
+/// One (cloud, motions, options) query of evaluateGroups(): the pointers must stay valid for the call.
+struct EvaluateGroup {
+  const PointCloud* points = nullptr;
+  const MotionBatch* motions = nullptr;
+  EvaluateOptions options;
+};
+
+/// A group's answer: its result, or the exception evaluate() would have thrown for it alone.
+struct GroupOutcome {
+  EvaluateResult result;
+  std::exception_ptr error;
+};
+
 class ClearanceEvaluator {
  public:
   virtual ~ClearanceEvaluator() = default;
@@ -53,6 +67,22 @@ class ClearanceEvaluator {
   /// or non-finite values (naming the row); the evaluator stays usable afterwards.
   virtual EvaluateResult evaluate(const PointCloud& points, const MotionBatch& motions,
                                   const EvaluateOptions& options = {}) = 0;
+  /// Several independent queries at once (the service batches requests of several clients this
+  /// way, issue 13). Each group's outcome is exactly what evaluate() gives it alone: its result, or
+  /// in `error` what evaluate() would have thrown (one group's bad input never touches another's).
+  /// A backend may run the groups together (VkEngine: one submission for all); this default runs
+  /// them one after another. Throws only for a failure of the whole call (a device lost mid-way).
+  virtual std::vector<GroupOutcome> evaluateGroups(const std::vector<EvaluateGroup>& groups) {
+    std::vector<GroupOutcome> out(groups.size());
+    for (size_t g = 0; g < groups.size(); ++g) {
+      try {
+        out[g].result = evaluate(*groups[g].points, *groups[g].motions, groups[g].options);
+      } catch (...) {
+        out[g].error = std::current_exception();
+      }
+    }
+    return out;
+  }
   /// "cpu fp32 (2 threads)", "vulkan fp16 on NVIDIA H100 80GB HBM3", ...
   virtual std::string name() const = 0;
 };

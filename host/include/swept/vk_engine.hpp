@@ -93,6 +93,11 @@ class VkEngine final : public ClearanceEvaluator {
   /// engine stays usable after either. Calls from several threads are served one at a time.
   EvaluateResult evaluate(const PointCloud& points, const MotionBatch& motions,
                           const EvaluateOptions& options = {}) override;
+  /// See ClearanceEvaluator: every group as evaluate() would run it alone (same answers, bit for
+  /// bit, and each group's own BatchTooLarge or std::invalid_argument), recorded one after another
+  /// into one submission (two with culling) instead of one or two per group. Throws VulkanError
+  /// when the submission fails (device lost: the next call recreates the device).
+  std::vector<GroupOutcome> evaluateGroups(const std::vector<EvaluateGroup>& groups) override;
   std::string name() const override;
 
   const VkEngineInfo& info() const;

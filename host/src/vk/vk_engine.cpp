@@ -260,7 +260,7 @@ struct VkEngine::Impl {
   // Device, pipelines and resident weights; again after a device loss.
   void build() {
     for (Buffer* b : {&upload, &readback, &points, &motions, &point_normalized, &point_part, &motion_part, &dist,
-                      &result, &weights, &aux, &h[0], &h[1], &pairs, &cull_data, &cull_index, &scan}) {
+                      &result, &weights, &aux, &h[0], &h[1], &pairs, &cull_data, &cull_index, &scan, &group_pairs}) {
       *b = Buffer();
     }
     sets = vk::DescriptorSets();
@@ -680,6 +680,303 @@ struct VkEngine::Impl {
     }
     return out;
   }
+
+  // ---- evaluateGroups (issue 13: the service's request batching) ----
+  //
+  // Every group is recorded exactly as run() records it alone (the same plan, chunks, dispatches
+  // and push constants over the same buffers, so its answer is bit for bit what evaluate() gives
+  // it), one group after another in ONE command buffer, the groups' inputs at their own places in
+  // the upload buffer and their answers copied to their own places in the readback buffer. What
+  // that saves per group is the host round trip: evaluate() ends in a fence wait (two with
+  // culling: the host reads the kept count to size the network's dispatches), so N requests alone
+  // are 2N submissions with the device idle between each; here they are two for the whole batch.
+  // Culling: submission 1 runs every culled group's flag, scan and scatter passes and copies its
+  // compacted pairs into `group_pairs` (the pairs buffer is reused by the next group); the host
+  // reads all kept counts at once; submission 2 runs every group's network and reduction.
+  //
+  // What it does not do: merge the groups' rows into one network pass. Each group has its own
+  // cloud, so a shared pass would need the pair list to name the group (the flag shader tests the
+  // full points x motions product of one cloud, push constants carry one cap): a shader change.
+  // The groups still run one after another on the device, separated by barriers.
+  struct GroupRun {
+    size_t index = 0;
+    Plan plan;
+    bool culling = false;
+    CullPack pack;
+    uint64_t scan_groups = 0, slice_chunks = 0, max_chunks = 1;
+    size_t upload_offset = 0, readback_offset = 0, pairs_offset = 0;
+    uint32_t kept = 0;
+  };
+  Buffer group_pairs;  // the culled groups' compacted pairs between the two submissions
+
+  std::vector<GroupOutcome> evaluateGroups(const std::vector<EvaluateGroup>& groups) {
+    std::vector<GroupOutcome> out(groups.size());
+    if (groups.empty()) return out;
+    const std::lock_guard<std::mutex> lock(mutex);
+    if (lost) {
+      spdlog::warn("swept vulkan: recreating the device after it was lost");
+      build();
+    }
+    // The checks evaluate() and run() make before recording anything, group by group: a group
+    // that fails one gets its own error and is left out.
+    std::vector<GroupRun> runs;
+    for (size_t g = 0; g < groups.size(); ++g) {
+      const EvaluateGroup& group = groups[g];
+      try {
+        if (!group.points || !group.motions) throw std::invalid_argument("VkEngine::evaluateGroups: group without a cloud or motions");
+        validate(*group.points, *group.motions);
+        const size_t n_points = static_cast<size_t>(group.points->rows()), n_motions = static_cast<size_t>(group.motions->rows());
+        GroupRun r;
+        r.index = g;
+        r.plan = plan(n_points, n_motions);
+        r.culling = SweptBound::checkCulling(group.options, static_cast<int64_t>(n_motions), "VkEngine::evaluate");
+        if (r.culling) {
+          r.pack = packBounds(*group.options.bounds);
+          if (r.pack.data.empty()) r.pack.data.push_back(0.0f);
+          const uint64_t total_pairs = uint64_t{n_points} * n_motions;
+          r.scan_groups = (total_pairs + kCullPairsPerGroup - 1) / kCullPairsPerGroup;
+          if (r.scan_groups > ctx->properties().limits.maxComputeWorkGroupCount[0])
+            throw BatchTooLarge("VkEngine::evaluate: culling handles at most " +
+                                std::to_string(uint64_t{ctx->properties().limits.maxComputeWorkGroupCount[0]} *
+                                               kCullPairsPerGroup) +
+                                " (point, motion) pairs per call, got " + std::to_string(total_pairs));
+          r.slice_chunks = cullSliceChunks(*group.options.bounds, info.device_name.find("llvmpipe") != std::string::npos,
+                                           info.device_name);
+          for (const SweptBoundMotion& b : *group.options.bounds) r.max_chunks = std::max<uint64_t>(r.max_chunks, b.chunks);
+        }
+        runs.push_back(std::move(r));
+      } catch (...) {
+        out[g].error = std::current_exception();
+      }
+    }
+    if (runs.empty()) return out;
+    try {
+      runGroups(groups, runs, out);
+    } catch (const vk::DeviceLost& e) {
+      lost = true;
+      throw VulkanError(std::string(e.what()) + " on " + info.device_name + " while evaluating a batch of " +
+                        std::to_string(runs.size()) + " groups; the next call recreates the device");
+    }
+    return out;
+  }
+
+  void runGroups(const std::vector<EvaluateGroup>& batch, std::vector<GroupRun>& runs, std::vector<GroupOutcome>& out) {
+    const uint32_t n = static_cast<uint32_t>(net.width), q = static_cast<uint32_t>(2 * net.dof);
+    const auto t_start = std::chrono::steady_clock::now();
+    // Buffers for the largest group (they only grow), then the upload, readback and pair space of all.
+    size_t upload_bytes = 0, readback_bytes = 4 * runs.size(), pairs_bytes = 0;
+    bool any_culling = false;
+    for (GroupRun& r : runs) {
+      const EvaluateGroup& g = batch[r.index];
+      const size_t n_points = static_cast<size_t>(g.points->rows()), n_motions = static_cast<size_t>(g.motions->rows());
+      size_t chunk_rows = r.plan.chunk_points * r.plan.chunk_motions;
+      if (r.culling) chunk_rows = std::max(chunk_rows, std::min(r.plan.max_rows, n_points * n_motions));
+      ensureRequestBuffers(n_points, n_motions, chunk_rows, g.options.all_distances, r.pack.data.size(), r.pack.index.size());
+      r.upload_offset = upload_bytes;
+      upload_bytes += (n_points * 3 + n_motions * q + r.pack.data.size() + r.pack.index.size()) * 4;
+      readback_bytes = (readback_bytes + 7) / 8 * 8;
+      r.readback_offset = readback_bytes;
+      readback_bytes += n_motions * 8 + (g.options.all_distances ? n_points * n_motions * 4 : 0);
+      if (r.culling) {
+        r.pairs_offset = pairs_bytes;
+        pairs_bytes += n_points * n_motions * 4;
+        any_culling = true;
+      }
+    }
+    ensure(upload, upload_bytes, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryUse::Upload, "input upload");
+    ensure(readback, readback_bytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::Readback, "readback");
+    if (any_culling) {
+      ensure(group_pairs, pairs_bytes, VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT,
+             MemoryUse::DeviceLocal, "batched compacted pairs");
+    }
+    ensureRequestBuffers(1, 1, 1, false);  // rebinds the descriptor sets if any buffer grew
+
+    uint8_t* up = static_cast<uint8_t*>(upload.mapped());
+    for (const GroupRun& r : runs) {
+      const EvaluateGroup& g = batch[r.index];
+      const size_t point_bytes = size_t(g.points->rows()) * 3 * 4, motion_bytes = size_t(g.motions->rows()) * q * 4;
+      uint8_t* at = up + r.upload_offset;
+      std::memcpy(at, g.points->data(), point_bytes);
+      std::memcpy(at + point_bytes, g.motions->data(), motion_bytes);
+      if (r.culling) {
+        std::memcpy(at + point_bytes + motion_bytes, r.pack.data.data(), r.pack.data.size() * 4);
+        std::memcpy(at + point_bytes + motion_bytes + r.pack.data.size() * 4, r.pack.index.data(), r.pack.index.size() * 4);
+      }
+    }
+    const auto basePush = [&](const EvaluateGroup& g) {
+      EnginePush push;
+      push.total_points = static_cast<uint32_t>(g.points->rows());
+      push.total_motions = static_cast<uint32_t>(g.motions->rows());
+      push.width = n;
+      push.layers = static_cast<uint32_t>(net.blocks) + 1;
+      push.dof = static_cast<uint32_t>(net.dof);
+      return push;
+    };
+    // The group's points and motions (and bounds) from its place in the upload buffer.
+    const auto copyInputs = [&](VkCommandBuffer cmd, const GroupRun& r, bool bounds) {
+      const EvaluateGroup& g = batch[r.index];
+      const size_t point_bytes = size_t(g.points->rows()) * 3 * 4, motion_bytes = size_t(g.motions->rows()) * q * 4;
+      VkBufferCopy copy_points{r.upload_offset, 0, point_bytes}, copy_motions{r.upload_offset + point_bytes, 0, motion_bytes};
+      vkCmdCopyBuffer(cmd, upload.handle(), points.handle(), 1, &copy_points);
+      vkCmdCopyBuffer(cmd, upload.handle(), motions.handle(), 1, &copy_motions);
+      if (bounds) {
+        const size_t data_bytes = r.pack.data.size() * 4, index_bytes = r.pack.index.size() * 4;
+        VkBufferCopy copy_data{r.upload_offset + point_bytes + motion_bytes, 0, data_bytes};
+        VkBufferCopy copy_index{r.upload_offset + point_bytes + motion_bytes + data_bytes, 0, index_bytes};
+        vkCmdCopyBuffer(cmd, upload.handle(), cull_data.handle(), 1, &copy_data);
+        vkCmdCopyBuffer(cmd, upload.handle(), cull_index.handle(), 1, &copy_index);
+      }
+    };
+
+    double cull_seconds = 0;
+    if (any_culling) {  // submission 1: flags, offsets, compaction of every culled group
+      VkCommandBuffer cmd = ctx->begin();
+      for (size_t i = 0; i < runs.size(); ++i) {
+        const GroupRun& r = runs[i];
+        if (!r.culling) continue;
+        const EvaluateGroup& g = batch[r.index];
+        copyInputs(cmd, r, true);
+        vk::Context::barrier(cmd);
+        EnginePush push = basePush(g);
+        push.cap = g.options.cap;
+        push.scan_groups = static_cast<uint32_t>(r.scan_groups);
+        for (uint64_t c0 = 0; c0 < r.max_chunks; c0 += r.slice_chunks) {
+          push.cull_c0 = static_cast<uint32_t>(c0);
+          push.cull_c1 = static_cast<uint32_t>(std::min(r.max_chunks, c0 + r.slice_chunks));
+          dispatch(cmd, cull_flags, 0, push, static_cast<uint32_t>(r.scan_groups));
+          vk::Context::barrier(cmd);
+        }
+        dispatch(cmd, cull_scan, 0, push, 1);
+        vk::Context::barrier(cmd);
+        dispatch(cmd, cull_scatter, 0, push, static_cast<uint32_t>(r.scan_groups));
+        vk::Context::barrier(cmd);
+        const uint64_t total_pairs = uint64_t{push.total_points} * push.total_motions;
+        VkBufferCopy copy_count{(total_pairs + r.scan_groups) * 4, 4 * i, 4};
+        vkCmdCopyBuffer(cmd, scan.handle(), readback.handle(), 1, &copy_count);
+        VkBufferCopy copy_pairs{0, r.pairs_offset, total_pairs * 4};
+        vkCmdCopyBuffer(cmd, pairs.handle(), group_pairs.handle(), 1, &copy_pairs);
+        vk::Context::barrier(cmd);  // the next group's copies overwrite what these passes read
+      }
+      ctx->submitAndWait();
+      const uint8_t* mapped = static_cast<const uint8_t*>(readback.mapped());
+      for (size_t i = 0; i < runs.size(); ++i) {
+        if (runs[i].culling) std::memcpy(&runs[i].kept, mapped + 4 * i, 4);
+      }
+      cull_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+    }
+
+    // Submission 2: every group's network and reduction, as run() records them.
+    std::vector<bool> recorded(runs.size(), false);
+    VkCommandBuffer cmd = ctx->begin();
+    for (size_t i = 0; i < runs.size(); ++i) {
+      GroupRun& r = runs[i];
+      const EvaluateGroup& g = batch[r.index];
+      const uint32_t n_points = static_cast<uint32_t>(g.points->rows()), n_motions = static_cast<uint32_t>(g.motions->rows());
+      const uint64_t total_pairs = uint64_t{n_points} * n_motions;
+      if (r.culling && r.kept > total_pairs) {
+        out[r.index].error = std::make_exception_ptr(
+            VulkanError("VkEngine: the culling pass reported " + std::to_string(r.kept) + " kept pairs of " +
+                        std::to_string(total_pairs) + " on " + info.device_name));
+        continue;
+      }
+      recorded[i] = true;
+      copyInputs(cmd, r, false);
+      if (options.poison_outputs) {
+        for (Buffer* b : {&dist, &result, &h[0], &h[1], &point_part, &motion_part, &point_normalized}) {
+          vkCmdFillBuffer(cmd, b->handle(), 0, VK_WHOLE_SIZE, 0xffffffffu);
+        }
+      }
+      if (r.culling) {
+        uint32_t cap_bits;
+        std::memcpy(&cap_bits, &g.options.cap, 4);
+        vkCmdFillBuffer(cmd, dist.handle(), 0, total_pairs * 4, cap_bits);
+        if (r.kept > 0) {
+          VkBufferCopy copy_pairs{r.pairs_offset, 0, VkDeviceSize{r.kept} * 4};
+          vkCmdCopyBuffer(cmd, group_pairs.handle(), pairs.handle(), 1, &copy_pairs);
+        }
+      }
+      vk::Context::barrier(cmd);
+      EnginePush push = basePush(g);
+      push.aux_a = aux_layout.input_point_cols;
+      dispatch(cmd, prepare_points, 0, push, groups(uint64_t{n_points} * n, 256));
+      push.aux_a = aux_layout.motion_cols;
+      push.aux_b = aux_layout.biases;
+      dispatch(cmd, prepare_motions, 0, push, groups(uint64_t{n_motions} * push.layers * n, 256));
+      vk::Context::barrier(cmd);
+      const uint32_t tile_m = coop ? 64 : kTileM, tile_n = coop ? 64 : kTileN;
+      if (r.culling) {
+        push.cap = g.options.cap;
+        push.scan_groups = static_cast<uint32_t>(r.scan_groups);
+        push.compact = 1;
+        push.chunk_points = 1;
+        push.point_offset = push.motion_offset = 0;
+        for (uint32_t r0 = 0; r0 < r.kept; r0 += static_cast<uint32_t>(r.plan.max_rows)) {
+          push.rows = std::min<uint32_t>(static_cast<uint32_t>(r.plan.max_rows), r.kept - r0);
+          push.pair_offset = r0;
+          runNetwork(cmd, push, tile_m, tile_n);
+        }
+        push.compact = 0;
+      } else {
+        for (uint32_t k0 = 0; k0 < n_motions; k0 += r.plan.chunk_motions) {
+          for (uint32_t p0 = 0; p0 < n_points; p0 += r.plan.chunk_points) {
+            const uint32_t chunk_points = std::min<uint32_t>(r.plan.chunk_points, n_points - p0);
+            const uint32_t chunk_motions = std::min<uint32_t>(r.plan.chunk_motions, n_motions - k0);
+            push.rows = chunk_points * chunk_motions;
+            push.chunk_points = chunk_points;
+            push.point_offset = p0;
+            push.motion_offset = k0;
+            runNetwork(cmd, push, tile_m, tile_n);
+          }
+        }
+      }
+      dispatch(cmd, reduce, 0, push, n_motions);
+      vk::Context::barrier(cmd);
+      const VkDeviceSize result_bytes = VkDeviceSize{n_motions} * 8;
+      VkBufferCopy copy_result{0, r.readback_offset, result_bytes};
+      vkCmdCopyBuffer(cmd, result.handle(), readback.handle(), 1, &copy_result);
+      if (g.options.all_distances) {
+        VkBufferCopy copy_dist{0, r.readback_offset + result_bytes, total_pairs * 4};
+        vkCmdCopyBuffer(cmd, dist.handle(), readback.handle(), 1, &copy_dist);
+      }
+      vk::Context::barrier(cmd);  // the next group overwrites dist and result
+    }
+    ctx->submitAndWait();
+
+    const uint8_t* mapped = static_cast<const uint8_t*>(readback.mapped());
+    for (size_t i = 0; i < runs.size(); ++i) {
+      if (!recorded[i]) continue;
+      const GroupRun& r = runs[i];
+      const EvaluateGroup& g = batch[r.index];
+      const uint32_t n_points = static_cast<uint32_t>(g.points->rows()), n_motions = static_cast<uint32_t>(g.motions->rows());
+      EvaluateResult res;
+      res.motions.resize(n_motions);
+      const uint8_t* at = mapped + r.readback_offset;
+      bool ok = true;
+      for (uint32_t k = 0; k < n_motions && ok; ++k) {
+        float d;
+        uint32_t index;
+        std::memcpy(&d, at + 8 * size_t{k}, 4);
+        std::memcpy(&index, at + 8 * size_t{k} + 4, 4);
+        if (index >= n_points) {
+          out[r.index].error = std::make_exception_ptr(
+              VulkanError("VkEngine: motion " + std::to_string(k) + " got no minimum (every distance NaN, or the device " +
+                          "did not write it) on " + info.device_name));
+          ok = false;
+          break;
+        }
+        res.motions[k] = {d, static_cast<int32_t>(index)};
+        if (r.culling && !(d < g.options.cap)) res.motions[k] = {g.options.cap, -1};
+      }
+      if (!ok) continue;
+      res.network_pairs = r.culling ? r.kept : static_cast<int64_t>(uint64_t{n_points} * n_motions);
+      res.cull_seconds = r.culling ? cull_seconds : 0;
+      if (g.options.all_distances) {
+        res.all.resize(size_t{n_points} * n_motions);
+        std::memcpy(res.all.data(), at + size_t{n_motions} * 8, res.all.size() * 4);
+      }
+      out[r.index].result = std::move(res);
+    }
+  }
 };
 
 VkEngine::VkEngine(Network net, VkEngineOptions options)
@@ -688,6 +985,10 @@ VkEngine::~VkEngine() = default;
 
 EvaluateResult VkEngine::evaluate(const PointCloud& points, const MotionBatch& motions, const EvaluateOptions& options) {
   return impl_->evaluate(points, motions, options);
+}
+
+std::vector<GroupOutcome> VkEngine::evaluateGroups(const std::vector<EvaluateGroup>& groups) {
+  return impl_->evaluateGroups(groups);
 }
 
 std::string VkEngine::name() const { return impl_->name(); }
