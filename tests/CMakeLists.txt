@@ -52,6 +52,10 @@ if(TARGET swept_service)
     LIBS swept_service_core)
   # Random extreme inputs through ServiceCore; also run from the Asan build (ASan + UBSan).
   swept_test(test_service_fuzz SOURCES unit/service/test_service_fuzz.cpp LIBS swept_service_core)
+  if(TARGET swept_vk)
+    # Request batching on the Vulkan backend (lavapipe here): batched answers equal answers alone.
+    swept_test(test_service_batch SOURCES unit/service/test_service_batch.cpp LIBS swept_service_core swept_vk)
+  endif()
 endif()
 
 if(TARGET sweptd)

@@ -99,7 +99,7 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
     const json& l = j["limits"];
     r.onlyKeys(l, "limits", {"points_per_scene", "motions_per_request", "segments_per_motion", "scenes",
                              "scene_memory_mb", "queue_depth", "queue_per_client", "default_timeout_ms",
-                             "max_timeout_ms"});
+                             "max_timeout_ms", "batch_requests", "batch_pairs"});
     auto u32 = [&](const char* key, uint32_t& out, uint64_t lo, uint64_t hi) {
       if (l.contains(key)) out = static_cast<uint32_t>(r.unsignedValue(l[key], std::string("limits.") + key, lo, hi));
     };
@@ -112,6 +112,10 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
     u32("queue_per_client", c.limits.queue_per_client, 1, 1'000'000);
     u32("default_timeout_ms", c.limits.default_timeout_ms, 1, 3'600'000);
     u32("max_timeout_ms", c.limits.max_timeout_ms, 1, 3'600'000);
+    u32("batch_requests", c.limits.batch_requests, 1, 256);
+    if (l.contains("batch_pairs")) {
+      c.limits.batch_pairs = r.unsignedValue(l["batch_pairs"], "limits.batch_pairs", 1, uint64_t{1} << 32);
+    }
     if (l.contains("scene_memory_mb")) {
       c.limits.scene_memory_bytes = r.unsignedValue(l["scene_memory_mb"], "limits.scene_memory_mb", 1, 1u << 20) << 20;
     }

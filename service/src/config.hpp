@@ -26,6 +26,11 @@ struct Limits {
   uint32_t queue_per_client = 64;                ///< requests waiting, one client
   uint32_t default_timeout_ms = 10'000;          ///< deadline of a request that names none
   uint32_t max_timeout_ms = 600'000;
+  /// Vulkan backend (one device queue): requests of different clients whose network work runs in
+  /// one engine submission, at most this many (1: one at a time, no batching) ...
+  uint32_t batch_requests = 16;
+  /// ... and at most this many (point, network row) pairs together (a request larger alone runs alone).
+  uint64_t batch_pairs = 16ull << 20;
 };
 
 struct DdsConfig {

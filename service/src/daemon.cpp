@@ -554,7 +554,72 @@ struct Daemon::Impl {
     }
   }
 
+  // The Vulkan backend's one worker (core.batchLimit() > 1): it takes one request (waiting for it)
+  // and every other client's request that is ready then, up to limits.batch_requests, and serves
+  // them with one handleBatch (one engine submission for their network work). Nothing waits to
+  // fill a batch: under light load a batch is one request; while the device works, the next
+  // requests queue up and the next batch takes them all. A client has at most one request in a
+  // batch (take/takeReady keep its requests in order), so fairness is the queue's round-robin.
+  void workBatches() {
+    const size_t limit = static_cast<size_t>(core.batchLimit());
+    std::string first_client;
+    while (auto first = queue.take(first_client)) {
+      std::vector<Queued> items;
+      std::vector<std::string> clients;
+      items.push_back(std::move(*first));
+      clients.push_back(first_client);
+      for (std::string c; items.size() < limit;) {
+        auto more = queue.takeReady(c);
+        if (!more) break;
+        items.push_back(std::move(*more));
+        clients.push_back(c);
+      }
+      struct Done {  // every client's next request waits until this batch has replied
+        FairQueue<Queued>& queue;
+        const std::vector<std::string>& clients;
+        ~Done() {
+          for (const auto& c : clients) queue.done(c);
+        }
+      } done{queue, clients};
+      const auto start = Clock::now();
+      std::vector<size_t> live;
+      std::vector<ServiceCore::BatchItem> batch;
+      for (size_t i = 0; i < items.size(); ++i) {
+        const Queued& q = items[i];
+        if (start > q.deadline) {
+          const double queue_ms = msBetween(q.received, start);
+          refuse(q, StatusCode::DeadlineExceeded,
+                 fmt::format("waited {:.1f} ms in the queue, past the request's deadline of {:.0f} ms", queue_ms,
+                             msBetween(q.received, q.deadline)));
+          continue;
+        }
+        live.push_back(i);
+        batch.push_back({&q.client, &q.call});  // the transport identity, not the client_id
+      }
+      if (batch.empty()) continue;
+      std::vector<Answer> answers = core.handleBatch(batch);
+      const auto end = Clock::now();
+      const double compute_ms = msBetween(start, end);
+      log->debug("batch requests={} compute_ms={:.3f}", batch.size(), compute_ms);
+      for (size_t b = 0; b < live.size(); ++b) {
+        const Queued& q = items[live[b]];
+        Answer& answer = answers[b];
+        const double queue_ms = msBetween(q.received, start);
+        if (end > q.deadline && statusOf(answer).ok()) {
+          answer = refusal(q.call, {StatusCode::DeadlineExceeded,
+                                    fmt::format("finished {:.1f} ms after receipt, past the request's deadline of {:.0f} "
+                                                "ms (queue {:.1f} ms, compute {:.1f} ms in a batch of {})",
+                                                msBetween(q.received, end), msBetween(q.received, q.deadline), queue_ms,
+                                                compute_ms, batch.size())});
+        }
+        setTimings(answer, queue_ms, compute_ms);
+        reply(q, answer, queue_ms, compute_ms);
+      }
+    }
+  }
+
   void work() {
+    if (core.batchLimit() > 1) return workBatches();
     std::string client;
     while (auto item = queue.take(client)) {
       Queued& q = *item;

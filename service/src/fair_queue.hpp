@@ -77,6 +77,22 @@ class FairQueue {
     return item;
   }
 
+  /// As take(), without waiting: nullopt when no client with a waiting item is in turn. The
+  /// batching worker (Vulkan) adds what is ready to the batch it took one item for.
+  std::optional<T> takeReady(std::string& client) {
+    std::unique_lock lock(mutex_);
+    if (turn_.empty() || closed_) return std::nullopt;
+    client = std::move(turn_.front());
+    turn_.pop_front();
+    auto it = per_client_.find(client);
+    T item = std::move(it->second.front());
+    it->second.pop_front();
+    if (it->second.empty()) per_client_.erase(it);
+    busy_.insert(client);
+    --size_;
+    return item;
+  }
+
   /// The item take() gave out for `client` is finished: the client's next item may be taken.
   void done(const std::string& client) {
     std::lock_guard lock(mutex_);

@@ -40,6 +40,27 @@ std::string modelNames(const std::vector<LoadedModel>& models) {
   return list;
 }
 
+// The error answer for an exception out of serving `call` (std::current_exception()).
+Answer refusalFor(const Call& call, std::exception_ptr error) {
+  try {
+    std::rethrow_exception(error);
+  } catch (const NotFoundError& e) {
+    return refusal(call, {StatusCode::NotFound, e.what()});
+  } catch (const LimitError& e) {
+    return refusal(call, {StatusCode::ResourceExhausted, e.what()});
+  } catch (const InfeasibleMotion& e) {
+    return refusal(call, {StatusCode::Infeasible, e.what()});
+  } catch (const std::invalid_argument& e) {
+    return refusal(call, {StatusCode::InvalidArgument, e.what()});
+  } catch (const std::bad_alloc&) {
+    return refusal(call, {StatusCode::ResourceExhausted, "out of memory serving this request"});
+  } catch (const std::exception& e) {
+    return refusal(call, {StatusCode::Internal, e.what()});
+  } catch (...) {
+    return refusal(call, {StatusCode::Internal, "unknown exception serving this request"});
+  }
+}
+
 }  // namespace
 
 namespace {
@@ -82,6 +103,8 @@ ServiceCore::ServiceCore(DaemonConfig config)
   const std::string backend = resolveBackend(config_);
   // The Vulkan engine owns one device queue: one evaluator set, requests take turns on it.
   const int sets = backend == "vulkan" ? 1 : config_.workers;
+  // Its requests are batched instead (handleBatch): the device queue's one submission serves several.
+  batch_limit_ = backend == "vulkan" ? static_cast<int>(config_.limits.batch_requests) : 1;
   evaluators_.resize(sets);
   std::map<std::string, std::shared_ptr<const RobotModel>> robots;
   std::map<std::string, std::shared_ptr<const SweptBound>> bounds;  // one per robot, when culling
@@ -129,6 +152,9 @@ ServiceCore::ServiceCore(DaemonConfig config)
   }
   device_ = evaluators_.front().front()->name();
   if (sets > 1) device_ += ", " + std::to_string(sets) + " workers";
+  if (batch_limit_ > 1) {
+    device_ += ", requests batched (up to " + std::to_string(batch_limit_) + " per submission, limits.batch_requests)";
+  }
   // Info has no culling field (the IDL stays as it is): the device line says it.
   if (config_.cull.enabled) {
     std::ostringstream cull;
@@ -171,24 +197,48 @@ class ServiceCore::EvaluatorLease {
   EvaluatorSet* set_;
 };
 
+// A request's network part: its rows grouped by model (the one place that groups them), each
+// model's bounds and cap, then the predictions per row (networkRows order) or the error.
+struct ServiceCore::NetworkJob {
+  const PointCloud* cloud = nullptr;
+  int64_t pairs = 0;  // points x rows, for limits.batch_pairs
+  struct PerModel {
+    int model = 0;
+    std::vector<Eigen::Index> rows;  // of the request, networkRows order
+    MotionBatch batch;
+    std::vector<SweptBoundMotion> bounds;  // when culling
+    float cap = std::numeric_limits<float>::infinity();
+  };
+  std::vector<PerModel> parts;
+  std::vector<MotionClearance> predictions;
+  std::exception_ptr error;
+};
+
+// An Evaluate or FindFirstFree between prepare() and finish().
+struct ServiceCore::Pending {
+  const std::string* client = nullptr;
+  const Call* call = nullptr;
+  Clock::time_point t0;
+  std::shared_ptr<const ServiceScene> scene;
+  ResolvedMotions resolved;
+  const SceneCheckers::Checker* checker = nullptr;  // FindFirstFree
+  NetworkJob job;
+};
+
 Answer ServiceCore::handle(const std::string& client, const Call& call) {
   try {
     if (const auto* s = std::get_if<SceneCall>(&call)) return scene(client, *s);
-    if (const auto* e = std::get_if<EvaluateCall>(&call)) return evaluate(client, *e);
-    if (const auto* f = std::get_if<FindFreeCall>(&call)) return findFirstFree(client, *f);
+    if (std::holds_alternative<EvaluateCall>(call) || std::holds_alternative<FindFreeCall>(call)) {
+      Pending p;
+      p.client = &client;
+      p.call = &call;
+      prepare(p);
+      runJobs({&p.job});
+      return finish(p);
+    }
     return info();
-  } catch (const NotFoundError& e) {
-    return refusal(call, {StatusCode::NotFound, e.what()});
-  } catch (const LimitError& e) {
-    return refusal(call, {StatusCode::ResourceExhausted, e.what()});
-  } catch (const InfeasibleMotion& e) {
-    return refusal(call, {StatusCode::Infeasible, e.what()});
-  } catch (const std::invalid_argument& e) {
-    return refusal(call, {StatusCode::InvalidArgument, e.what()});
-  } catch (const std::bad_alloc&) {
-    return refusal(call, {StatusCode::ResourceExhausted, "out of memory serving this request"});
-  } catch (const std::exception& e) {
-    return refusal(call, {StatusCode::Internal, e.what()});
+  } catch (...) {
+    return refusalFor(call, std::current_exception());
   }
 }
 
@@ -325,13 +375,13 @@ CullCounters ServiceCore::cullCounters() const {
   return {offered_pairs_.load(), network_pairs_.load(), culled_rows_.load()};
 }
 
-std::vector<MotionClearance> ServiceCore::predictRows(const ResolvedMotions& resolved, const PointCloud& cloud,
-                                                      const std::function<float(int)>& cap_of_model) {
+ServiceCore::NetworkJob ServiceCore::planRows(const ResolvedMotions& resolved, const PointCloud& cloud,
+                                              const std::function<float(int)>& cap_of_model) const {
   std::vector<int> row_motion;
   const MotionBatch rows = networkRows(resolved.motions, row_motion);  // the rows GccNn gives a network
   SWEPT_ASSERT(row_motion == resolved.row_motion);
   // One robot per request (resolve()), so one bound prepares every row, in networkRows order. It
-  // runs before the lease: the bound needs no evaluator.
+  // runs before the evaluator is leased: the bound needs none.
   std::vector<SweptBoundMotion> bounds;
   if (config_.cull.enabled) {
     const auto& bound = models_[resolved.row_model.front()].bound;
@@ -339,79 +389,113 @@ std::vector<MotionClearance> ServiceCore::predictRows(const ResolvedMotions& res
     bounds = bound->prepareRows(resolved.motions);
     SWEPT_ASSERT(bounds.size() == static_cast<size_t>(rows.rows()));
   }
-  std::vector<MotionClearance> out(static_cast<size_t>(rows.rows()));
+  NetworkJob job;
+  job.cloud = &cloud;
+  job.pairs = static_cast<int64_t>(rows.rows()) * cloud.rows();
+  job.predictions.resize(static_cast<size_t>(rows.rows()));
+  for (size_t model = 0; model < models_.size(); ++model) {
+    NetworkJob::PerModel part;
+    part.model = static_cast<int>(model);
+    for (size_t r = 0; r < resolved.row_model.size(); ++r) {
+      if (resolved.row_model[r] == static_cast<int>(model)) part.rows.push_back(static_cast<Eigen::Index>(r));
+    }
+    if (part.rows.empty()) continue;
+    part.batch = rows(part.rows, Eigen::all);
+    if (config_.cull.enabled) {
+      part.bounds.reserve(part.rows.size());
+      for (const Eigen::Index r : part.rows) part.bounds.push_back(std::move(bounds[r]));
+      part.cap = cap_of_model(static_cast<int>(model));
+    }
+    job.parts.push_back(std::move(part));
+  }
+  return job;
+}
+
+void ServiceCore::runJobs(const std::vector<NetworkJob*>& jobs) {
+  if (jobs.empty()) return;
   const EvaluatorLease lease(*this);
   for (size_t model = 0; model < models_.size(); ++model) {
-    std::vector<Eigen::Index> mine;
-    for (size_t r = 0; r < resolved.row_model.size(); ++r) {
-      if (resolved.row_model[r] == static_cast<int>(model)) mine.push_back(static_cast<Eigen::Index>(r));
+    std::vector<std::pair<NetworkJob*, const NetworkJob::PerModel*>> mine;
+    std::vector<EvaluateGroup> groups;
+    for (NetworkJob* job : jobs) {
+      for (const auto& part : job->parts) {
+        if (part.model != static_cast<int>(model) || job->error) continue;
+        EvaluateGroup g{job->cloud, &part.batch, {}};
+        if (config_.cull.enabled) {
+          g.options.bounds = &part.bounds;
+          g.options.cap = part.cap;
+        }
+        mine.emplace_back(job, &part);
+        groups.push_back(g);
+      }
     }
-    if (mine.empty()) continue;
-    const MotionBatch batch = rows(mine, Eigen::all);
-    EvaluateOptions options;
-    std::vector<SweptBoundMotion> my_bounds;
-    if (config_.cull.enabled) {
-      my_bounds.reserve(mine.size());
-      for (const Eigen::Index r : mine) my_bounds.push_back(std::move(bounds[r]));
-      options.bounds = &my_bounds;
-      options.cap = cap_of_model(static_cast<int>(model));
+    if (groups.empty()) continue;
+    ClearanceEvaluator& evaluator = lease.model(static_cast<int>(model));
+    std::vector<GroupOutcome> outcomes;
+    // Alone, a request takes evaluate() as it always did; a batch one evaluateGroups() call. Should
+    // the batch's submission fail as a whole (a device fault: VkEngine recreates the device on the
+    // next call), each request is run again alone, so that only one that fails alone fails.
+    const auto alone = [&] {
+      outcomes.assign(groups.size(), {});
+      for (size_t g = 0; g < groups.size(); ++g) {
+        try {
+          outcomes[g].result = evaluator.evaluate(*groups[g].points, *groups[g].motions, groups[g].options);
+        } catch (...) {
+          outcomes[g].error = std::current_exception();
+        }
+      }
+    };
+    if (groups.size() == 1) {
+      alone();
+    } else {
+      try {
+        outcomes = evaluator.evaluateGroups(groups);
+      } catch (...) {
+        alone();
+      }
     }
-    const EvaluateResult result = lease.model(static_cast<int>(model)).evaluate(cloud, batch, options);
-    if (result.motions.size() != mine.size()) {
-      throw std::runtime_error("evaluator of model '" + models_[model].config.name + "' answered " +
-                               std::to_string(result.motions.size()) + " rows for " + std::to_string(mine.size()));
-    }
-    offered_pairs_ += static_cast<int64_t>(mine.size()) * cloud.rows();
-    network_pairs_ += result.network_pairs;
-    for (size_t i = 0; i < mine.size(); ++i) {
-      out[mine[i]] = result.motions[i];
-      if (result.motions[i].point < 0) ++culled_rows_;
-    }
-  }
-  return out;
-}
-
-EvaluateAnswer ServiceCore::evaluate(const std::string& client, const EvaluateCall& call) {
-  const auto t0 = Clock::now();
-  const auto scene = sceneOf(client, call.scene_id);
-  const ResolvedMotions resolved = resolve(call.motions, call.model);
-  // No margin in an Evaluate: the cap is cull.cap_m + the model's allowance (service/README.md,
-  // "Culling"); a clearance at the cap with point_index kCulledPoint is "at least the cap".
-  const std::vector<MotionClearance> rows =
-      predictRows(resolved, scene->cloud, [this](int model) { return evaluateCap(model); });
-  EvaluateAnswer a;
-  a.motions.assign(call.motions.size(), MotionClearanceAnswer{std::numeric_limits<float>::infinity(), 0, {0, 0, 0}, 0});
-  for (size_t r = 0; r < rows.size(); ++r) {
-    const MotionClearance& c = rows[r];
-    auto& out = a.motions[resolved.row_motion[r]];
-    if (c.distance < out.clearance) {
-      out.clearance = c.distance;
-      out.segment_index = static_cast<uint32_t>(resolved.row_segment[r]);
-      if (c.point < 0) {  // every point of this row culled: the clearance is the cap, a lower bound
-        SWEPT_ASSERT(config_.cull.enabled);
-        const float nan = std::numeric_limits<float>::quiet_NaN();
-        out.point_index = kCulledPoint;
-        out.point = {nan, nan, nan};
+    SWEPT_ASSERT(outcomes.size() == groups.size());
+    for (size_t g = 0; g < groups.size(); ++g) {
+      auto [job, part] = mine[g];
+      if (outcomes[g].error) {
+        job->error = outcomes[g].error;
         continue;
       }
-      SWEPT_ASSERT(c.point < scene->cloud.rows());
-      out.point_index = static_cast<uint32_t>(c.point);
-      out.point = {scene->cloud(c.point, 0), scene->cloud(c.point, 1), scene->cloud(c.point, 2)};
+      const EvaluateResult& result = outcomes[g].result;
+      if (result.motions.size() != part->rows.size()) {
+        job->error = std::make_exception_ptr(std::runtime_error(
+            "evaluator of model '" + models_[model].config.name + "' answered " + std::to_string(result.motions.size()) +
+            " rows for " + std::to_string(part->rows.size())));
+        continue;
+      }
+      offered_pairs_ += static_cast<int64_t>(part->rows.size()) * job->cloud->rows();
+      network_pairs_ += result.network_pairs;
+      for (size_t i = 0; i < part->rows.size(); ++i) {
+        job->predictions[part->rows[i]] = result.motions[i];
+        if (result.motions[i].point < 0) ++culled_rows_;
+      }
     }
   }
-  a.timings.compute_ms = msSince(t0);
-  return a;
 }
 
-FindFreeAnswer ServiceCore::findFirstFree(const std::string& client, const FindFreeCall& call) {
-  const auto t0 = Clock::now();
-  const auto scene = sceneOf(client, call.scene_id);
+void ServiceCore::prepare(Pending& p) const {
+  p.t0 = Clock::now();
+  if (const auto* call = std::get_if<EvaluateCall>(p.call)) {
+    p.scene = sceneOf(*p.client, call->scene_id);
+    p.resolved = resolve(call->motions, call->model);
+    // No margin in an Evaluate: the cap is cull.cap_m + the model's allowance (service/README.md,
+    // "Culling"); a clearance at the cap with point_index kCulledPoint is "at least the cap".
+    p.job = planRows(p.resolved, p.scene->cloud, [this](int model) { return evaluateCap(model); });
+    return;
+  }
+  const auto& call = std::get<FindFreeCall>(*p.call);
+  p.scene = sceneOf(*p.client, call.scene_id);
   if (!std::isfinite(call.margin) || call.margin < 0) {
     throw std::invalid_argument("margin: expected a finite value >= 0 m, got " + std::to_string(call.margin));
   }
-  const ResolvedMotions resolved = resolve(call.motions, call.model);
-  const SceneCheckers::Checker* checker = scene->exact ? scene->exact->forRobot(resolved.robot) : nullptr;
-  if (!checker) {
+  p.resolved = resolve(call.motions, call.model);
+  p.checker = p.scene->exact ? p.scene->exact->forRobot(p.resolved.robot) : nullptr;
+  if (!p.checker) {
     throw std::invalid_argument("scene '" + call.scene_id +
                                 "': FindFirstFree needs geometry for the exact checker; upload boxes, meshes or "
                                 "cloud_for_exact with it");
@@ -419,19 +503,52 @@ FindFreeAnswer ServiceCore::findFirstFree(const std::string& client, const FindF
   // The predictions of the Evaluate path; a motion's is the minimum over its rows.
   // Culled at cap = margin + the model's allowance, as GccNn culls (gcc_nn.hpp): a prediction is
   // min(cap, the network over the points the bound keeps), and only the exact checker says free.
-  const std::vector<MotionClearance> rows = predictRows(
-      resolved, scene->cloud, [&](int model) { return static_cast<float>(call.margin + models_[model].cull_allowance_m); });
-  const double network_ms = msSince(t0);
+  p.job = planRows(p.resolved, p.scene->cloud,
+                   [&](int model) { return static_cast<float>(call.margin + models_[model].cull_allowance_m); });
+}
+
+Answer ServiceCore::finish(Pending& p) const {
+  if (p.job.error) std::rethrow_exception(p.job.error);
+  const std::vector<MotionClearance>& rows = p.job.predictions;
+  const ResolvedMotions& resolved = p.resolved;
+  const ServiceScene& scene = *p.scene;
+  if (const auto* call = std::get_if<EvaluateCall>(p.call)) {
+    EvaluateAnswer a;
+    a.motions.assign(call->motions.size(), MotionClearanceAnswer{std::numeric_limits<float>::infinity(), 0, {0, 0, 0}, 0});
+    for (size_t r = 0; r < rows.size(); ++r) {
+      const MotionClearance& c = rows[r];
+      auto& out = a.motions[resolved.row_motion[r]];
+      if (c.distance < out.clearance) {
+        out.clearance = c.distance;
+        out.segment_index = static_cast<uint32_t>(resolved.row_segment[r]);
+        if (c.point < 0) {  // every point of this row culled: the clearance is the cap, a lower bound
+          SWEPT_ASSERT(config_.cull.enabled);
+          const float nan = std::numeric_limits<float>::quiet_NaN();
+          out.point_index = kCulledPoint;
+          out.point = {nan, nan, nan};
+          continue;
+        }
+        SWEPT_ASSERT(c.point < scene.cloud.rows());
+        out.point_index = static_cast<uint32_t>(c.point);
+        out.point = {scene.cloud(c.point, 0), scene.cloud(c.point, 1), scene.cloud(c.point, 2)};
+      }
+    }
+    a.timings.compute_ms = msSince(p.t0);
+    return a;
+  }
+  const auto& call = std::get<FindFreeCall>(*p.call);
+  const double network_ms = msSince(p.t0);  // in a batch: until the batch's network work ended
   std::vector<float> predicted(resolved.motions.size(), std::numeric_limits<float>::infinity());
   for (size_t r = 0; r < rows.size(); ++r) {
-    float& p = predicted[resolved.row_motion[r]];
-    p = std::min(p, rows[r].distance);
+    float& pr = predicted[resolved.row_motion[r]];
+    pr = std::min(pr, rows[r].distance);
   }
   std::vector<int> order(resolved.motions.size());
   std::iota(order.begin(), order.end(), 0);
   const CheckMode mode = parseCheckMode(config_.exact.mode);
   std::optional<double> clearance;
   double exact_seconds = 0;
+  const SceneCheckers::Checker* checker = p.checker;
   const auto exact_free = [&](int i) {
     const auto t = Clock::now();
     bool free = false;
@@ -459,8 +576,67 @@ FindFreeAnswer ServiceCore::findFirstFree(const std::string& client, const FindF
   a.motions_evaluated = static_cast<uint32_t>(rows.size());
   a.network_ms = network_ms;
   a.exact_ms = exact_seconds * 1e3;
-  a.timings.compute_ms = msSince(t0);
+  a.timings.compute_ms = msSince(p.t0);
   return a;
+}
+
+BatchCounters ServiceCore::batchCounters() const {
+  std::lock_guard lock(batch_mutex_);
+  return batch_counters_;
+}
+
+std::vector<Answer> ServiceCore::handleBatch(const std::vector<BatchItem>& items) {
+  std::vector<Answer> answers(items.size());
+  std::vector<std::unique_ptr<Pending>> pending(items.size());
+  std::vector<size_t> open;  // prepared, waiting for the network
+  int64_t open_pairs = 0;
+  const auto flush = [&] {
+    std::vector<NetworkJob*> jobs;
+    for (const size_t i : open) jobs.push_back(&pending[i]->job);
+    if (!jobs.empty()) {
+      std::lock_guard lock(batch_mutex_);
+      ++batch_counters_.batches;
+      batch_counters_.requests += static_cast<int64_t>(jobs.size());
+      batch_counters_.largest = std::max(batch_counters_.largest, static_cast<int64_t>(jobs.size()));
+    }
+    try {
+      runJobs(jobs);
+    } catch (...) {  // runJobs stores each job's failure; this is one of the lease or the pool
+      for (NetworkJob* job : jobs) job->error = std::current_exception();
+    }
+    for (const size_t i : open) {
+      try {
+        answers[i] = finish(*pending[i]);
+      } catch (...) {
+        answers[i] = refusalFor(*items[i].call, std::current_exception());
+      }
+      pending[i].reset();
+    }
+    open.clear();
+    open_pairs = 0;
+  };
+  for (size_t i = 0; i < items.size(); ++i) {
+    const Call& call = *items[i].call;
+    if (!std::holds_alternative<EvaluateCall>(call) && !std::holds_alternative<FindFreeCall>(call)) {
+      answers[i] = handle(*items[i].client, call);  // Scene and Info: no network work; in order
+      continue;
+    }
+    auto p = std::make_unique<Pending>();
+    p->client = items[i].client;
+    p->call = &call;
+    try {
+      prepare(*p);
+    } catch (...) {
+      answers[i] = refusalFor(call, std::current_exception());
+      continue;
+    }
+    if (!open.empty() && open_pairs + p->job.pairs > static_cast<int64_t>(config_.limits.batch_pairs)) flush();
+    open_pairs += p->job.pairs;
+    pending[i] = std::move(p);
+    open.push_back(i);
+  }
+  flush();
+  return answers;
 }
 
 }  // namespace swept::service

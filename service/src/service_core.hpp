@@ -18,6 +18,13 @@
 // (one evaluator per model: oneDNN primitives and Vulkan queues are not shared between threads)
 // from a pool of `workers` sets (one on the Vulkan backend: one device queue), and locks the scene's
 // exact checker while it uses it (ExactChecker is not thread-safe); the scene cache is shared.
+//
+// Batching (issue 13, the Vulkan backend's one device queue): handleBatch() serves several calls
+// (of different clients) at once: each Evaluate and FindFirstFree is prepared (scene looked up,
+// motions resolved, bounds prepared) in order, the network work of all of them runs in one
+// ClearanceEvaluator::evaluateGroups() call per model (VkEngine: one submission for the batch),
+// then each is answered. handle() is the same path with a batch of one, so a request's answer in
+// a batch is the answer it gets alone.
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -60,6 +67,13 @@ struct CullCounters {
   int64_t culled_rows = 0;    ///< rows whose every point was culled (no network work at all)
 };
 
+/// What batching did since start (handleBatch): network submissions shared by several requests.
+struct BatchCounters {
+  int64_t batches = 0;   ///< network runs of handleBatch (each one evaluateGroups per model)
+  int64_t requests = 0;  ///< requests whose network work ran in them
+  int64_t largest = 0;   ///< most requests in one
+};
+
 /// A request's motions after validation: the library's motions and, for each network row
 /// (networkRows order: motion by motion, segment by segment), its motion, segment and model.
 struct ResolvedMotions {
@@ -78,6 +92,21 @@ class ServiceCore {
   /// Serves one call for `client`. Never throws: errors become the answer's status. Safe to call
   /// from several threads at once.
   Answer handle(const std::string& client, const Call& call);
+  /// One call of a batch: `client` and `call` must outlive handleBatch().
+  struct BatchItem {
+    const std::string* client;
+    const Call* call;
+  };
+  /// Serves `items` together, answers in their order, each what handle() would answer it called
+  /// for the items one after another (a Scene call between two Evaluates is seen by the second
+  /// only). The network part of the Evaluates and FindFirstFrees runs together, in groups of at
+  /// most limits.batch_pairs (point, row) pairs; one request's error (bad input, a refused batch
+  /// size, a device fault) is its own answer and never another's. Never throws.
+  std::vector<Answer> handleBatch(const std::vector<BatchItem>& items);
+  /// Requests the daemon's worker gives handleBatch at once: limits.batch_requests on the Vulkan
+  /// backend (one device queue), 1 on the CPU backend (its workers run requests side by side).
+  int batchLimit() const { return batch_limit_; }
+  BatchCounters batchCounters() const;
   /// Models, device and scene cache; the daemon adds its queue figures.
   InfoAnswer info() const;
 
@@ -99,16 +128,24 @@ class ServiceCore {
  private:
   using EvaluatorSet = std::vector<std::unique_ptr<ClearanceEvaluator>>;  // one per model
   class EvaluatorLease;
+  struct NetworkJob;
+  struct Pending;
 
   SceneAnswer scene(const std::string& client, const SceneCall& call);
-  EvaluateAnswer evaluate(const std::string& client, const EvaluateCall& call);
-  FindFreeAnswer findFirstFree(const std::string& client, const FindFreeCall& call);
+  /// An Evaluate or FindFirstFree up to its network work: scene, validation, rows and bounds.
+  /// Throws what the request's answer must say.
+  void prepare(Pending& p) const;
+  /// Its answer from the network's predictions (FindFirstFree: algorithm1 with the exact checker).
+  Answer finish(Pending& p) const;
   std::shared_ptr<const ServiceScene> sceneOf(const std::string& client, const std::string& id) const;
-  /// The prediction of every row of `resolved`, each by its segment's model. With culling on, row
-  /// r's is min(cap_of_model(row_model[r]), the network over the points the bound keeps) and its
-  /// point -1 when every point was culled.
-  std::vector<MotionClearance> predictRows(const ResolvedMotions& resolved, const PointCloud& cloud,
-                                           const std::function<float(int)>& cap_of_model);
+  /// The network rows of `resolved`, each for its segment's model, and their bounds. With culling
+  /// on, row r's prediction is min(cap_of_model(row_model[r]), the network over the points the
+  /// bound keeps) and its point -1 when every point was culled.
+  NetworkJob planRows(const ResolvedMotions& resolved, const PointCloud& cloud,
+                      const std::function<float(int)>& cap_of_model) const;
+  /// The predictions of every job, on one evaluator set: per model one evaluateGroups() call for
+  /// all jobs (one evaluate() for a single job). A job's failure is stored in it, not thrown.
+  void runJobs(const std::vector<NetworkJob*>& jobs);
 
   DaemonConfig config_;
   std::vector<LoadedModel> models_;
@@ -120,6 +157,9 @@ class ServiceCore {
   SceneCache scenes_;
   std::chrono::steady_clock::time_point started_;
   std::atomic<int64_t> offered_pairs_{0}, network_pairs_{0}, culled_rows_{0};
+  int batch_limit_ = 1;
+  mutable std::mutex batch_mutex_;
+  BatchCounters batch_counters_;
 };
 
 /// The measured mean absolute error (m) recorded in a network file's training JSON, or -1.

@@ -646,4 +646,65 @@ TEST(ServiceBackends, VulkanBackendAnswersAsTheCpuBackend) {
   ASSERT_EQ(a.motions.size(), b.motions.size());
   for (size_t k = 0; k < a.motions.size(); ++k) EXPECT_NEAR(a.motions[k].clearance, b.motions[k].clearance, 0.5e-3) << "motion " << k;
 }
+
+// The Vulkan daemon's one worker batches the requests that are waiting (limits.batch_requests):
+// four clients at once over DDS, each with its own cloud, get exactly (bit for bit) what the same
+// config's core answers each request alone, and a fifth client sending bad input at the same time
+// gets its error every time without costing the others theirs.
+TEST(ServiceBackends, VulkanDaemonBatchesConcurrentClientsAndEachGetsItsAnswerAlone) {
+  bool has_cpu_device = false;
+  for (const std::string& d : VkEngine::listDevices()) has_cpu_device |= d.find("(CPU") != std::string::npos;
+  if (!has_cpu_device) GTEST_SKIP() << "no CPU Vulkan device (lavapipe) here";
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "lavapipe's own leaks fail LeakSanitizer";
+#endif
+  const std::string partition = uniquePartition("vkbatch");
+  DaemonConfig config = testConfig(partition);
+  config.backend = "vulkan";
+  config.device = "cpu";
+  ServiceCore alone(config);
+  Daemon daemon(config);
+  ASSERT_GT(daemon.core().batchLimit(), 1) << daemon.core().info().device;
+  constexpr int kClients = 4, kRounds = 5;
+  std::vector<std::vector<EvaluateAnswer>> got(kClients);
+  std::vector<std::future<void>> done;
+  for (int c = 0; c < kClients; ++c) {
+    done.push_back(std::async(std::launch::async, [&, c] {
+      Client client(clientOptions(partition, "vk-client-" + std::to_string(c)));
+      ASSERT_TRUE(client.uploadScene("cell", cloudScene(randomCloud(400 + 50 * c, 300 + c))).status.ok());
+      for (int r = 0; r < kRounds; ++r) got[c].push_back(client.evaluate("cell", randomMotions(8, 3000 + 10 * c + r)));
+    }));
+  }
+  done.push_back(std::async(std::launch::async, [&] {
+    Client client(clientOptions(partition, "vk-bad"));
+    ASSERT_TRUE(client.uploadScene("cell", cloudScene(randomCloud(100, 9))).status.ok());
+    auto bad = randomMotions(3, 10);
+    bad[0].segments[0].q0[1] = 7.0;  // outside joint_a2's limits
+    for (int r = 0; r < kRounds; ++r) {
+      const auto a = client.evaluate("cell", bad);
+      EXPECT_EQ(a.status.code, StatusCode::InvalidArgument) << a.status.message;
+      EXPECT_NE(a.status.message.find("motion 0: q0[1]"), std::string::npos) << a.status.message;
+    }
+  }));
+  for (auto& f : done) f.get();
+  for (int c = 0; c < kClients; ++c) {
+    const std::string me = "reference-" + std::to_string(c);
+    ASSERT_TRUE(statusOf(alone.handle(me, SceneCall{"cell", SceneOp::Upload, cloudScene(randomCloud(400 + 50 * c, 300 + c))})).ok());
+    ASSERT_EQ(got[c].size(), static_cast<size_t>(kRounds));
+    for (int r = 0; r < kRounds; ++r) {
+      const auto ref = std::get<EvaluateAnswer>(alone.handle(me, EvaluateCall{"cell", "", randomMotions(8, 3000 + 10 * c + r)}));
+      const EvaluateAnswer& a = got[c][r];
+      ASSERT_TRUE(a.status.ok()) << a.status.message;
+      ASSERT_EQ(a.motions.size(), ref.motions.size());
+      for (size_t k = 0; k < a.motions.size(); ++k) {
+        EXPECT_EQ(a.motions[k].clearance, ref.motions[k].clearance) << "client " << c << " round " << r << " motion " << k;
+        EXPECT_EQ(a.motions[k].point_index, ref.motions[k].point_index) << "client " << c << " round " << r << " motion " << k;
+        EXPECT_EQ(a.motions[k].segment_index, ref.motions[k].segment_index);
+      }
+    }
+  }
+  const BatchCounters b = daemon.core().batchCounters();
+  EXPECT_GT(b.largest, 1) << "five clients sending at once should have shared a submission (" << b.batches
+                          << " network runs for " << b.requests << " requests)";
+}
 #endif
