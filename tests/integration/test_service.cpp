@@ -365,6 +365,8 @@ TEST_F(ServiceTest, ParticipantOutsideThePartitionGetsNoAnswers) {
   EXPECT_FALSE(intruder.waitForService(0ms));
   const InfoAnswer no = intruder.info();
   EXPECT_EQ(no.status.code, StatusCode::NoReply) << no.status.message;
+  EXPECT_NE(no.status.message.find("no participant reads this client's requests"), std::string::npos) << no.status.message;
+  EXPECT_NE(no.status.message.find("partition 'some-other-cell'"), std::string::npos) << no.status.message;
   const SceneAnswer up = intruder.uploadScene("cell", cloudScene(randomCloud(10, 1)));
   EXPECT_EQ(up.status.code, StatusCode::NoReply);
   // The daemon never heard of it: only the insider's own info request was served.

@@ -463,6 +463,12 @@ TEST(AttacksOnSweptd, OversizeSceneIsDroppedUnreadAndTheDaemonKeepsServing) {
     const long before = rssKb();
     const SceneAnswer big = client.uploadScene("big", cloudScene(std::vector<float>(3 * 2'000'000, 0.5f)));  // 24 MB
     EXPECT_EQ(big.status.code, StatusCode::NoReply) << big.status.message;
+    // The client library's timeout names the likely cause: sweptd reads its requests, so the
+    // request was dropped on receipt (over dds.max_message_mb, or not deserialisable).
+    EXPECT_NE(big.status.message.find("reads this client's requests but did not answer"), std::string::npos)
+        << big.status.message;
+    EXPECT_NE(big.status.message.find("dds.max_message_mb"), std::string::npos) << big.status.message;
+    EXPECT_NE(big.status.message.find("without its terminator"), std::string::npos) << big.status.message;
     const long after = rssKb();
     std::printf("sweptd peak RSS %ld kB before a 24 MB scene over dds.max_message_mb 2, %ld kB after\n", before, after);
     EXPECT_LT(after - before, 20'000) << "peak RSS grew by " << (after - before) << " kB";

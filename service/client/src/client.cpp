@@ -72,6 +72,30 @@ struct Client::Impl {
     return "";
   }
 
+  // Why a call got no reply, as far as this side can tell: nobody reads our requests (sweptd down,
+  // another domain, partition or cell), or somebody does and did not answer. The second is most
+  // often a request Cyclone drops on receipt before sweptd sees it, which sweptd therefore cannot
+  // answer (service/README.md, Interface): one over sweptd's dds.max_message_mb, or one that does
+  // not deserialise (a string field without its terminator or over its bound: this library never
+  // writes one, an independent client may).
+  std::string noReply(std::chrono::milliseconds waited) {
+    std::set<dds_support::Guid> servers;
+    for (const auto& e : dds_support::matchedEndpoints(request_writer, false)) servers.insert(e.participant);
+    const std::string head = "no reply from sweptd within " + std::to_string(waited.count()) + " ms: ";
+    if (servers.empty()) {
+      return head + "no participant reads this client's requests (is sweptd running, in domain " +
+             std::to_string(options.domain) + " and partition '" + options.partition + "'" +
+             (options.security.enabled() ? ", with certificates of the same cell" : "") + "?)";
+    }
+    std::string list;
+    for (const auto& g : servers) list += (list.empty() ? "" : ", ") + dds_support::participantId(g);
+    return head + "participant " + list + " reads this client's requests but did not answer this one. sweptd answers "
+           "every request it receives; Cyclone drops unread, before sweptd sees it, a request over sweptd's "
+           "dds.max_message_mb or one that does not deserialise (a string without its terminator or over its bound, "
+           "which this library never writes). Otherwise sweptd was busy past this call's timeout, or withheld the reply "
+           "(its log says which)";
+  }
+
   void receive() {
     constexpr int kBatch = 16;
     void* samples[kBatch];
@@ -238,10 +262,8 @@ Answer Client::call(const Call& call, std::chrono::milliseconds timeout) {
                                         [&] { return it->second.has_value(); });
   if (!got) {
     m.pending.erase(it);
-    return refusal(call, {StatusCode::NoReply,
-                          "no reply from sweptd within " + std::to_string((timeout + m.options.reply_grace).count()) +
-                              " ms (is it running, in domain " + std::to_string(m.options.domain) + " and partition '" +
-                              m.options.partition + "'?)"});
+    lock.unlock();
+    return refusal(call, {StatusCode::NoReply, m.noReply(timeout + m.options.reply_grace)});
   }
   Answer answer = std::move(*it->second);
   m.pending.erase(it);
