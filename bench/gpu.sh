@@ -21,6 +21,7 @@
 # per cell), GPU_SH_PORTABLE_ARGS (the same for the portable-shader rerun of 5x512fp16) and
 # GPU_SH_BOXWORLD_ARGS / GPU_SH_BINPICK_ARGS (the experiments with --evaluator vulkan; they cull
 # with the swept bound on the device by default and print the unculled network beside it),
+# GPU_SH_SERVICE_ARGS (swept-bench service flags for sweptd on Vulkan, batching off and on),
 # GPU_SH_PARITY_ARGS (gtest flags for the parity and culling tests), GPU_SH_SKIP (steps to leave
 # out, e.g. "binpick"), GPU_SH_PACK (the pack folder, default .gpu), GPU_SH_BUILD_DIR (default
 # build-gpu), GPU_SH_UNPACK (where run unpacks, default /tmp/swept-gpu) and GPU_SH_NO_BUILD=1 (pack what GPU_SH_BUILD_DIR holds, building nothing: the suite's
@@ -35,7 +36,7 @@ set -uo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 pack=${GPU_SH_PACK:-$root/.gpu}
 build=${GPU_SH_BUILD_DIR:-build-gpu}
-bins="test_vk_features test_vk_engine test_vk_culling swept-bench swept-gen"
+bins="test_vk_features test_vk_engine test_vk_culling swept-bench swept-gen sweptd"
 
 prepare() {
   set -e
@@ -127,6 +128,14 @@ run() {
   # shellcheck disable=SC2086
   skip boxworld || step boxworld 150 "$bin/bin/swept-bench" boxworld --model assets/models/kr6r900_linear.safetensors \
     --evaluator vulkan $box_args
+  # sweptd with the Vulkan backend (one device queue): round trips of 1, 4 and 16 clients with
+  # request batching off (limits.batch_requests 1) and on (16). Loopback DDS; the daemon is a
+  # child process beside swept-bench. Paths are absolute: the build's own are this machine's.
+  local service_args=${GPU_SH_SERVICE_ARGS:---points 1000 --motions 8 --requests 20 --clients 1 4 16}
+  # shellcheck disable=SC2086
+  skip service || step service 200 env CYCLONEDDS_URI="file://$PWD/tests/integration/cyclonedds-loopback.xml" \
+    "$bin/bin/swept-bench" service --backend vulkan --workers 1 --batch 1 16 --soak 0 \
+    --model "$PWD/assets/models/kr6r900_linear.safetensors" --robot "$PWD/assets/robots/kr6r900/kr6r900.urdf" $service_args
   if [[ -f assets/models/kr6r900_gripper_spline.safetensors ]] && ! skip binpick; then
     # shellcheck disable=SC2086
     step binpick 150 "$bin/bin/swept-bench" binpick --model assets/models/kr6r900_gripper_spline.safetensors \
@@ -138,6 +147,7 @@ run() {
   sed -n '/^## Latency/,$p' "$log/latency.log"
   echo "portable block shader:"
   grep '^| vulkan' "$log/latency-portable.log" || true
+  [[ -f $log/service.log ]] && { echo; echo "service (vulkan, batch 1 = off):"; grep '^| \|^sweptd\|^model' "$log/service.log"; }
   for t in boxworld binpick; do
     [[ -f $log/$t.log ]] && { echo; echo "$t:"; sed -n '/^Box world\|^Bin picking/,$p' "$log/$t.log"; }
   done

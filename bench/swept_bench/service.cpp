@@ -42,6 +42,7 @@ using Clock = std::chrono::steady_clock;
 
 struct ServiceOptions {
   std::string model;   // .safetensors; empty: random weights
+  std::string robot = SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf";
   int width = 64, blocks = 3;
   int points = 1000;
   int motions = 8;
@@ -51,6 +52,7 @@ struct ServiceOptions {
   int threads = 0;
   std::vector<int> clients{1, 4, 16};
   std::vector<int> workers{1, 2};  // sweptd's config key "workers"; one daemon per value
+  std::vector<int> batch{16};      // sweptd's limits.batch_requests (Vulkan backend); one daemon per value
   bool in_process = false;
   bool no_cull = false;  // sweptd's cull.enabled false: every point evaluated
 };
@@ -184,7 +186,7 @@ void runServiceBench(const ServiceOptions& o) {
   if (!std::getenv("CYCLONEDDS_URI")) {
     setenv("CYCLONEDDS_URI", "file://" SWEPT_SOURCE_DIR "/tests/integration/cyclonedds-loopback.xml", 1);
   }
-  const std::string urdf = std::string(SWEPT_ASSETS_DIR) + "/robots/kr6r900/kr6r900.urdf";
+  const std::string urdf = std::filesystem::absolute(o.robot).string();  // the daemon's config is elsewhere
   const RobotModel robot = RobotModel::fromUrdfFile(urdf);
   std::string model_file = o.model;
   std::string model_note;
@@ -199,9 +201,12 @@ void runServiceBench(const ServiceOptions& o) {
   } else {
     model_note = model_file;
   }
-  for (size_t wi = 0; wi < o.workers.size(); ++wi) {
-    const int workers = o.workers[wi];
-    const bool first = wi == 0, last = wi + 1 == o.workers.size();
+  std::vector<std::pair<int, int>> daemons;  // (workers, batch_requests), one daemon each
+  for (const int w : o.workers)
+    for (const int b : o.batch) daemons.emplace_back(w, b);
+  for (size_t wi = 0; wi < daemons.size(); ++wi) {
+    const int workers = daemons[wi].first, batch = daemons[wi].second;
+    const bool first = wi == 0, last = wi + 1 == daemons.size();
     DaemonConfig config;
     config.models = {{"bench", model_file, urdf}};
     config.backend = o.backend;
@@ -209,7 +214,8 @@ void runServiceBench(const ServiceOptions& o) {
     config.limits.points_per_scene = std::max(o.points, 1);
     config.limits.motions_per_request = std::max(o.motions, 1);
     config.limits.queue_per_client = 8;
-    config.dds.partition = "swept-bench-" + std::to_string(getpid()) + "-w" + std::to_string(workers);
+    config.limits.batch_requests = static_cast<uint32_t>(batch);
+    config.dds.partition = "swept-bench-" + std::to_string(getpid()) + "-w" + std::to_string(workers) + "-b" + std::to_string(batch);
     // One log line per request would dominate a soak's time and disk; warnings still go to the log.
     config.log_level = "warn";
     config.workers = workers;
@@ -226,7 +232,8 @@ void runServiceBench(const ServiceOptions& o) {
                                  << "\"}], \"backend\": \"" << o.backend << "\", \"cpu_threads\": " << o.threads << ", \"workers\": " << workers
                                  << ", \"log_level\": \"warn\", \"limits\": {\"points_per_scene\": " << config.limits.points_per_scene
                                  << ", \"motions_per_request\": " << config.limits.motions_per_request
-                                 << ", \"queue_per_client\": 8}, \"cull\": {\"enabled\": " << (o.no_cull ? "false" : "true")
+                                 << ", \"queue_per_client\": 8, \"batch_requests\": " << batch
+                                 << "}, \"cull\": {\"enabled\": " << (o.no_cull ? "false" : "true")
                                  << "}, \"dds\": {\"partition\": \"" << config.dds.partition << "\"}}";
       child = std::make_unique<ChildDaemon>(config_path, config_path + ".log");
     }
@@ -248,13 +255,32 @@ void runServiceBench(const ServiceOptions& o) {
       std::printf("model: %s, %s; %d points per scene, %d linear motions per request\n\n", model_note.c_str(),
                 info.models.empty() ? "?" : info.models[0].architecture.c_str(), o.points, o.motions);
     if (first) {
-      std::printf("| workers | clients | requests | p50 ms | p99 ms | p50 daemon compute ms | requests/s | motions/s | errors |\n");
-      std::printf("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
+      std::printf("| workers | batch | requests per run | clients | requests | p50 ms | p99 ms | p50 daemon compute ms | requests/s | motions/s | errors |\n");
+      std::printf("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
     }
+    // Requests per network run of the daemon (Info's device line counts them when it batches).
+    const auto batchedSoFar = [&]() -> std::pair<long, long> {
+      ClientOptions co;
+      co.partition = config.dds.partition;
+      co.client_id = "bench-info";
+      const InfoAnswer now = Client(co).info();
+      long requests = 0, runs = 0;
+      const size_t at = now.device.find("batching: ");
+      if (at != std::string::npos) std::sscanf(now.device.c_str() + at, "batching: %ld requests in %ld", &requests, &runs);
+      return {requests, runs};
+    };
     for (int clients : o.clients) {
+      const auto batched_before = batchedSoFar();
       const RunResult r = run(config.dds.partition, robot, o, clients, o.requests, false);
+      const auto batched_after = batchedSoFar();
+      const long batched_runs = batched_after.second - batched_before.second;
+      const std::string per_run =
+          batched_runs > 0 ? fmt::format("{:.2f}", double(batched_after.first - batched_before.first) / batched_runs) : "-";
       const double total = static_cast<double>(r.latencies_ms.size());
-      std::printf("| %d | %d | %.0f | %.3f | %.3f | %.3f | %.1f | %.0f | %d%s%s |\n", workers, clients, total, percentile(r.latencies_ms, 0.5),
+      // The batch column is what sweptd does: limits.batch_requests on Vulkan, 1 (no batching) on CPU.
+      const bool batches = info.device.find("requests batched") != std::string::npos;
+      std::printf("| %d | %d | %s | %d | %.0f | %.3f | %.3f | %.3f | %.1f | %.0f | %d%s%s |\n", workers, batches ? batch : 1,
+                  per_run.c_str(), clients, total, percentile(r.latencies_ms, 0.5),
                   percentile(r.latencies_ms, 0.99), percentile(r.compute_ms, 0.5), total / r.wall_s, total * o.motions / r.wall_s, r.errors,
                   r.errors ? " " : "", r.first_error.c_str());
       std::fflush(stdout);
@@ -287,6 +313,7 @@ void addServiceCommand(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("service", "sweptd over loopback DDS: latency p50/p99 and throughput with 1, 4, 16 "
                                                 "clients; a 10,000-request soak with memory before and after");
   cmd->add_option("--model", o->model, "network file (default: random weights of --width x --blocks)");
+  cmd->add_option("--robot", o->robot, "URDF of the arm (the model's robot)")->capture_default_str();
   cmd->add_option("--width", o->width, "random network width")->capture_default_str();
   cmd->add_option("--blocks", o->blocks, "random network blocks")->capture_default_str();
   cmd->add_option("--points", o->points, "points per scene")->capture_default_str();
@@ -295,6 +322,8 @@ void addServiceCommand(CLI::App& app) {
   cmd->add_option("--soak", o->soak, "requests in the soak (0: none)")->capture_default_str();
   cmd->add_option("--clients", o->clients, "client counts to run")->capture_default_str();
   cmd->add_option("--workers", o->workers, "sweptd worker counts to run (one daemon each)")->capture_default_str();
+  cmd->add_option("--batch", o->batch, "sweptd limits.batch_requests values to run (Vulkan: 1 = no batching; one daemon each)")
+      ->capture_default_str();
   cmd->add_option("--backend", o->backend, "cpu, vulkan or auto")->capture_default_str();
   cmd->add_option("--threads", o->threads, "CPU evaluator threads (0: all cores)")->capture_default_str();
   cmd->add_flag("--in-process", o->in_process, "run the daemon inside swept-bench (Cyclone's local delivery)");

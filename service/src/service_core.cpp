@@ -246,6 +246,11 @@ InfoAnswer ServiceCore::info() const {
   InfoAnswer a;
   for (const auto& m : models_) a.models.push_back(m.description);
   a.device = device_;
+  if (batch_limit_ > 1) {  // the IDL has no field for it: the device line says it
+    const BatchCounters b = batchCounters();
+    a.device += "; batching: " + std::to_string(b.requests) + " requests in " + std::to_string(b.batches) +
+                " network runs (largest " + std::to_string(b.largest) + ")";
+  }
   a.exact_checker = describeExact(config_.exact);
   a.scenes_cached = scenes_.count();
   a.scene_bytes = scenes_.bytes();

@@ -17,8 +17,11 @@ export GPU_SH_LATENCY_ARGS="--rows 5x512fp16 --points 64 --motions 1 --reps 1 --
 export GPU_SH_PORTABLE_ARGS=$GPU_SH_LATENCY_ARGS
 export GPU_SH_PARITY_ARGS="--gtest_filter=VkEngine.TiesGoToTheLowestIndex:VkCulling.FarCloudCostsNoNetworkWorkAndUnculledStillWorks"
 export GPU_SH_BOXWORLD_ARGS="--scenes 1 --goals 2 --permutations 5"
+export GPU_SH_SERVICE_ARGS="--points 64 --motions 2 --requests 2 --clients 1 2"
 export GPU_SH_SKIP="binpick"
 "$root/bench/gpu.sh" run | tee "$tmp/run.log"
 grep -q "culling: pass" "$tmp/run.log"
 grep -q "boxworld: pass" "$tmp/run.log"
+grep -q "service: pass" "$tmp/run.log"
+grep -q "^| 1 | 16 | " "$tmp/run.log"  # the daemon that batches answered its rows
 grep -q "GCC-NN culled" "$tmp/run.log"
