@@ -198,16 +198,27 @@ TEST(VkCulling, RefusesOnLavapipeAChunkAboveItsLoopLimit) {
 // would get alone while the others are answered. Groups chosen to cover: culled with partly culled
 // motions (A), unculled with every distance (B), bad input (C: NaN point; E: wrong row width), a
 // larger cap with every distance (D), a far cloud whose every motion is culled (F, point -1).
-TEST(VkEngineGroups, EachGroupGetsWhatItGetsAlone) {
+// Three engines: fp32 with poisoned outputs and fp16 (the service's default) take the one-pass
+// path; max_distances 1300 refuses that (850 points x 14 motions side by side) and every group is
+// recorded after the other instead, and refuses group G alone (400 x 4), which must then be G's
+// error only.
+class VkEngineGroups : public ::testing::TestWithParam<int> {};
+
+TEST_P(VkEngineGroups, EachGroupGetsWhatItGetsAlone) {
   const Network net = Network::random(6, 64, 3, 33);
-  VkEngine vk = makeEngine(net);
+  VkEngineOptions options;
+  options.precision = GetParam() == 1 ? VkPrecision::Fp16 : VkPrecision::Fp32;
+  options.poison_outputs = GetParam() != 1;
+  if (GetParam() == 2) options.max_distances = 1300;
+  VkEngine vk(net, options);
+  Case g7 = makeCase(400, 4, 0.2f, 15);
   Case a = makeCase(300, 4, 0.15f, 11), b = makeCase(200, 3, 0.2f, 12), d = makeCase(250, 5, 0.3f, 13),
        f = makeCase(100, 2, 0.1f, 14);
   f.points.col(2).array() += 20.0f;
   PointCloud bad_points = b.points;
   bad_points(17, 1) = std::numeric_limits<float>::quiet_NaN();
   const MotionBatch bad_rows = MotionBatch::Zero(2, 10);
-  std::vector<EvaluateGroup> groups(6);
+  std::vector<EvaluateGroup> groups(7);
   groups[0] = {&a.points, &a.rows, {}};
   groups[0].options.bounds = &a.bounds;
   groups[0].options.cap = 0.15f;
@@ -222,6 +233,9 @@ TEST(VkEngineGroups, EachGroupGetsWhatItGetsAlone) {
   groups[5] = {&f.points, &f.rows, {}};
   groups[5].options.bounds = &f.bounds;
   groups[5].options.cap = 0.1f;
+  groups[6] = {&g7.points, &g7.rows, {}};
+  groups[6].options.bounds = &g7.bounds;
+  groups[6].options.cap = 0.2f;
   // Twice: the second time the buffers exist already (the grown-buffer and the reuse paths).
   for (int round = 0; round < 2; ++round) {
     SCOPED_TRACE(round);
@@ -241,7 +255,7 @@ TEST(VkEngineGroups, EachGroupGetsWhatItGetsAlone) {
         ASSERT_TRUE(together[g].error) << "expected the error alone gives: " << alone_error;
         try {
           std::rethrow_exception(together[g].error);
-        } catch (const std::invalid_argument& e) {
+        } catch (const std::exception& e) {
           EXPECT_EQ(std::string(e.what()), alone_error);
         }
         continue;
@@ -259,12 +273,21 @@ TEST(VkEngineGroups, EachGroupGetsWhatItGetsAlone) {
       EXPECT_EQ(t.all, alone.all);
     }
     EXPECT_TRUE(together[2].error && together[4].error);
+    EXPECT_EQ(static_cast<bool>(together[6].error), GetParam() == 2) << "G is refused by max_distances only";
     EXPECT_EQ(culled_rows, 2) << "group F's two motions are culled whole, no other";
     EXPECT_EQ(together[5].result.network_pairs, 0);
     EXPECT_GE(partly_culled, 2) << "groups A and D should cull some pairs, not all";
+    if (GetParam() == 2) {  // the other groups are still answered (checked above against alone)
+      try {
+        std::rethrow_exception(together[6].error);
+      } catch (const BatchTooLarge& e) {
+        EXPECT_NE(std::string(e.what()).find("max_distances"), std::string::npos) << e.what();
+      }
+    }
     EXPECT_EQ(together[1].result.all.size(), size_t{200 * 3});
   }
 }
+INSTANTIATE_TEST_SUITE_P(OnePassFp32Fp16AndOneAfterAnother, VkEngineGroups, ::testing::Values(0, 1, 2));
 
 }  // namespace
 }  // namespace swept

@@ -683,21 +683,22 @@ struct VkEngine::Impl {
 
   // ---- evaluateGroups (issue 13: the service's request batching) ----
   //
-  // Every group is recorded exactly as run() records it alone (the same plan, chunks, dispatches
-  // and push constants over the same buffers, so its answer is bit for bit what evaluate() gives
-  // it), one group after another in ONE command buffer, the groups' inputs at their own places in
-  // the upload buffer and their answers copied to their own places in the readback buffer. What
-  // that saves per group is the host round trip: evaluate() ends in a fence wait (two with
-  // culling: the host reads the kept count to size the network's dispatches), so N requests alone
-  // are 2N submissions with the device idle between each; here they are two for the whole batch.
-  // Culling: submission 1 runs every culled group's flag, scan and scatter passes and copies its
-  // compacted pairs into `group_pairs` (the pairs buffer is reused by the next group); the host
-  // reads all kept counts at once; submission 2 runs every group's network and reduction.
-  //
-  // What it does not do: merge the groups' rows into one network pass. Each group has its own
-  // cloud, so a shared pass would need the pair list to name the group (the flag shader tests the
-  // full points x motions product of one cloud, push constants carry one cap): a shader change.
-  // The groups still run one after another on the device, separated by barriers.
+  // Several requests' queries, each with its own cloud, motions, cap and options, answered bit for
+  // bit as evaluate() answers each alone. Two ways, the first where it fits:
+  // - runMerged: the groups side by side in the buffers and ONE network pass over a pair list that
+  //   names only each group's own pairs (the compact rows culling already uses), one reduction:
+  //   small requests fill the device together (a 1,000-point x 8-motion request is a few thousand
+  //   rows; a GPU wants far more in flight), and two submissions for the batch instead of two per
+  //   request. Its distance buffer spans (sum of points) x (sum of motions), so it is refused by
+  //   the same device limits as evaluate() (max_distances, maxStorageBufferRange) for large ones.
+  // - runGroups' own recording: every group recorded exactly as run() records it alone, one after
+  //   another in the same command buffer, with its inputs at their own places in the upload buffer
+  //   and its answers copied to their own places in the readback buffer: one (two with culling)
+  //   submissions for the batch, the groups' network passes still one after another.
+  // Culled groups need the host between their culling and their network (it sizes the network's
+  // dispatches from the kept count, and in runMerged re-encodes the kept pairs, 4 bytes each), so
+  // both run every culled group's flag, scan and scatter passes in submission 1 and the networks in
+  // submission 2.
   struct GroupRun {
     size_t index = 0;
     Plan plan;
@@ -760,7 +761,266 @@ struct VkEngine::Impl {
     return out;
   }
 
+  // The batch as ONE network pass: the groups' clouds and motions side by side in the point and
+  // motion buffers (group g's at offsets point_base, motion_base), and one compacted pair list
+  // naming only each group's own (motion, point) pairs, encoded as the compact rows always are
+  // (motion * N + point, N = every group's points together). The shaders need no change: each pair
+  // is computed by the same per-row arithmetic as alone (a row's result does not depend on the rows
+  // beside it in a tile), so the answers are bit for bit those of evaluate(). Each group's rows of
+  // the distance buffer are filled with its cap (+inf without culling) beforehand, so the one
+  // reduction over N per motion finds the group's own minimum. Culled groups: submission 1 runs
+  // their flag, scan and scatter passes one after another (as alone) and reads back their kept
+  // pairs, which the host re-encodes into the batch's list (4 bytes a pair) before submission 2.
+  // Returns false, doing nothing, when the side-by-side sizes exceed a device limit (the distances
+  // grow with (sum of points) x (sum of motions)): runGroups then runs the groups one after another.
+  bool runMerged(const std::vector<EvaluateGroup>& batch, std::vector<GroupRun>& runs, std::vector<GroupOutcome>& out) {
+    const uint32_t n = static_cast<uint32_t>(net.width), q = static_cast<uint32_t>(2 * net.dof);
+    uint64_t n_all = 0, k_all = 0, unculled_pairs = 0, culled_pairs = 0;
+    bool any_culling = false, any_all = false;
+    std::vector<uint64_t> point_base(runs.size()), motion_base(runs.size());
+    for (size_t i = 0; i < runs.size(); ++i) {
+      const EvaluateGroup& g = batch[runs[i].index];
+      point_base[i] = n_all;
+      motion_base[i] = k_all;
+      n_all += static_cast<uint64_t>(g.points->rows());
+      k_all += static_cast<uint64_t>(g.motions->rows());
+      const uint64_t pairs_g = uint64_t(g.points->rows()) * uint64_t(g.motions->rows());
+      (runs[i].culling ? culled_pairs : unculled_pairs) += pairs_g;
+      any_culling |= runs[i].culling;
+      any_all |= g.options.all_distances;
+    }
+    Plan p;
+    try {
+      p = plan(n_all, k_all);
+    } catch (const BatchTooLarge&) {
+      return false;
+    }
+    const uint64_t max_list = unculled_pairs + culled_pairs;
+    if (max_list * 4 > ctx->properties().limits.maxStorageBufferRange) return false;
+
+    // Buffers: the culling of the largest culled group, then the batch side by side.
+    for (const GroupRun& r : runs) {
+      if (!r.culling) continue;
+      const EvaluateGroup& g = batch[r.index];
+      ensureRequestBuffers(g.points->rows(), g.motions->rows(), 1, false, r.pack.data.size(), r.pack.index.size());
+    }
+    const size_t chunk_rows = std::min<uint64_t>(p.max_rows, std::max<uint64_t>(max_list, 1));
+    ensureRequestBuffers(n_all, k_all, chunk_rows, false);
+    ensure(pairs, max_list * 4, kStorage, MemoryUse::DeviceLocal, "compacted pairs");
+    // Upload: points, motions, the culled groups' bounds, the pair list. Readback: the kept counts
+    // and pairs of culled groups, the minima, every distance asked for.
+    size_t up_bytes = (n_all * 3 + k_all * q) * 4;
+    std::vector<size_t> bound_at(runs.size(), 0), kept_at(runs.size(), 0), all_at(runs.size(), 0);
+    size_t rb_bytes = 4 * runs.size();
+    for (size_t i = 0; i < runs.size(); ++i) {
+      const GroupRun& r = runs[i];
+      if (!r.culling) continue;
+      bound_at[i] = up_bytes;
+      up_bytes += (r.pack.data.size() + r.pack.index.size()) * 4;
+      kept_at[i] = rb_bytes;
+      rb_bytes += size_t(batch[r.index].points->rows()) * size_t(batch[r.index].motions->rows()) * 4;
+    }
+    const size_t list_at = up_bytes;
+    up_bytes += max_list * 4;
+    rb_bytes = (rb_bytes + 7) / 8 * 8;
+    const size_t result_at = rb_bytes;
+    rb_bytes += k_all * 8;
+    for (size_t i = 0; i < runs.size(); ++i) {
+      const EvaluateGroup& g = batch[runs[i].index];
+      if (!g.options.all_distances) continue;
+      all_at[i] = rb_bytes;
+      rb_bytes += size_t(g.points->rows()) * size_t(g.motions->rows()) * 4;
+    }
+    ensure(upload, up_bytes, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryUse::Upload, "input upload");
+    ensure(readback, rb_bytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryUse::Readback, "readback");
+    ensureRequestBuffers(1, 1, 1, false);  // rebinds the descriptor sets if any buffer grew
+
+    uint8_t* up = static_cast<uint8_t*>(upload.mapped());
+    for (size_t i = 0; i < runs.size(); ++i) {
+      const GroupRun& r = runs[i];
+      const EvaluateGroup& g = batch[r.index];
+      std::memcpy(up + point_base[i] * 12, g.points->data(), size_t(g.points->rows()) * 12);
+      std::memcpy(up + n_all * 12 + motion_base[i] * q * 4, g.motions->data(), size_t(g.motions->rows()) * q * 4);
+      if (r.culling) {
+        std::memcpy(up + bound_at[i], r.pack.data.data(), r.pack.data.size() * 4);
+        std::memcpy(up + bound_at[i] + r.pack.data.size() * 4, r.pack.index.data(), r.pack.index.size() * 4);
+      }
+    }
+    const auto t_start = std::chrono::steady_clock::now();
+    double cull_seconds = 0;
+    if (any_culling) {  // submission 1: each culled group's passes, alone in the buffers' first places
+      VkCommandBuffer cmd = ctx->begin();
+      for (size_t i = 0; i < runs.size(); ++i) {
+        const GroupRun& r = runs[i];
+        if (!r.culling) continue;
+        const EvaluateGroup& g = batch[r.index];
+        const size_t point_bytes = size_t(g.points->rows()) * 12, motion_bytes = size_t(g.motions->rows()) * q * 4;
+        const size_t data_bytes = r.pack.data.size() * 4, index_bytes = r.pack.index.size() * 4;
+        VkBufferCopy copy_points{point_base[i] * 12, 0, point_bytes};
+        VkBufferCopy copy_motions{n_all * 12 + motion_base[i] * q * 4, 0, motion_bytes};
+        VkBufferCopy copy_data{bound_at[i], 0, data_bytes}, copy_index{bound_at[i] + data_bytes, 0, index_bytes};
+        vkCmdCopyBuffer(cmd, upload.handle(), points.handle(), 1, &copy_points);
+        vkCmdCopyBuffer(cmd, upload.handle(), motions.handle(), 1, &copy_motions);
+        vkCmdCopyBuffer(cmd, upload.handle(), cull_data.handle(), 1, &copy_data);
+        vkCmdCopyBuffer(cmd, upload.handle(), cull_index.handle(), 1, &copy_index);
+        vk::Context::barrier(cmd);
+        EnginePush push;
+        push.total_points = static_cast<uint32_t>(g.points->rows());
+        push.total_motions = static_cast<uint32_t>(g.motions->rows());
+        push.width = n;
+        push.layers = static_cast<uint32_t>(net.blocks) + 1;
+        push.dof = static_cast<uint32_t>(net.dof);
+        push.cap = g.options.cap;
+        push.scan_groups = static_cast<uint32_t>(r.scan_groups);
+        for (uint64_t c0 = 0; c0 < r.max_chunks; c0 += r.slice_chunks) {
+          push.cull_c0 = static_cast<uint32_t>(c0);
+          push.cull_c1 = static_cast<uint32_t>(std::min(r.max_chunks, c0 + r.slice_chunks));
+          dispatch(cmd, cull_flags, 0, push, static_cast<uint32_t>(r.scan_groups));
+          vk::Context::barrier(cmd);
+        }
+        dispatch(cmd, cull_scan, 0, push, 1);
+        vk::Context::barrier(cmd);
+        dispatch(cmd, cull_scatter, 0, push, static_cast<uint32_t>(r.scan_groups));
+        vk::Context::barrier(cmd);
+        const uint64_t total_pairs = uint64_t{push.total_points} * push.total_motions;
+        VkBufferCopy copy_count{(total_pairs + r.scan_groups) * 4, 4 * i, 4};
+        vkCmdCopyBuffer(cmd, scan.handle(), readback.handle(), 1, &copy_count);
+        VkBufferCopy copy_pairs{0, kept_at[i], total_pairs * 4};
+        vkCmdCopyBuffer(cmd, pairs.handle(), readback.handle(), 1, &copy_pairs);
+        vk::Context::barrier(cmd);  // the next group's copies overwrite what these passes read
+      }
+      ctx->submitAndWait();
+      cull_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+    }
+    // The batch's pair list, each group's pairs in its own motion-major order.
+    const uint8_t* rb = static_cast<const uint8_t*>(readback.mapped());
+    uint32_t* list = reinterpret_cast<uint32_t*>(up + list_at);
+    uint64_t listed = 0;
+    std::vector<bool> live(runs.size(), true);
+    for (size_t i = 0; i < runs.size(); ++i) {
+      GroupRun& r = runs[i];
+      const EvaluateGroup& g = batch[r.index];
+      const uint64_t n_g = uint64_t(g.points->rows()), k_g = uint64_t(g.motions->rows());
+      if (r.culling) {
+        std::memcpy(&r.kept, rb + 4 * i, 4);
+        if (r.kept > n_g * k_g) {
+          out[r.index].error = std::make_exception_ptr(
+              VulkanError("VkEngine: the culling pass reported " + std::to_string(r.kept) + " kept pairs of " +
+                          std::to_string(n_g * k_g) + " on " + info.device_name));
+          live[i] = false;
+          continue;
+        }
+        const uint32_t* kept = reinterpret_cast<const uint32_t*>(rb + kept_at[i]);
+        for (uint32_t j = 0; j < r.kept; ++j) {
+          const uint64_t motion = kept[j] / n_g, point = kept[j] % n_g;
+          list[listed++] = static_cast<uint32_t>((motion_base[i] + motion) * n_all + point_base[i] + point);
+        }
+      } else {
+        for (uint64_t motion = 0; motion < k_g; ++motion)
+          for (uint64_t point = 0; point < n_g; ++point)
+            list[listed++] = static_cast<uint32_t>((motion_base[i] + motion) * n_all + point_base[i] + point);
+      }
+    }
+
+    // Submission 2: the batch's network over its pair list, and the minima.
+    VkCommandBuffer cmd = ctx->begin();
+    VkBufferCopy copy_points{0, 0, n_all * 12}, copy_motions{n_all * 12, 0, k_all * q * 4};
+    vkCmdCopyBuffer(cmd, upload.handle(), points.handle(), 1, &copy_points);
+    vkCmdCopyBuffer(cmd, upload.handle(), motions.handle(), 1, &copy_motions);
+    if (listed > 0) {
+      VkBufferCopy copy_list{list_at, 0, listed * 4};
+      vkCmdCopyBuffer(cmd, upload.handle(), pairs.handle(), 1, &copy_list);
+    }
+    if (options.poison_outputs) {
+      for (Buffer* b : {&dist, &result, &h[0], &h[1], &point_part, &motion_part, &point_normalized}) {
+        vkCmdFillBuffer(cmd, b->handle(), 0, VK_WHOLE_SIZE, 0xffffffffu);
+      }
+    }
+    for (size_t i = 0; i < runs.size(); ++i) {  // a group's motions' rows: its cap (culled) or +inf
+      const EvaluateGroup& g = batch[runs[i].index];
+      const float fill = runs[i].culling ? g.options.cap : std::numeric_limits<float>::infinity();
+      uint32_t bits;
+      std::memcpy(&bits, &fill, 4);
+      vkCmdFillBuffer(cmd, dist.handle(), motion_base[i] * n_all * 4, uint64_t(g.motions->rows()) * n_all * 4, bits);
+    }
+    vk::Context::barrier(cmd);
+    EnginePush push;
+    push.total_points = static_cast<uint32_t>(n_all);
+    push.total_motions = static_cast<uint32_t>(k_all);
+    push.width = n;
+    push.layers = static_cast<uint32_t>(net.blocks) + 1;
+    push.dof = static_cast<uint32_t>(net.dof);
+    push.aux_a = aux_layout.input_point_cols;
+    dispatch(cmd, prepare_points, 0, push, groups(n_all * n, 256));
+    push.aux_a = aux_layout.motion_cols;
+    push.aux_b = aux_layout.biases;
+    dispatch(cmd, prepare_motions, 0, push, groups(k_all * push.layers * n, 256));
+    vk::Context::barrier(cmd);
+    push.compact = 1;
+    push.chunk_points = 1;
+    push.point_offset = push.motion_offset = 0;
+    const uint32_t tile_m = coop ? 64 : kTileM, tile_n = coop ? 64 : kTileN;
+    for (uint64_t r0 = 0; r0 < listed; r0 += p.max_rows) {
+      push.rows = static_cast<uint32_t>(std::min<uint64_t>(p.max_rows, listed - r0));
+      push.pair_offset = static_cast<uint32_t>(r0);
+      runNetwork(cmd, push, tile_m, tile_n);
+    }
+    push.compact = 0;
+    dispatch(cmd, reduce, 0, push, static_cast<uint32_t>(k_all));
+    vk::Context::barrier(cmd);
+    VkBufferCopy copy_result{0, result_at, k_all * 8};
+    vkCmdCopyBuffer(cmd, result.handle(), readback.handle(), 1, &copy_result);
+    for (size_t i = 0; i < runs.size(); ++i) {  // every distance of a group that asked, row by row
+      const EvaluateGroup& g = batch[runs[i].index];
+      if (!g.options.all_distances) continue;
+      const uint64_t n_g = uint64_t(g.points->rows());
+      std::vector<VkBufferCopy> rows(static_cast<size_t>(g.motions->rows()));
+      for (size_t k = 0; k < rows.size(); ++k)
+        rows[k] = {((motion_base[i] + k) * n_all + point_base[i]) * 4, all_at[i] + k * n_g * 4, n_g * 4};
+      vkCmdCopyBuffer(cmd, dist.handle(), readback.handle(), static_cast<uint32_t>(rows.size()), rows.data());
+    }
+    ctx->submitAndWait();
+
+    for (size_t i = 0; i < runs.size(); ++i) {
+      if (!live[i]) continue;
+      const GroupRun& r = runs[i];
+      const EvaluateGroup& g = batch[r.index];
+      const uint32_t n_g = static_cast<uint32_t>(g.points->rows()), k_g = static_cast<uint32_t>(g.motions->rows());
+      EvaluateResult res;
+      res.motions.resize(k_g);
+      bool ok = true;
+      for (uint32_t k = 0; k < k_g; ++k) {
+        float d;
+        uint32_t index;
+        std::memcpy(&d, rb + result_at + 8 * (motion_base[i] + k), 4);
+        std::memcpy(&index, rb + result_at + 8 * (motion_base[i] + k) + 4, 4);
+        if (r.culling && !(d < g.options.cap)) {  // as alone: at the cap, "every point culled"
+          res.motions[k] = {g.options.cap, -1};
+          continue;
+        }
+        if (index < point_base[i] || index >= point_base[i] + n_g) {
+          out[r.index].error = std::make_exception_ptr(
+              VulkanError("VkEngine: motion " + std::to_string(k) + " got no minimum (every distance NaN, or the device " +
+                          "did not write it) on " + info.device_name));
+          ok = false;
+          break;
+        }
+        res.motions[k] = {d, static_cast<int32_t>(index - point_base[i])};
+      }
+      if (!ok) continue;
+      res.network_pairs = r.culling ? r.kept : static_cast<int64_t>(uint64_t{n_g} * k_g);
+      res.cull_seconds = r.culling ? cull_seconds : 0;
+      if (g.options.all_distances) {
+        res.all.resize(size_t{n_g} * k_g);
+        std::memcpy(res.all.data(), rb + all_at[i], res.all.size() * 4);
+      }
+      out[r.index].result = std::move(res);
+    }
+    return true;
+  }
+
   void runGroups(const std::vector<EvaluateGroup>& batch, std::vector<GroupRun>& runs, std::vector<GroupOutcome>& out) {
+    if (runMerged(batch, runs, out)) return;
     const uint32_t n = static_cast<uint32_t>(net.width), q = static_cast<uint32_t>(2 * net.dof);
     const auto t_start = std::chrono::steady_clock::now();
     // Buffers for the largest group (they only grow), then the upload, readback and pair space of all.
