@@ -198,10 +198,11 @@ TEST(VkCulling, RefusesOnLavapipeAChunkAboveItsLoopLimit) {
 // would get alone while the others are answered. Groups chosen to cover: culled with partly culled
 // motions (A), unculled with every distance (B), bad input (C: NaN point; E: wrong row width), a
 // larger cap with every distance (D), a far cloud whose every motion is culled (F, point -1).
-// Three engines: fp32 with poisoned outputs and fp16 (the service's default) take the one-pass
-// path; max_distances 1300 refuses that (850 points x 14 motions side by side) and every group is
-// recorded after the other instead, and refuses group G alone (400 x 4), which must then be G's
-// error only.
+// Four engines: fp32 with poisoned outputs and fp16 (the service's default) in one pass
+// (Groups::OnePass); the same with max_distances 1300, which refuses the one pass (850 points x
+// 14 motions side by side), so the groups are recorded one after another, and refuses group G
+// alone (400 x 4), which must then be G's error only; and Groups::Auto (one after another on
+// lavapipe, a CPU device; one pass on a GPU).
 class VkEngineGroups : public ::testing::TestWithParam<int> {};
 
 TEST_P(VkEngineGroups, EachGroupGetsWhatItGetsAlone) {
@@ -209,6 +210,7 @@ TEST_P(VkEngineGroups, EachGroupGetsWhatItGetsAlone) {
   VkEngineOptions options;
   options.precision = GetParam() == 1 ? VkPrecision::Fp16 : VkPrecision::Fp32;
   options.poison_outputs = GetParam() != 1;
+  options.groups = GetParam() == 3 ? VkEngineOptions::Groups::Auto : VkEngineOptions::Groups::OnePass;
   if (GetParam() == 2) options.max_distances = 1300;
   VkEngine vk(net, options);
   Case g7 = makeCase(400, 4, 0.2f, 15);
@@ -287,7 +289,7 @@ TEST_P(VkEngineGroups, EachGroupGetsWhatItGetsAlone) {
     EXPECT_EQ(together[1].result.all.size(), size_t{200 * 3});
   }
 }
-INSTANTIATE_TEST_SUITE_P(OnePassFp32Fp16AndOneAfterAnother, VkEngineGroups, ::testing::Values(0, 1, 2));
+INSTANTIATE_TEST_SUITE_P(OnePassFp32Fp16AndOneAfterAnother, VkEngineGroups, ::testing::Values(0, 1, 2, 3));
 
 }  // namespace
 }  // namespace swept

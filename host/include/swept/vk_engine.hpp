@@ -66,6 +66,12 @@ struct VkEngineOptions {
   /// Fill every output buffer with NaN / 0xffffffff before each run (tests: an element the shaders
   /// failed to write then fails loudly instead of passing with stale data).
   bool poison_outputs = false;
+  /// How evaluateGroups() runs a batch: Auto is OnePass on a GPU and OneAfterAnother on a CPU
+  /// device (lavapipe: the device is the host's own cores, there is no idle device to fill, and one
+  /// pass costs a reduction over every group's points per motion). OnePass falls back to
+  /// OneAfterAnother where the groups side by side exceed a device limit.
+  enum class Groups { Auto, OnePass, OneAfterAnother };
+  Groups groups = Groups::Auto;
 };
 
 /// What the engine runs on, after feature checks and fallbacks.

@@ -1020,7 +1020,9 @@ struct VkEngine::Impl {
   }
 
   void runGroups(const std::vector<EvaluateGroup>& batch, std::vector<GroupRun>& runs, std::vector<GroupOutcome>& out) {
-    if (runMerged(batch, runs, out)) return;
+    const bool one_pass = options.groups == VkEngineOptions::Groups::OnePass ||
+                          (options.groups == VkEngineOptions::Groups::Auto && info.device_type != "CPU");
+    if (one_pass && runMerged(batch, runs, out)) return;
     const uint32_t n = static_cast<uint32_t>(net.width), q = static_cast<uint32_t>(2 * net.dof);
     const auto t_start = std::chrono::steady_clock::now();
     // Buffers for the largest group (they only grow), then the upload, readback and pair space of all.
