@@ -6,7 +6,7 @@
 //
 // One path from the wire to the engine: a request's motions are validated and converted once,
 // into the library's Motion (resolve()); the network's rows are those of networkRows (gcc_nn.hpp),
-// and predictRows() is the one place that groups them by model. Evaluate answers from those
+// and planRows() is the one place that groups them by model. Evaluate answers from those
 // predictions; FindFirstFree runs algorithm1 (the paper's Algorithm 1, gcc_nn.hpp) over them with
 // the scene's exact checker.
 //
