@@ -262,6 +262,39 @@ TEST_F(ServiceBatch, APairLimitSplitsTheBatchAndChangesNoAnswer) {
   EXPECT_EQ(n.largest, 2);
 }
 
+// handleBatch on the CPU backend (ClearanceEvaluator's default evaluateGroups, one group after
+// another): the same path without a Vulkan device, so that the ASan build (which skips lavapipe)
+// runs it too; every answer equal to handle()'s, errors included.
+TEST(ServiceBatchCpu, HandleBatchAnswersAsHandleDoes) {
+  DaemonConfig c = vulkanConfig();
+  c.backend = "cpu";
+  c.cpu_threads = 1;
+  ServiceCore core(c);
+  std::vector<std::string> clients;
+  std::vector<Call> calls;
+  for (int i = 0; i < 4; ++i) {
+    clients.push_back("cpu-" + std::to_string(i));
+    ASSERT_TRUE(statusOf(core.handle(clients.back(), SceneCall{"s", SceneOp::Upload, scene(300 + i)})).ok());
+  }
+  calls.push_back(EvaluateCall{"s", "", motions(5, 31)});
+  calls.push_back(FindFreeCall{"s", "", motions(4, 32), 0.005});
+  auto bad = motions(3, 33);
+  bad[2].segments[0].q0[0] = std::numeric_limits<double>::infinity();
+  calls.push_back(EvaluateCall{"s", "", bad});
+  calls.push_back(EvaluateCall{"missing", "", motions(2, 34)});
+  std::vector<std::string> alone;
+  std::vector<ServiceCore::BatchItem> items;
+  for (size_t i = 0; i < calls.size(); ++i) {
+    alone.push_back(key(core.handle(clients[i], calls[i])));
+    items.push_back({&clients[i], &calls[i]});
+  }
+  const std::vector<Answer> got = core.handleBatch(items);
+  for (size_t i = 0; i < calls.size(); ++i) EXPECT_EQ(key(got[i]), alone[i]) << "request " << i;
+  EXPECT_EQ(statusOf(got[2]).code, StatusCode::InvalidArgument);
+  EXPECT_EQ(statusOf(got[3]).code, StatusCode::NotFound);
+  EXPECT_EQ(core.batchCounters().largest, 2);
+}
+
 TEST(ServiceBatchConfig, BatchKeysAreValidatedAndOnlyVulkanBatches) {
   const std::string head = R"({"models": [{"file": "a.safetensors", "robot": "r.urdf"}], "limits": )";
   const auto parsed = DaemonConfig::fromJsonText(head + R"({"batch_requests": 4, "batch_pairs": 1000}})", "/x", "t.json");
