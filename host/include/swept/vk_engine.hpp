@@ -66,6 +66,12 @@ struct VkEngineOptions {
   /// Fill every output buffer with NaN / 0xffffffff before each run (tests: an element the shaders
   /// failed to write then fails loudly instead of passing with stale data).
   bool poison_outputs = false;
+  /// How evaluateGroups() runs a batch: Auto is OnePass on a GPU and OneAfterAnother on a CPU
+  /// device (lavapipe: the device is the host's own cores, there is no idle device to fill, and one
+  /// pass costs a reduction over every group's points per motion). OnePass falls back to
+  /// OneAfterAnother where the groups side by side exceed a device limit.
+  enum class Groups { Auto, OnePass, OneAfterAnother };
+  Groups groups = Groups::Auto;
 };
 
 /// What the engine runs on, after feature checks and fallbacks.
@@ -93,6 +99,11 @@ class VkEngine final : public ClearanceEvaluator {
   /// engine stays usable after either. Calls from several threads are served one at a time.
   EvaluateResult evaluate(const PointCloud& points, const MotionBatch& motions,
                           const EvaluateOptions& options = {}) override;
+  /// See ClearanceEvaluator: every group as evaluate() would run it alone (same answers, bit for
+  /// bit, and each group's own BatchTooLarge or std::invalid_argument), recorded one after another
+  /// into one submission (two with culling) instead of one or two per group. Throws VulkanError
+  /// when the submission fails (device lost: the next call recreates the device).
+  std::vector<GroupOutcome> evaluateGroups(const std::vector<EvaluateGroup>& groups) override;
   std::string name() const override;
 
   const VkEngineInfo& info() const;
