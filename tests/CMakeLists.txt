@@ -15,11 +15,23 @@ swept_test(test_robot
   LIBS swept_core)
 swept_test(test_motion SOURCES unit/motion/test_path.cpp LIBS swept_core)
 swept_test(test_exact SOURCES unit/exact/test_exact_checker.cpp unit/exact/test_exact_broad_phase.cpp LIBS swept_exact swept_plan)
+# The exact checker's reproductions compile and pass as printed: a program prints one case per
+# motion type (and an infeasible one) at build time, and test_exact_reproduction is built from it.
+add_executable(exact_reproduction_cases unit/exact/reproduction_cases.cpp)
+target_link_libraries(exact_reproduction_cases PRIVATE swept_exact)
+target_compile_definitions(exact_reproduction_cases PRIVATE SWEPT_ASSETS_DIR="${SWEPT_ASSETS_DIR}")
+add_custom_command(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/exact_reproductions.cpp
+  COMMAND exact_reproduction_cases ${CMAKE_CURRENT_BINARY_DIR}/exact_reproductions.cpp
+  DEPENDS exact_reproduction_cases
+  COMMENT "Printing the exact checker's reproductions")
+swept_test(test_exact_reproduction SOURCES ${CMAKE_CURRENT_BINARY_DIR}/exact_reproductions.cpp LIBS swept_exact)
 swept_test(test_plan SOURCES unit/plan/test_gcc_nn.cpp unit/plan/test_scenes.cpp LIBS swept_plan)
 swept_test(test_net
   SOURCES unit/net/test_network_io.cpp unit/net/test_cpu_evaluator.cpp
   LIBS swept_core nlohmann_json::nlohmann_json)
 swept_test(test_net_golden SOURCES unit/net/test_golden.cpp LIBS swept_core nlohmann_json::nlohmann_json)
+# Every backend of the registry against the double-precision oracle (the table of allowed error in it).
+swept_test(test_backends SOURCES unit/net/test_backend_parity.cpp LIBS swept_backends)
 
 # The Python side (tools/train): fold and file-writer tests, and the whole pipeline (synthetic
 # dataset -> 2 epochs of training -> export), whose fresh export the C++ golden test then checks.
@@ -57,6 +69,10 @@ if(TARGET swept_service)
     LIBS swept_service_core)
   # Random extreme inputs through ServiceCore; also run from the Asan build (ASan + UBSan).
   swept_test(test_service_fuzz SOURCES unit/service/test_service_fuzz.cpp LIBS swept_service_core)
+  if(TARGET swept_vk)
+    # Request batching on the Vulkan backend (lavapipe here): batched answers equal answers alone.
+    swept_test(test_service_batch SOURCES unit/service/test_service_batch.cpp LIBS swept_service_core swept_vk)
+  endif()
 endif()
 
 if(TARGET sweptd)

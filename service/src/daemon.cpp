@@ -97,40 +97,43 @@ std::string callIdProblem(const Call& call) {
     const std::string p = idProblem(id);
     return p.empty() ? "" : std::string(field) + ": " + p + " (\"" + escapedBytes(id) + "\")";
   };
-  if (const auto* s = std::get_if<SceneCall>(&call)) return check("scene id", s->scene_id, false);
-  if (const auto* e = std::get_if<EvaluateCall>(&call)) {
-    std::string p = check("scene id", e->scene_id, false);
-    return p.empty() ? check("model", e->model, true) : p;
-  }
-  if (const auto* f = std::get_if<FindFreeCall>(&call)) {
-    std::string p = check("scene id", f->scene_id, false);
-    return p.empty() ? check("model", f->model, true) : p;
-  }
-  return "";
+  auto sceneAndModel = [&](const std::string& scene_id, const std::string& model) {
+    std::string p = check("scene id", scene_id, false);
+    return p.empty() ? check("model", model, true) : p;
+  };
+  // One lambda per request kind: a new kind must say which of its ids reach the log.
+  return std::visit(Overloaded{[&](const SceneCall& s) { return check("scene id", s.scene_id, false); },
+                               [&](const EvaluateCall& e) { return sceneAndModel(e.scene_id, e.model); },
+                               [&](const FindFreeCall& f) { return sceneAndModel(f.scene_id, f.model); },
+                               [&](const InfoCall&) { return std::string(); }},
+                    call);
 }
 
 double msBetween(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
 
 // What a log line says about a request's size (its ids passed callIdProblem).
 std::string sizes(const Call& call) {
-  if (const auto* s = std::get_if<SceneCall>(&call)) {
-    return fmt::format("scene={} op={} points={} boxes={} meshes={}", s->scene_id,
-                       s->op == SceneOp::Upload ? "upload" : s->op == SceneOp::Replace ? "replace" : "drop",
-                       s->scene.points.size() / 3, s->scene.boxes.size(), s->scene.meshes.size());
-  }
   auto motionSizes = [](const std::string& scene, const std::vector<MotionSpec>& motions) {
     size_t segments = 0;
     for (const auto& m : motions) segments += m.segments.size();
     return fmt::format("scene={} motions={} segments={}", scene, motions.size(), segments);
   };
-  if (const auto* e = std::get_if<EvaluateCall>(&call)) return motionSizes(e->scene_id, e->motions);
-  if (const auto* f = std::get_if<FindFreeCall>(&call)) return motionSizes(f->scene_id, f->motions) + fmt::format(" margin={}", f->margin);
-  return "";
+  return std::visit(
+      Overloaded{[](const SceneCall& s) {
+                   return fmt::format("scene={} op={} points={} boxes={} meshes={}", s.scene_id,
+                                      s.op == SceneOp::Upload ? "upload" : s.op == SceneOp::Replace ? "replace" : "drop",
+                                      s.scene.points.size() / 3, s.scene.boxes.size(), s.scene.meshes.size());
+                 },
+                 [&](const EvaluateCall& e) { return motionSizes(e.scene_id, e.motions); },
+                 [&](const FindFreeCall& f) { return motionSizes(f.scene_id, f.motions) + fmt::format(" margin={}", f.margin); },
+                 [](const InfoCall&) { return std::string(); }},
+      call);
 }
 
 void setTimings(Answer& answer, double queue_ms, double compute_ms) {
-  if (auto* e = std::get_if<EvaluateAnswer>(&answer)) e->timings = {queue_ms, compute_ms};
-  if (auto* f = std::get_if<FindFreeAnswer>(&answer)) f->timings = {queue_ms, compute_ms};
+  std::visit(Overloaded{[](SceneAnswer&) {}, [&](EvaluateAnswer& e) { e.timings = {queue_ms, compute_ms}; },
+                        [&](FindFreeAnswer& f) { f.timings = {queue_ms, compute_ms}; }, [](InfoAnswer&) {}},
+             answer);
 }
 
 }  // namespace
@@ -554,7 +557,72 @@ struct Daemon::Impl {
     }
   }
 
+  // The Vulkan backend's one worker (core.batchLimit() > 1): it takes one request (waiting for it)
+  // and every other client's request that is ready then, up to limits.batch_requests, and serves
+  // them with one handleBatch (one engine submission for their network work). Nothing waits to
+  // fill a batch: under light load a batch is one request; while the device works, the next
+  // requests queue up and the next batch takes them all. A client has at most one request in a
+  // batch (take/takeReady keep its requests in order), so fairness is the queue's round-robin.
+  void workBatches() {
+    const size_t limit = static_cast<size_t>(core.batchLimit());
+    std::string first_client;
+    while (auto first = queue.take(first_client)) {
+      std::vector<Queued> items;
+      std::vector<std::string> clients;
+      items.push_back(std::move(*first));
+      clients.push_back(first_client);
+      for (std::string c; items.size() < limit;) {
+        auto more = queue.takeReady(c);
+        if (!more) break;
+        items.push_back(std::move(*more));
+        clients.push_back(c);
+      }
+      struct Done {  // every client's next request waits until this batch has replied
+        FairQueue<Queued>& queue;
+        const std::vector<std::string>& clients;
+        ~Done() {
+          for (const auto& c : clients) queue.done(c);
+        }
+      } done{queue, clients};
+      const auto start = Clock::now();
+      std::vector<size_t> live;
+      std::vector<ServiceCore::BatchItem> batch;
+      for (size_t i = 0; i < items.size(); ++i) {
+        const Queued& q = items[i];
+        if (start > q.deadline) {
+          const double queue_ms = msBetween(q.received, start);
+          refuse(q, StatusCode::DeadlineExceeded,
+                 fmt::format("waited {:.1f} ms in the queue, past the request's deadline of {:.0f} ms", queue_ms,
+                             msBetween(q.received, q.deadline)));
+          continue;
+        }
+        live.push_back(i);
+        batch.push_back({&q.client, &q.call});  // the transport identity, not the client_id
+      }
+      if (batch.empty()) continue;
+      std::vector<Answer> answers = core.handleBatch(batch);
+      const auto end = Clock::now();
+      const double compute_ms = msBetween(start, end);
+      log->debug("batch requests={} compute_ms={:.3f}", batch.size(), compute_ms);
+      for (size_t b = 0; b < live.size(); ++b) {
+        const Queued& q = items[live[b]];
+        Answer& answer = answers[b];
+        const double queue_ms = msBetween(q.received, start);
+        if (end > q.deadline && statusOf(answer).ok()) {
+          answer = refusal(q.call, {StatusCode::DeadlineExceeded,
+                                    fmt::format("finished {:.1f} ms after receipt, past the request's deadline of {:.0f} "
+                                                "ms (queue {:.1f} ms, compute {:.1f} ms in a batch of {})",
+                                                msBetween(q.received, end), msBetween(q.received, q.deadline), queue_ms,
+                                                compute_ms, batch.size())});
+        }
+        setTimings(answer, queue_ms, compute_ms);
+        reply(q, answer, queue_ms, compute_ms);
+      }
+    }
+  }
+
   void work() {
+    if (core.batchLimit() > 1) return workBatches();
     std::string client;
     while (auto item = queue.take(client)) {
       Queued& q = *item;
@@ -617,22 +685,13 @@ Daemon::Daemon(DaemonConfig config, std::shared_ptr<spdlog::logger> log) {
   }
   m.participant = Entity(dds_support::createParticipant(dds.domain, dds.security));
   const dds_entity_t pp = m.participant.get();
-  const dds_entity_t request_topic =
-      check(dds_create_topic(pp, &swept_wire_Request_desc, wire::kRequestTopic, nullptr, nullptr), "dds_create_topic");
-  m.reply_topic =
-      check(dds_create_topic(pp, &swept_wire_Reply_desc, wire::kReplyTopic, nullptr, nullptr), "dds_create_topic");
-  dds_qos_t* pqos = dds_support::partitionQos(dds.partition);
-  const dds_entity_t subscriber = check(dds_create_subscriber(pp, pqos, nullptr), "dds_create_subscriber");
-  dds_delete_qos(pqos);
-  dds_qos_t* rqos = dds_support::topicQos(dds_support::kRequestSamples);
-  m.request_reader = check(dds_create_reader(subscriber, request_topic, rqos, nullptr), "dds_create_reader");
-  dds_delete_qos(rqos);
+  const wire::Topics topics = wire::createTopics(pp);
+  m.reply_topic = topics.reply;
+  m.request_reader = dds_support::createReader(pp, topics.request, dds.partition, dds_support::kRequestSamples);
   check(dds_set_status_mask(m.request_reader, DDS_SUBSCRIPTION_MATCHED_STATUS), "dds_set_status_mask");
-  m.waitset = check(dds_create_waitset(pp), "dds_create_waitset");
-  const dds_entity_t readcond = check(dds_create_readcondition(m.request_reader, DDS_ANY_STATE), "dds_create_readcondition");
-  m.stop_guard = check(dds_create_guardcondition(pp), "dds_create_guardcondition");
-  check(dds_waitset_attach(m.waitset, readcond, 0), "dds_waitset_attach");
-  check(dds_waitset_attach(m.waitset, m.stop_guard, 1), "dds_waitset_attach");
+  const dds_support::ReaderWaitset waitset = dds_support::createReaderWaitset(pp, m.request_reader);
+  m.waitset = waitset.waitset;
+  m.stop_guard = waitset.stop_guard;
   check(dds_waitset_attach(m.waitset, m.request_reader, 2), "dds_waitset_attach");
   m.replier = std::thread([&m] { m.replyLater(); });
   for (int w = 0; w < m.core.workers(); ++w) m.workers.emplace_back([&m] { m.work(); });

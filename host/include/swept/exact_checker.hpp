@@ -138,7 +138,8 @@ class ExactChecker {
   /// for the scene. Throws std::invalid_argument for an invalid scene (Scene::validate), a robot
   /// without collision geometry, a PointCloud scene without points, geometry beyond ExactLimits
   /// (an octree leaf that cannot address every point, boxes or vertices out of range), or options
-  /// out of range.
+  /// out of range. Lifetimes: the checker keeps a pointer to `robot`, which must outlive it; the
+  /// scene is copied into FCL objects and may go as soon as the constructor returns.
   ExactChecker(const RobotModel& robot, const Scene& scene, const ExactCheckerOptions& options = {});
   ~ExactChecker();
   ExactChecker(ExactChecker&&) noexcept;
@@ -154,9 +155,10 @@ class ExactChecker {
   /// True when the robot at q touches or penetrates the scene.
   bool collides(const Eigen::VectorXd& q);
 
-  /// Everything needed to reproduce a check of `motion` at path parameter `s`, as C++ you can paste
-  /// into a test (after FCL's failed_at_this_configuration): robot, URDF hash, configurations and
-  /// every collision element's pose at full precision.
+  /// Everything needed to reproduce a check of `motion` at path parameter `s`, as a GoogleTest case
+  /// that compiles where pasted (after FCL's failed_at_this_configuration): it loads the robot,
+  /// checks its URDF hash, and asserts q(s) and every collision element's pose at full precision
+  /// (tests/unit/exact/ compiles and runs such cases). The scene is not in it.
   std::string reproduction(const Motion& motion, double s, const std::string& what);
 
   /// "FCL 0.7, robot convex (8 elements) vs 50 solid boxes + 0 meshes (discrete steps 200)".

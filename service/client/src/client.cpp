@@ -72,6 +72,30 @@ struct Client::Impl {
     return "";
   }
 
+  // Why a call got no reply, as far as this side can tell: nobody reads our requests (sweptd down,
+  // another domain, partition or cell), or somebody does and did not answer. The second is most
+  // often a request Cyclone drops on receipt before sweptd sees it, which sweptd therefore cannot
+  // answer (service/README.md, Interface): one over sweptd's dds.max_message_mb, or one that does
+  // not deserialise (a string field without its terminator or over its bound: this library never
+  // writes one, an independent client may).
+  std::string noReply(std::chrono::milliseconds waited) {
+    std::set<dds_support::Guid> servers;
+    for (const auto& e : dds_support::matchedEndpoints(request_writer, false)) servers.insert(e.participant);
+    const std::string head = "no reply from sweptd within " + std::to_string(waited.count()) + " ms: ";
+    if (servers.empty()) {
+      return head + "no participant reads this client's requests (is sweptd running, in domain " +
+             std::to_string(options.domain) + " and partition '" + options.partition + "'" +
+             (options.security.enabled() ? ", with certificates of the same cell" : "") + "?)";
+    }
+    std::string list;
+    for (const auto& g : servers) list += (list.empty() ? "" : ", ") + dds_support::participantId(g);
+    return head + "participant " + list + " reads this client's requests but did not answer this one. sweptd answers "
+           "every request it receives; Cyclone drops unread, before sweptd sees it, a request over sweptd's "
+           "dds.max_message_mb or one that does not deserialise (a string without its terminator or over its bound, "
+           "which this library never writes). Otherwise sweptd was busy past this call's timeout, or withheld the reply "
+           "(its log says which)";
+  }
+
   void receive() {
     constexpr int kBatch = 16;
     void* samples[kBatch];
@@ -127,30 +151,14 @@ Client::Client(ClientOptions options) : impl_(std::make_unique<Impl>()) {
   const dds_entity_t pp = m.participant.get();
   m.participant_guid = dds_support::guidOf(pp);
   m.reply_partition = dds_support::replyPartition(m.options.partition, m.participant_guid);
-  const dds_entity_t request_topic =
-      check(dds_create_topic(pp, &swept_wire_Request_desc, wire::kRequestTopic, nullptr, nullptr), "dds_create_topic");
-  const dds_entity_t reply_topic =
-      check(dds_create_topic(pp, &swept_wire_Reply_desc, wire::kReplyTopic, nullptr, nullptr), "dds_create_topic");
+  const wire::Topics topics = wire::createTopics(pp);
   // Requests in the daemon's partition; replies in our own, which only sweptd writes to.
-  dds_qos_t* pqos = dds_support::partitionQos(m.options.partition);
-  const dds_entity_t publisher = check(dds_create_publisher(pp, pqos, nullptr), "dds_create_publisher");
-  dds_delete_qos(pqos);
-  dds_qos_t* sqos = dds_support::partitionQos(m.reply_partition);
-  const dds_entity_t subscriber = check(dds_create_subscriber(pp, sqos, nullptr), "dds_create_subscriber");
-  dds_delete_qos(sqos);
-  dds_qos_t* wqos = dds_support::topicQos(dds_support::kRequestSamples);
-  m.request_writer = check(dds_create_writer(publisher, request_topic, wqos, nullptr), "dds_create_writer");
-  dds_delete_qos(wqos);
-  dds_qos_t* rqos = dds_support::topicQos(dds_support::kReplySamples);
-  m.reply_reader = check(dds_create_reader(subscriber, reply_topic, rqos, nullptr), "dds_create_reader");
-  dds_delete_qos(rqos);
+  m.request_writer = dds_support::createWriter(pp, topics.request, m.options.partition, dds_support::kRequestSamples);
+  m.reply_reader = dds_support::createReader(pp, topics.reply, m.reply_partition, dds_support::kReplySamples);
   m.reply_guid = dds_support::guidOf(m.reply_reader);
-
-  m.waitset = check(dds_create_waitset(pp), "dds_create_waitset");
-  const dds_entity_t readcond = check(dds_create_readcondition(m.reply_reader, DDS_ANY_STATE), "dds_create_readcondition");
-  m.stop_guard = check(dds_create_guardcondition(pp), "dds_create_guardcondition");
-  check(dds_waitset_attach(m.waitset, readcond, 0), "dds_waitset_attach");
-  check(dds_waitset_attach(m.waitset, m.stop_guard, 1), "dds_waitset_attach");
+  const dds_support::ReaderWaitset waitset = dds_support::createReaderWaitset(pp, m.reply_reader);
+  m.waitset = waitset.waitset;
+  m.stop_guard = waitset.stop_guard;
   // Request ids start at the wall clock in microseconds, so that two runs under the same client id
   // (two swept-client invocations on one host) never reuse an id and take each other's replies.
   m.next_request_id = static_cast<uint64_t>(
@@ -238,17 +246,15 @@ Answer Client::call(const Call& call, std::chrono::milliseconds timeout) {
                                         [&] { return it->second.has_value(); });
   if (!got) {
     m.pending.erase(it);
-    return refusal(call, {StatusCode::NoReply,
-                          "no reply from sweptd within " + std::to_string((timeout + m.options.reply_grace).count()) +
-                              " ms (is it running, in domain " + std::to_string(m.options.domain) + " and partition '" +
-                              m.options.partition + "'?)"});
+    lock.unlock();
+    return refusal(call, {StatusCode::NoReply, m.noReply(timeout + m.options.reply_grace)});
   }
   Answer answer = std::move(*it->second);
   m.pending.erase(it);
-  if (answer.index() != call.index() && statusOf(answer).ok()) {
+  if (!answers(answer, call) && statusOf(answer).ok()) {
     return refusal(call, {StatusCode::Internal, "reply of another kind than the request"});
   }
-  if (answer.index() != call.index()) return refusal(call, statusOf(answer));
+  if (!answers(answer, call)) return refusal(call, statusOf(answer));
   return answer;
 }
 
