@@ -19,5 +19,6 @@ swept_embed_shaders(swept_vk_shaders FUNCTION engineShader VARIANTS
   "reduce_min|${d}/reduce_min.comp"
   "reduce_min_sg|${d}/reduce_min.comp|SUBGROUP_ARITHMETIC"
   "cull_flags|${d}/cull_flags.comp"
+  "cull_flags_bound|${d}/cull_flags.comp|BOUND_VALUE"
   "cull_scan|${d}/cull_scan.comp"
   "cull_scatter|${d}/cull_scatter.comp")

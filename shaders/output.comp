@@ -1,5 +1,6 @@
 #version 450
-// The output layer: dist[motion * N + point] = (w_out . h + b_out) * output_scale, metres, fp32.
+// The output layer: dist[motion * N + point] = (w_out . h + b_out) * output_scale, metres, fp32;
+// a bound-input network with base adds the row's b (bound_input.glsl) after the scale, in fp32.
 // With SUBGROUP_ARITHMETIC one subgroup per row (lanes stride the width, subgroupAdd), else one
 // invocation per row. ROWS_PER_GROUP rows per workgroup either way.
 //   aux_a: output weight [width], then output bias and output_scale
@@ -15,6 +16,7 @@ layout(constant_id = 0) const uint ROWS_PER_GROUP = 16;
 layout(std430, binding = BINDING_H_IN) readonly buffer HIn { store_t h_in[]; };
 layout(std430, binding = BINDING_AUX) readonly buffer Aux { float aux[]; };
 layout(std430, binding = BINDING_DIST) writeonly buffer Dist { float dist[]; };
+#include "bound_input.glsl"
 
 float rowDot(uint row, uint first, uint stride) {
   const uint n = pc.width;
@@ -25,7 +27,9 @@ float rowDot(uint row, uint first, uint stride) {
 
 void storeDistance(uint row, float s) {
   const float out_mm = s + aux[pc.aux_a + pc.width];
-  dist[rowMotion(row) * pc.total_points + rowPoint(row)] = out_mm * aux[pc.aux_a + pc.width + 1];
+  float d = out_mm * aux[pc.aux_a + pc.width + 1];
+  if (hasBoundInput() && boundIsBase()) d += rowBound(row);
+  dist[rowMotion(row) * pc.total_points + rowPoint(row)] = d;
 }
 
 void main() {

@@ -14,7 +14,7 @@ layout(std430, binding = BINDING_MOTION_PART) writeonly buffer MotionPart { floa
 void main() {
   const uint n = pc.width;
   const uint q_dim = 2 * pc.dof;
-  const uint in_dim = 3 + q_dim;
+  const uint in_dim = pc.point_inputs + q_dim;  // q follows x (and b) in the input
   const uint total = pc.total_motions * pc.layers * n;
   for (uint e = gl_GlobalInvocationID.x; e < total; e += gl_NumWorkGroups.x * gl_WorkGroupSize.x) {
     const uint j = e % n;
@@ -23,7 +23,7 @@ void main() {
     float s = aux[pc.aux_b + l * n + j];
     const uint w = pc.aux_a + (l * n + j) * q_dim;
     for (uint m = 0; m < q_dim; ++m) {
-      const float q = (motions[k * q_dim + m] - aux[3 + m]) * aux[in_dim + 3 + m];
+      const float q = (motions[k * q_dim + m] - aux[pc.point_inputs + m]) * aux[in_dim + pc.point_inputs + m];
       s += aux[w + m] * q;
     }
     motion_part[e] = s;

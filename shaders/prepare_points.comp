@@ -14,7 +14,7 @@ layout(std430, binding = BINDING_POINT_PART) writeonly buffer PointPart { float 
 void main() {
   const uint n = pc.width;
   const uint total = pc.total_points * n;
-  const uint in_dim = 3 + 2 * pc.dof;
+  const uint in_dim = pc.point_inputs + 2 * pc.dof;  // input_scale follows input_offset[in_dim]
   for (uint e = gl_GlobalInvocationID.x; e < total; e += gl_NumWorkGroups.x * gl_WorkGroupSize.x) {
     const uint i = e / n, j = e % n;
     vec3 x = vec3(points[3 * i], points[3 * i + 1], points[3 * i + 2]);

@@ -5,3 +5,4 @@ layout(std430, binding = BINDING_WEIGHTS) readonly buffer Weights { store_t weig
 layout(std430, binding = BINDING_AUX) readonly buffer Aux { float aux[]; };
 layout(std430, binding = BINDING_POINT_NORMALIZED) readonly buffer PointNormalized { vec4 point_normalized[]; };
 layout(std430, binding = BINDING_MOTION_PART) readonly buffer MotionPart { float motion_part[]; };
+#include "bound_input.glsl"

@@ -8,7 +8,9 @@
 // aux (fp32) holds the small tensors; offsets are in floats (host/src/vk/weight_layout.hpp):
 //   input_offset[in], input_scale[in], input point columns [width][3],
 //   motion columns of every layer [layers][width][2 dof], biases [layers][width],
-//   per block: point columns [width][3], scale [width]; output weight [width], output bias, scale.
+//   per block: point columns [width][3], scale [width]; output weight [width], output bias, scale;
+//   with a bound input (bound_input.glsl) its section at aux_bound. input_offset and input_scale
+//   hold point_inputs (3, or 4 with the bound b after x) + 2 dof values.
 #define BINDING_H_IN 0
 #define BINDING_H_OUT 1
 #define BINDING_WEIGHTS 2
@@ -26,6 +28,9 @@
 #define BINDING_CULL_DATA 12
 #define BINDING_CULL_INDEX 13
 #define BINDING_SCAN 14
+// Bound-input networks (issue 12; bound_input.glsl): per pair e = motion * N + point the bound's
+// value from cull_flags.comp's BOUND_VALUE pass.
+#define BINDING_PAIR_BOUND 15
 
 layout(push_constant) uniform EnginePush {
   uint rows;           // rows of this chunk: chunk_motions * chunk_points
@@ -48,6 +53,9 @@ layout(push_constant) uniform EnginePush {
   uint scan_groups;    // culling: workgroups of the flag pass (1024 pairs each)
   uint cull_c0;        // culling: this flag dispatch tests the bound's chunks [cull_c0, cull_c1)
   uint cull_c1;        //   (slices keep a shader's loop iterations under llvmpipe's cap; vk_engine.cpp)
+  uint point_inputs;   // per-point input columns: 3 (x), or 4 (x, b) for a bound-input network
+  uint aux_bound;      // bound-input networks: first float of the bound section of aux
+  float query_cap;     // bound-input networks: the bound is computed up to this (cap or clamp)
 } pc;
 
 // Written by cull_scatter.comp, read by every shader that maps a row to its pair.

@@ -13,6 +13,7 @@ swept_test(test_vk_features SOURCES test_vk_features.cpp LIBS swept_vk swept_vk_
 target_include_directories(test_vk_features PRIVATE ${PROJECT_SOURCE_DIR}/host/src/vk)
 swept_test(test_vk_engine SOURCES test_vk_engine.cpp LIBS swept_vk)
 swept_test(test_vk_culling SOURCES test_vk_culling.cpp LIBS swept_vk)
+swept_test(test_vk_bound_input SOURCES test_vk_bound_input.cpp LIBS swept_vk)
 # bench/gpu.sh prepare + run on lavapipe, tiny sizes (the binaries it packs must be built first).
 add_test(NAME gpu_sh_dry_run COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/gpu_sh_dry_run.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(gpu_sh_dry_run PROPERTIES TIMEOUT 300)

@@ -7,6 +7,12 @@
 // the minimum distance and its lowest-index argmin reduced on the device. Only the per-motion
 // results (and, when asked, every distance) are read back.
 //
+// A network with a bound input (Network::bound_input) gets its b = min(LB, clamp) per (point,
+// motion) pair from the device too (shaders/cull_flags.comp, BOUND_VALUE), computed as
+// CpuEvaluator computes it and fed to the input layer, every block and (with base) the output in
+// fp32 in every precision variant; the semantics of EvaluateOptions::bounds and cap are
+// CpuEvaluator's (bounds required, cap +infinity: no culling, a motion without a bound -infinity).
+//
 // Device choice: VkEngineOptions::device, else the environment variable SWEPT_VK_DEVICE, each
 // "auto" (a discrete GPU, then integrated, virtual, CPU), "gpu" (a GPU or an error), "cpu"
 // (Mesa lavapipe) or a physical-device index. Precision falls back, with a warning in the log,

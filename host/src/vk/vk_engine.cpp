@@ -40,11 +40,13 @@ struct EnginePush {
   float cap = 0;
   uint32_t scan_groups = 0;
   uint32_t cull_c0 = 0, cull_c1 = 0;
+  uint32_t point_inputs = 3, aux_bound = 0;
+  float query_cap = 0;
 };
-constexpr uint32_t kBindings = 15;  // engine_layout.glsl: BINDING_H_IN .. BINDING_SCAN
+constexpr uint32_t kBindings = 16;  // engine_layout.glsl: BINDING_H_IN .. BINDING_PAIR_BOUND
 enum Binding : uint32_t {
   kHIn = 0, kHOut, kWeights, kAux, kPointNormalized, kPointPart, kMotionPart, kDist, kResult, kPoints, kMotions,
-  kPairs, kCullData, kCullIndex, kScan
+  kPairs, kCullData, kCullIndex, kScan, kPairBound
 };
 constexpr uint32_t kCullPairsPerGroup = 1024;  // cull_flags.comp / cull_scatter.comp
 
@@ -99,7 +101,8 @@ constexpr uint64_t kShaderLoopCap = 65535;
 
 // Worst-case loop iterations of one flag-pass invocation testing `chunks` chunks of `bounds`
 // (counted as llvmpipe counts them: one per pass through a loop body, the pass that exits included;
-// lanes of other motions at most take the largest counts of each loop).
+// lanes of other motions at most take the largest counts of each loop). keepPair and pairBound
+// (cull_bound.glsl) have the same loops, so the count holds for both flag passes.
 uint64_t cullSliceIterations(const std::vector<SweptBoundMotion>& bounds, uint64_t chunks) {
   uint64_t links = 0, chunk = 0;
   std::vector<uint64_t> groups;  // per link index, the largest group count
@@ -147,12 +150,14 @@ struct AuxLayout {
   uint32_t biases = 0;            // [layers][width]
   uint32_t blocks = 0;            // per block: point columns [width][3], then scale [width]
   uint32_t output = 0;            // weight [width], bias, output_scale
+  uint32_t bound = 0;             // bound-input networks (bound_input.glsl): clamp, offset, scale, base,
+                                  // then the b column of every layer [layers][width]; else 0
   uint32_t blockPointCols(int b, int n) const { return blocks + static_cast<uint32_t>(b * 4 * n); }
   uint32_t blockScale(int b, int n) const { return blockPointCols(b, n) + static_cast<uint32_t>(3 * n); }
 };
 
 std::vector<float> packAux(const Network& net, AuxLayout& layout) {
-  const int n = net.width, in = net.inputDim(), q = 2 * net.dof, layers = net.blocks + 1;
+  const int n = net.width, in = net.inputDim(), q = 2 * net.dof, layers = net.blocks + 1, pi = net.pointInputs();
   std::vector<float> aux;
   aux.reserve(static_cast<size_t>(2 * in + 3 * n + layers * n * (q + 1) + net.blocks * 4 * n + n + 2));
   for (int i = 0; i < in; ++i) aux.push_back(net.input_offset[i]);
@@ -163,7 +168,7 @@ std::vector<float> packAux(const Network& net, AuxLayout& layout) {
   layout.motion_cols = static_cast<uint32_t>(aux.size());
   for (int l = 0; l < layers; ++l) {
     const Eigen::MatrixXf& w = l == 0 ? net.input.weight : net.block[l - 1].weight;
-    const int first = l == 0 ? 3 : n + 3;
+    const int first = l == 0 ? pi : n + pi;
     for (int j = 0; j < n; ++j)
       for (int c = 0; c < q; ++c) aux.push_back(w(j, first + c));
   }
@@ -182,6 +187,19 @@ std::vector<float> packAux(const Network& net, AuxLayout& layout) {
   for (int j = 0; j < n; ++j) aux.push_back(net.output.weight(0, j));
   aux.push_back(net.output.bias[0]);
   aux.push_back(net.output_scale);
+  layout.bound = 0;
+  if (net.bound_input) {
+    layout.bound = static_cast<uint32_t>(aux.size());
+    aux.push_back(static_cast<float>(net.bound_input->clamp));  // as CpuEvaluator rounds it
+    aux.push_back(net.input_offset[3]);
+    aux.push_back(net.input_scale[3]);
+    aux.push_back(net.bound_input->base ? 1.0f : 0.0f);
+    for (int l = 0; l < layers; ++l) {
+      const Eigen::MatrixXf& w = l == 0 ? net.input.weight : net.block[l - 1].weight;
+      const int column = l == 0 ? 3 : n + 3;
+      for (int j = 0; j < n; ++j) aux.push_back(w(j, column));
+    }
+  }
   return aux;
 }
 
@@ -235,12 +253,12 @@ struct VkEngine::Impl {
 
   std::unique_ptr<vk::Context> ctx;
   ComputePipeline prepare_points, prepare_motions, init_rows, block, output, reduce;
-  ComputePipeline cull_flags, cull_scan, cull_scatter;
+  ComputePipeline cull_flags, cull_flags_bound, cull_scan, cull_scatter;
   AuxLayout aux_layout;
   Buffer weights, aux;
   // Per-request buffers, grown on demand and kept: no allocation for a request that fits.
   Buffer upload, readback, points, motions, point_normalized, point_part, motion_part, dist, result;
-  Buffer pairs, cull_data, cull_index, scan;
+  Buffer pairs, cull_data, cull_index, scan, pair_bound;
   Buffer h[2];
   vk::DescriptorSets sets;
   bool sets_dirty = true;
@@ -249,11 +267,6 @@ struct VkEngine::Impl {
 
   Impl(Network network, VkEngineOptions opts) : net(std::move(network)), options(std::move(opts)) {
     net.validate();
-    if (net.bound_input) {
-      throw std::invalid_argument("VkEngine: this network takes the swept-sphere bound as an input (bound_input " +
-                                  net.bound_input->json() + "), which the device path does not compute yet; run it "
-                                  "on the CPU backend");
-    }
     build();
   }
 
@@ -265,12 +278,12 @@ struct VkEngine::Impl {
   // Device, pipelines and resident weights; again after a device loss.
   void build() {
     for (Buffer* b : {&upload, &readback, &points, &motions, &point_normalized, &point_part, &motion_part, &dist,
-                      &result, &weights, &aux, &h[0], &h[1], &pairs, &cull_data, &cull_index, &scan}) {
+                      &result, &weights, &aux, &h[0], &h[1], &pairs, &cull_data, &cull_index, &scan, &pair_bound}) {
       *b = Buffer();
     }
     sets = vk::DescriptorSets();
     for (ComputePipeline* p : {&prepare_points, &prepare_motions, &init_rows, &block, &output, &reduce, &cull_flags,
-                               &cull_scan, &cull_scatter})
+                               &cull_flags_bound, &cull_scan, &cull_scatter})
       *p = ComputePipeline();
     ctx.reset();
     coop = false;
@@ -322,6 +335,8 @@ struct VkEngine::Impl {
     output = ComputePipeline(*ctx, vk::engineShader("output_" + s + sg), kBindings, push, {kOutputRowsPerGroup}, "output");
     reduce = ComputePipeline(*ctx, vk::engineShader("reduce_min" + sg), kBindings, push, {}, "reduce_min");
     cull_flags = ComputePipeline(*ctx, vk::engineShader("cull_flags"), kBindings, push, {}, "cull_flags");
+    if (net.bound_input)
+      cull_flags_bound = ComputePipeline(*ctx, vk::engineShader("cull_flags_bound"), kBindings, push, {}, "cull_flags_bound");
     cull_scan = ComputePipeline(*ctx, vk::engineShader("cull_scan"), kBindings, push, {}, "cull_scan");
     cull_scatter = ComputePipeline(*ctx, vk::engineShader("cull_scatter"), kBindings, push, {}, "cull_scatter");
     sets = vk::DescriptorSets(*ctx, block.setLayout(), 2, kBindings);
@@ -387,6 +402,8 @@ struct VkEngine::Impl {
     } else {
       for (Buffer* b : {&pairs, &scan, &cull_data, &cull_index}) ensure(*b, 16, kStorage, MemoryUse::DeviceLocal, "culling (unused)");
     }
+    ensure(pair_bound, net.bound_input ? n_points * n_motions * 4 : 16, kStorage, MemoryUse::DeviceLocal,
+           "bound per pair (network input)");
     if (!sets_dirty) return;
     // set 0: h_in = h[1], h_out = h[0];  set 1: h_in = h[0], h_out = h[1]  (ping-pong)
     for (uint32_t s = 0; s < 2; ++s) {
@@ -405,6 +422,7 @@ struct VkEngine::Impl {
       sets.bind(s, kCullData, cull_data);
       sets.bind(s, kCullIndex, cull_index);
       sets.bind(s, kScan, scan);
+      sets.bind(s, kPairBound, pair_bound);
     }
     sets_dirty = false;
   }
@@ -535,22 +553,28 @@ struct VkEngine::Impl {
   EvaluateResult run(const PointCloud& cloud, const MotionBatch& batch, const EvaluateOptions& opt, const Plan& p) {
     const uint32_t n_points = static_cast<uint32_t>(cloud.rows()), n_motions = static_cast<uint32_t>(batch.rows());
     const uint32_t n = static_cast<uint32_t>(net.width), q = static_cast<uint32_t>(2 * net.dof);
-    const bool culling = SweptBound::checkCulling(opt, n_motions, "VkEngine::evaluate");
+    // A bound-input network (issue 12) always computes the bound and runs over the compacted pairs:
+    // those below the cap, or without culling (cap +infinity) those of every motion with a bound.
+    const bool bound_input = net.bound_input.has_value();
+    const bool culling = SweptBound::checkCulling(opt, n_motions, "VkEngine::evaluate", bound_input);
+    const bool listed = culling || bound_input;
+    const float cap = culling ? opt.cap : std::numeric_limits<float>::infinity();
+    const float query_cap = culling ? cap : bound_input ? static_cast<float>(net.bound_input->clamp) : 0.0f;
     const auto t_start = std::chrono::steady_clock::now();
     CullPack pack;
-    if (culling) {
+    if (listed) {
       pack = packBounds(*opt.bounds);
       if (pack.data.empty()) pack.data.push_back(0.0f);
     }
     const uint64_t total_pairs = uint64_t{n_points} * n_motions;
     const uint64_t scan_groups = (total_pairs + kCullPairsPerGroup - 1) / kCullPairsPerGroup;
-    if (culling && scan_groups > ctx->properties().limits.maxComputeWorkGroupCount[0])
-      throw BatchTooLarge("VkEngine::evaluate: culling handles at most " +
+    if (listed && scan_groups > ctx->properties().limits.maxComputeWorkGroupCount[0])
+      throw BatchTooLarge(std::string("VkEngine::evaluate: ") + (culling ? "culling" : "the bound input") + " handles at most " +
                           std::to_string(uint64_t{ctx->properties().limits.maxComputeWorkGroupCount[0]} * kCullPairsPerGroup) +
                           " (point, motion) pairs per call, got " + std::to_string(total_pairs));
     const uint64_t slice_chunks =
-        culling ? cullSliceChunks(*opt.bounds, info.device_name.find("llvmpipe") != std::string::npos, info.device_name)
-                : 0;
+        listed ? cullSliceChunks(*opt.bounds, info.device_name.find("llvmpipe") != std::string::npos, info.device_name)
+               : 0;
     ensureRequestBuffers(n_points, n_motions, p.chunk_points * p.chunk_motions, opt.all_distances, pack.data.size(),
                          pack.index.size());
 
@@ -559,7 +583,7 @@ struct VkEngine::Impl {
     uint8_t* up = static_cast<uint8_t*>(upload.mapped());
     std::memcpy(up, cloud.data(), point_bytes);
     std::memcpy(up + point_bytes, batch.data(), motion_bytes);
-    if (culling) {
+    if (listed) {
       std::memcpy(up + point_bytes + motion_bytes, pack.data.data(), cull_data_bytes);
       std::memcpy(up + point_bytes + motion_bytes + cull_data_bytes, pack.index.data(), cull_index_bytes);
     }
@@ -568,14 +592,14 @@ struct VkEngine::Impl {
     VkBufferCopy copy_points{0, 0, point_bytes}, copy_motions{point_bytes, 0, motion_bytes};
     vkCmdCopyBuffer(cmd, upload.handle(), points.handle(), 1, &copy_points);
     vkCmdCopyBuffer(cmd, upload.handle(), motions.handle(), 1, &copy_motions);
-    if (culling) {
+    if (listed) {
       VkBufferCopy copy_data{point_bytes + motion_bytes, 0, cull_data_bytes};
       VkBufferCopy copy_index{point_bytes + motion_bytes + cull_data_bytes, 0, cull_index_bytes};
       vkCmdCopyBuffer(cmd, upload.handle(), cull_data.handle(), 1, &copy_data);
       vkCmdCopyBuffer(cmd, upload.handle(), cull_index.handle(), 1, &copy_index);
     }
     if (options.poison_outputs) {
-      for (Buffer* b : {&dist, &result, &h[0], &h[1], &point_part, &motion_part, &point_normalized}) {
+      for (Buffer* b : {&dist, &result, &h[0], &h[1], &point_part, &motion_part, &point_normalized, &pair_bound}) {
         vkCmdFillBuffer(cmd, b->handle(), 0, VK_WHOLE_SIZE, 0xffffffffu);  // NaN in fp32 and fp16
       }
     }
@@ -593,6 +617,9 @@ struct VkEngine::Impl {
     push.width = n;
     push.layers = static_cast<uint32_t>(net.blocks) + 1;
     push.dof = static_cast<uint32_t>(net.dof);
+    push.point_inputs = static_cast<uint32_t>(net.pointInputs());
+    push.aux_bound = aux_layout.bound;
+    push.query_cap = query_cap;
     push.aux_a = aux_layout.input_point_cols;
     dispatch(cmd, prepare_points, 0, push, groups(uint64_t{n_points} * n, 256));
     push.aux_a = aux_layout.motion_cols;
@@ -602,16 +629,17 @@ struct VkEngine::Impl {
 
     uint32_t kept = 0;
     double cull_seconds = 0;
-    if (culling) {
-      // Flags, offsets, compaction; then the host reads the count to plan the network's chunks.
-      push.cap = opt.cap;
+    if (listed) {
+      // Flags (and with a bound input the bound's value), offsets, compaction; then the host reads
+      // the count to plan the network's chunks.
+      push.cap = cap;
       push.scan_groups = static_cast<uint32_t>(scan_groups);
       uint64_t max_chunks = 1;
       for (const SweptBoundMotion& b : *opt.bounds) max_chunks = std::max<uint64_t>(max_chunks, b.chunks);
       for (uint64_t c0 = 0; c0 < max_chunks; c0 += slice_chunks) {
         push.cull_c0 = static_cast<uint32_t>(c0);
         push.cull_c1 = static_cast<uint32_t>(std::min(max_chunks, c0 + slice_chunks));
-        dispatch(cmd, cull_flags, 0, push, static_cast<uint32_t>(scan_groups));
+        dispatch(cmd, bound_input ? cull_flags_bound : cull_flags, 0, push, static_cast<uint32_t>(scan_groups));
         vk::Context::barrier(cmd);
       }
       dispatch(cmd, cull_scan, 0, push, 1);
@@ -623,7 +651,7 @@ struct VkEngine::Impl {
       ctx->submitAndWait();
       std::memcpy(&kept, readback.mapped(), 4);
       if (kept > total_pairs)
-        throw VulkanError("VkEngine: the culling pass reported " + std::to_string(kept) + " kept pairs of " +
+        throw VulkanError("VkEngine: the flag pass reported " + std::to_string(kept) + " kept pairs of " +
                           std::to_string(total_pairs) + " on " + info.device_name);
       cull_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
       cmd = ctx->begin();
@@ -639,7 +667,7 @@ struct VkEngine::Impl {
       push.compact = 0;
     }
 
-    for (uint32_t k0 = 0; !culling && k0 < n_motions; k0 += p.chunk_motions) {
+    for (uint32_t k0 = 0; !listed && k0 < n_motions; k0 += p.chunk_motions) {
       for (uint32_t p0 = 0; p0 < n_points; p0 += p.chunk_points) {
         const uint32_t chunk_points = std::min<uint32_t>(p.chunk_points, n_points - p0);
         const uint32_t chunk_motions = std::min<uint32_t>(p.chunk_motions, n_motions - k0);
@@ -676,8 +704,9 @@ struct VkEngine::Impl {
       }
       out.motions[k] = {d, static_cast<int32_t>(index)};
       if (culling && !(d < opt.cap)) out.motions[k] = {opt.cap, -1};
+      if (bound_input && (*opt.bounds)[k].empty()) out.motions[k] = {-std::numeric_limits<float>::infinity(), -1};
     }
-    out.network_pairs = culling ? kept : static_cast<int64_t>(total_pairs);
+    out.network_pairs = listed ? kept : static_cast<int64_t>(total_pairs);
     out.cull_seconds = cull_seconds;
     if (opt.all_distances) {
       out.all.resize(size_t{n_points} * n_motions);
