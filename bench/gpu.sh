@@ -14,14 +14,15 @@
 #                            run(command="bench/gpu.sh run", carry=[".gpu"], timeout_s=540)
 #                          finds the NVIDIA Vulkan driver, runs the feature tests and the parity
 #                          tests on the GPU (cooperative-matrix path where the device has it, then
-#                          the portable path), then prints Table III. Logs go to $OUT when set.
+#                          the portable path), culling and bound-input networks (b computed on the
+#                          device) against the CPU, then prints Table III. Logs go to $OUT when set.
 #
 # Knobs (environment): GPU_SH_DEVICE (default gpu; "cpu" dry-runs on lavapipe here),
 # GPU_SH_LATENCY_ARGS (swept-bench latency flags; default the whole table, 100 runs, at most 3 s
 # per cell), GPU_SH_PORTABLE_ARGS (the same for the portable-shader rerun of 5x512fp16) and
 # GPU_SH_BOXWORLD_ARGS / GPU_SH_BINPICK_ARGS (the experiments with --evaluator vulkan; they cull
 # with the swept bound on the device by default and print the unculled network beside it),
-# GPU_SH_PARITY_ARGS (gtest flags for the parity and culling tests), GPU_SH_SKIP (steps to leave
+# GPU_SH_PARITY_ARGS (gtest flags for the parity, culling and bound-input tests), GPU_SH_SKIP (steps to leave
 # out, e.g. "binpick"), GPU_SH_PACK (the pack folder, default .gpu), GPU_SH_BUILD_DIR (default
 # build-gpu), GPU_SH_UNPACK (where run unpacks, default /tmp/swept-gpu) and GPU_SH_NO_BUILD=1 (pack what GPU_SH_BUILD_DIR holds, building nothing: the suite's
 # dry run, tests/gpu/gpu_sh_dry_run.sh, packs the test build that way). `run` exits non-zero when a
@@ -35,7 +36,7 @@ set -uo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 pack=${GPU_SH_PACK:-$root/.gpu}
 build=${GPU_SH_BUILD_DIR:-build-gpu}
-bins="test_vk_features test_vk_engine test_vk_culling swept-bench swept-gen"
+bins="test_vk_features test_vk_engine test_vk_culling test_vk_bound_input swept-bench swept-gen"
 
 prepare() {
   set -e
@@ -114,6 +115,10 @@ run() {
   # Culling on the device (bound, prefix sum, compaction) against the CPU path.
   # shellcheck disable=SC2086
   step culling 120 "$bin/bin/test_vk_culling" $parity_args
+  # Networks that take the bound as input (issue 12): b on the device against the CPU's, and
+  # parity in every precision (the device's sqrt and fused multiply-adds are its own here).
+  # shellcheck disable=SC2086
+  step bound-input 120 "$bin/bin/test_vk_bound_input" $parity_args
   local table_args=${GPU_SH_LATENCY_ARGS:---reps 100 --warmup 10 --max-seconds 3}
   local portable_args=${GPU_SH_PORTABLE_ARGS:---rows 5x512fp16 --reps 100 --warmup 10 --max-seconds 3}
   # shellcheck disable=SC2086

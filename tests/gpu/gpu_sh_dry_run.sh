@@ -15,10 +15,12 @@ export OUT=$tmp/out VK_DRIVER_FILES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json 
 export GPU_SH_DEVICE=cpu
 export GPU_SH_LATENCY_ARGS="--rows 5x512fp16 --points 64 --motions 1 --reps 1 --warmup 0 --max-seconds 1"
 export GPU_SH_PORTABLE_ARGS=$GPU_SH_LATENCY_ARGS
-export GPU_SH_PARITY_ARGS="--gtest_filter=VkEngine.TiesGoToTheLowestIndex:VkCulling.FarCloudCostsNoNetworkWorkAndUnculledStillWorks"
+export GPU_SH_PARITY_ARGS="--gtest_filter=VkEngine.TiesGoToTheLowestIndex:VkCulling.FarCloudCostsNoNetworkWorkAndUnculledStillWorks:VkBoundInput.RefusesCallsWithoutBoundsByNameAndStaysUsable"
 export GPU_SH_BOXWORLD_ARGS="--scenes 1 --goals 2 --permutations 5"
 export GPU_SH_SKIP="binpick"
 "$root/bench/gpu.sh" run | tee "$tmp/run.log"
 grep -q "culling: pass" "$tmp/run.log"
+grep -q "bound-input: pass" "$tmp/run.log"
+grep -q "PASSED  \] 1 test" "$OUT/gpu-sh/bound-input.log"  # the filter ran the bound-input test
 grep -q "boxworld: pass" "$tmp/run.log"
 grep -q "GCC-NN culled" "$tmp/run.log"
