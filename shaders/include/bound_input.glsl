@@ -11,7 +11,7 @@ layout(std430, binding = BINDING_PAIR_BOUND) readonly buffer PairBound { float p
 
 bool hasBoundInput() { return pc.point_inputs == 4u; }
 float rowBound(uint row) {
-  return min(pair_bound[rowMotion(row) * pc.total_points + rowPoint(row)], aux[pc.aux_bound]);
+  return min(pair_bound[rowPair(row)], aux[pc.aux_bound]);
 }
 float rowBoundNormalized(uint row) { return (rowBound(row) - aux[pc.aux_bound + 1u]) * aux[pc.aux_bound + 2u]; }
 bool boundIsBase() { return aux[pc.aux_bound + 3u] != 0.0; }

@@ -68,3 +68,7 @@ uint rowMotion(uint row) {
 uint rowPoint(uint row) {
   return pc.compact != 0u ? pairs[pc.pair_offset + row] % pc.total_points : pc.point_offset + row % pc.chunk_points;
 }
+// Its pair number motion * N + point (the index of dist and pair_bound).
+uint rowPair(uint row) {
+  return pc.compact != 0u ? pairs[pc.pair_offset + row] : rowMotion(row) * pc.total_points + rowPoint(row);
+}

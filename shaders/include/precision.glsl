@@ -5,6 +5,7 @@
 //   STORE_F16 ARITH_F16      fp16 storage and fp16 multiply-add (needs shaderFloat16 too)
 // Bias, point/motion parts, the residual sum and the output layer always run in fp32: they are a
 // small share of the flops and keep the fp16 error to the large matrix products.
+// So does a bound-input network's b (bound_input.glsl): stored, normalized and multiplied in fp32.
 #ifdef STORE_F16
 #extension GL_EXT_shader_16bit_storage : require
 #extension GL_EXT_shader_explicit_arithmetic_types_float16 : require
