@@ -2,7 +2,7 @@
 // 12): the device computes b = min(LB, clamp) per pair (cull_flags.comp, BOUND_VALUE) and feeds it
 // to the input layer, every block and, with base, the output. Checked against CpuEvaluator (the
 // reference backend, whose own tests check it against evaluateReference) and against the double
-// oracle evaluateReference with the CPU's b, on random 3x32 networks for the KR6.
+// oracle evaluateReference with the CPU's b, on random 3x32 (and one 2x128) networks for the KR6.
 //
 // Allowed error (the characterization table kCases below, per case):
 //   b itself:      |b - b_cpu| <= kBoundAbs = 1e-6 m. The leaf distances are the CPU's float
@@ -194,6 +194,7 @@ TEST(VkBoundInput, FinerCoverBoundIsTheCpuBoundAcrossSlices) {
 
 struct BoundCase {
   const char* why;
+  int blocks, width;
   bool base;
   VkPrecision precision;
   float cap;             // +infinity: no culling
@@ -205,7 +206,7 @@ struct BoundCase {
 
 std::string caseName(const BoundCase& c) {
   std::string p = c.precision == VkPrecision::Fp32 ? "fp32" : c.precision == VkPrecision::Fp16 ? "fp16" : "fp16storage";
-  std::string s = std::string(c.base ? "base_" : "feature_") + p + (std::isfinite(c.cap) ? "_cap" + std::to_string(
+  std::string s = std::to_string(c.blocks) + "x" + std::to_string(c.width) + "_" + (c.base ? "base_" : "feature_") + p + (std::isfinite(c.cap) ? "_cap" + std::to_string(
                                                                                           static_cast<int>(c.cap * 1000)) + "mm"
                                                                                     : "_nocull");
   if (c.empty_motion >= 0) s += "_empty";
@@ -219,17 +220,18 @@ std::string caseName(const BoundCase& c) {
 void PrintTo(const BoundCase& c, std::ostream* os) { *os << caseName(c) << " (" << c.why << ")"; }
 
 const BoundCase kCases[] = {
-    {"base, no culling: every pair with b up to the clamp", true, VkPrecision::Fp32, kInf, 300, 3, -1, 0, ""},
-    {"feature only, no culling", false, VkPrecision::Fp32, kInf, 300, 3, -1, 0, ""},
-    {"base, culling below the clamp", true, VkPrecision::Fp32, 0.1f, 500, 4, -1, 0, ""},
-    {"feature only, culling above the clamp", false, VkPrecision::Fp32, 1.0f, 300, 3, -1, 0, ""},
-    {"a motion without a bound, no culling", true, VkPrecision::Fp32, kInf, 200, 3, 1, 0, ""},
-    {"a motion without a bound, culling", false, VkPrecision::Fp32, 0.2f, 200, 3, 0, 0, ""},
-    {"kept rows split into chunks (100-row budget)", true, VkPrecision::Fp32, 0.3f, 400, 3, 2, 100, ""},
-    {"fp16 arithmetic, base, no culling", true, VkPrecision::Fp16, kInf, 300, 3, -1, 0, ""},
-    {"fp16 arithmetic, feature only, culling", false, VkPrecision::Fp16, 0.2f, 300, 3, 1, 0, ""},
-    {"fp16 storage with fp32 arithmetic, base, culling", true, VkPrecision::Fp16Storage, 0.1f, 300, 3, -1, 0, ""},
-    {"fallback without subgroup arithmetic", false, VkPrecision::Fp32, kInf, 200, 2, -1, 0, "subgroup"},
+    {"base, no culling: every pair with b up to the clamp", 3, 32, true, VkPrecision::Fp32, kInf, 300, 3, -1, 0, ""},
+    {"feature only, no culling", 3, 32, false, VkPrecision::Fp32, kInf, 300, 3, -1, 0, ""},
+    {"base, culling below the clamp", 3, 32, true, VkPrecision::Fp32, 0.1f, 500, 4, -1, 0, ""},
+    {"feature only, culling above the clamp", 3, 32, false, VkPrecision::Fp32, 1.0f, 300, 3, -1, 0, ""},
+    {"a motion without a bound, no culling", 3, 32, true, VkPrecision::Fp32, kInf, 200, 3, 1, 0, ""},
+    {"a motion without a bound, culling", 3, 32, false, VkPrecision::Fp32, 0.2f, 200, 3, 0, 0, ""},
+    {"kept rows split into chunks (100-row budget)", 3, 32, true, VkPrecision::Fp32, 0.3f, 400, 3, 2, 100, ""},
+    {"fp16 arithmetic, base, no culling", 3, 32, true, VkPrecision::Fp16, kInf, 300, 3, -1, 0, ""},
+    {"fp16 arithmetic, feature only, culling", 3, 32, false, VkPrecision::Fp16, 0.2f, 300, 3, 1, 0, ""},
+    {"fp16 storage with fp32 arithmetic, base, culling", 3, 32, true, VkPrecision::Fp16Storage, 0.1f, 300, 3, -1, 0, ""},
+    {"fallback without subgroup arithmetic", 3, 32, false, VkPrecision::Fp32, kInf, 200, 2, -1, 0, "subgroup"},
+    {"width 128 (the cooperative-matrix path where the device has it), fp16", 2, 128, true, VkPrecision::Fp16, 0.3f, 200, 2, -1, 0, ""},
 };
 
 class BoundParity : public ::testing::TestWithParam<BoundCase> {};
@@ -237,7 +239,7 @@ class BoundParity : public ::testing::TestWithParam<BoundCase> {};
 TEST_P(BoundParity, MatchesCpuAndTheOracle) {
   const BoundCase& c = GetParam();
   SCOPED_TRACE(c.why);
-  const Network net = Network::random(6, 32, 3, 90 + (c.base ? 1 : 0), settings(c.base));
+  const Network net = Network::random(6, c.width, c.blocks, 90 + (c.base ? 1 : 0), settings(c.base));
   if (*c.disable) setenv("SWEPT_VK_DISABLE", c.disable, 1);
   VkEngine vk = makeEngine(net, c.precision, c.activation_rows);
   unsetenv("SWEPT_VK_DISABLE");
