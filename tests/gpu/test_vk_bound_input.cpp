@@ -192,6 +192,27 @@ TEST(VkBoundInput, FinerCoverBoundIsTheCpuBoundAcrossSlices) {
   }
 }
 
+TEST(VkBoundInput, RefusesOnLavapipeAChunkAboveItsLoopLimit) {
+  // All sub-steps in one chunk (test_vk_culling.cpp's case): one chunk alone needs more loop
+  // iterations than llvmpipe runs per invocation; refused by name, before any work.
+  BoundInput one_chunk = settings(true);
+  one_chunk.max_step = 0.03;
+  one_chunk.chunk = 512;
+  const SweptBound bound = SweptBound::forNetwork(kr6(), one_chunk);
+  const Scenario s = makeScenario(20, 2, kInf, 14, bound);
+  VkEngine vk = makeEngine(Network::random(6, 32, 2, 96, one_chunk), VkPrecision::Fp32);
+  if (vk.info().device_name.find("llvmpipe") == std::string::npos) GTEST_SKIP() << "not llvmpipe";
+  EvaluateOptions o;
+  o.bounds = &s.bounds;
+  try {
+    vk.evaluate(s.points, s.rows, o);
+    ADD_FAILURE() << "expected std::invalid_argument";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("the bound input (no culling)"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("65535"), std::string::npos) << e.what();
+  }
+}
+
 struct BoundCase {
   const char* why;
   int blocks, width;

@@ -122,7 +122,8 @@ uint64_t cullSliceIterations(const std::vector<SweptBoundMotion>& bounds, uint64
 
 // Chunks per flag-pass slice: the most whose worst case stays under the cap. Throws
 // std::invalid_argument on llvmpipe when not even one chunk fits.
-uint64_t cullSliceChunks(const std::vector<SweptBoundMotion>& bounds, bool llvmpipe, const std::string& device) {
+uint64_t cullSliceChunks(const std::vector<SweptBoundMotion>& bounds, bool llvmpipe, const std::string& device,
+                         const std::string& pass = "culling") {
   uint64_t max_chunks = 1;
   for (const SweptBoundMotion& b : bounds) max_chunks = std::max<uint64_t>(max_chunks, b.chunks);
   uint64_t lo = 0, hi = max_chunks;  // the largest count within the cap, by bisection (monotone)
@@ -133,7 +134,7 @@ uint64_t cullSliceChunks(const std::vector<SweptBoundMotion>& bounds, bool llvmp
   }
   if (lo == 0 && llvmpipe) {
     throw std::invalid_argument(
-        "VkEngine::evaluate: culling on " + device + " needs up to " +
+        "VkEngine::evaluate: " + pass + " on " + device + " needs up to " +
         std::to_string(cullSliceIterations(bounds, 1)) +
         " shader loop iterations per invocation for one chunk of the motion bounds, above llvmpipe's " +
         "limit of " + std::to_string(kShaderLoopCap) +
@@ -573,7 +574,8 @@ struct VkEngine::Impl {
                           std::to_string(uint64_t{ctx->properties().limits.maxComputeWorkGroupCount[0]} * kCullPairsPerGroup) +
                           " (point, motion) pairs per call, got " + std::to_string(total_pairs));
     const uint64_t slice_chunks =
-        listed ? cullSliceChunks(*opt.bounds, info.device_name.find("llvmpipe") != std::string::npos, info.device_name)
+        listed ? cullSliceChunks(*opt.bounds, info.device_name.find("llvmpipe") != std::string::npos, info.device_name,
+                                 culling ? "culling" : "the bound input (no culling)")
                : 0;
     ensureRequestBuffers(n_points, n_motions, p.chunk_points * p.chunk_motions, opt.all_distances, pack.data.size(),
                          pack.index.size());
