@@ -223,7 +223,10 @@ DaemonConfig DaemonConfig::shippedDefaults(const std::string& assets_dir) {
   const fs::path robot = fs::path(assets_dir) / "robots" / "kr6r900" / "kr6r900.urdf";
   DaemonConfig c;
   for (const char* stem : {"kr6r900_linear", "kr6r900_spline"}) {
-    const fs::path file = models / (std::string(stem) + ".safetensors");
+    // The LINEAR default is the network that corrects the swept-sphere bound where it is shipped
+    // (assets/models/kr6r900_linear_bound.md says why), under the same model name.
+    const fs::path bound_file = models / (std::string(stem) + "_bound.safetensors");
+    const fs::path file = fs::exists(bound_file) ? bound_file : models / (std::string(stem) + ".safetensors");
     if (fs::exists(file)) c.models.push_back({stem, file.string(), robot.string()});
   }
   if (c.models.empty()) {

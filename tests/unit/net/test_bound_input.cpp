@@ -260,3 +260,42 @@ TEST(BoundInputFile, BrokenSettingsAreRefusedByName) {
 
 }  // namespace
 }  // namespace swept
+
+namespace swept {
+namespace {
+
+// The full query of a far point starts from the spheres of its nearest group capsule (seedBest in
+// swept_bound.cpp) instead of from the cap: the result must be the pruned search's minimum all the
+// same. Checked against the minimum over every sphere capsule by brute force, near and far: equal
+// to the float for nearly every point, never below it.
+TEST(BoundInput, SeededFullQueryFindsTheMinimumOverEverySphereCapsule) {
+  const Scenario s = makeScenario(1500, 3, 16, kr6Bound());
+  int far = 0, equal = 0, total = 0;
+  for (int k = 0; k < 3; ++k) {
+    const SweptBoundMotion& m = s.bounds[k];
+    for (int i = 0; i < 1500; ++i) {
+      float brute = std::numeric_limits<float>::infinity();
+      for (size_t c = 0; c < m.sphere_capsules.size() / 8; ++c) {
+        const float* cap = &m.sphere_capsules[8 * c];
+        const Eigen::Vector3f a(cap[0], cap[1], cap[2]), b(cap[4], cap[5], cap[6]), p = s.points.row(i).transpose();
+        const float t = std::clamp((p - a).dot(b - a) / std::max((b - a).squaredNorm(), 1e-30f), 0.0f, 1.0f);
+        brute = std::min(brute, (p - a - t * (b - a)).norm() - cap[3]);
+      }
+      if (!(brute > 0)) continue;  // inside a capsule the bound says nothing
+      const float lb = SweptBound::lowerBound(m, &s.points(i, 0), 10.0f);
+      ++total;
+      far += brute > 0.3f;
+      equal += std::abs(lb - brute) <= 1e-6f;
+      // The search returns the minimum over the sphere capsules it did not prune: never below the
+      // brute-force minimum, and above it only where a coarser capsule (which bounds the swept
+      // spheres, not the finer capsules) pruned one by a hair (seen: 0.18 mm, 1 point in 4,500).
+      EXPECT_GE(lb, brute - 1e-6f) << "motion " << k << " point " << i;
+      EXPECT_LE(lb - brute, 1e-3f) << "motion " << k << " point " << i;
+    }
+  }
+  EXPECT_GT(far, 300);
+  EXPECT_GE(equal, total * 99 / 100) << equal << " of " << total << " equal to the float";
+}
+
+}  // namespace
+}  // namespace swept
