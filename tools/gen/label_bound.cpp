@@ -1,8 +1,9 @@
 // swept-label-bound: adds the swept-sphere bound b = min(LB(x), clamp) of every point of a swept-gen
 // dataset as `bound.npy` beside each shard's columns, for training a network that takes the bound
-// as an input (swept/network.hpp, "Bound input"). The bound is computed exactly as the evaluators
-// compute it at inference (SweptBound::forNetwork, lowerBound on the float point as stored), so
-// training and inference see the same b to the bit. See tools/gen/README.md.
+// as an input (swept/network.hpp, "Bound input"). The bound is computed as the evaluators compute
+// it at inference (SweptBound::forNetwork, lowerBound on the float point as stored, up to the
+// clamp): the same b, except that a culled evaluation searches only up to its cap, which can
+// change b by a hair inside the capsules (swept_bound.cpp, seedBest).
 #include <atomic>
 #include <chrono>
 #include <cstdio>

@@ -51,8 +51,10 @@ constexpr float kSeedAbove = 0.15f;
 
 // An upper value of the bound below `cap`: the sphere capsules of the nearest group capsule (the
 // group level of every link and sub-step, then one group's spheres). Any sphere capsule's distance
-// is >= LB, so starting the search from it leaves the search's result unchanged: the minimum of
-// the sphere capsules below the starting value, with the seed's own capsule among them.
+// is >= LB, so the search started from it still returns the minimum of the sphere capsules it does
+// not prune, a lower bound as before. Its value can differ from the unseeded search's where a coarser
+// capsule (which bounds the swept spheres, not the finer capsules) prunes a finer one by a hair:
+// measured on 2.18 M dataset points, 72 differ, all inside the capsules (LB < 0), by <= 2.2 mm.
 inline float seedBest(const SweptBoundMotion& m, const float* p, float cap) {
   constexpr int G = SweptBound::kGroup;
   float nearest = std::numeric_limits<float>::infinity();
