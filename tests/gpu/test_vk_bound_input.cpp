@@ -374,5 +374,33 @@ TEST(VkBoundInput, RefusesCallsWithoutBoundsByNameAndStaysUsable) {
   for (const auto& m : r.motions) EXPECT_GE(m.point, 0);
 }
 
+// The service's batching (evaluateGroups) with a bound-input network: each group answers exactly
+// as it does alone (the batch runs them one after another through the same passes), and a group
+// without bounds gets its own error while the others are answered.
+TEST(VkBoundInput, EvaluateGroupsAnswersEachGroupAsAlone) {
+  const Network net = Network::random(6, 32, 2, 96, settings(true));
+  VkEngine vk = makeEngine(net, VkPrecision::Fp32);
+  const Scenario a = makeScenario(60, 3, 0.1f, 21), b = makeScenario(45, 2, kInf, 22);
+  std::vector<EvaluateGroup> groups(3);
+  groups[0] = {&a.points, &a.rows, {}};
+  groups[0].options.bounds = &a.bounds;
+  groups[0].options.cap = 0.1f;
+  groups[1] = {&b.points, &b.rows, {}};  // no bounds: refused alone
+  groups[2] = {&b.points, &b.rows, {}};
+  groups[2].options.bounds = &b.bounds;
+  const std::vector<GroupOutcome> out = vk.evaluateGroups(groups);
+  ASSERT_EQ(out.size(), 3u);
+  EXPECT_TRUE(out[1].error);
+  for (const int g : {0, 2}) {
+    ASSERT_FALSE(out[g].error) << g;
+    const EvaluateResult alone = vk.evaluate(*groups[g].points, *groups[g].motions, groups[g].options);
+    ASSERT_EQ(out[g].result.motions.size(), alone.motions.size());
+    for (size_t k = 0; k < alone.motions.size(); ++k) {
+      EXPECT_EQ(out[g].result.motions[k].distance, alone.motions[k].distance) << g << " " << k;
+      EXPECT_EQ(out[g].result.motions[k].point, alone.motions[k].point) << g << " " << k;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace swept
