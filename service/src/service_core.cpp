@@ -412,6 +412,8 @@ ServiceCore::NetworkJob ServiceCore::planRows(const ResolvedMotions& resolved, c
   // One robot per request (resolve()), so each model's bound prepares its rows, in networkRows
   // order (the same bound for every model when culling alone asks for it). It runs before the
   // lease: the bound needs no evaluator.
+  // Models that share a bound (every model of the robot when culling alone asks for one) share
+  // one preparation of the rows.
   std::vector<SweptBoundMotion> bounds;
   std::vector<char> prepared(models_.size(), 0);
   for (const int model : resolved.row_model) {
@@ -421,9 +423,12 @@ ServiceCore::NetworkJob ServiceCore::planRows(const ResolvedMotions& resolved, c
     std::vector<SweptBoundMotion> all = lm.bound->prepareRows(resolved.motions);
     SWEPT_ASSERT(all.size() == static_cast<size_t>(rows.rows()));
     if (bounds.empty()) bounds.resize(all.size());
-    for (size_t r = 0; r < all.size(); ++r)
-      if (resolved.row_model[r] == model) bounds[r] = std::move(all[r]);
-    prepared[model] = 1;
+    for (size_t m = 0; m < models_.size(); ++m) {
+      if (models_[m].bound != lm.bound) continue;
+      for (size_t r = 0; r < all.size(); ++r)
+        if (resolved.row_model[r] == static_cast<int>(m)) bounds[r] = std::move(all[r]);  // a row has one model
+      prepared[m] = 1;
+    }
   }
   NetworkJob job;
   job.cloud = &cloud;

@@ -46,7 +46,9 @@ void putCapsule(float* out, const Eigen::Vector3d& a, const Eigen::Vector3d& b, 
 
 // Above this cap a full query first looks for a close sphere capsule (seedBest): with a cap of
 // decimetres nothing prunes the search of a point far from the robot (every node is nearer than the
-// cap), which then tests every sphere capsule of the motion, ~100x the work of a near point.
+// cap), which then tests nearly every sphere capsule of the motion (labelling points up to a 1 m
+// clamp on one thread, machine shared: 4.47 M points in 668 s of wall time without the seed; with
+// it 2.18 M of them in 26 s of CPU time).
 constexpr float kSeedAbove = 0.15f;
 
 // An upper value of the bound below `cap`: the sphere capsules of the nearest group capsule (the

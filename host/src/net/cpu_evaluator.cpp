@@ -319,20 +319,23 @@ EvaluateResult CpuEvaluator::evaluate(const PointCloud& points, const MotionBatc
   std::vector<int64_t> surviving;
   std::vector<float> surviving_bound;  // b of each surviving pair (bound-input networks)
   std::vector<char> no_bound;          // per motion: a bound-input network without its bound
-  if (bound_input) {
-    // Every pair's b = min(LB, clamp); with culling also the test LB >= cap. One query up to the
-    // cap when culling (lowerBound is exact below its argument: a kept pair's value is its LB, and
-    // the search prunes at the cap, usually centimetres), else up to the clamp.
+  if (culling || bound_input) {
+    // The surviving pairs, compacted: with culling those whose bound is below the cap; for a
+    // bound-input network also each one's b = min(LB, clamp), from the same query (up to the cap
+    // when culling: lowerBound is exact below its argument, so a kept pair's value is its LB; else
+    // up to the clamp). Tasks of (motion, block of points), so that a single-motion call uses
+    // every core too.
     const auto t0 = std::chrono::steady_clock::now();
-    const float clamp = static_cast<float>(net.bound_input->clamp);
+    const float clamp = bound_input ? static_cast<float>(net.bound_input->clamp) : 0.0f;
     const float cap = culling ? options.cap : std::numeric_limits<float>::infinity();
     const float query_cap = culling ? cap : clamp;
     constexpr int64_t kBlock = 512;
     const int64_t blocks = (num_points + kBlock - 1) / kBlock;
     std::vector<std::vector<int32_t>> kept(static_cast<size_t>(num_motions * blocks));
-    std::vector<std::vector<float>> kept_bound(kept.size());
+    std::vector<std::vector<float>> kept_bound(bound_input ? kept.size() : 0);
     no_bound.assign(static_cast<size_t>(num_motions), 0);
-    for (int64_t k = 0; k < num_motions; ++k) no_bound[k] = (*options.bounds)[k].empty();
+    if (bound_input)
+      for (int64_t k = 0; k < num_motions; ++k) no_bound[k] = (*options.bounds)[k].empty();
     m.arena.execute([&] {
       tbb::parallel_for(tbb::blocked_range<int64_t>(0, num_motions * blocks, 1), [&](const tbb::blocked_range<int64_t>& range) {
         for (int64_t task = range.begin(); task < range.end(); ++task) {
@@ -340,6 +343,10 @@ EvaluateResult CpuEvaluator::evaluate(const PointCloud& points, const MotionBatc
           if (no_bound[k]) continue;
           const SweptBoundMotion& bound = (*options.bounds)[k];
           for (int64_t i = i0; i < i1; ++i) {
+            if (!bound_input) {
+              if (!SweptBound::beyond(bound, &points(i, 0), cap)) kept[task].push_back(static_cast<int32_t>(i));
+              continue;
+            }
             const float v = SweptBound::lowerBound(bound, &points(i, 0), query_cap);
             if (v >= cap) continue;
             kept[task].push_back(static_cast<int32_t>(i));
@@ -351,37 +358,15 @@ EvaluateResult CpuEvaluator::evaluate(const PointCloud& points, const MotionBatc
     size_t total = 0;
     for (const auto& v : kept) total += v.size();
     surviving.reserve(total);
-    surviving_bound.reserve(total);
+    surviving_bound.reserve(bound_input ? total : 0);
     for (int64_t task = 0; task < num_motions * blocks; ++task) {
       for (int32_t i : kept[task]) surviving.push_back((task / blocks) * num_points + i);
-      surviving_bound.insert(surviving_bound.end(), kept_bound[task].begin(), kept_bound[task].end());
+      if (bound_input) surviving_bound.insert(surviving_bound.end(), kept_bound[task].begin(), kept_bound[task].end());
     }
     if (options.all_distances)
       for (int64_t k = 0; k < num_motions; ++k)
         if (no_bound[k])
           std::fill_n(result.all.begin() + k * num_points, num_points, -std::numeric_limits<float>::infinity());
-    result.cull_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  } else if (culling) {
-    const auto t0 = std::chrono::steady_clock::now();
-    // Tasks of (motion, block of points), so that a single-motion call uses every core too.
-    constexpr int64_t kBlock = 512;
-    const int64_t blocks = (num_points + kBlock - 1) / kBlock;
-    std::vector<std::vector<int32_t>> kept(static_cast<size_t>(num_motions * blocks));
-    m.arena.execute([&] {
-      tbb::parallel_for(tbb::blocked_range<int64_t>(0, num_motions * blocks, 1), [&](const tbb::blocked_range<int64_t>& range) {
-        for (int64_t task = range.begin(); task < range.end(); ++task) {
-          const int64_t k = task / blocks, i0 = (task % blocks) * kBlock, i1 = std::min(num_points, i0 + kBlock);
-          const SweptBoundMotion& bound = (*options.bounds)[k];
-          for (int64_t i = i0; i < i1; ++i)
-            if (!SweptBound::beyond(bound, &points(i, 0), options.cap)) kept[task].push_back(static_cast<int32_t>(i));
-        }
-      });
-    });
-    size_t total = 0;
-    for (const auto& v : kept) total += v.size();
-    surviving.reserve(total);
-    for (int64_t task = 0; task < num_motions * blocks; ++task)
-      for (int32_t i : kept[task]) surviving.push_back((task / blocks) * num_points + i);
     result.cull_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }
   std::vector<std::atomic<uint64_t>> best(static_cast<size_t>(num_motions));
@@ -412,7 +397,7 @@ EvaluateResult CpuEvaluator::evaluate(const PointCloud& points, const MotionBatc
     result.motions[k].distance = fromOrderedBits(bits);
     result.motions[k].point = bits == 0xffffffffu ? -1 : static_cast<int32_t>(key & 0xffffffffu);
     if (culling && !(result.motions[k].distance < options.cap)) result.motions[k] = {options.cap, -1};
-    if (bound_input && no_bound[k]) result.motions[k] = {-std::numeric_limits<float>::infinity(), -1};
+    if (!no_bound.empty() && no_bound[k]) result.motions[k] = {-std::numeric_limits<float>::infinity(), -1};
   }
   return result;
 }
