@@ -53,7 +53,13 @@ bool keepPair(uint motion, uint point, uint c0, uint c1) {
       if (sphereDistance(p, nodes + 4u * (l * C + c)) >= cap) continue;
       const uint k1 = min(S, (c + 1u) * chunk);
       for (uint k = c * chunk; k < k1 && !keep; ++k) {
-        if (capsuleDistance(p, link_caps + 8u * (l * S + k)) >= cap) continue;
+        const uint lc = link_caps + 8u * (l * S + k);
+        if (capsuleDistance(p, lc) >= cap) continue;
+        // Not refined (prepared near a cloud, SweptBound::prepare): the capsule is the bound.
+        if (cull_data[lc + 7u] != 0.0) {
+          keep = true;
+          continue;
+        }
         const uint gk = group_caps + 8u * (group_first + k * groups);
         const uint sk = sphere_caps + 8u * (first + k * groups * CULL_GROUP);
         for (uint g = 0u; g < groups && !keep; ++g) {
@@ -100,7 +106,13 @@ float pairBound(uint motion, uint point, uint c0, uint c1, float best) {
       if (sphereDistance(p, nodes + 4u * (l * C + c)) >= best) continue;
       const uint k1 = min(S, (c + 1u) * chunk);
       for (uint k = c * chunk; k < k1; ++k) {
-        if (capsuleDistance(p, link_caps + 8u * (l * S + k)) >= best) continue;
+        const uint lc = link_caps + 8u * (l * S + k);
+        const float dl = capsuleDistance(p, lc);
+        if (dl >= best) continue;
+        if (cull_data[lc + 7u] != 0.0) {  // not refined: the capsule is the bound (as keepPair)
+          best = dl;
+          continue;
+        }
         const uint gk = group_caps + 8u * (group_first + k * groups);
         const uint sk = sphere_caps + 8u * (first + k * groups * CULL_GROUP);
         for (uint g = 0u; g < groups; ++g) {

@@ -110,6 +110,65 @@ TEST(VkCulling, SameAnswerAsCpu) {
   }
 }
 
+// Bounds prepared near a cloud (SweptBound::prepare with a CloudIndex: unrefined link capsules
+// flagged, their spheres left out). On the cloud's own points the device must keep what the fully
+// refined bounds keep on the CPU; on points elsewhere, which reach the flagged capsules, the device
+// must read the flag as the CPU does (a shader that ignored it would test zeroed spheres). The
+// index covers one side of the workspace, so that some link sub-steps stay unrefined.
+TEST(VkCulling, BoundsPreparedNearTheCloudReadTheFlagAsTheCpu) {
+  const Network net = Network::random(6, 64, 3, 34);
+  VkEngine vk = makeEngine(net);
+  CpuEvaluator cpu(net, CpuEvaluator::Precision::Fp32, 2);
+  const float cap = 0.1f;
+  const Case c = makeCase(1200, 6, cap, 12);
+  std::vector<Eigen::Index> side;
+  for (Eigen::Index i = 0; i < c.points.rows(); ++i)
+    if (c.points(i, 0) > 0.3f) side.push_back(i);
+  PointCloud near_cloud(static_cast<Eigen::Index>(side.size()), 3);
+  for (size_t j = 0; j < side.size(); ++j) near_cloud.row(static_cast<Eigen::Index>(j)) = c.points.row(side[j]);
+  const CloudIndex index = CloudIndex::build(near_cloud);
+  std::vector<Motion> motions;
+  for (Eigen::Index k = 0; k < c.rows.rows(); ++k)
+    motions.push_back(LinearMotion{c.rows.row(k).head(6).transpose().cast<double>(), c.rows.row(k).tail(6).transpose().cast<double>()});
+  const std::vector<SweptBoundMotion> near = defaultBound().prepareRows(motions, {}, &index, cap);
+  int refined = 0, all = 0;
+  for (const auto& b : near) {
+    refined += b.refined;
+    all += b.links * b.substeps;
+  }
+  ASSERT_LT(refined, all) << "the case should leave link sub-steps unrefined";
+  // Off the index's side the near bounds have values of their own: leave out their borderline pairs.
+  std::vector<Eigen::Index> clear;
+  for (Eigen::Index i = 0; i < c.points.rows(); ++i) {
+    bool borderline = false;
+    for (const auto& b : near) borderline |= std::abs(SweptBound::lowerBound(b, &c.points(i, 0), HUGE_VALF) - cap) < 1e-4f;
+    if (!borderline) clear.push_back(i);
+  }
+  PointCloud everywhere(static_cast<Eigen::Index>(clear.size()), 3);
+  for (size_t j = 0; j < clear.size(); ++j) everywhere.row(static_cast<Eigen::Index>(j)) = c.points.row(clear[j]);
+  const auto compare = [&](const PointCloud& cloud, const std::vector<SweptBoundMotion>& cpu_bounds, const char* what) {
+    SCOPED_TRACE(what);
+    EvaluateOptions on_device;
+    on_device.all_distances = true;
+    on_device.bounds = &near;
+    on_device.cap = cap;
+    EvaluateOptions on_cpu = on_device;
+    on_cpu.bounds = &cpu_bounds;
+    const EvaluateResult a = vk.evaluate(cloud, c.rows, on_device), b = cpu.evaluate(cloud, c.rows, on_cpu);
+    EXPECT_EQ(a.network_pairs, b.network_pairs);
+    EXPECT_GT(b.network_pairs, 0);
+    ASSERT_EQ(a.all.size(), b.all.size());
+    for (size_t e = 0; e < a.all.size(); ++e) {
+      if (b.all[e] == cap) EXPECT_EQ(a.all[e], cap) << "pair " << e;
+      else EXPECT_NEAR(a.all[e], b.all[e], 1e-4f * std::max(1.0f, std::abs(b.all[e]))) << "pair " << e;
+    }
+    std::printf("%s: %d of %d link sub-steps refined, %lld pairs kept on both\n", what, refined, all,
+                static_cast<long long>(b.network_pairs));
+  };
+  compare(near_cloud, c.bounds, "the index's own points, device near bounds against CPU full bounds");
+  compare(everywhere, near, "points everywhere, near bounds on both");
+}
+
 TEST(VkCulling, FarCloudCostsNoNetworkWorkAndUnculledStillWorks) {
   const Network net = Network::random(6, 64, 3, 32);
   VkEngine vk = makeEngine(net);

@@ -19,6 +19,7 @@ using PointCloud = Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>;
 using MotionBatch = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 struct SweptBoundMotion;  // swept/swept_bound.hpp
+class CloudIndex;         // swept/swept_bound.hpp
 
 struct MotionClearance {
   float distance = 0;  ///< predicted minimum signed distance over the cloud (m)
@@ -38,6 +39,10 @@ struct EvaluateOptions {
   /// finite value > 0.
   const std::vector<SweptBoundMotion>* bounds = nullptr;
   float cap = std::numeric_limits<float>::infinity();
+  /// Optional, with culling: the points' CloudIndex, so that whole cells far from a motion are
+  /// culled at once (CpuEvaluator; VkEngine culls on the device and does not need it). It must be
+  /// built from exactly these points: std::invalid_argument otherwise.
+  const CloudIndex* cloud_index = nullptr;
 };
 
 struct EvaluateResult {

@@ -21,6 +21,17 @@
 // link and sub-step a capsule around the link's spheres, per group of kGroup nearby spheres of a
 // link and sub-step a capsule around the group (the group's mean centre moves within the link's
 // bound too: it lies in the ball the bound covers).
+//
+// Near a cloud only. A point cloud's CloudIndex (its points in the occupied cells of a grid, each
+// cell a ball around its points) lets prepare() refine only the link sub-steps that some cell can
+// reach within `reach`: an unrefined link capsule is flagged (its 8th float is 1) and stands for
+// its spheres itself, which is still a lower bound (it holds them), so LB stays certified for
+// every point; for the cloud's own points queried at most at `reach` the value is the fully
+// refined one (the query only descends into capsules nearer than its cap, and those are refined).
+// The same index settles whole cells in culling: a cell whose centre is beyond cap + its radius
+// holds only points beyond cap (the distance to a set is 1-Lipschitz).
+#include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -32,6 +43,40 @@
 #include "swept/sphere_model.hpp"
 
 namespace swept {
+
+/// A point cloud's points grouped by the occupied cells of a uniform grid, each cell a ball (centre,
+/// radius) holding its points. Built once per cloud (a scene) and shared by every motion's bound and
+/// every culling call on that cloud.
+class CloudIndex {
+ public:
+  /// Default cell edge (m): balls of at most 87 mm radius.
+  static constexpr double kDefaultCell = 0.1;
+  /// Throws std::invalid_argument for an empty cloud, a non-finite point or a cell that is not a
+  /// finite value > 0. A cloud so spread out that the grid would exceed 2^22 cells gets a coarser
+  /// cell (cell() says which).
+  static CloudIndex build(const PointCloud& cloud, double cell = kDefaultCell);
+  /// Whether this index was built from exactly these points (count and every value, bit for bit).
+  bool describes(const PointCloud& cloud) const;
+  int cells() const { return static_cast<int>(balls_.size() / 4); }
+  int64_t points() const { return static_cast<int64_t>(cell_of_.size()); }
+  double cell() const { return cell_; }
+  /// Cell c's ball: x, y, z, radius (every point of the cell lies within it, float rounding included).
+  const float* ball(int c) const { return &balls_[4 * static_cast<size_t>(c)]; }
+  /// The cell of point i.
+  int cellOf(int64_t i) const { return cell_of_[static_cast<size_t>(i)]; }
+  /// The points of cell c: order()[cellBegin(c)] .. order()[cellBegin(c + 1) - 1], ascending.
+  int32_t cellBegin(int c) const { return begin_[static_cast<size_t>(c)]; }
+  const std::vector<int32_t>& order() const { return order_; }
+  /// Point i as the index holds it (a copy of the cloud's row, x y z).
+  const float* point(int32_t i) const { return &points_[3 * static_cast<size_t>(i)]; }
+
+ private:
+  static uint64_t fingerprint(const PointCloud& cloud);
+  std::vector<float> balls_, points_;
+  std::vector<int32_t> cell_of_, order_, begin_;
+  uint64_t fingerprint_ = 0;
+  double cell_ = kDefaultCell;
+};
 
 struct SweptBoundOptions {
   /// Largest motion (m) of any sphere centre within one sub-step, by the pose-free lever-arm bound.
@@ -52,6 +97,9 @@ struct SweptBoundMotion {
   std::vector<int> group_offset;       ///< per link: first capsule of its block in group_capsules
   std::vector<int> group_count;        ///< per link: its groups (spheres(l) = kGroup x groups(l))
   std::vector<int> sphere_offset;      ///< per link: first capsule of its block in sphere_capsules
+  /// Link sub-steps whose group and sphere capsules were computed (links x substeps when prepared
+  /// without a cloud); the others' link capsules carry the flag (8th float 1) and stand for them.
+  int refined = 0;
   /// No bound (a motion that could not be made into a path): LB is -infinity, nothing is culled.
   bool empty() const { return links == 0; }
   /// Floats of all arrays together (what a device upload costs).
@@ -78,20 +126,39 @@ class SweptBound {
   const SphereModel& spheres() const { return spheres_; }
   const SweptBoundOptions& options() const { return options_; }
 
-  /// Throws std::invalid_argument when the path's dof differs from the robot's.
-  SweptBoundMotion prepare(const Path& path) const;
+  /// Throws std::invalid_argument when the path's dof differs from the robot's. With `near`, only
+  /// the link sub-steps that some cell of it reaches within `reach` (m) are refined (see the top of
+  /// this file): then every query of one of near's points with a cap <= `reach` gives the value of
+  /// the full preparation, and any other query a lower bound that may be looser. An infinite
+  /// `reach` refines everything.
+  SweptBoundMotion prepare(const Path& path, const CloudIndex* near = nullptr,
+                           float reach = std::numeric_limits<float>::infinity()) const;
 
   /// One bound per network row of `motions` (one per segment of a composite, as networkRows in
   /// gcc_nn.hpp lays them out); a row whose path is infeasible gets an empty bound. Throws
   /// std::invalid_argument for a motion of the wrong dof.
-  std::vector<SweptBoundMotion> prepareRows(const std::vector<Motion>& motions, const PathOptions& options = {}) const;
+  std::vector<SweptBoundMotion> prepareRows(const std::vector<Motion>& motions, const PathOptions& options = {},
+                                            const CloudIndex* near = nullptr,
+                                            float reach = std::numeric_limits<float>::infinity()) const;
 
   /// min(LB(x), cap): the exact bound where it is below cap, else cap (the search prunes at cap).
   static float lowerBound(const SweptBoundMotion& motion, const float* p_WQ, float cap);
   /// True when LB(x) >= cap: the point can be culled at that cap. Stops at the first evidence.
   static bool beyond(const SweptBoundMotion& motion, const float* p_WQ, float cap);
-  /// Appends to `out` the indices of the points of `cloud` that are not beyond `cap`.
-  static void survivors(const SweptBoundMotion& motion, const PointCloud& cloud, float cap, std::vector<int32_t>& out);
+  /// The culling test of the points of cells [cell_begin, cell_end) of `index` (built from
+  /// `cloud`; not checked here): appends to `kept` the points (ascending within a cell) with LB < cap,
+  /// and with `values` each one's lowerBound(p, query_cap) (query_cap >= cap). The same answers as
+  /// beyond() and lowerBound() point by point, bit for bit, but a cell's ball settles which nodes
+  /// its points can reach once for all of them. A motion without a bound keeps every point (value
+  /// -infinity).
+  static void cullCells(const SweptBoundMotion& motion, const PointCloud& cloud, const CloudIndex& index, int cell_begin,
+                        int cell_end, float cap, std::vector<int32_t>& kept, std::vector<float>* values = nullptr,
+                        float query_cap = 0);
+  /// min(cap, min over the points of `cloud` of LB): the bound-only prediction. With `index` (of
+  /// `cloud`: checked, std::invalid_argument otherwise) whole cells are skipped that cannot beat
+  /// the running minimum.
+  static float minOverCloud(const SweptBoundMotion& motion, const PointCloud& cloud, float cap,
+                            const CloudIndex* index = nullptr);
   /// The culling fields of `options` checked against a batch of `motions` rows (see
   /// EvaluateOptions); `who` names the caller in the message. Returns whether culling is on. With
   /// `bound_input` (the network takes the bound as an input) the bounds are required and a cap of

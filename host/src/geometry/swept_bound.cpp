@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -22,6 +23,17 @@ inline float capsuleDistance(const float* p, const float* c) {
   t = std::clamp(t, 0.0f, 1.0f);
   const float dx = apx - t * abx, dy = apy - t * aby, dz = apz - t * abz;
   return std::sqrt(dx * dx + dy * dy + dz * dz) - c[3];
+}
+
+// Squared distance from p to the segment of capsule c (its radius left out).
+inline float segmentDistance2(const float* p, const float* c) {
+  const float abx = c[4] - c[0], aby = c[5] - c[1], abz = c[6] - c[2];
+  const float apx = p[0] - c[0], apy = p[1] - c[1], apz = p[2] - c[2];
+  const float len2 = abx * abx + aby * aby + abz * abz;
+  float t = len2 > 0 ? (apx * abx + apy * aby + apz * abz) / len2 : 0.0f;
+  t = std::clamp(t, 0.0f, 1.0f);
+  const float dx = apx - t * abx, dy = apy - t * aby, dz = apz - t * abz;
+  return dx * dx + dy * dy + dz * dz;
 }
 
 inline float sphereDistance(const float* p, const float* s) {
@@ -64,8 +76,11 @@ inline float seedBest(const SweptBoundMotion& m, const float* p, float cap) {
   size_t best_index = 0;
   for (int l = 0; l < m.links; ++l) {
     const float* block = m.group_capsules.data() + static_cast<size_t>(m.group_offset[l]) * 8;
-    const size_t count = static_cast<size_t>(m.substeps) * m.group_count[l];
+    const int groups = m.group_count[l];
+    const size_t count = static_cast<size_t>(m.substeps) * groups;
+    const float* link_block = m.link_capsules.data() + static_cast<size_t>(l) * m.substeps * 8;
     for (size_t g = 0; g < count; ++g) {
+      if (link_block[(g / groups) * 8 + 7] != 0) continue;  // not refined: no group capsules
       const float d = capsuleDistance(p, block + 8 * g);
       if (d < nearest) {
         nearest = d;
@@ -82,37 +97,71 @@ inline float seedBest(const SweptBoundMotion& m, const float* p, float cap) {
   return best;
 }
 
-// The query both public functions share; with `first` it returns as soon as a value below cap is
-// found (then the value is below cap but not necessarily the minimum).
-inline float query(const SweptBoundMotion& m, const float* p, float cap, bool first) {
+// The query every public function shares; with `first` it returns as soon as a value below cap is
+// found (then the value is below cap but not necessarily the minimum). With `capsules` (ascending
+// link capsule numbers l * substeps + k) only those link capsules are visited and no node: the
+// caller guarantees that every other one would be pruned at `cap` (a cell's candidates, see
+// cellCapsules). That leaves the result bit for bit the full query's: a node holds its link
+// capsules (so a node the full query prunes prunes each of them too), a pruned capsule changes
+// nothing, and the visited ones come in the same order.
+inline float query(const SweptBoundMotion& m, const float* p, float cap, bool first, const std::vector<int>* capsules = nullptr) {
   float best = cap > kSeedAbove && !first ? seedBest(m, p, cap) : cap;
   const int S = m.substeps, C = m.chunks;
   constexpr int G = SweptBound::kGroup;
-  for (int l = 0; l < m.links; ++l) {
+  // Link l's capsule at sub-step k and what it holds: false when `first` found a value below cap.
+  const auto visit = [&](int l, int k) {
+    const float* link_cap = &m.link_capsules[(static_cast<size_t>(l) * S + k) * 8];
+    const float dl = capsuleDistance(p, link_cap);
+    if (dl >= best) return true;
+    if (link_cap[7] != 0) {  // not refined (prepared near a cloud): the capsule is the bound
+      best = dl;
+      return !first;
+    }
     const int groups = m.group_count[l];
-    const float* group_block = m.group_capsules.data() + static_cast<size_t>(m.group_offset[l]) * 8;
-    const float* sphere_block = m.sphere_capsules.data() + static_cast<size_t>(m.sphere_offset[l]) * 8;
-    for (int c = 0; c < C; ++c) {
-      if (sphereDistance(p, &m.nodes[(static_cast<size_t>(l) * C + c) * 4]) >= best) continue;
-      const int k1 = std::min(S, (c + 1) * m.chunk);
-      for (int k = c * m.chunk; k < k1; ++k) {
-        if (capsuleDistance(p, &m.link_capsules[(static_cast<size_t>(l) * S + k) * 8]) >= best) continue;
-        const float* gk = group_block + static_cast<size_t>(k) * groups * 8;
-        const float* sk = sphere_block + static_cast<size_t>(k) * groups * G * 8;
-        for (int g = 0; g < groups; ++g) {
-          if (capsuleDistance(p, gk + 8 * g) >= best) continue;
-          for (int i = g * G; i < (g + 1) * G; ++i) {
-            const float d = capsuleDistance(p, sk + 8 * i);
-            if (d < best) {
-              best = d;
-              if (first) return best;
-            }
-          }
+    const float* gk = m.group_capsules.data() + (static_cast<size_t>(m.group_offset[l]) + static_cast<size_t>(k) * groups) * 8;
+    const float* sk =
+        m.sphere_capsules.data() + (static_cast<size_t>(m.sphere_offset[l]) + static_cast<size_t>(k) * groups * G) * 8;
+    for (int g = 0; g < groups; ++g) {
+      if (capsuleDistance(p, gk + 8 * g) >= best) continue;
+      for (int i = g * G; i < (g + 1) * G; ++i) {
+        const float d = capsuleDistance(p, sk + 8 * i);
+        if (d < best) {
+          best = d;
+          if (first) return false;
         }
       }
     }
+    return true;
+  };
+  if (capsules) {
+    for (int n : *capsules)
+      if (!visit(n / S, n % S)) return best;
+    return best;
   }
+  for (int l = 0; l < m.links; ++l)
+    for (int c = 0; c < C; ++c) {
+      if (sphereDistance(p, &m.nodes[(static_cast<size_t>(l) * C + c) * 4]) >= best) continue;
+      const int k1 = std::min(S, (c + 1) * m.chunk);
+      for (int k = c * m.chunk; k < k1; ++k)
+        if (!visit(l, k)) return best;
+    }
   return best;
+}
+
+// The link capsules a query of any point of the ball (centre, radius) can visit at `cap`: those
+// (in nodes) nearer to the centre than cap + radius, + 1e-5 m against float rounding (more
+// candidates change nothing).
+inline void cellCapsules(const SweptBoundMotion& m, const float* ball, float cap, std::vector<int>& out) {
+  out.clear();
+  const float within = cap + ball[3] + 1e-5f;
+  const int S = m.substeps, C = m.chunks;
+  for (int l = 0; l < m.links; ++l)
+    for (int c = 0; c < C; ++c) {
+      if (sphereDistance(ball, &m.nodes[(static_cast<size_t>(l) * C + c) * 4]) >= within) continue;
+      const int k1 = std::min(S, (c + 1) * m.chunk);
+      for (int k = c * m.chunk; k < k1; ++k)
+        if (capsuleDistance(ball, &m.link_capsules[(static_cast<size_t>(l) * S + k) * 8]) < within) out.push_back(l * S + k);
+    }
 }
 
 }  // namespace
@@ -197,11 +246,13 @@ SweptBound::SweptBound(const RobotModel& model, SphereModel spheres, const Swept
   }
 }
 
-SweptBoundMotion SweptBound::prepare(const Path& path) const {
+SweptBoundMotion SweptBound::prepare(const Path& path, const CloudIndex* near, float reach) const {
   const RobotModel& model = *model_;
   if (path.dof() != model.dof())
     throw std::invalid_argument("SweptBound::prepare: expected a path with " + std::to_string(model.dof()) +
                                 " joints, got " + std::to_string(path.dof()));
+  if (!(reach > 0))
+    throw std::invalid_argument("SweptBound::prepare: expected a reach > 0 m, got " + std::to_string(reach));
   const int L = static_cast<int>(links_.size());
   const int dof = model.dof();
   const Eigen::MatrixXd& knots = path.knots();
@@ -217,18 +268,21 @@ SweptBoundMotion SweptBound::prepare(const Path& path) const {
   };
   // Fine parts: every knot interval split so that each part alone stays within max_step; then
   // consecutive parts merged greedily while the sub-step's pose-free bound stays within it.
+  // (The vectors are allocated once: this loop runs some fifty times per motion.)
   std::vector<Eigen::VectorXd> samples{knots.col(0)};
   std::vector<Eigen::VectorXd> variation;  // per sub-step: total |dq_j| over it
-  Eigen::VectorXd tv = Eigen::VectorXd::Zero(dof);
-  Eigen::VectorXd last = knots.col(0);
+  Eigen::VectorXd tv = Eigen::VectorXd::Zero(dof), last = knots.col(0);
+  Eigen::VectorXd dq(dof), q(dof), part(dof), trial(dof);
   bool open = false;
   for (int k = 0; k + 1 < knots.cols(); ++k) {
-    const Eigen::VectorXd dq = knots.col(k + 1) - knots.col(k);
-    const int parts = std::max(1, static_cast<int>(std::ceil(poseFree(dq.cwiseAbs()) / step)));
+    dq = knots.col(k + 1) - knots.col(k);
+    part = dq.cwiseAbs();
+    const int parts = std::max(1, static_cast<int>(std::ceil(poseFree(part) / step)));
     for (int p = 1; p <= parts; ++p) {
-      const Eigen::VectorXd q = knots.col(k) + dq * (static_cast<double>(p) / parts);
-      const Eigen::VectorXd part = (q - last).cwiseAbs();
-      if (open && poseFree(tv + part) > step) {
+      q = knots.col(k) + dq * (static_cast<double>(p) / parts);
+      part = (q - last).cwiseAbs();
+      trial = tv + part;
+      if (open && poseFree(trial) > step) {
         samples.push_back(last);
         variation.push_back(tv);
         tv.setZero();
@@ -263,28 +317,20 @@ SweptBoundMotion SweptBound::prepare(const Path& path) const {
   m.link_capsules.assign(static_cast<size_t>(L) * S * 8, 0.0f);
   m.nodes.assign(static_cast<size_t>(L) * m.chunks * 4, 0.0f);
 
-  // World positions at both ends of every sub-step: sphere centres and link ball centres.
+  // First pass, every sub-step: the poses of the covered links at both ends, the motion bound delta
+  // per link (lever arms measured at the sub-step's first pose) and the link capsules.
   FkWorkspace ws(model);
-  std::vector<std::vector<Eigen::Vector3d>> prev(L), cur(L), prev_group(L), cur_group(L);
-  std::vector<Eigen::Vector3d> prev_centre(L), cur_centre(L);
-  std::vector<double> delta(L);
-  auto place = [&](std::vector<std::vector<Eigen::Vector3d>>& at, std::vector<std::vector<Eigen::Vector3d>>& group,
-                   std::vector<Eigen::Vector3d>& centre) {
+  std::vector<Pose> pose(static_cast<size_t>(S + 1) * L);            // X_WL per sample and link
+  std::vector<Eigen::Vector3d> centre(static_cast<size_t>(S + 1) * L);  // link ball centres
+  std::vector<double> delta(static_cast<size_t>(S) * L);
+  for (int j = 0; j <= S; ++j) {
+    forwardKinematics(model, ws, samples[j]);
     for (int l = 0; l < L; ++l) {
-      const Pose& X = ws.X_WL[links_[l].link];
-      const auto& spheres = links_[l].spheres;
-      at[l].resize(spheres.size());
-      for (size_t i = 0; i < spheres.size(); ++i) at[l][i] = X * Eigen::Vector3d(spheres[i].head<3>());
-      group[l].resize(links_[l].group_centre_L.size());
-      for (size_t g = 0; g < group[l].size(); ++g) group[l][g] = X * links_[l].group_centre_L[g];
-      centre[l] = X * links_[l].centre_L;
+      pose[static_cast<size_t>(j) * L + l] = ws.X_WL[links_[l].link];
+      centre[static_cast<size_t>(j) * L + l] = ws.X_WL[links_[l].link] * links_[l].centre_L;
     }
-  };
-  forwardKinematics(model, ws, samples[0]);
-  place(prev, prev_group, prev_centre);
-  for (int k = 0; k < S; ++k) {
-    // The sub-step's motion bound per link, lever arms measured at its first pose (the current FK).
-    const Eigen::VectorXd& v = variation[k];
+    if (j == S) break;
+    const Eigen::VectorXd& v = variation[j];
     for (int l = 0; l < L; ++l) {
       const LinkInfo& li = links_[l];
       double global = 0;
@@ -297,32 +343,19 @@ SweptBoundMotion SweptBound::prepare(const Path& path) const {
         }
         const Pose& X_WJ = ws.X_WL[ax.frame];
         const Eigen::Vector3d o = X_WJ.translation(), u = X_WJ.linear() * ax.axis;
-        const Eigen::Vector3d x = prev_centre[l] - o;
+        const Eigen::Vector3d x = centre[static_cast<size_t>(j) * L + l] - o;
         tight += v[ax.q_index] * ((x - x.dot(u) * u).norm() + li.rho + global);
       }
-      delta[l] = std::min(global, tight);
+      delta[static_cast<size_t>(j) * L + l] = std::min(global, tight);
     }
-    forwardKinematics(model, ws, samples[k + 1]);
-    place(cur, cur_group, cur_centre);
-    for (int l = 0; l < L; ++l) {
-      const LinkInfo& li = links_[l];
-      const Eigen::Vector3d& a = prev_centre[l];
-      const Eigen::Vector3d& b = cur_centre[l];
-      putCapsule(&m.link_capsules[(static_cast<size_t>(l) * S + k) * 8], a, b, li.outer + allowance(delta[l], (b - a).norm()));
-      const auto& spheres = li.spheres;
-      float* block = &m.sphere_capsules[(static_cast<size_t>(m.sphere_offset[l]) + static_cast<size_t>(k) * spheres.size()) * 8];
-      for (size_t i = 0; i < spheres.size(); ++i)
-        putCapsule(block + 8 * i, prev[l][i], cur[l][i], spheres[i].w() + allowance(delta[l], (cur[l][i] - prev[l][i]).norm()));
-      const size_t groups = li.group_centre_L.size();
-      float* gblock = &m.group_capsules[(static_cast<size_t>(m.group_offset[l]) + static_cast<size_t>(k) * groups) * 8];
-      for (size_t g = 0; g < groups; ++g)
-        putCapsule(gblock + 8 * g, prev_group[l][g], cur_group[l][g],
-                   li.group_outer[g] + allowance(delta[l], (cur_group[l][g] - prev_group[l][g]).norm()));
-    }
-    std::swap(prev, cur);
-    std::swap(prev_group, cur_group);
-    std::swap(prev_centre, cur_centre);
   }
+  for (int l = 0; l < L; ++l)
+    for (int k = 0; k < S; ++k) {
+      const Eigen::Vector3d& a = centre[static_cast<size_t>(k) * L + l];
+      const Eigen::Vector3d& b = centre[static_cast<size_t>(k + 1) * L + l];
+      putCapsule(&m.link_capsules[(static_cast<size_t>(l) * S + k) * 8], a, b,
+                 links_[l].outer + allowance(delta[static_cast<size_t>(k) * L + l], (b - a).norm()));
+    }
   // Nodes: per link and chunk, a sphere around the chunk's link capsules (each inside the sphere
   // on its segment's midpoint with radius half its length plus its radius).
   for (int l = 0; l < L; ++l)
@@ -353,6 +386,83 @@ SweptBoundMotion SweptBound::prepare(const Path& path) const {
       for (int i = 0; i < 3; ++i) node[i] = static_cast<float>(all[i]);
       node[3] = static_cast<float>(all.w()) + kRoundingSlack;
     }
+  // Which link sub-steps to refine: all, or (with a cloud) those that some point of it lies within
+  // `reach` of, found through the cells: a node, then its link capsules against the cells near
+  // the node, then the points of a cell that can be near. kReachSlack keeps these float tests
+  // clear of the queries' own rounding. The tests compare squares (no square root); a capsule's
+  // radius r grows the test radius, which is then never negative.
+  std::vector<char> refine(static_cast<size_t>(L) * S, 1);
+  if (near && std::isfinite(reach)) {
+    constexpr float kReachSlack = 1e-3f;
+    const float within = reach + kReachSlack;
+    std::fill(refine.begin(), refine.end(), 0);
+    const auto& order = near->order();
+    std::vector<int> close;
+    for (int l = 0; l < L; ++l)
+      for (int c = 0; c < m.chunks; ++c) {
+        const float* node = &m.nodes[(static_cast<size_t>(l) * m.chunks + c) * 4];
+        close.clear();
+        for (int i = 0; i < near->cells(); ++i) {
+          const float* b = near->ball(i);
+          const float dx = b[0] - node[0], dy = b[1] - node[1], dz = b[2] - node[2], r = within + b[3] + node[3];
+          if (dx * dx + dy * dy + dz * dz < r * r) close.push_back(i);
+        }
+        if (close.empty()) continue;
+        for (int k = c * m.chunk; k < std::min(S, (c + 1) * m.chunk); ++k) {
+          const float* cap = &m.link_capsules[(static_cast<size_t>(l) * S + k) * 8];
+          const float r_point = within + cap[3];
+          bool hit = false;
+          for (int i : close) {
+            const float* b = near->ball(i);
+            const float r_ball = r_point + b[3];
+            if (segmentDistance2(b, cap) >= r_ball * r_ball) continue;
+            for (int32_t j = near->cellBegin(i); j < near->cellBegin(i + 1) && !hit; ++j)
+              hit = segmentDistance2(near->point(order[j]), cap) < r_point * r_point;
+            if (hit) break;
+          }
+          refine[static_cast<size_t>(l) * S + k] = hit;
+        }
+      }
+  }
+  // Second pass, the refined link sub-steps: sphere and group capsules from the spheres placed at
+  // both ends (each end placed once while consecutive sub-steps are refined).
+  std::vector<Eigen::Vector3d> at[2], group_at[2];
+  for (int l = 0; l < L; ++l) {
+    const LinkInfo& li = links_[l];
+    const auto& spheres = li.spheres;
+    const size_t groups = li.group_centre_L.size();
+    int tag[2] = {-1, -1};  // the sample each buffer holds
+    int cur = 0;
+    const auto place = [&](int buffer, int j) {
+      const Pose& X = pose[static_cast<size_t>(j) * L + l];
+      at[buffer].resize(spheres.size());
+      group_at[buffer].resize(groups);
+      for (size_t i = 0; i < spheres.size(); ++i) at[buffer][i] = X * Eigen::Vector3d(spheres[i].head<3>());
+      for (size_t g = 0; g < groups; ++g) group_at[buffer][g] = X * li.group_centre_L[g];
+      tag[buffer] = j;
+    };
+    for (int k = 0; k < S; ++k) {
+      float* link_cap = &m.link_capsules[(static_cast<size_t>(l) * S + k) * 8];
+      if (!refine[static_cast<size_t>(l) * S + k]) {
+        link_cap[7] = 1;  // stands for its spheres
+        continue;
+      }
+      ++m.refined;
+      if (tag[cur] != k) place(cur, k);
+      place(1 - cur, k + 1);
+      const double d = delta[static_cast<size_t>(k) * L + l];
+      const auto& prev = at[cur];
+      const auto& next = at[1 - cur];
+      float* block = &m.sphere_capsules[(static_cast<size_t>(m.sphere_offset[l]) + static_cast<size_t>(k) * spheres.size()) * 8];
+      for (size_t i = 0; i < spheres.size(); ++i)
+        putCapsule(block + 8 * i, prev[i], next[i], spheres[i].w() + allowance(d, (next[i] - prev[i]).norm()));
+      float* gblock = &m.group_capsules[(static_cast<size_t>(m.group_offset[l]) + static_cast<size_t>(k) * groups) * 8];
+      for (size_t g = 0; g < groups; ++g)
+        putCapsule(gblock + 8 * g, group_at[cur][g], group_at[1 - cur][g],
+                   li.group_outer[g] + allowance(d, (group_at[1 - cur][g] - group_at[cur][g]).norm()));
+      cur = 1 - cur;
+    }
+  }
   return m;
 }
 
@@ -366,9 +476,143 @@ bool SweptBound::beyond(const SweptBoundMotion& motion, const float* p_WQ, float
   return query(motion, p_WQ, cap, true) >= cap;
 }
 
-void SweptBound::survivors(const SweptBoundMotion& motion, const PointCloud& cloud, float cap, std::vector<int32_t>& out) {
-  for (Eigen::Index i = 0; i < cloud.rows(); ++i)
-    if (!beyond(motion, &cloud(i, 0), cap)) out.push_back(static_cast<int32_t>(i));
+void SweptBound::cullCells(const SweptBoundMotion& motion, const PointCloud& cloud, const CloudIndex& index, int cell_begin,
+                           int cell_end, float cap, std::vector<int32_t>& kept, std::vector<float>* values, float query_cap) {
+  const auto& order = index.order();
+  if (motion.empty()) {  // no bound: nothing is culled
+    for (int32_t j = index.cellBegin(cell_begin); j < index.cellBegin(cell_end); ++j) {
+      kept.push_back(order[j]);
+      if (values) values->push_back(-std::numeric_limits<float>::infinity());
+    }
+    return;
+  }
+  std::vector<int> nodes;
+  for (int c = cell_begin; c < cell_end; ++c) {
+    cellCapsules(motion, index.ball(c), values ? std::max(cap, query_cap) : cap, nodes);
+    if (nodes.empty()) continue;  // the whole cell is beyond cap
+    for (int32_t j = index.cellBegin(c); j < index.cellBegin(c + 1); ++j) {
+      const float* p = &cloud(order[j], 0);
+      if (!values) {
+        if (query(motion, p, cap, true, &nodes) < cap) kept.push_back(order[j]);
+        continue;
+      }
+      const float v = query(motion, p, query_cap, false, &nodes);
+      if (v >= cap) continue;
+      kept.push_back(order[j]);
+      values->push_back(v);
+    }
+  }
+}
+
+float SweptBound::minOverCloud(const SweptBoundMotion& motion, const PointCloud& cloud, float cap, const CloudIndex* index) {
+  if (motion.empty()) return -std::numeric_limits<float>::infinity();
+  float best = cap;
+  if (!index) {
+    for (Eigen::Index i = 0; i < cloud.rows(); ++i) best = query(motion, &cloud(i, 0), best, false);
+    return best;
+  }
+  if (!index->describes(cloud))
+    throw std::invalid_argument("SweptBound::minOverCloud: the CloudIndex was not built from this cloud (" +
+                                std::to_string(index->points()) + " indexed points, " + std::to_string(cloud.rows()) +
+                                " given)");
+  const auto& order = index->order();
+  std::vector<int> nodes;
+  for (int c = 0; c < index->cells(); ++c) {
+    cellCapsules(motion, index->ball(c), best, nodes);  // candidates at the running minimum
+    if (nodes.empty()) continue;
+    for (int32_t j = index->cellBegin(c); j < index->cellBegin(c + 1); ++j)
+      best = query(motion, &cloud(order[j], 0), best, false, &nodes);
+  }
+  return best;
+}
+
+uint64_t CloudIndex::fingerprint(const PointCloud& cloud) {
+  // FNV-1a over the float bits, four lanes so that it runs at memory speed.
+  uint64_t h[4] = {0xcbf29ce484222325ull, 0x84222325cbf29ce4ull, 0x9e3779b97f4a7c15ull, 0x7f4a7c159e3779b9ull};
+  const float* data = cloud.data();
+  const size_t n = static_cast<size_t>(cloud.size());
+  for (size_t i = 0; i < n; ++i) {
+    uint32_t bits;
+    std::memcpy(&bits, data + i, 4);
+    uint64_t& lane = h[i & 3];
+    lane = (lane ^ bits) * 0x100000001b3ull;
+  }
+  return h[0] ^ (h[1] * 31) ^ (h[2] * 961) ^ (h[3] * 29791) ^ n;
+}
+
+bool CloudIndex::describes(const PointCloud& cloud) const {
+  return cloud.rows() == points() && fingerprint(cloud) == fingerprint_;
+}
+
+CloudIndex CloudIndex::build(const PointCloud& cloud, double cell) {
+  if (cloud.rows() == 0) throw std::invalid_argument("CloudIndex::build: expected at least one point, got an empty cloud");
+  if (cloud.rows() > std::numeric_limits<int32_t>::max())
+    throw std::invalid_argument("CloudIndex::build: at most 2^31-1 points, got " + std::to_string(cloud.rows()));
+  if (!(cell > 0) || !std::isfinite(cell))
+    throw std::invalid_argument("CloudIndex::build: expected a cell edge > 0 m, got " + std::to_string(cell));
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+  for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
+    if (!cloud.row(i).allFinite())
+      throw std::invalid_argument("CloudIndex::build: point " + std::to_string(i) + " is not finite");
+    const Eigen::Vector3d p = cloud.row(i).cast<double>().transpose();
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  // A dense grid over the cloud's box (counting sort: no hashing), coarsened if it would be huge.
+  constexpr double kMaxCells = 4194304.0;  // 2^22
+  const Eigen::Vector3d extent = hi - lo;
+  while (((extent / cell).array().floor() + 1).prod() > kMaxCells) cell *= 2;
+  const Eigen::Array3i dims = ((extent / cell).array().floor() + 1).cast<int>();
+  const auto key = [&](Eigen::Index i) {
+    const Eigen::Array3i g =
+        ((cloud.row(i).cast<double>().transpose() - lo) / cell).array().floor().cast<int>().min(dims - 1).max(0);
+    return (static_cast<int64_t>(g.z()) * dims.y() + g.y()) * dims.x() + g.x();
+  };
+  std::vector<int32_t> slot(static_cast<size_t>(dims.prod()), -1);
+  CloudIndex idx;
+  idx.cell_ = cell;
+  idx.cell_of_.resize(static_cast<size_t>(cloud.rows()));
+  std::vector<int32_t> count;
+  for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
+    int32_t& s = slot[static_cast<size_t>(key(i))];
+    if (s < 0) {
+      s = static_cast<int32_t>(count.size());
+      count.push_back(0);
+    }
+    idx.cell_of_[static_cast<size_t>(i)] = s;
+    ++count[static_cast<size_t>(s)];
+  }
+  const size_t cells = count.size();
+  idx.begin_.assign(cells + 1, 0);
+  for (size_t c = 0; c < cells; ++c) idx.begin_[c + 1] = idx.begin_[c] + count[c];
+  idx.order_.resize(static_cast<size_t>(cloud.rows()));
+  std::vector<int32_t> fill(idx.begin_.begin(), idx.begin_.end() - 1);
+  std::vector<Eigen::Vector3d> clo(cells, Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()));
+  std::vector<Eigen::Vector3d> chi(cells, -clo[0]);
+  for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
+    const int32_t c = idx.cell_of_[static_cast<size_t>(i)];
+    idx.order_[static_cast<size_t>(fill[c]++)] = static_cast<int32_t>(i);
+    const Eigen::Vector3d p = cloud.row(i).cast<double>().transpose();
+    clo[c] = clo[c].cwiseMin(p);
+    chi[c] = chi[c].cwiseMax(p);
+  }
+  // Each cell's ball: the centre of its points' box, the radius their farthest distance, rounded up
+  // past what float arithmetic on the centre can lose.
+  idx.balls_.resize(4 * cells);
+  std::vector<double> radius(cells, 0);
+  for (size_t c = 0; c < cells; ++c) {
+    const Eigen::Vector3f centre = ((clo[c] + chi[c]) / 2).cast<float>();
+    for (int a = 0; a < 3; ++a) idx.balls_[4 * c + a] = centre[a];
+  }
+  for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
+    const int32_t c = idx.cell_of_[static_cast<size_t>(i)];
+    const Eigen::Vector3d centre(idx.balls_[4 * c], idx.balls_[4 * c + 1], idx.balls_[4 * c + 2]);
+    radius[c] = std::max(radius[c], (cloud.row(i).cast<double>().transpose() - centre).norm());
+  }
+  for (size_t c = 0; c < cells; ++c) idx.balls_[4 * c + 3] = static_cast<float>(radius[c] * (1 + 1e-6) + 1e-6);
+  idx.points_.assign(cloud.data(), cloud.data() + cloud.size());
+  idx.fingerprint_ = fingerprint(cloud);
+  return idx;
 }
 
 bool SweptBound::checkCulling(const EvaluateOptions& options, int64_t motions, const std::string& who, bool bound_input) {
@@ -403,10 +647,11 @@ bool SweptBound::matches(const BoundInput& input) const {
          options_.max_step == input.max_step && options_.chunk == input.chunk;
 }
 
-std::vector<SweptBoundMotion> SweptBound::prepareRows(const std::vector<Motion>& motions, const PathOptions& options) const {
+std::vector<SweptBoundMotion> SweptBound::prepareRows(const std::vector<Motion>& motions, const PathOptions& options,
+                                                     const CloudIndex* near, float reach) const {
   std::vector<SweptBoundMotion> out;
   const auto add = [&](const auto& segment) {
-    if (auto path = Path::tryMake(*model_, Motion(segment), options)) out.push_back(prepare(*path));
+    if (auto path = Path::tryMake(*model_, Motion(segment), options)) out.push_back(prepare(*path, near, reach));
     else out.emplace_back();
   };
   for (const Motion& m : motions) {

@@ -128,9 +128,15 @@ struct CpuEvaluator::Impl {
     Eigen::VectorXf out;
     std::vector<uint16_t> h_bf16;  // bf16 copy of h, the GEMM's input on the bf16 path
     std::unique_ptr<DnnlBlockGemm::Context, void (*)(DnnlBlockGemm::Context*)> gemm{nullptr, nullptr};
+    std::unique_ptr<DnnlBlockGemm::Context, void (*)(DnnlBlockGemm::Context*)> gemm_small{nullptr, nullptr};
   };
   tbb::enumerable_thread_specific<Scratch> scratch;
   std::unique_ptr<DnnlBlockGemm> gemm;  ///< null: the Eigen GEMM (SWEPT_CPU_GEMM=eigen, fp32 only)
+  /// The same GEMMs for tiles of at most kSmallRows rows (null when tiles are that small anyway):
+  /// culling leaves a single-motion call a few dozen pairs, and a full tile's GEMM (512 rows at
+  /// width 128) would cost several times the work those rows need.
+  static constexpr int kSmallRows = 64;
+  std::unique_ptr<DnnlBlockGemm> gemm_small;
 
   Impl(Network n, Precision p, int t)
       : net(std::move(n)),
@@ -160,7 +166,11 @@ struct CpuEvaluator::Impl {
     output_bias = net.output.bias[0];
     const char* choice = std::getenv("SWEPT_CPU_GEMM");
     const bool eigen = precision == Precision::Fp32 && choice && std::string(choice) == "eigen";
-    if (!eigen && net.blocks > 0) gemm = std::make_unique<DnnlBlockGemm>(block_hidden_t, tile_rows, precision == Precision::Bf16);
+    if (!eigen && net.blocks > 0) {
+      gemm = std::make_unique<DnnlBlockGemm>(block_hidden_t, tile_rows, precision == Precision::Bf16);
+      if (tile_rows > kSmallRows)
+        gemm_small = std::make_unique<DnnlBlockGemm>(block_hidden_t, kSmallRows, precision == Precision::Bf16);
+    }
   }
 
   // Runs one tile: rows [row_begin, row_end) of the flattened (motion, point) grid.
@@ -183,6 +193,9 @@ struct CpuEvaluator::Impl {
         // end hold stale finite values whose results are never read.
         if (gemm->bf16()) s.h_bf16.assign(static_cast<size_t>(tile_rows) * w, 0);
         s.gemm = gemm->makeContext(gemm->bf16() ? static_cast<void*>(s.h_bf16.data()) : s.h.data(), s.a.data());
+        // The small GEMM reads and writes the first kSmallRows rows of the same buffers.
+        if (gemm_small)
+          s.gemm_small = gemm_small->makeContext(gemm->bf16() ? static_cast<void*>(s.h_bf16.data()) : s.h.data(), s.a.data());
       }
     }
     uint16_t* h_bf16 = gemm && gemm->bf16() ? s.h_bf16.data() : nullptr;
@@ -208,7 +221,8 @@ struct CpuEvaluator::Impl {
     }
     for (int b = 0; b < net.blocks; ++b) {
       if (gemm) {
-        gemm->multiply(*s.gemm, b);
+        if (gemm_small && rows <= kSmallRows) gemm_small->multiply(*s.gemm_small, b);
+        else gemm->multiply(*s.gemm, b);
       } else {
         Eigen::Map<RowMatrix> h(s.h.data(), rows, w), a(s.a.data(), rows, w);
         a.noalias() = h * block_hidden_t[b];
@@ -336,25 +350,67 @@ EvaluateResult CpuEvaluator::evaluate(const PointCloud& points, const MotionBatc
     no_bound.assign(static_cast<size_t>(num_motions), 0);
     if (bound_input)
       for (int64_t k = 0; k < num_motions; ++k) no_bound[k] = (*options.bounds)[k].empty();
-    m.arena.execute([&] {
-      tbb::parallel_for(tbb::blocked_range<int64_t>(0, num_motions * blocks, 1), [&](const tbb::blocked_range<int64_t>& range) {
-        for (int64_t task = range.begin(); task < range.end(); ++task) {
-          const int64_t k = task / blocks, i0 = (task % blocks) * kBlock, i1 = std::min(num_points, i0 + kBlock);
-          if (no_bound[k]) continue;
-          const SweptBoundMotion& bound = (*options.bounds)[k];
-          for (int64_t i = i0; i < i1; ++i) {
-            if (!bound_input) {
-              if (!SweptBound::beyond(bound, &points(i, 0), cap)) kept[task].push_back(static_cast<int32_t>(i));
-              continue;
-            }
-            const float v = SweptBound::lowerBound(bound, &points(i, 0), query_cap);
-            if (v >= cap) continue;
-            kept[task].push_back(static_cast<int32_t>(i));
-            kept_bound[task].push_back(std::min(v, clamp));
+    // With the cloud's index the tasks are (motion, block of cells) instead: a cell's ball settles
+    // once which nodes of the bound its points can reach (SweptBound::cullCells, the same answers);
+    // each motion's kept points are then put in ascending order, as without the index.
+    const CloudIndex* index = culling ? options.cloud_index : nullptr;
+    if (index && !index->describes(points))
+      throw std::invalid_argument("CpuEvaluator::evaluate: EvaluateOptions::cloud_index was not built from these points (" +
+                                  std::to_string(index->points()) + " indexed, " + std::to_string(num_points) + " given)");
+    if (index) {
+      constexpr int kCellBlock = 64;
+      const int64_t cell_blocks = (index->cells() + kCellBlock - 1) / kCellBlock;
+      std::vector<std::vector<int32_t>> cell_kept(static_cast<size_t>(num_motions * cell_blocks));
+      std::vector<std::vector<float>> cell_bound(bound_input ? cell_kept.size() : 0);
+      m.arena.execute([&] {
+        tbb::parallel_for(tbb::blocked_range<int64_t>(0, num_motions * cell_blocks, 1), [&](const tbb::blocked_range<int64_t>& range) {
+          for (int64_t task = range.begin(); task < range.end(); ++task) {
+            const int64_t k = task / cell_blocks;
+            if (no_bound[k]) continue;
+            const int c0 = static_cast<int>((task % cell_blocks) * kCellBlock);
+            const int c1 = std::min(index->cells(), c0 + kCellBlock);
+            SweptBound::cullCells((*options.bounds)[k], points, *index, c0, c1, cap, cell_kept[task],
+                                  bound_input ? &cell_bound[task] : nullptr, query_cap);
           }
-        }
+        });
+        // Per motion, into the first block of points of `kept` (the merge below reads them in
+        // task order): its cell blocks' points in ascending order.
+        tbb::parallel_for(int64_t{0}, num_motions, [&](int64_t k) {
+          std::vector<std::pair<int32_t, float>> all;
+          for (int64_t b = 0; b < cell_blocks; ++b) {
+            const size_t task = static_cast<size_t>(k * cell_blocks + b);
+            for (size_t j = 0; j < cell_kept[task].size(); ++j)
+              all.emplace_back(cell_kept[task][j], bound_input ? std::min(cell_bound[task][j], clamp) : 0.0f);
+          }
+          std::sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+          const size_t out = static_cast<size_t>(k * blocks);
+          for (const auto& [i, v] : all) {
+            kept[out].push_back(i);
+            if (bound_input) kept_bound[out].push_back(v);
+          }
+        });
       });
-    });
+    } else {
+      m.arena.execute([&] {
+        tbb::parallel_for(tbb::blocked_range<int64_t>(0, num_motions * blocks, 1), [&](const tbb::blocked_range<int64_t>& range) {
+          for (int64_t task = range.begin(); task < range.end(); ++task) {
+            const int64_t k = task / blocks, i0 = (task % blocks) * kBlock, i1 = std::min(num_points, i0 + kBlock);
+            if (no_bound[k]) continue;
+            const SweptBoundMotion& bound = (*options.bounds)[k];
+            for (int64_t i = i0; i < i1; ++i) {
+              if (!bound_input) {
+                if (!SweptBound::beyond(bound, &points(i, 0), cap)) kept[task].push_back(static_cast<int32_t>(i));
+                continue;
+              }
+              const float v = SweptBound::lowerBound(bound, &points(i, 0), query_cap);
+              if (v >= cap) continue;
+              kept[task].push_back(static_cast<int32_t>(i));
+              kept_bound[task].push_back(std::min(v, clamp));
+            }
+          }
+        });
+      });
+    }
     size_t total = 0;
     for (const auto& v : kept) total += v.size();
     surviving.reserve(total);

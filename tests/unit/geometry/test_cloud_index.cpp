@@ -1,0 +1,225 @@
+// CloudIndex and what culling builds on it (issue 11): a bound prepared near a cloud and the
+// cell-by-cell culling test must give, for the cloud's own points, exactly (bit for bit) what the
+// fully refined bound gives point by point, and stay a lower bound everywhere else; the CPU
+// evaluator must answer the same with the index as without it. References: the plain per-point
+// SweptBound::beyond / lowerBound on a bound prepared without a cloud (their own tests hold them
+// against SweptSdf). Inputs: box-world scenes of the KR6 (fixed seeds, their linear motions),
+// points uniform in the workspace (not in the cloud), caps from 5 mm to 0.3 m.
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "swept/box_world.hpp"
+#include "swept/cpu_evaluator.hpp"
+#include "swept/swept_bound.hpp"
+#include "swept/swept_sdf.hpp"
+
+namespace swept {
+namespace {
+
+const RobotModel& kr6() {
+  static const auto m = RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf");
+  return m;
+}
+
+const SweptBound& kr6Bound() {
+  static const SweptBound b(kr6(), SphereModel::build(kr6()));
+  return b;
+}
+
+const BoxWorld& world(uint64_t seed) {
+  static std::map<uint64_t, BoxWorld> worlds;
+  auto it = worlds.find(seed);
+  if (it == worlds.end()) {
+    BoxWorldOptions o;
+    o.goals = 12;
+    it = worlds.emplace(seed, makeBoxWorld(kr6(), seed, o)).first;
+  }
+  return it->second;
+}
+
+PointCloud uniformPoints(int n, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<float> u(-1.3f, 1.3f);
+  PointCloud p(n, 3);
+  for (int i = 0; i < n; ++i) p.row(i) << u(rng), u(rng), 0.6f + u(rng);
+  return p;
+}
+
+TEST(CloudIndex, EveryPointLiesInItsCellsBall) {
+  for (const double cell : {0.02, CloudIndex::kDefaultCell, 0.3}) {
+    const PointCloud cloud = uniformPoints(3000, 1);
+    const CloudIndex index = CloudIndex::build(cloud, cell);
+    ASSERT_EQ(index.points(), cloud.rows());
+    std::vector<int> seen(cloud.rows(), 0);
+    for (int c = 0; c < index.cells(); ++c) {
+      ASSERT_LT(index.cellBegin(c), index.cellBegin(c + 1)) << "an occupied cell holds a point";
+      for (int32_t j = index.cellBegin(c); j < index.cellBegin(c + 1); ++j) {
+        const int32_t i = index.order()[j];
+        if (j > index.cellBegin(c)) EXPECT_LT(index.order()[j - 1], i) << "ascending within a cell";
+        ++seen[i];
+        EXPECT_EQ(index.cellOf(i), c);
+        const float* b = index.ball(c);
+        const Eigen::Vector3f centre(b[0], b[1], b[2]);
+        EXPECT_LE((cloud.row(i).transpose() - centre).norm(), b[3]) << "point " << i << " cell " << c;
+        EXPECT_LE(b[3], cell * std::sqrt(3.0) / 2 + 1e-5) << "a ball is no larger than its cell";
+      }
+    }
+    for (int i = 0; i < cloud.rows(); ++i) EXPECT_EQ(seen[i], 1) << "point " << i;
+    EXPECT_TRUE(index.describes(cloud));
+    PointCloud moved = cloud;
+    moved(1234, 1) = std::nextafter(moved(1234, 1), 10.0f);
+    EXPECT_FALSE(index.describes(moved)) << "one value one ulp off";
+    EXPECT_FALSE(index.describes(cloud.topRows(2999)));
+  }
+}
+
+TEST(CloudIndex, RejectsBadInput) {
+  EXPECT_THROW(CloudIndex::build(PointCloud(0, 3)), std::invalid_argument);
+  PointCloud bad = uniformPoints(10, 2);
+  bad(3, 2) = std::nanf("");
+  EXPECT_THROW(CloudIndex::build(bad), std::invalid_argument);
+  for (const double cell : {0.0, -1.0, HUGE_VAL, std::nan("")})
+    EXPECT_THROW(CloudIndex::build(uniformPoints(10, 3), cell), std::invalid_argument) << cell;
+  // A cloud spread over kilometres gets a coarser cell rather than a huge grid.
+  PointCloud wide = uniformPoints(100, 4);
+  wide(0, 0) = 5000.0f;
+  const CloudIndex index = CloudIndex::build(wide);
+  EXPECT_GT(index.cell(), CloudIndex::kDefaultCell);
+  EXPECT_TRUE(index.describes(wide));
+}
+
+TEST(CloudIndex, NearPreparationIsExactOnTheCloudAndALowerBoundElsewhere) {
+  const PointCloud elsewhere = uniformPoints(150, 5);
+  const SweptSdf sdf(kr6());
+  long refined = 0, all = 0;
+  for (const uint64_t seed : {1, 2}) {
+    const BoxWorld& w = world(seed);
+    const CloudIndex index = CloudIndex::build(w.scene.points);
+    for (const float cap : {0.005f, 0.042f, 0.3f}) {
+      const auto full = kr6Bound().prepareRows(w.motions);
+      const auto near = kr6Bound().prepareRows(w.motions, {}, &index, cap);
+      for (size_t k = 0; k < w.motions.size(); ++k) {
+        refined += near[k].refined;
+        all += static_cast<long>(near[k].links) * near[k].substeps;
+        EXPECT_EQ(full[k].refined, full[k].links * full[k].substeps);
+        for (Eigen::Index i = 0; i < w.scene.points.rows(); ++i) {
+          const float* p = &w.scene.points(i, 0);
+          for (const float at : {cap, cap / 2}) {
+            ASSERT_EQ(SweptBound::lowerBound(near[k], p, at), SweptBound::lowerBound(full[k], p, at))
+                << "seed " << seed << " motion " << k << " point " << i << " cap " << at;
+            ASSERT_EQ(SweptBound::beyond(near[k], p, at), SweptBound::beyond(full[k], p, at));
+          }
+        }
+        if (k >= 2) continue;
+        // Off the cloud: still a lower bound of the truth (SweptSdf, as test_swept_bound.cpp).
+        const Path path = Path::make(kr6(), w.motions[k]);
+        const auto sweep = sdf.prepare(path);
+        for (Eigen::Index i = 0; i < elsewhere.rows(); ++i) {
+          const float lb = SweptBound::lowerBound(near[k], &elsewhere(i, 0), HUGE_VALF);
+          if (lb > 0) EXPECT_LE(lb, sweep.distance(elsewhere.row(i).cast<double>().transpose()) + 1e-6) << "point " << i;
+        }
+      }
+    }
+  }
+  std::printf("link sub-steps refined near box-world clouds (caps 5 mm, 42 mm, 0.3 m): %.1f %% of %ld\n",
+              100.0 * refined / all, all);
+  EXPECT_LT(refined, all) << "the cloud should leave some link sub-steps unrefined";
+}
+
+TEST(CloudIndex, CellByCellCullingIsPointByPoint) {
+  const BoxWorld& w = world(3);
+  const PointCloud& cloud = w.scene.points;
+  const CloudIndex index = CloudIndex::build(cloud);
+  for (const float cap : {0.005f, 0.042f, 0.3f}) {
+    const auto near = kr6Bound().prepareRows(w.motions, {}, &index, cap);
+    const auto full = kr6Bound().prepareRows(w.motions);
+    for (size_t k = 0; k < w.motions.size(); ++k) {
+      std::vector<int32_t> kept, kept_v;
+      std::vector<float> values;
+      // Two halves of the cells, as the evaluator's tasks split them.
+      const int half = index.cells() / 2;
+      SweptBound::cullCells(near[k], cloud, index, 0, half, cap, kept);
+      SweptBound::cullCells(near[k], cloud, index, half, index.cells(), cap, kept);
+      SweptBound::cullCells(near[k], cloud, index, 0, index.cells(), cap, kept_v, &values, cap);
+      std::sort(kept.begin(), kept.end());
+      std::vector<int32_t> expect;
+      for (Eigen::Index i = 0; i < cloud.rows(); ++i)
+        if (!SweptBound::beyond(full[k], &cloud(i, 0), cap)) expect.push_back(static_cast<int32_t>(i));
+      ASSERT_EQ(kept, expect) << "motion " << k << " cap " << cap;
+      ASSERT_EQ(kept_v.size(), expect.size());
+      for (size_t j = 0; j < kept_v.size(); ++j)
+        EXPECT_EQ(values[j], SweptBound::lowerBound(full[k], &cloud(kept_v[j], 0), cap)) << "point " << kept_v[j];
+      EXPECT_EQ(SweptBound::minOverCloud(near[k], cloud, cap, &index), SweptBound::minOverCloud(full[k], cloud, cap))
+          << "motion " << k;
+    }
+  }
+  // A bound without links keeps every point.
+  std::vector<int32_t> kept;
+  SweptBound::cullCells(SweptBoundMotion{}, cloud, index, 0, index.cells(), 0.05f, kept);
+  EXPECT_EQ(static_cast<Eigen::Index>(kept.size()), cloud.rows());
+  EXPECT_THROW(SweptBound::minOverCloud(kr6Bound().prepareRows({w.motions[0]})[0], uniformPoints(10, 6), 0.05f, &index),
+               std::invalid_argument);
+}
+
+// The evaluator with the index answers exactly as without it: every distance, every minimum and
+// its point, the pairs evaluated; for a plain and a bound-input network, one and two threads.
+TEST(CloudIndex, CpuEvaluatorAnswersTheSameWithTheIndex) {
+  BoundInput bi;
+  bi.sphere_cell = 0.07;
+  bi.max_step = 0.1;
+  bi.chunk = 8;
+  bi.clamp = 0.6;
+  const SweptBound bound = SweptBound::forNetwork(kr6(), bi);
+  for (const uint64_t seed : {1, 4}) {
+    const BoxWorld& w = world(seed);
+    const CloudIndex index = CloudIndex::build(w.scene.points);
+    std::vector<int> owner;
+    MotionBatch rows(static_cast<Eigen::Index>(w.motions.size()), 12);
+    for (size_t k = 0; k < w.motions.size(); ++k) {
+      const auto& m = std::get<LinearMotion>(w.motions[k]);
+      rows.row(static_cast<Eigen::Index>(k)) << m.q0.cast<float>().transpose(), m.q1.cast<float>().transpose();
+    }
+    for (const bool bound_input : {false, true}) {
+      for (const int threads : {1, 2}) {
+        CpuEvaluator evaluator(Network::random(6, 32, 2, 90 + seed, bound_input ? std::optional(bi) : std::nullopt),
+                               CpuEvaluator::Precision::Fp32, threads);
+        for (const float cap : {0.042f, 0.2f}) {
+          const auto full = bound.prepareRows(w.motions);
+          const auto near = bound.prepareRows(w.motions, {}, &index, cap);
+          EvaluateOptions plain;
+          plain.all_distances = true;
+          plain.bounds = &full;
+          plain.cap = cap;
+          EvaluateOptions indexed = plain;
+          indexed.bounds = &near;
+          indexed.cloud_index = &index;
+          const EvaluateResult a = evaluator.evaluate(w.scene.points, rows, plain);
+          const EvaluateResult b = evaluator.evaluate(w.scene.points, rows, indexed);
+          EXPECT_EQ(a.network_pairs, b.network_pairs);
+          ASSERT_EQ(a.all.size(), b.all.size());
+          for (size_t j = 0; j < a.all.size(); ++j) ASSERT_EQ(a.all[j], b.all[j]) << "entry " << j;
+          for (size_t k = 0; k < a.motions.size(); ++k) {
+            EXPECT_EQ(a.motions[k].distance, b.motions[k].distance) << "motion " << k;
+            EXPECT_EQ(a.motions[k].point, b.motions[k].point) << "motion " << k;
+          }
+          // An index of another cloud is refused by name.
+          const CloudIndex other = CloudIndex::build(uniformPoints(50, 7));
+          indexed.cloud_index = &other;
+          try {
+            evaluator.evaluate(w.scene.points, rows, indexed);
+            ADD_FAILURE() << "expected std::invalid_argument";
+          } catch (const std::invalid_argument& e) {
+            EXPECT_NE(std::string(e.what()).find("cloud_index"), std::string::npos) << e.what();
+          }
+        }
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace swept
