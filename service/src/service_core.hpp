@@ -164,9 +164,4 @@ class ServiceCore {
   BatchCounters batch_counters_;
 };
 
-/// The measured mean absolute error (m) recorded in a network file's training JSON, or -1.
-double measuredMae(const std::string& training_json);
-/// The measured p99 absolute error (m) recorded in a network file's training JSON, or -1.
-double measuredP99(const std::string& training_json);
-
 }  // namespace swept::service

@@ -111,4 +111,11 @@ double evaluateReference(const Network& net, const Eigen::Vector3d& p_WQ,
 double evaluateReference(const Network& net, const Eigen::Vector3d& p_WQ, double bound,
                          const Eigen::VectorXd& q0, const Eigen::VectorXd& q1);
 
+/// The measured mean absolute error (m) recorded in a network file's training JSON (NetworkInfo::
+/// training), or -1 when it records none.
+double measuredMae(const std::string& training_json);
+/// The measured p99 absolute error (m) recorded there, or -1: the allowance sweptd and the benches
+/// cull with (cap = margin + p99).
+double measuredP99(const std::string& training_json);
+
 }  // namespace swept

@@ -155,4 +155,33 @@ double evaluateReference(const Network& net, const Eigen::Vector3d& p_WQ, double
   return reference(net, p_WQ, &bound, q0, q1);
 }
 
+namespace {
+
+// The first of `metres_keys` (else of `mm_keys`, converted) that the training JSON holds, or -1.
+double trainingFigure(const std::string& training_json, std::initializer_list<const char*> metres_keys,
+                      std::initializer_list<const char*> mm_keys) {
+  if (training_json.empty()) return -1;
+  const auto j = nlohmann::json::parse(training_json, nullptr, /*allow_exceptions=*/false);
+  if (!j.is_object()) return -1;
+  // Metres first; a record in millimetres is converted.
+  for (const char* key : metres_keys) {
+    if (j.contains(key) && j[key].is_number()) return j[key].get<double>();
+  }
+  for (const char* key : mm_keys) {
+    if (j.contains(key) && j[key].is_number()) return j[key].get<double>() / 1000.0;
+  }
+  return -1;
+}
+
+}  // namespace
+
+double measuredMae(const std::string& training_json) {
+  return trainingFigure(training_json, {"measured_mae_m", "test_mae_m", "mae_m", "val_mae_m"},
+                        {"measured_mae_mm", "test_mae_mm", "mae_mm", "val_mae_mm"});
+}
+
+double measuredP99(const std::string& training_json) {
+  return trainingFigure(training_json, {"measured_p99_m", "test_p99_m", "p99_m"}, {"measured_p99_mm", "test_p99_mm", "p99_mm"});
+}
+
 }  // namespace swept
