@@ -1,5 +1,5 @@
 # Micro-benchmarks (Google Benchmark): why each exists is in bench/README.md.
-add_executable(swept-microbench micro/kinematics.cpp micro/ground_truth.cpp micro/exact_check.cpp)
+add_executable(swept-microbench micro/kinematics.cpp micro/ground_truth.cpp micro/exact_check.cpp micro/culling.cpp)
 target_link_libraries(swept-microbench PRIVATE swept_core swept_gen swept_exact swept_plan benchmark::benchmark benchmark::benchmark_main)
 target_compile_definitions(swept-microbench PRIVATE SWEPT_ASSETS_DIR="${SWEPT_ASSETS_DIR}")
 

@@ -40,8 +40,10 @@ void runBinPick(const BinPickArgs& a) {
     throw std::invalid_argument("--oracle needs a mode that gives a clearance (discrete or certified), got decision");
   ExactCheckerOptions checker_options;
   checker_options.robot_geometry = a.convex ? CollisionVariant::Convex : CollisionVariant::Detailed;
-  const std::unique_ptr<SweptBound> bound = makeBound(robot, a.cull, &predictor);
-  const float cap = static_cast<float>(a.margin + a.cull.allowance);
+  CullOptions cull = a.cull;
+  resolveAllowance(cull, predictor);
+  const std::unique_ptr<SweptBound> bound = makeBound(robot, cull, &predictor);
+  const float cap = static_cast<float>(a.margin + cull.allowance);
 
   std::vector<SceneRecord> into, out;
   std::string checker_description;
@@ -149,7 +151,7 @@ void addBinPickCommand(CLI::App& app) {
   cmd->add_flag("--convex", args->convex, "check the robot's convex variant (one hull per link)");
   cmd->add_option("--seed", args->seed, "seed of the first scene; scene i uses seed + i")->capture_default_str();
   addPredictorOptions(*cmd, args->predictor);
-  addCullOptions(*cmd, args->cull, "default: the shipped SPLINE model's p99 error (195.5 mm, assets/models/kr6r900_gripper_spline.md)");
+  addCullOptions(*cmd, args->cull, "195.5 mm, the p99 error of the first SPLINE model (assets/models/kr6r900_gripper_spline.md)");
   cmd->callback([args] { runBinPick(*args); });
 }
 

@@ -96,8 +96,10 @@ void runBoxWorld(const BoxWorldArgs& a) {
   if (a.compare_modes > 0) compareModes(a, robot, checker_options, world, log);
 
   // Issue 11: the sphere cover and the swept bound in front of the network, unless --no-cull.
-  const std::unique_ptr<SweptBound> bound = makeBound(robot, a.cull, &predictor);
-  const float cap = static_cast<float>(a.margin + a.cull.allowance);
+  CullOptions cull = a.cull;
+  resolveAllowance(cull, predictor);
+  const std::unique_ptr<SweptBound> bound = makeBound(robot, cull, &predictor);
+  const float cap = static_cast<float>(a.margin + cull.allowance);
 
   std::vector<SceneRecord> scenes;
   std::string checker_description;
@@ -213,7 +215,7 @@ void addBoxWorldCommand(CLI::App& app) {
   cmd->add_flag("--box-meshes", args->boxes_as_meshes, "boxes as triangle meshes as in the paper (surfaces) instead of solids");
   cmd->add_option("--seed", args->seed, "seed of the first scene; scene i uses seed + i")->capture_default_str();
   addPredictorOptions(*cmd, args->predictor);
-  addCullOptions(*cmd, args->cull, "default: the shipped LINEAR model's p99 error (83.7 mm, assets/models/kr6r900_linear.md)");
+  addCullOptions(*cmd, args->cull, "83.7 mm, the p99 error of the paper-architecture LINEAR model (assets/models/kr6r900_linear.md)");
   cmd->add_option("--disagreements", args->disagreements,
                   "write every false negative and every disagreement between modes as a paste-able reproduction");
   cmd->add_option("--compare-modes", args->compare_modes,

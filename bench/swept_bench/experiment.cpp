@@ -66,6 +66,9 @@ ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, dou
       batch_seconds = scene.bound_only_seconds;
       per_motion_seconds = scene.bound_only_seconds / n;
     }
+    // The cloud's index is built once per run (GccNn::run), whatever the number of calls.
+    const double run_seconds = predictions == Predictions::Network ? 0.0 : scene.index_seconds;
+    batch_seconds += run_seconds;
     bool any_free = false;
     for (int i = 0; i < n; ++i) any_free |= free(i);
     for (int p = 0; p < permutations; ++p) {
@@ -81,7 +84,7 @@ ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, dou
       st.gcc0_ms.push_back(base_s * 1e3);
       st.gcc0_exact.push_back(base.exact_checks);
       st.nn_batch_ms.push_back((nn_s + batch_seconds) * 1e3);
-      st.nn_per_motion_ms.push_back((nn_s + nn.network_checks * per_motion_seconds) * 1e3);
+      st.nn_per_motion_ms.push_back((nn_s + run_seconds + nn.network_checks * per_motion_seconds) * 1e3);
       st.nn_exact.push_back(nn.exact_checks);
       st.nn_network_checks.push_back(nn.network_checks);
       st.nn_network_rows.push_back(rows);
@@ -121,7 +124,8 @@ void printMethodTable(const std::vector<SceneRecord>& scenes, int permutations, 
 
 void printCullingSummary(const std::vector<SceneRecord>& scenes, double margin, double cap) {
   int64_t offered = 0, evaluated = 0;
-  double batch = 0, culled_batch = 0, single = 0, culled_single = 0, prepare = 0, cull = 0, bound_only = 0;
+  double batch = 0, culled_batch = 0, single = 0, culled_single = 0, prepare = 0, cull = 0, bound_only = 0, index = 0;
+  int64_t substeps = 0, refined = 0;
   long motions = 0;
   for (const auto& s : scenes) {
     offered += s.pairs_offered;
@@ -133,6 +137,9 @@ void printCullingSummary(const std::vector<SceneRecord>& scenes, double margin, 
     prepare += s.bound_prepare_seconds;
     cull += s.cull_seconds;
     bound_only += s.bound_only_seconds;
+    index += s.index_seconds;
+    substeps += s.link_substeps;
+    refined += s.refined_substeps;
     motions += static_cast<long>(s.motions.size());
   }
   const double n = std::max<size_t>(1, scenes.size());
@@ -146,6 +153,10 @@ void printCullingSummary(const std::vector<SceneRecord>& scenes, double margin, 
   std::printf("bound cost, batch: preparing the motions' bounds %.3f ms per motion on the host (one thread), bound "
               "tests and compaction in the evaluator %.3f ms per motion; bound-only prediction %.3f ms per motion\n",
               prepare / motions * 1e3, cull / motions * 1e3, bound_only / motions * 1e3);
+  std::printf("cloud index (once per scene or GCC-NN run): %.3f ms per scene; link sub-steps refined near the cloud: "
+              "%.1f %% (%lld of %lld)\n",
+              index / n * 1e3, substeps ? 100.0 * refined / substeps : 0.0, static_cast<long long>(refined),
+              static_cast<long long>(substeps));
   std::printf("\n| classification at %.0f mm (positive = predicted collision) | network | network, culled | bound only |\n"
               "| --- | --- | --- | --- |\n", margin * 1e3);
   Classification c[3];
@@ -161,12 +172,27 @@ void printCullingSummary(const std::vector<SceneRecord>& scenes, double margin, 
 
 void addCullOptions(CLI::App& cmd, CullOptions& o, const std::string& allowance_why) {
   cmd.add_flag("--no-cull", o.no_cull, "evaluate every point with the network (the paper's behaviour): no bound, no culled rows");
-  cmd.add_option("--cull-allowance", o.allowance, "cap = margin + this (m); " + allowance_why)->capture_default_str()
-      ->check(CLI::PositiveNumber);
+  cmd.add_option("--cull-allowance", o.allowance,
+                 "cap = margin + this (m); default: the model file's recorded p99 error (as sweptd), else " + allowance_why)
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber)
+      ->each([&o](const std::string&) { o.allowance_given = true; });
   cmd.add_option("--sphere-cell", o.sphere_cell, "SphereModel cell (m): smaller gives more, tighter spheres")
       ->capture_default_str()->check(CLI::PositiveNumber);
   cmd.add_option("--bound-step", o.bound_step, "SweptBound sub-step (m of sphere-centre motion)")
       ->capture_default_str()->check(CLI::PositiveNumber);
+}
+
+void resolveAllowance(CullOptions& o, const Predictor& predictor) {
+  if (o.no_cull) return;
+  if (o.allowance_given) {
+    std::printf("cull allowance %.1f mm (--cull-allowance)\n", o.allowance * 1e3);
+  } else if (predictor.recorded_p99 > 0) {
+    o.allowance = predictor.recorded_p99;
+    std::printf("cull allowance %.1f mm (the model file's recorded p99 error)\n", o.allowance * 1e3);
+  } else {
+    std::printf("cull allowance %.1f mm (the bench's fallback: the model file records no p99)\n", o.allowance * 1e3);
+  }
 }
 
 std::unique_ptr<SweptBound> makeBound(const RobotModel& robot, const CullOptions& o, const Predictor* predictor) {
@@ -222,6 +248,7 @@ Predictor makePredictor(const std::string& model, bool oracle, const RobotModel&
                            (net.info.fp16_weights ? ", 16-bit file" : ", 32-bit file") + ", " + net.info.motion_type +
                            (net.bound_input ? ", corrects the bound " + net.bound_input->json() : std::string()) + ")";
   if (net.bound_input) p.input_bound = std::make_unique<SweptBound>(SweptBound::forNetwork(robot, *net.bound_input));
+  p.recorded_p99 = measuredP99(net.info.training);
   BackendOptions b;
   b.reduced_precision = o.bf16 || o.fp16;  // each checked above to be the chosen backend's own
   b.threads = o.threads;
@@ -305,26 +332,35 @@ void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap
   if (!bound) return;
   std::vector<int> owner;
   const MotionBatch rows = networkRows(motions, owner);
-  // The bound alone: min LB over the cloud per row, the running minimum as the search's cap.
+  // The cloud's index, built once per scene as GccNn builds it once per run: each motion's bound
+  // is refined only near the cloud and culling settles whole cells (swept_bound.hpp).
   auto t = Clock::now();
+  const CloudIndex index = CloudIndex::build(cloud);
+  record.index_seconds = since(t);
+  // The bound alone: min LB over the cloud per row, up to the cap (a motion beyond it is predicted
+  // free by any prediction above the margin, so the value past the cap orders nothing).
+  t = Clock::now();
   {
-    const std::vector<SweptBoundMotion> bounds = bound->prepareRows(motions);
+    const std::vector<SweptBoundMotion> bounds = bound->prepareRows(motions, {}, &index, cap);
     for (auto& m : record.motions) m.bound_only = std::numeric_limits<float>::infinity();
     for (size_t r = 0; r < owner.size(); ++r) {
-      float best = std::numeric_limits<float>::infinity();
-      for (Eigen::Index i = 0; i < cloud.rows(); ++i) best = SweptBound::lowerBound(bounds[r], &cloud(i, 0), best);
       auto& m = record.motions[owner[r]];
-      m.bound_only = std::min(m.bound_only, best);
+      m.bound_only = std::min(m.bound_only, SweptBound::minOverCloud(bounds[r], cloud, cap, &index));
     }
   }
   record.bound_only_seconds = since(t);
   if (!predictor.evaluator) return;
   t = Clock::now();
-  const std::vector<SweptBoundMotion> bounds = bound->prepareRows(motions);
+  const std::vector<SweptBoundMotion> bounds = bound->prepareRows(motions, {}, &index, cap);
   record.bound_prepare_seconds = since(t);
+  for (const auto& b : bounds) {
+    record.link_substeps += static_cast<int64_t>(b.links) * b.substeps;
+    record.refined_substeps += b.refined;
+  }
   EvaluateOptions o;
   o.bounds = &bounds;
   o.cap = cap;
+  o.cloud_index = &index;
   const EvaluateResult culled = predictor.evaluator->evaluate(cloud, rows, o);
   record.culled_batch_seconds = since(t);
   record.cull_seconds = culled.cull_seconds;
@@ -343,10 +379,11 @@ void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap
     const Eigen::Index count = record.motions[k].rows;
     const MotionBatch one = rows.middleRows(begin, count);
     t = Clock::now();
-    const std::vector<SweptBoundMotion> b = bound->prepareRows({motions[k]});
+    const std::vector<SweptBoundMotion> b = bound->prepareRows({motions[k]}, {}, &index, cap);
     EvaluateOptions ok;
     ok.bounds = &b;
     ok.cap = cap;
+    ok.cloud_index = &index;
     predictor.evaluator->evaluate(cloud, one, ok);
     total += since(t);
     begin += count;

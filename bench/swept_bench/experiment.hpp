@@ -44,6 +44,8 @@ struct SceneRecord {
   double bound_prepare_seconds = 0;      ///< preparing every motion's bound (part of the culled times)
   double cull_seconds = 0;               ///< the evaluator's bound tests and compaction, batch call
   double bound_only_seconds = 0;         ///< preparing the bounds and min LB over the cloud, all motions
+  double index_seconds = 0;              ///< building the cloud's CloudIndex (once per run of GCC-NN)
+  int64_t link_substeps = 0, refined_substeps = 0;  ///< of the culled batch's bounds: all and refined
   int64_t pairs_offered = 0, pairs_evaluated = 0;  ///< batch call with culling
 };
 
@@ -85,6 +87,8 @@ struct Predictor {
   /// The bound a network with a bound input takes (issue 12; null for other networks): its rows'
   /// bounds are prepared for every call, culled or not, and culling uses this bound too.
   std::unique_ptr<SweptBound> input_bound;
+  /// The p99 error (m) the network file's training record gives, -1 when none (or the oracle).
+  double recorded_p99 = -1;
 };
 
 /// How the benches evaluate a network: the CPU (CpuEvaluator, fp32 or bf16) or Vulkan (VkEngine
@@ -119,11 +123,17 @@ void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap
 /// Adds --no-cull, --cull-allowance, --sphere-cell and --bound-step to a bench command.
 struct CullOptions {
   bool no_cull = false;
-  double allowance = 0.084;  ///< cap - margin (m); the default is per bench (the model card's p99)
+  /// cap - margin (m). Unless --cull-allowance is given: the model file's recorded p99 error (as
+  /// sweptd takes it), else this per-bench fallback (the old shipped model card's p99).
+  double allowance = 0.084;
+  bool allowance_given = false;
   double sphere_cell = 0.07;
   double bound_step = 0.1;
 };
 void addCullOptions(CLI::App& cmd, CullOptions& options, const std::string& allowance_why);
+/// Settles options.allowance from the predictor's recorded p99 unless --cull-allowance was given,
+/// and prints where it came from.
+void resolveAllowance(CullOptions& options, const Predictor& predictor);
 /// The bound the options ask for (null with --no-cull); prints its sphere cover. A network with a
 /// bound input culls with its own bound (the one it was trained with), whatever --sphere-cell and
 /// --bound-step say; the line printed says so.

@@ -172,6 +172,16 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
 
   GccOutcome timing;  // collects the seconds and the network counters
   std::vector<SweptBoundMotion> bounds;
+  // Culling: the cloud's index, once per run, so that each motion's bound is refined only near the
+  // cloud and whole cells are culled at once (swept_bound.hpp).
+  std::optional<CloudIndex> index;
+  const float cap = options_.bound ? static_cast<float>(options_.margin + options_.cull_allowance)
+                                   : std::numeric_limits<float>::infinity();
+  if (options_.bound) {
+    const auto ti = Clock::now();
+    index = CloudIndex::build(cloud);
+    timing.bound_seconds += since(ti);
+  }
   const auto evaluateRows = [&](Eigen::Index begin, Eigen::Index count) {
     EvaluateOptions eo;
     if (const SweptBound* bound = options_.bound ? options_.bound : options_.input_bound) {
@@ -179,11 +189,11 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
       // together): prepare exactly those motions' bounds, once.
       const auto tb = Clock::now();
       const std::vector<Motion> part(motions.begin() + row_motion[begin], motions.begin() + row_motion[begin + count - 1] + 1);
-      bounds = bound->prepareRows(part);
+      bounds = bound->prepareRows(part, {}, index ? &*index : nullptr, cap);
       timing.bound_seconds += since(tb);
       eo.bounds = &bounds;
-      eo.cap = options_.bound ? static_cast<float>(options_.margin + options_.cull_allowance)
-                              : std::numeric_limits<float>::infinity();
+      eo.cap = cap;
+      eo.cloud_index = index ? &*index : nullptr;
     }
     const auto t = Clock::now();
     const MotionBatch part = rows.middleRows(begin, count);

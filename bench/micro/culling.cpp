@@ -1,0 +1,98 @@
+// What culling costs per motion in the box world (issue 11): the path, the bound's preparation
+// (every link sub-step refined, or only those near the scene's cloud), the cloud's index, and the
+// bound tests of a single-motion culling call. Why it exists: with a small network the bound, not
+// the network, sets GCC-NN's time per motion on a CPU. The shipped bound-input network's bound
+// (cell 70 mm, 100 mm sub-steps) at its culling cap (margin 5 mm + its p99, 37 mm).
+#include <random>
+
+#include <benchmark/benchmark.h>
+
+#include "swept/box_world.hpp"
+#include "swept/motion.hpp"
+#include "swept/swept_bound.hpp"
+
+namespace {
+
+constexpr float kCap = 0.042f;
+
+const swept::RobotModel& kr6() {
+  static const swept::RobotModel m = swept::RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf");
+  return m;
+}
+
+const swept::SweptBound& bound() {
+  static const swept::SweptBound b(kr6(), swept::SphereModel::build(kr6(), {}), {});
+  return b;
+}
+
+const swept::BoxWorld& world() {
+  static const swept::BoxWorld w = swept::makeBoxWorld(kr6(), 1);
+  return w;
+}
+
+const swept::CloudIndex& index() {
+  static const swept::CloudIndex i = swept::CloudIndex::build(world().scene.points);
+  return i;
+}
+
+// Cycles through the scene's motions so that every motion length is in the mean.
+template <typename F>
+void eachMotion(benchmark::State& state, F&& f) {
+  size_t k = 0;
+  for (auto _ : state) {
+    f(world().motions[k]);
+    k = (k + 1) % world().motions.size();
+  }
+}
+
+void BM_BoundPath(benchmark::State& state) {
+  eachMotion(state, [](const swept::Motion& m) { benchmark::DoNotOptimize(swept::Path::tryMake(kr6(), m)); });
+}
+BENCHMARK(BM_BoundPath)->Unit(benchmark::kMicrosecond);
+
+void BM_BoundPrepare(benchmark::State& state) {
+  const bool near = state.range(0) != 0;
+  int64_t refined = 0, all = 0;
+  eachMotion(state, [&](const swept::Motion& m) {
+    const auto b = bound().prepareRows({m}, {}, near ? &index() : nullptr, kCap);
+    refined += b[0].refined;
+    all += static_cast<int64_t>(b[0].links) * b[0].substeps;
+  });
+  state.counters["refined_share"] = all ? static_cast<double>(refined) / all : 0;
+  state.SetLabel(near ? "near the cloud" : "every link sub-step");
+}
+BENCHMARK(BM_BoundPrepare)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
+
+void BM_CloudIndex(benchmark::State& state) {
+  for (auto _ : state) benchmark::DoNotOptimize(swept::CloudIndex::build(world().scene.points));
+  state.counters["cells"] = index().cells();
+  state.counters["points"] = static_cast<double>(index().points());
+}
+BENCHMARK(BM_CloudIndex)->Unit(benchmark::kMicrosecond);
+
+// The culling test of one motion: every point (0) or far cells first (1), one thread.
+void BM_BoundTests(benchmark::State& state) {
+  const bool cells = state.range(0) != 0;
+  std::vector<swept::SweptBoundMotion> bounds;
+  for (const auto& m : world().motions) bounds.push_back(bound().prepareRows({m}, {}, &index(), kCap)[0]);
+  const swept::PointCloud& cloud = world().scene.points;
+  std::vector<int32_t> out;
+  size_t k = 0;
+  int64_t kept = 0;
+  for (auto _ : state) {
+    const auto& b = bounds[k];
+    k = (k + 1) % bounds.size();
+    if (cells) {
+      out.clear();
+      swept::SweptBound::cullCells(b, cloud, index(), 0, index().cells(), kCap, out);
+      kept += static_cast<int64_t>(out.size());
+      continue;
+    }
+    for (Eigen::Index i = 0; i < cloud.rows(); ++i) kept += !swept::SweptBound::beyond(b, &cloud(i, 0), kCap);
+  }
+  benchmark::DoNotOptimize(kept);
+  state.SetLabel(cells ? "cell by cell (cullCells)" : "every point (beyond)");
+}
+BENCHMARK(BM_BoundTests)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
