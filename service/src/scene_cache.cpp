@@ -71,6 +71,9 @@ std::shared_ptr<ServiceScene> buildScene(const SceneSpec& spec, const Limits& li
   }
   scene->cloud = Eigen::Map<const PointCloud>(spec.points.data(), static_cast<Eigen::Index>(n), 3);
   uint64_t bytes = values * sizeof(float);
+  scene->index = CloudIndex::build(scene->cloud);
+  // Its sorted copy of the points, a cell and an order entry per point, a ball and a start per cell.
+  bytes += n * (3 * sizeof(float) + 2 * sizeof(int32_t)) + static_cast<uint64_t>(scene->index.cells()) * (4 * sizeof(float) + sizeof(int32_t));
   for (size_t b = 0; b < spec.boxes.size(); ++b) {
     const std::string what = "scene box " + std::to_string(b);
     validatePose(spec.boxes[b].X_WG, what);

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "swept/evaluator.hpp"
+#include "swept/swept_bound.hpp"
 #include "config.hpp"
 #include "swept_client/messages.hpp"
 
@@ -22,6 +23,9 @@ struct SceneCheckers;  // exact_service.hpp
 
 struct ServiceScene {
   PointCloud cloud;  ///< the network's view, p_WQ (m)
+  /// The cloud's CloudIndex, built once per upload: culling refines each motion's bound only near
+  /// the cloud and culls whole cells at once (swept_bound.hpp).
+  CloudIndex index;
   /// The exact checker's view as uploaded (points left empty: they are `cloud`).
   std::vector<SceneBoxSpec> boxes;
   std::vector<SceneMeshSpec> meshes;

@@ -1,5 +1,6 @@
 #include "service_core.hpp"
 
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <limits>
@@ -196,6 +197,7 @@ class ServiceCore::EvaluatorLease {
 // model's bounds and cap, then the predictions per row (networkRows order) or the error.
 struct ServiceCore::NetworkJob {
   const PointCloud* cloud = nullptr;
+  const CloudIndex* index = nullptr;  // the cloud's, when culling
   int64_t pairs = 0;  // points x rows, for limits.batch_pairs
   struct PerModel {
     int model = 0;
@@ -375,8 +377,9 @@ CullCounters ServiceCore::cullCounters() const {
   return {offered_pairs_.load(), network_pairs_.load(), culled_rows_.load()};
 }
 
-ServiceCore::NetworkJob ServiceCore::planRows(const ResolvedMotions& resolved, const PointCloud& cloud,
+ServiceCore::NetworkJob ServiceCore::planRows(const ResolvedMotions& resolved, const ServiceScene& scene,
                                               const std::function<float(int)>& cap_of_model) const {
+  const PointCloud& cloud = scene.cloud;
   std::vector<int> row_motion;
   const MotionBatch rows = networkRows(resolved.motions, row_motion);  // the rows GccNn gives a network
   SWEPT_ASSERT(row_motion == resolved.row_motion);
@@ -391,7 +394,15 @@ ServiceCore::NetworkJob ServiceCore::planRows(const ResolvedMotions& resolved, c
     const LoadedModel& lm = models_[model];
     if (prepared[model] || !(config_.cull.enabled || lm.bound_input)) continue;
     SWEPT_ASSERT(lm.bound);
-    std::vector<SweptBoundMotion> all = lm.bound->prepareRows(resolved.motions);
+    // Culling: refined where a point is within the largest cap of the models sharing this bound
+    // (a bound-input network without culling needs the bound everywhere).
+    float reach = -std::numeric_limits<float>::infinity();
+    for (size_t m = 0; m < models_.size(); ++m)
+      if (models_[m].bound == lm.bound) reach = std::max(reach, cap_of_model(static_cast<int>(m)));
+    const bool near = config_.cull.enabled && std::isfinite(reach);
+    std::vector<SweptBoundMotion> all =
+        lm.bound->prepareRows(resolved.motions, {}, near ? &scene.index : nullptr,
+                              near ? reach : std::numeric_limits<float>::infinity());
     SWEPT_ASSERT(all.size() == static_cast<size_t>(rows.rows()));
     if (bounds.empty()) bounds.resize(all.size());
     for (size_t m = 0; m < models_.size(); ++m) {
@@ -403,6 +414,7 @@ ServiceCore::NetworkJob ServiceCore::planRows(const ResolvedMotions& resolved, c
   }
   NetworkJob job;
   job.cloud = &cloud;
+  if (config_.cull.enabled) job.index = &scene.index;
   job.pairs = static_cast<int64_t>(rows.rows()) * cloud.rows();
   job.predictions.resize(static_cast<size_t>(rows.rows()));
   for (size_t model = 0; model < models_.size(); ++model) {
@@ -436,6 +448,7 @@ void ServiceCore::runJobs(const std::vector<NetworkJob*>& jobs) {
         if (!part.bounds.empty()) {
           g.options.bounds = &part.bounds;
           g.options.cap = part.cap;
+          g.options.cloud_index = job->index;
         }
         mine.emplace_back(job, &part);
         groups.push_back(g);
@@ -497,7 +510,7 @@ void ServiceCore::prepare(Pending& p) const {
     p.resolved = resolve(call->motions, call->model);
     // No margin in an Evaluate: the cap is cull.cap_m + the model's allowance (service/README.md,
     // "Culling"); a clearance at the cap with point_index kCulledPoint is "at least the cap".
-    p.job = planRows(p.resolved, p.scene->cloud, [this](int model) { return evaluateCap(model); });
+    p.job = planRows(p.resolved, *p.scene, [this](int model) { return evaluateCap(model); });
     return;
   }
   const auto& call = std::get<FindFreeCall>(*p.call);
@@ -515,7 +528,7 @@ void ServiceCore::prepare(Pending& p) const {
   // The predictions of the Evaluate path; a motion's is the minimum over its rows.
   // Culled at cap = margin + the model's allowance, as GccNn culls (gcc_nn.hpp): a prediction is
   // min(cap, the network over the points the bound keeps), and only the exact checker says free.
-  p.job = planRows(p.resolved, p.scene->cloud,
+  p.job = planRows(p.resolved, *p.scene,
                    [&](int model) { return static_cast<float>(call.margin + models_[model].cull_allowance_m); });
 }
 

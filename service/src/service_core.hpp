@@ -142,8 +142,9 @@ class ServiceCore {
   std::shared_ptr<const ServiceScene> sceneOf(const std::string& client, const std::string& id) const;
   /// The network rows of `resolved`, each for its segment's model, and their bounds. With culling
   /// on, row r's prediction is min(cap_of_model(row_model[r]), the network over the points the
-  /// bound keeps) and its point -1 when every point was culled.
-  NetworkJob planRows(const ResolvedMotions& resolved, const PointCloud& cloud,
+  /// bound keeps) and its point -1 when every point was culled. Bounds are refined only near the
+  /// scene's cloud (its CloudIndex) when culling: farther than every cap of the bound's models.
+  NetworkJob planRows(const ResolvedMotions& resolved, const ServiceScene& scene,
                       const std::function<float(int)>& cap_of_model) const;
   /// The predictions of every job, on one evaluator set: per model one evaluateGroups() call for
   /// all jobs (one evaluate() for a single job). A job's failure is stored in it, not thrown.

@@ -70,7 +70,7 @@ DaemonConfig testConfig(const std::string& partition) {
   c.limits.motions_per_request = 64;
   c.limits.segments_per_motion = 4;
   c.limits.scenes = 6;
-  c.limits.scene_memory_bytes = 200'000;
+  c.limits.scene_memory_bytes = 400'000;
   c.dds.partition = partition;
   c.log_level = "warn";
   return c;
@@ -321,24 +321,43 @@ TEST_F(ServiceTest, EveryBadInputGetsAnErrorNamingItAndDisturbsNoOneElse) {
 
 TEST_F(ServiceTest, SceneCacheLimitsAndInfo) {
   Client client(clientOptions(partition_, "scenes"));
-  const auto cloud = randomCloud(1000, 6);  // 12,000 bytes
-  EXPECT_TRUE(client.uploadScene("a", cloudScene(cloud)).status.ok());
+  const auto cloud = randomCloud(1000, 6);
+  const SceneAnswer first = client.uploadScene("a", cloudScene(cloud));
+  EXPECT_TRUE(first.status.ok());
   const SceneAnswer replaced = client.uploadScene("a", cloudScene(randomCloud(500, 7)), /*replace=*/true);
   EXPECT_TRUE(replaced.status.ok());
   EXPECT_EQ(replaced.points, 500u);
   EXPECT_EQ(replaced.scenes_cached, 1u);
-  // 200,000 bytes hold 16 clouds of 1,000 points but the count limit (6) comes first.
+  // A scene costs its cloud (12 bytes a point) and the cloud's index (a sorted copy, per point a
+  // cell and an order entry, per occupied cell a ball and a start): more than the cloud, at most
+  // 32 bytes a point and 20 a cell, and a cell per point at most.
+  EXPECT_GT(replaced.bytes, 500u * 12);
+  EXPECT_LE(replaced.bytes, 500u * (32 + 20));
+  EXPECT_GT(first.bytes, replaced.bytes);
+  // 400,000 bytes hold 6 clouds of 1,000 points (about 50,000 bytes each) but the count limit (6)
+  // comes first.
   for (int i = 0; i < 5; ++i) ASSERT_TRUE(client.uploadScene("s" + std::to_string(i), cloudScene(cloud)).status.ok());
   const SceneAnswer full = client.uploadScene("one-more", cloudScene(cloud));
   EXPECT_EQ(full.status.code, StatusCode::ResourceExhausted);
   EXPECT_NE(full.status.message.find("limit of 6 scenes"), std::string::npos) << full.status.message;
   for (int i = 0; i < 5; ++i) ASSERT_TRUE(client.dropScene("s" + std::to_string(i)).status.ok());
-  const SceneAnswer heavy = client.uploadScene("heavy", cloudScene(randomCloud(4000, 8)));  // 48,000 bytes: fits
-  EXPECT_TRUE(heavy.status.ok()) << heavy.status.message;
-  for (int i = 0; i < 3; ++i) ASSERT_TRUE(client.uploadScene("h" + std::to_string(i), cloudScene(randomCloud(4000, 9))).status.ok());
-  const SceneAnswer over = client.uploadScene("h3", cloudScene(randomCloud(4000, 10)));  // 6,000 + 4 x 48,000 + 48,000 > 200,000
-  EXPECT_EQ(over.status.code, StatusCode::ResourceExhausted);
-  EXPECT_NE(over.status.message.find("bytes"), std::string::npos) << over.status.message;
+  // Scenes of 4,000 points (the point limit) until the memory limit refuses one: the refusal
+  // quotes what the cache holds, which is what the accepted scenes said they cost.
+  uint64_t held = replaced.bytes;
+  int heavy = 0;
+  for (;; ++heavy) {
+    ASSERT_LT(heavy, 6) << "the memory limit never refused a scene";
+    const SceneAnswer h = client.uploadScene("h" + std::to_string(heavy), cloudScene(randomCloud(4000, 8 + heavy)));
+    if (!h.status.ok()) {
+      EXPECT_EQ(h.status.code, StatusCode::ResourceExhausted);
+      EXPECT_NE(h.status.message.find("bytes; the cache holds " + std::to_string(held) + " of its limit of 400000"),
+                std::string::npos) << h.status.message;
+      break;
+    }
+    held += h.bytes;
+    EXPECT_LE(held, 400'000u);
+  }
+  EXPECT_GE(heavy, 1);
 
   const InfoAnswer info = client.info();
   ASSERT_TRUE(info.status.ok()) << info.status.message;
@@ -350,8 +369,8 @@ TEST_F(ServiceTest, SceneCacheLimitsAndInfo) {
   EXPECT_EQ(info.models[0].architecture, "2 blocks x 32, input x,y,z,q0[6],q1[6]");
   EXPECT_DOUBLE_EQ(info.models[0].measured_mae_m, 0.0042);
   EXPECT_NE(info.device.find("cpu"), std::string::npos) << info.device;
-  EXPECT_EQ(info.scenes_cached, 5u);
-  EXPECT_EQ(info.scene_bytes, 500u * 12 + 4 * 4000 * 12);
+  EXPECT_EQ(info.scenes_cached, 1u + heavy);
+  EXPECT_EQ(info.scene_bytes, held);
   EXPECT_EQ(info.queue_depth, 0u);
   EXPECT_EQ(info.points_per_scene_limit, 4000u);
 }
