@@ -47,6 +47,10 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 struct ObjectInfo {
   bool depth_known = true;  // false for BVH meshes and octrees: contact reads -1 or a denormal
   bool robot = false;
+  // A robot BVH mesh's bounding polytope (a convex solid holding the mesh, posed with it): a pair
+  // whose polytope is apart from the scene object and not closer than what the query needs is
+  // never given to FCL's BVH traversal, which costs many triangle-box GJK runs.
+  fcl::CollisionObjectd* bound = nullptr;
 };
 
 std::shared_ptr<fcl::CollisionGeometryd> convexGeometry(const TriangleMesh& mesh) {
@@ -255,6 +259,9 @@ struct ExactChecker::Impl {
     std::unique_ptr<fcl::CollisionObjectd> object;
     ObjectInfo info;
     Eigen::VectorXd lever;  // R_j per active joint
+    std::shared_ptr<fcl::CollisionGeometryd> bound_geometry;  // see ObjectInfo::bound
+    std::unique_ptr<fcl::CollisionObjectd> bound_object;
+    ObjectInfo bound_info;
   };
   std::vector<Element> elements;
 
@@ -263,6 +270,29 @@ struct ExactChecker::Impl {
   // decides alone whenever it can: hull apart means every element apart, hull farther than a
   // threshold means every element farther. Only links whose hull cannot decide touch their
   // detailed meshes, so the answers are the detailed check's.
+  // What robotLowerBound learnt about a link hull at one pose: its distance to the scene was
+  // `value`, exact when below `cutoff`, else only known to be >= cutoff (cutDistance).
+  struct HullValue {
+    double value = kInf, cutoff = -kInf;  // the default decides nothing
+    // 1: the hull proves its elements no closer than `limit` (robotDistance may skip them), 0: it
+    // cannot (they must be measured), -1: not known here (ask FCL).
+    int decides(double limit) const {
+      const bool exact = value < cutoff;
+      if (limit > 0) {
+        if ((exact ? value : cutoff) >= limit) return 1;
+        return exact ? 0 : -1;
+      }
+      // limit <= 0 asks whether the hull is apart: a distance > 0 says so.
+      if (exact ? value > 0 : cutoff > 0) return 1;
+      return -1;
+    }
+    // A lower bound of the hull's distance when apart (a contact's depth bounds nothing: -inf).
+    double lowerBound() const {
+      const double v = value < cutoff ? value : cutoff;
+      return v > 0 ? v : -kInf;
+    }
+  };
+
   struct LinkGroup {
     int hull = -1;              // index into hulls, -1: the elements are checked directly
     std::vector<int> elements;  // indices into elements
@@ -309,9 +339,17 @@ struct ExactChecker::Impl {
         } else if (const auto* sph = std::get_if<Sphere>(&ce.shape)) {
           e.geometry = std::make_shared<fcl::Sphered>(sph->radius);
         } else {
-          auto [g, solid] = meshGeometry(*std::get<MeshPtr>(ce.shape));
+          const TriangleMesh& mesh = *std::get<MeshPtr>(ce.shape);
+          auto [g, solid] = meshGeometry(mesh);
           e.geometry = g;
           e.info.depth_known = solid;
+          if (!solid && options.convex_broad_phase) {
+            try {
+              e.bound_geometry = convexGeometry(boundingPolytope(convexHull(mesh.vertices, mesh.source), 80));
+            } catch (const std::invalid_argument&) {
+              e.bound_geometry = nullptr;  // too flat for a hull: measured directly
+            }
+          }
         }
         e.info.robot = true;
         e.lever = leverArms(li, shapeReach(ce.shape, ce.X_LG));
@@ -324,6 +362,12 @@ struct ExactChecker::Impl {
                                   " variant");
     for (auto& e : elements) {
       e.object = std::make_unique<fcl::CollisionObjectd>(e.geometry);
+      if (e.bound_geometry) {
+        e.bound_object = std::make_unique<fcl::CollisionObjectd>(e.bound_geometry);
+        e.bound_info.robot = true;
+        e.bound_object->setUserData(&e.bound_info);
+        e.info.bound = e.bound_object.get();
+      }
       e.object->setUserData(&e.info);
     }
     buildBroadPhase();
@@ -345,7 +389,9 @@ struct ExactChecker::Impl {
       h.link = li;
       h.X_LG = Pose::Identity();
       h.name = links[li].name + "/hull";
-      h.geometry = convexGeometry(boundingPolytope(*links[li].convex, 80));
+      const TriangleMesh polytope = boundingPolytope(*links[li].convex, 80);
+      h.geometry = convexGeometry(polytope);
+      h.lever = leverArms(li, shapeReach(std::make_shared<TriangleMesh>(polytope), Pose::Identity()));
       h.info.robot = true;
       h.info.depth_known = true;
       g.hull = static_cast<int>(hulls.size());
@@ -442,12 +488,17 @@ struct ExactChecker::Impl {
     ++configurations;
   }
   std::vector<bool> posed_;
+  std::vector<HullValue> hull_values_;  // discrete(): per step and group
 
   void poseElements(const LinkGroup& g) {
     for (const int i : g.elements) {
       Element& e = elements[i];
       e.object->setTransform(ws.X_WL[e.link] * e.X_LG);
       e.object->computeAABB();
+      if (e.bound_object) {
+        e.bound_object->setTransform(e.object->getTransform());
+        e.bound_object->computeAABB();
+      }
     }
   }
   void ensurePosed(size_t group) {
@@ -505,13 +556,24 @@ struct ExactChecker::Impl {
   // 578; seen here in the bin-picking scene of seed 21). Instead: a boolean collide (GJK, no EPA)
   // decides contact (asking for the contact where FCL sees both as solids); pairs apart get the
   // unsigned GJK distance; pairs in contact the negative penetration depth, or 0 without solids.
-  double pairDistance(const fcl::CollisionObjectd* a, const fcl::CollisionObjectd* b) {
+  // `limit` > 0 (optional): the caller needs the distance only when below it. A BVH mesh's
+  // traversal then starts from it (FCL prunes every bounding-volume pair no closer) and answers
+  // the limit itself when nothing is closer. `apart`: already known not to collide (its bounding
+  // polytope is apart), so the boolean collide is not asked.
+  double pairDistance(const fcl::CollisionObjectd* a, const fcl::CollisionObjectd* b, double limit = kInf,
+                      bool apart = false) {
     double depth = 0;
-    if (pairCollides(a, b, depthKnown(a, b) ? &depth : nullptr)) return -depth;
+    if (!apart && pairCollides(a, b, depthKnown(a, b) ? &depth : nullptr)) return -depth;
     fcl::DistanceRequestd request;
     request.gjk_solver_type = fcl::GST_LIBCCD;
     request.enable_signed_distance = false;
     fcl::DistanceResultd result;
+    const bool bvh_pair = (a->getObjectType() == fcl::OT_BVH && b->getObjectType() == fcl::OT_GEOM) ||
+                          (a->getObjectType() == fcl::OT_GEOM && b->getObjectType() == fcl::OT_BVH);
+    // FCL records a triangle only when strictly closer than the preset: start just above the
+    // limit, so that a pair exactly at it is still measured.
+    const double preset = bvh_pair && limit > 0 && limit < kInf ? std::nextafter(limit, kInf) : kInf;
+    if (preset < kInf) result.min_distance = preset;
     double d;
     ++queries;
     try {
@@ -526,7 +588,36 @@ struct ExactChecker::Impl {
       recordFailure("fcl::distance returned NaN; read as a contact", std::runtime_error(describePair(a, b)));
       return 0;
     }
+    if (preset < kInf && d >= preset) return kInf;  // nothing within the limit
     return d < 1e-9 ? 0.0 : d;
+  }
+
+  // True when a robot mesh's bounding polytope proves the pair farther apart than `limit` (> 0)
+  // or, for limit <= 0, merely apart: the mesh lies inside its polytope, so the pair's distance is
+  // at least the polytope's, and a polytope apart means the mesh is. Pairs it cannot decide
+  // (polytope in contact, or closer than the limit) go to FCL as before, so no answer changes.
+  bool boundApart(const fcl::CollisionObjectd* o1, const fcl::CollisionObjectd* o2, double limit) {
+    const fcl::CollisionObjectd* bound = boundOf(o1, o2);
+    if (!bound) return false;
+    const fcl::CollisionObjectd* other = boundOf(o1, nullptr) ? o2 : o1;
+    if (limit <= 0) return !pairCollides(bound, other);
+    if (bound->getAABB().distance(other->getAABB()) >= limit) return true;
+    return pairDistance(bound, other) >= limit;
+  }
+  static const fcl::CollisionObjectd* boundOf(const fcl::CollisionObjectd* o1, const fcl::CollisionObjectd* o2) {
+    if (const auto* b = static_cast<const ObjectInfo*>(o1->getUserData())->bound) return b;
+    return o2 ? static_cast<const ObjectInfo*>(o2->getUserData())->bound : nullptr;
+  }
+  // A lower bound of the pair's distance from a robot mesh's polytope: +inf without one (nothing
+  // known: the caller measures), -inf when the polytope is in contact.
+  double boundDistance(const fcl::CollisionObjectd* o1, const fcl::CollisionObjectd* o2, double limit) {
+    const fcl::CollisionObjectd* bound = boundOf(o1, o2);
+    if (!bound) return kInf;
+    const fcl::CollisionObjectd* other = boundOf(o1, nullptr) ? o2 : o1;
+    const double aabb = bound->getAABB().distance(other->getAABB());
+    if (aabb >= limit) return aabb;
+    const double d = pairDistance(bound, other);
+    return d > 0 ? d : -kInf;
   }
 
   struct DistanceQuery {
@@ -543,7 +634,12 @@ struct ExactChecker::Impl {
     auto* q = static_cast<DistanceQuery*>(data);
     const double limit = std::min(q->min, q->threshold);
     if (o1->getAABB().distance(o2->getAABB()) < limit) {
-      q->min = std::min(q->min, q->self->pairDistance(o1, o2));
+      const double bound = q->self->boundDistance(o1, o2, limit);
+      if (bound == kInf) {
+        q->min = std::min(q->min, q->self->pairDistance(o1, o2));
+      } else if (bound < limit) {
+        q->min = std::min(q->min, q->self->pairDistance(o1, o2, limit, bound > 0));
+      }
     }
     dist = std::min(q->min, q->threshold);
     return q->bounded && q->min <= q->threshold;
@@ -556,7 +652,7 @@ struct ExactChecker::Impl {
 
   static bool collideCallback(fcl::CollisionObjectd* o1, fcl::CollisionObjectd* o2, void* data) {
     auto* q = static_cast<CollideQuery*>(data);
-    if (q->self->pairCollides(o1, o2)) q->hit = true;
+    if (!q->self->boundApart(o1, o2, 0.0) && q->self->pairCollides(o1, o2)) q->hit = true;
     return q->hit;
   }
 
@@ -593,7 +689,8 @@ struct ExactChecker::Impl {
   // The robot's distance to the scene (after place(q, true) or place(q)): exact when below
   // `cutoff`, else some value >= cutoff. A link whose hull is not closer than the cut-off (and
   // than the best element so far) is never measured in detail: its elements are farther still.
-  double robotDistance(double cutoff = kInf) {
+  // `known`, when given, holds per group what robotLowerBound found for the hull at this pose.
+  double robotDistance(double cutoff = kInf, const HullValue* known = nullptr) {
     double m = kInf;
     for (size_t gi = 0; gi < groups.size(); ++gi) {
       const LinkGroup& g = groups[gi];
@@ -601,7 +698,10 @@ struct ExactChecker::Impl {
       // A hull apart decides for its elements; in contact it decides nothing (its depth is no
       // bound on an element's).
       if (g.hull >= 0) {
-        if (limit > 0 ? cutDistance(hulls[g.hull].object.get(), limit) >= limit : !collides(hulls[g.hull].object.get()))
+        const int decided = known ? known[gi].decides(limit) : -1;
+        if (decided == 1) continue;
+        if (decided < 0 &&
+            (limit > 0 ? cutDistance(hulls[g.hull].object.get(), limit) >= limit : !collides(hulls[g.hull].object.get())))
           continue;
       }
       ensurePosed(gi);
@@ -639,14 +739,23 @@ struct ExactChecker::Impl {
   }
 
   // --- modes --------------------------------------------------------------------------------
-  // A lower bound of the robot's distance (after place(q, true)): the hull of a link that has one,
-  // the link's elements otherwise.
-  double robotLowerBound() {
-    double m = kInf;
-    for (const LinkGroup& g : groups) {
+  // A lower bound of the robot's distance (after place(q, true)) when it is below `cap`, else some
+  // value >= cap: the hull of a link that has one, the link's elements otherwise. `hull_out` (one
+  // per group) receives what was learnt about each hull, for robotDistance at the same pose.
+  // `known` (optional, one per group): a lower bound of each hull's distance already known; a hull
+  // known to be no closer than the bound so far is not asked for.
+  double robotLowerBound(double cap, HullValue* hull_out, const double* known = nullptr) {
+    double m = cap;
+    for (size_t gi = 0; gi < groups.size(); ++gi) {
+      const LinkGroup& g = groups[gi];
+      if (g.hull >= 0 && known && known[gi] >= m) {
+        hull_out[gi] = {kInf, known[gi]};
+        continue;
+      }
       if (g.hull >= 0) {
         // Apart, the hull's distance bounds its elements'; in contact, nothing is known.
         const double h = cutDistance(hulls[g.hull].object.get(), m);
+        hull_out[gi] = {h, m};
         m = std::min(m, h > 0 ? h : -kInf);
       } else {
         for (const int i : g.elements) m = std::min(m, cutDistance(elements[i].object.get(), m));
@@ -657,12 +766,13 @@ struct ExactChecker::Impl {
 
   void discrete(const Path& path, ExactResult& r) {
     double best = kInf;
-    auto measure = [&](int k) {
+    // `known`: what the hulls told at this step (robotLowerBound), if anything.
+    auto measure = [&](int k, const HullValue* known = nullptr) {
       const double s = static_cast<double>(k) / options.steps;
       path.at(s, q);
       place(q, true);
       // Only a step at or below the best so far can change the answer: measure exactly there.
-      const double d = robotDistance(std::nextafter(best, kInf));
+      const double d = robotDistance(std::nextafter(best, kInf), known);
       if (d < best || (d == best && k < r.critical_step)) {
         best = d;
         r.critical_step = k;
@@ -674,19 +784,58 @@ struct ExactChecker::Impl {
     } else {
       // Hull bounds at every step first, then the detailed meshes at the steps in the order of
       // their bounds, until no step left can reach the best: the first step of the smallest
-      // distance, as the plain scan finds it, while most steps never touch a mesh.
-      std::vector<std::pair<double, int>> order;
-      order.reserve(options.steps + 1);
+      // distance, as the plain scan finds it, while most steps never touch a mesh. Bounds need
+      // only be exact below the answer: a first answer from every 8th step (their bounds, the
+      // smallest measured in detail) caps the others, so that most hulls are dismissed by their
+      // boxes alone; what the hulls told at each step is kept for that step's measure.
+      const int G = static_cast<int>(groups.size());
+      hull_values_.assign(static_cast<size_t>(options.steps + 1) * G, HullValue{});
+      Eigen::MatrixXd qs(robot->dof(), options.steps + 1);
       for (int k = 0; k <= options.steps; ++k) {
         path.at(static_cast<double>(k) / options.steps, q);
-        place(q, true);
-        order.emplace_back(robotLowerBound(), k);
+        qs.col(k) = q;
+      }
+      auto boundAt = [&](int k, double cap, const double* known = nullptr) {
+        place(qs.col(k), true);
+        return robotLowerBound(cap, &hull_values_[static_cast<size_t>(k) * G], known);
+      };
+      auto measureKnown = [&](int k) { measure(k, &hull_values_[static_cast<size_t>(k) * G]); };
+      std::vector<double> bound(options.steps + 1, kInf);
+      constexpr int kStride = 8;
+      int first = 0;
+      for (int k = 0; k <= options.steps; k += kStride) {
+        bound[k] = boundAt(k, kInf);
+        if (bound[k] < bound[first]) first = k;
+      }
+      measureKnown(first);
+      std::vector<std::pair<double, int>> order;
+      order.reserve(options.steps + 1);
+      // Between two poses no point of a hull moves more than sum_j |dq_j| R_j (its lever arms), and
+      // its distance to the scene changes by no more: a hull far from the scene at a stride step
+      // is far at the steps around it too, and is not asked for there.
+      std::vector<double> known(G);
+      for (int k = 0; k <= options.steps; ++k) {
+        if (k % kStride != 0) {
+          const int lo = k - k % kStride, hi = std::min(lo + kStride, options.steps);
+          for (int gi = 0; gi < G; ++gi) {
+            known[gi] = -kInf;
+            if (groups[gi].hull < 0) continue;
+            const Eigen::VectorXd& lever = hulls[groups[gi].hull].lever;
+            for (const int at : {lo, hi}) {
+              const double v = hull_values_[static_cast<size_t>(at) * G + gi].lowerBound();
+              const double moved = (qs.col(k) - qs.col(at)).cwiseAbs().dot(lever);
+              known[gi] = std::max(known[gi], v - moved);
+            }
+          }
+          bound[k] = boundAt(k, std::nextafter(best, kInf), known.data());
+        }
+        if (k != first) order.emplace_back(bound[k], k);
       }
       std::sort(order.begin(), order.end());
-      for (const auto& [bound, k] : order) {
-        if (bound > best) break;
-        if (bound == best && k > r.critical_step) continue;
-        measure(k);
+      for (const auto& [b, k] : order) {
+        if (b > best) break;
+        if (b == best && k > r.critical_step) continue;
+        measureKnown(k);
       }
     }
     r.clearance = best;

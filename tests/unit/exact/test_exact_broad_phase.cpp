@@ -51,6 +51,33 @@ TEST(ExactBroadPhase, SameAnswersAsTheDetailedCheck) {
   EXPECT_GT(blocked, 3);
 }
 
+// The discrete check's shortcuts (a first answer from every 8th step capping the other steps'
+// hull bounds, hulls skipped where their lever-arm motion from a stride step keeps them beyond
+// the cap, per-mesh polytopes in front of FCL's BVH traversal, which starts from the limit): on
+// the paper's 50-box scenes, with mostly blocked motions and contacts, the same clearance and
+// critical step as the plain detailed check, motion by motion.
+TEST(ExactBroadPhase, DiscreteShortcutsKeepTheAnswerInDenseScenes) {
+  swept::BoxWorldOptions world_options;
+  world_options.goals = 6;
+  swept::ExactCheckerOptions plain_options;
+  plain_options.convex_broad_phase = false;
+  int contacts = 0, apart = 0;
+  for (const uint64_t seed : {2, 13}) {
+    const auto world = swept::makeBoxWorld(robot(false), seed, world_options);
+    swept::ExactChecker broad(robot(true), world.scene), plain(robot(true), world.scene, plain_options);
+    for (const auto& motion : world.motions) {
+      const auto a = broad.check(motion, swept::CheckMode::Discrete, 0.0);
+      const auto b = plain.check(motion, swept::CheckMode::Discrete, 0.0);
+      ASSERT_TRUE(a.clearance && b.clearance);
+      ASSERT_EQ(a.critical_step, b.critical_step) << "seed " << seed;
+      ASSERT_NEAR(*a.clearance, *b.clearance, 1e-12) << "seed " << seed;
+      (*a.clearance > 0 ? apart : contacts) += 1;
+    }
+  }
+  EXPECT_GT(apart, 0);
+  EXPECT_GT(contacts, 0);
+}
+
 TEST(ExactBroadPhase, SingleConfigurationQueriesAgree) {
   const auto world = swept::makeBoxWorld(robot(false), 9, {});
   swept::ExactCheckerOptions plain_options;
