@@ -151,7 +151,10 @@ TEST(BuildScene, RefusesEmptyOversizeAndNonFiniteInput) {
   const auto scene = buildScene(s, limits);
   EXPECT_EQ(scene->cloud.rows(), 2);
   EXPECT_EQ(scene->cloud(1, 1), 0.25f);
-  EXPECT_EQ(scene->bytes, 6 * 4 + sizeof(SceneBoxSpec) + 12 * 4);
+  // The cloud, its index (per point a sorted copy, a cell and an order entry; per cell a ball and
+  // a start), the box and the mesh.
+  EXPECT_EQ(scene->index.points(), 2);
+  EXPECT_EQ(scene->bytes, 6 * 4 + 2 * (12 + 8) + scene->index.cells() * (16 + 4) + sizeof(SceneBoxSpec) + 12 * 4);
 }
 
 TEST(SceneCache, KeepsClientsApartAndRefusesRatherThanEvicts) {
