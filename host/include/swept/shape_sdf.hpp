@@ -50,6 +50,10 @@ class MeshSdf {
   double lowerBound(const Eigen::Vector3d& p_GQ) const;
   /// The node spacing of the lower-bound grid (m).
   double gridSpacing() const;
+  /// The distance from p to the triangle nearest to p's nearest grid node (one triangle test).
+  /// Every triangle bounds the unsigned distance from above, so -u <= signedDistance(p) <= u;
+  /// near the mesh that triangle is nearly always p's own nearest, and then -u is exact inside.
+  double seedBound(const Eigen::Vector3d& p_GQ) const;
   /// Unsigned distance, stopping early: returns a value >= `upper` as soon as the distance is
   /// known to be at least `upper` (for callers that only need to know "farther than").
   double distance(const Eigen::Vector3d& p_GQ, double upper = 1e300) const;

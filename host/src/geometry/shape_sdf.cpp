@@ -478,6 +478,27 @@ double MeshSdf::signedDistance(const Eigen::Vector3d& p_GQ, double cutoff, bool*
 double MeshSdf::lowerBound(const Eigen::Vector3d& p_GQ) const { return impl_->lowerBound(p_GQ); }
 double MeshSdf::gridSpacing() const { return impl_->h; }
 
+double MeshSdf::seedBound(const Eigen::Vector3d& p_GQ) const {
+  // The nearest triangles of the corners of p's grid cell: one of them is nearly always p's own.
+  const Impl& m = *impl_;
+  const Eigen::Vector3d c = p_GQ.cwiseMax(m.origin).cwiseMin(m.far);
+  const Eigen::Vector3d t = (c - m.origin) * m.inv_h;
+  const int i = std::clamp(static_cast<int>(t.x()), 0, m.dims.x() - 2);
+  const int j = std::clamp(static_cast<int>(t.y()), 0, m.dims.y() - 2);
+  const int k = std::clamp(static_cast<int>(t.z()), 0, m.dims.z() - 2);
+  double best_sq = HUGE_VAL;
+  int last = -1;
+  for (int corner = 0; corner < 8; ++corner) {
+    const size_t at = (static_cast<size_t>(k + (corner >> 2)) * m.dims.y() + j + ((corner >> 1) & 1)) * m.dims.x() + i + (corner & 1);
+    const int tri = m.grid_tri[at];
+    if (tri == last) continue;
+    last = tri;
+    const Impl::Tri& T = m.tris[tri];
+    best_sq = std::min(best_sq, (p_GQ - closestPointOnTriangle(p_GQ, T.a, T.b, T.c)).squaredNorm());
+  }
+  return std::sqrt(best_sq);
+}
+
 BoundingSphere boundingSphere(const Shape& shape) {
   BoundingSphere b;
   if (const auto* box = std::get_if<Box>(&shape)) {

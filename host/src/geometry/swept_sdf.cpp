@@ -28,7 +28,14 @@ double SweptSdf::Sweep::Impl::leafBound(int slot, int c, const Eigen::Vector3d& 
 double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool refine_sign, double decide_at) const {
   double best = std::numeric_limits<double>::infinity();
   const bool deciding = decide_at < HUGE_VAL;
-  auto threshold = [&](double b, double t) { return deciding ? decide_at : b - t; };
+  // Below the threshold a sample must be measured. Values down to b - t keep the answer within t;
+  // with the sign asked for, a small positive best also needs every sample proven positive (a
+  // bound >= b / 2), else a mesh's tight bound inside (minus its seed triangle's distance) could
+  // stand for a sample that is in fact inside, and the answer would say "outside".
+  auto threshold = [&](double b, double t) {
+    if (deciding) return decide_at;
+    return refine_sign && b > 0 ? std::max(b - t, 0.5 * b) : b - t;
+  };
   int best_slot = -1, best_sample = -1;
   // Knot values are shared by neighbouring intervals: a small direct-mapped cache avoids
   // evaluating them twice.
@@ -41,16 +48,17 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
   bool cache_exact[kCache];
   for (int64_t& key : cache_key) key = -1;
   const int64_t samples = S1;
-  auto eval = [&](int slot, int sample) {
+  // `force`: the value itself, never a bound (cutoff +inf).
+  auto eval = [&](int slot, int sample, bool* exact_out = nullptr, bool force = false) {
     const int64_t key = slot * samples + sample;
     const int at = static_cast<int>(key & (kCache - 1));
     double f;
     bool exact;
-    if (cache_key[at] == key) {
+    if (cache_key[at] == key && (cache_exact[at] || !force)) {
       f = cache_value[at];
       exact = cache_exact[at];
     } else {
-      f = linkAt(slot, sample, p, threshold(best, tol), &exact);
+      f = linkAt(slot, sample, p, force ? HUGE_VAL : threshold(best, tol), &exact);
       cache_key[at] = key;
       cache_value[at] = f;
       cache_exact[at] = exact;
@@ -60,6 +68,7 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
       best_slot = slot;
       best_sample = sample;
     }
+    if (exact_out) *exact_out = exact;
     return f;
   };
 
@@ -86,9 +95,42 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
     }
     nodes[at] = entry;
   }
+  // With meshes, a first upper bound before the search: the seed-triangle bounds of each link
+  // at the chunk its capsules put nearest. Without it the first links searched (often not the
+  // nearest) would be measured exactly down to the bisection's end at any distance. `best` may
+  // then be a bound rather than a measured value: it is still a signed distance >= the one at
+  // that sample, and the search below still ends only when nothing can be tol lower.
+  if (sdf->has_meshes) {
+    for (int slot = 0; slot < L; ++slot) {
+      int nearest = 0;
+      double nearest_lb = HUGE_VAL;
+      for (int c = 0; c < chunks; ++c) {
+        const double lb = leafBound(slot, c, p);
+        if (lb < nearest_lb) {
+          nearest_lb = lb;
+          nearest = c;
+        }
+      }
+      if (!(nearest_lb < best)) continue;
+      const int i0 = nearest * kChunk, i1 = std::min(i0 + kChunk, S1 - 1);
+      for (const int sample : {i0, (i0 + i1) / 2, i1}) {
+        const double u = linkUpper(slot, sample, p);
+        // Only a bound beyond tol may stand in for a value: were it the answer, the point would be
+        // proven outside (every value is >= it - tol). One within tol (a mesh's seed triangle gives
+        // |d|, positive even inside) could leave the sign wrong; such a point is measured.
+        if (u < best && u > tol) {
+          best = u;
+          best_slot = slot;
+          best_sample = sample;
+        }
+      }
+    }
+    if (deciding && best <= decide_at) return best;
+  }
   struct Span {
     int a, b;
     double fa, fb;
+    bool ea, eb;  // whether fa, fb are values (else lower bounds)
   };
   constexpr int kSpanStack = 128;
   Span spans[kSpanStack];
@@ -118,26 +160,37 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
     const int slot = entry.slot;
     const double* R = &reach[static_cast<size_t>(slot) * S1];
     const int i0 = c * kChunk, i1 = std::min(i0 + kChunk, S1 - 1);
-    const double f0 = eval(slot, i0), f1 = eval(slot, i1);
+    bool e0, e1;
+    const double f0 = eval(slot, i0, &e0), f1 = eval(slot, i1, &e1);
     if (deciding && best <= decide_at) return best;
     int stop = 0;
-    spans[stop++] = {i0, i1, f0, f1};
+    spans[stop++] = {i0, i1, f0, f1, e0, e1};
     while (stop > 0) {
-      const Span sp = spans[--stop];
-      if (sp.b - sp.a < 2) continue;  // one sub-step moves <= 2 tol: this span is settled
+      Span sp = spans[--stop];
       const double lb = 0.5 * (sp.fa + sp.fb - (R[sp.b] - R[sp.a]));
+      if (sp.b - sp.a < 2) {
+        // One sub-step moves <= 2 tol: with values at both ends (each >= best) nothing inside is
+        // more than tol below best. An end that is only a bound (>= the cut-off when it was
+        // taken) settles it only if the span's own bound says so; else it is measured.
+        if ((sp.ea && sp.eb) || lb >= (deciding ? decide_at : best) - tol) continue;
+        if (!sp.ea) sp.fa = eval(slot, sp.a, &sp.ea, true);
+        if (!sp.eb) sp.fb = eval(slot, sp.b, &sp.eb, true);
+        if (deciding && best <= decide_at) return best;
+        continue;  // both ends are values now
+      }
       if (lb >= threshold(best, tol)) continue;
       const int m = (sp.a + sp.b) / 2;
-      const double fm = eval(slot, m);
+      bool em;
+      const double fm = eval(slot, m, &em);
       if (deciding && best <= decide_at) return best;
       SWEPT_ASSERT(stop + 2 < kSpanStack);
       // The half with the lower end value goes on top: explored first, it lowers `best` soonest.
       if (std::min(sp.fa, fm) < std::min(fm, sp.fb)) {
-        spans[stop++] = {m, sp.b, fm, sp.fb};
-        spans[stop++] = {sp.a, m, sp.fa, fm};
+        spans[stop++] = {m, sp.b, fm, sp.fb, em, sp.eb};
+        spans[stop++] = {sp.a, m, sp.fa, fm, sp.ea, em};
       } else {
-        spans[stop++] = {sp.a, m, sp.fa, fm};
-        spans[stop++] = {m, sp.b, fm, sp.fb};
+        spans[stop++] = {sp.a, m, sp.fa, fm, sp.ea, em};
+        spans[stop++] = {m, sp.b, fm, sp.fb, em, sp.eb};
       }
     }
   }
@@ -207,6 +260,8 @@ SweptSdf::SweptSdf(const RobotModel& model, CollisionVariant variant, double tol
         e.param = {sphere->radius, 0, 0};
       } else {
         e.kind = Kind::Mesh;
+        impl_->has_meshes = true;
+        gl.meshes = true;
         try {
           e.mesh = std::make_shared<MeshSdf>(std::get<MeshPtr>(ce.shape));
         } catch (const std::invalid_argument& error) {

@@ -63,6 +63,7 @@ struct GeoLink {
   // capsule culls far better than a sphere.
   Eigen::Vector3d a_L = Eigen::Vector3d::Zero(), b_L = Eigen::Vector3d::Zero();
   double rho = 0;
+  bool meshes = false;  // some element is a mesh
   std::vector<std::pair<int, double>> levers;  // (configuration index, lever arm R_lj in m, 1 for prismatic)
   struct Axis {
     int q_index;
@@ -133,6 +134,7 @@ struct SweptSdf::Impl {
   double tolerance = 5e-4;
   std::vector<Element> elements;  // grouped by GeoLink
   std::vector<GeoLink> links;
+  bool has_meshes = false;
 };
 
 struct SweptSdf::Sweep::Impl {
@@ -170,6 +172,18 @@ struct SweptSdf::Sweep::Impl {
     const float x = static_cast<float>(p.x()), y = static_cast<float>(p.y()), z = static_cast<float>(p.z());
     const Eigen::Vector3d p_L(X.r[0] * x + X.r[1] * y + X.r[2] * z + X.t[0], X.r[3] * x + X.r[4] * y + X.r[5] * z + X.t[1],
                               X.r[6] * x + X.r[7] * y + X.r[8] * z + X.t[2]);
+    if (gl.meshes) {
+      // A link with meshes: its capsule (exact geometry, a few flops) rejects a far sample before
+      // any mesh grid is read.
+      const Eigen::Vector3d ab = gl.b_L - gl.a_L;
+      const double len_sq = ab.squaredNorm();
+      const double t = len_sq > 0 ? std::clamp((p_L - gl.a_L).dot(ab) / len_sq, 0.0, 1.0) : 0.0;
+      const double capsule = (p_L - gl.a_L - t * ab).norm() - gl.rho;
+      if (capsule >= cutoff) {
+        *exact = false;
+        return capsule;
+      }
+    }
     // Primitives first (exact and cheap), then meshes in the order of their grid bounds, each
     // searched only while its bound is below the cutoff and below the link's best so far.
     constexpr int kMaxMeshes = 16;
@@ -200,14 +214,41 @@ struct SweptSdf::Sweep::Impl {
       std::swap(mesh_lb[done], mesh_lb[next]);
       std::swap(mesh_element[done], mesh_element[next]);
       std::swap(mesh_p[done], mesh_p[next]);
-      if (mesh_lb[done] >= std::min(cutoff, best)) {
+      const double cut = std::min(cutoff, best);
+      if (mesh_lb[done] >= cut) {
         bound = std::min(bound, mesh_lb[done]);  // the smallest bound left: the others are above it
         break;
       }
-      best = std::min(best, sdf->elements[mesh_element[done]].mesh->signedDistance(mesh_p[done]));
+      const MeshSdf& mesh = *sdf->elements[mesh_element[done]].mesh;
+      // Inside, the grid bound is loose by up to two node spacings, while minus the distance to
+      // the seed triangle is nearly always the value itself: a point no deeper here than the
+      // cut-off needs no tree search.
+      const double seed = -mesh.seedBound(mesh_p[done]);
+      if (seed >= cut) {
+        bound = std::min(bound, seed);
+        continue;
+      }
+      best = std::min(best, mesh.signedDistance(mesh_p[done]));
     }
     *exact = best <= bound;
     return std::min(best, bound);
+  }
+
+  // A certified upper bound of the link's signed distance at a sample, cheap: primitives exactly,
+  // meshes by the distance to their seed triangle (MeshSdf::seedBound).
+  double linkUpper(int slot, int sample, const Eigen::Vector3d& p) const {
+    const GeoLink& gl = sdf->links[slot];
+    const LinkPoseF& X = X_LW[static_cast<size_t>(slot) * S1 + sample];
+    const float x = static_cast<float>(p.x()), y = static_cast<float>(p.y()), z = static_cast<float>(p.z());
+    const Eigen::Vector3d p_L(X.r[0] * x + X.r[1] * y + X.r[2] * z + X.t[0], X.r[3] * x + X.r[4] * y + X.r[5] * z + X.t[1],
+                              X.r[6] * x + X.r[7] * y + X.r[8] * z + X.t[2]);
+    double best = std::numeric_limits<double>::infinity();
+    for (int e = gl.first_element; e < gl.first_element + gl.element_count; ++e) {
+      const Element& el = sdf->elements[e];
+      const Eigen::Vector3d p_G = el.X_GL.leftCols<3>() * p_L + el.X_GL.col(3);
+      best = std::min(best, el.kind == Kind::Mesh ? el.mesh->seedBound(p_G) : elementDistance(el, p_G));
+    }
+    return best;
   }
 
   // The link's distance at an arbitrary s (forward kinematics on the spot; only needed to settle

@@ -194,7 +194,7 @@ static void checkBounds(const swept::MeshPtr& m, double extent, uint64_t seed) {
   std::uniform_real_distribution<double> u(-1, 1);
   Eigen::AlignedBox3d box;
   for (const auto& v : m->vertices) box.extend(v);
-  int bounded = 0, tight = 0;
+  int bounded = 0, tight = 0, seed_exact = 0;
   for (int n = 0; n < 1500; ++n) {
     // A third near the surface, a third in the box, a third far out (up to `extent`).
     Vector3d p;
@@ -215,6 +215,10 @@ static void checkBounds(const swept::MeshPtr& m, double extent, uint64_t seed) {
     const double lb = mesh.lowerBound(p);
     ASSERT_LE(lb, d + 1e-12) << p.transpose();
     tight += lb > d - 0.002;
+    // The seed triangle bounds |d| from above, and near the mesh is nearly always the nearest.
+    const double seed = mesh.seedBound(p);
+    ASSERT_GE(seed, std::abs(d) - 1e-12) << p.transpose();
+    seed_exact += n % 3 == 0 && seed < std::abs(d) + 1e-12;
     for (const double cutoff : {d - 0.01, d - 1e-4, d + 1e-4, d + 0.01}) {
       bool exact = false;
       const double v = mesh.signedDistance(p, cutoff, &exact);
@@ -228,8 +232,9 @@ static void checkBounds(const swept::MeshPtr& m, double extent, uint64_t seed) {
     }
   }
   EXPECT_GT(bounded, 1000);  // the bound decided often: the test saw both branches
-  std::printf("%s: grid spacing %.4f m, bound within 2 mm of the truth at %d of 1500 points\n", m->source.c_str(),
-              mesh.gridSpacing(), tight);
+  EXPECT_GT(seed_exact, 100);  // of the 500 points within 5 mm of a vertex
+  std::printf("%s: grid spacing %.4f m, bound within 2 mm of the truth at %d of 1500 points, seed "
+              "triangle the nearest at %d of 500 near the surface\n", m->source.c_str(), mesh.gridSpacing(), tight, seed_exact);
 }
 
 TEST(MeshSdf, BoundsNeverExceedTheDistance) {

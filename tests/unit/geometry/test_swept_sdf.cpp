@@ -139,10 +139,10 @@ void compare(const swept::Path& path, uint64_t seed, int n_points, Stats& stats,
     // A positive value means SweptSdf proved the point outside, so the reference (which is never
     // below the true minimum) must agree; a clearly negative reference must give a negative value.
     if (d > 0) {
-      EXPECT_GT(ref, 0) << "p = " << p.transpose().format(Eigen::FullPrecision);
+      EXPECT_GT(ref, 0) << "SweptSdf " << d << ", reference " << ref << " (error " << brute.error() << ") at p = " << p.transpose().format(Eigen::FullPrecision);
     }
     if (ref < -1e-8) {
-      EXPECT_LT(d, 0) << "p = " << p.transpose().format(Eigen::FullPrecision);
+      EXPECT_LT(d, 0) << "SweptSdf " << d << ", reference " << ref << " (error " << brute.error() << ") at p = " << p.transpose().format(Eigen::FullPrecision);
     }
     if (std::abs(ref) > brute.error()) {
       EXPECT_EQ(d < 0, ref < 0);
@@ -179,17 +179,23 @@ TEST(SweptSdf, SplineMotionAgainstBruteForce) {
 
 TEST(SweptSdf, MeshRobotAgainstBruteForce) {
   // kr6r900_mesh: every element a MeshSdf, so the grid and hull bounds decide most of the culling.
-  // A short motion, so that 1,500 brute-force steps (each through every mesh) keep the reference
-  // error small; points as above.
+  // Short motions, so that 1,500 brute-force steps (each through every mesh) keep the reference
+  // error small; points as above. Of the first 11 motions of this seed, motions 7 and 10 are the
+  // ones where a mesh's tight inside bound (minus its seed triangle's distance) once stood for
+  // samples inside the robot, and points 0.3 mm deep came out "outside": kept as the regression.
   std::mt19937_64 rng(31);
   Stats stats;
-  const Eigen::VectorXd q0 = randomQ(kr6Mesh(), rng);
-  Eigen::VectorXd q1 = q0;
-  for (int i = 0; i < q1.size(); ++i) q1[i] += 0.25 * std::uniform_real_distribution<double>(-1, 1)(rng);
-  compare(swept::Path::make(kr6Mesh(), swept::LinearMotion{q0, q1}), 8, 90, stats, kr6Mesh(), 1500);
+  for (int m = 0; m <= 10; ++m) {
+    const Eigen::VectorXd q0 = randomQ(kr6Mesh(), rng);
+    Eigen::VectorXd q1 = q0;
+    for (int i = 0; i < q1.size(); ++i) q1[i] += 0.25 * std::uniform_real_distribution<double>(-1, 1)(rng);
+    if (m != 0 && m != 7 && m != 10) continue;
+    SCOPED_TRACE("motion " + std::to_string(m));
+    compare(swept::Path::make(kr6Mesh(), swept::LinearMotion{q0, q1}), 8 + m, 200, stats, kr6Mesh(), 1500);
+  }
   std::printf("mesh robot: %d points (%d inside), largest d - ref %.3g m\n", stats.points, stats.inside,
               stats.worst_over);
-  EXPECT_GT(stats.inside, 15);
+  EXPECT_GT(stats.inside, 45);
 }
 
 TEST(SweptSdf, StandingStillIsTheRobotItself) {
