@@ -41,7 +41,8 @@ struct ModelResult {
 
 ModelResult evaluateModel(const AccuracyArgs& a, const std::string& file) {
   Network net = Network::load(file);
-  const std::string& type = net.info.motion_type;
+  // A copy: `net` is moved into the evaluator below, and a bound-input SPLINE model needs its type after that.
+  const std::string type = net.info.motion_type;
   const std::string& dir = type == "linear" ? a.linear_data : type == "spline" ? a.spline_data : std::string();
   if (dir.empty()) {
     throw std::invalid_argument("--model " + file + " was trained on " + type + " motions: give --" + type +

@@ -13,6 +13,7 @@
 #include "dataset.hpp"
 #include "npy.hpp"
 #include "swept/network.hpp"
+#include "swept/swept_bound.hpp"
 
 TEST(Accuracy, HandMadeMotionsGiveTheirMaeAndCounts) {
   swept::bench::AccuracyAccumulator acc(0.005);
@@ -164,4 +165,64 @@ TEST(AccuracyBench, DatasetColumnsOfTheWrongTypeAreRefused) {
     EXPECT_NE(std::string(e.what()).find("expected <i4 (5), got <f4 (5)"), std::string::npos) << e.what();
   }
   EXPECT_THROW(swept::gen::readManifest((data / "nothing-here").string()), std::invalid_argument);
+}
+
+// A bound-input SPLINE network is scored with the bound of the motion's spline path (the task-space
+// line), as the evaluators and swept-label-bound compute it, not that of the joint-space line
+// between the same ends. The network here outputs b exactly (bound as base, no correction) and the
+// labels are b computed from the spline path, so the bench must print an MAE of 0.
+TEST(AccuracyBench, ABoundInputSplineModelIsScoredWithItsSplinePathsBound) {
+  const swept::RobotModel robot = swept::RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf");
+  swept::BoundInput input;
+  input.clamp = 1.0;
+  input.base = true;
+  swept::Network net = swept::Network::random(6, 8, 1, 5, input);
+  net.info.robot = robot.name();
+  net.info.robot_hash = robot.urdfHash();
+  net.info.motion_type = "spline";
+  net.output.weight.setZero();
+  net.output.bias.setZero();
+  const std::string model = (fs::temp_directory_path() / "swept-accuracy-spline-b.safetensors").string();
+  net.save(model);
+
+  // The spline of tests/unit/motion, its ends as the dataset stores them (float).
+  std::vector<float> q = {0.0f, -1.2f, 1.6f, 0.0f, 0.9f, 0.0f, 0.4f, -1.0f, 1.3f, 0.2f, 0.8f, 0.3f};
+  Eigen::VectorXd q0(6), q1(6);
+  for (int j = 0; j < 6; ++j) {
+    q0[j] = q[j];
+    q1[j] = q[6 + j];
+  }
+  const swept::SweptBound bound = swept::SweptBound::forNetwork(robot, input);
+  const swept::SweptBoundMotion spline = bound.prepare(swept::Path::make(robot, swept::SplineMotion{q0, q1}));
+  const swept::SweptBoundMotion linear = bound.prepare(swept::Path::make(robot, swept::LinearMotion{q0, q1}));
+  std::vector<float> points, labels;
+  std::vector<int32_t> motion;
+  double differ = 0;  // how far the joint-space line's bound is from the spline's, summed (m)
+  for (int i = 0; i < 40; ++i) {
+    const float p[3] = {-0.6f + 0.03f * i, 0.2f - 0.01f * i, 0.3f + 0.02f * i};
+    const float b = std::min(swept::SweptBound::lowerBound(spline, p, 1.0f), 1.0f);
+    differ += std::abs(std::min(swept::SweptBound::lowerBound(linear, p, 1.0f), 1.0f) - b);
+    points.insert(points.end(), p, p + 3);
+    labels.push_back(b);
+    motion.push_back(0);
+  }
+  ASSERT_GT(differ / 40, 0.001) << "the two paths' bounds must differ for the test to tell them apart";
+  const fs::path dir = fs::temp_directory_path() / "swept-accuracy-test-spline-b";
+  fs::remove_all(dir);
+  fs::create_directories(dir / "shard-00000");
+  const auto n = static_cast<int64_t>(labels.size());
+  swept::gen::writeNpy((dir / "shard-00000" / "points.npy").string(), "<f4", {n, 3}, points.data(), points.size() * 4);
+  swept::gen::writeNpy((dir / "shard-00000" / "distance.npy").string(), "<f4", {n}, labels.data(), labels.size() * 4);
+  swept::gen::writeNpy((dir / "shard-00000" / "motion.npy").string(), "<i4", {n}, motion.data(), motion.size() * 4);
+  swept::gen::writeNpy((dir / "shard-00000" / "motions.npy").string(), "<f4", {1, 12}, q.data(), q.size() * 4);
+  const nlohmann::json manifest = {
+      {"format", "swept-dataset"}, {"version", 1}, {"robot", robot.name()}, {"robot_hash", robot.urdfHash()},
+      {"motion_type", "spline"}, {"dof", 6}, {"motions", 1}, {"points", n},
+      {"shards", {{{"name", "shard-00000"}, {"split", "test"}, {"motions", 1}, {"points", n}}}}};
+  std::ofstream(dir / "manifest.json") << manifest.dump(2);
+  int status = 0;
+  const std::string out = run("--model " + model + " --spline-data " + dir.string() + " --robot " SWEPT_ASSETS_DIR
+                              "/robots/kr6r900/kr6r900.urdf --threads 1", status);
+  ASSERT_EQ(status, 0) << out;
+  EXPECT_NE(out.find("| - | - | 0.00 +- 0.00 | 0.00 | 40 |"), std::string::npos) << out;
 }
