@@ -141,9 +141,9 @@ run() {
   skip service || step service 200 env CYCLONEDDS_URI="file://$PWD/tests/integration/cyclonedds-loopback.xml" \
     "$bin/bin/swept-bench" service --backend vulkan --workers 1 --batch 1 16 --soak 0 \
     --model "$PWD/assets/models/kr6r900_linear.safetensors" --robot "$PWD/assets/robots/kr6r900/kr6r900.urdf" $service_args
-  if [[ -f assets/models/kr6r900_gripper_spline.safetensors ]] && ! skip binpick; then
+  if [[ -f assets/models/kr6r900_gripper_spline_bound.safetensors ]] && ! skip binpick; then
     # shellcheck disable=SC2086
-    step binpick 150 "$bin/bin/swept-bench" binpick --model assets/models/kr6r900_gripper_spline.safetensors \
+    step binpick 150 "$bin/bin/swept-bench" binpick --model assets/models/kr6r900_gripper_spline_bound.safetensors \
       --evaluator vulkan $bin_args
   fi
   echo "=== summary"
