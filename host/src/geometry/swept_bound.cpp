@@ -13,18 +13,6 @@ namespace swept {
 
 namespace {
 
-// Distance from p to segment ab minus r, in float: the one primitive of every query (and of the
-// shader, shaders/cull_bound.comp, which must compute the same thing).
-inline float capsuleDistance(const float* p, const float* c) {
-  const float abx = c[4] - c[0], aby = c[5] - c[1], abz = c[6] - c[2];
-  const float apx = p[0] - c[0], apy = p[1] - c[1], apz = p[2] - c[2];
-  const float len2 = abx * abx + aby * aby + abz * abz;
-  float t = len2 > 0 ? (apx * abx + apy * aby + apz * abz) / len2 : 0.0f;
-  t = std::clamp(t, 0.0f, 1.0f);
-  const float dx = apx - t * abx, dy = apy - t * aby, dz = apz - t * abz;
-  return std::sqrt(dx * dx + dy * dy + dz * dz) - c[3];
-}
-
 // Squared distance from p to the segment of capsule c (its radius left out).
 inline float segmentDistance2(const float* p, const float* c) {
   const float abx = c[4] - c[0], aby = c[5] - c[1], abz = c[6] - c[2];
@@ -35,6 +23,11 @@ inline float segmentDistance2(const float* p, const float* c) {
   const float dx = apx - t * abx, dy = apy - t * aby, dz = apz - t * abz;
   return dx * dx + dy * dy + dz * dz;
 }
+
+// Distance from p to segment ab minus r, in float: the one primitive of every query (and of the
+// shader, shaders/cull_bound.comp, which must compute the same thing: the same operations as
+// segmentDistance2, then the square root and the radius).
+inline float capsuleDistance(const float* p, const float* c) { return std::sqrt(segmentDistance2(p, c)) - c[3]; }
 
 inline float sphereDistance(const float* p, const float* s) {
   const float dx = p[0] - s[0], dy = p[1] - s[1], dz = p[2] - s[2];
