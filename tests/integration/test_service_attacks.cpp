@@ -396,11 +396,29 @@ TEST_F(Attacks, StalledReaderAndGarbageReplyGuidsCostOnlyTheirSender) {
   ASSERT_TRUE(Raw::matched(w, false, 5s));
   ASSERT_TRUE(Raw::matched(r, true, 5s));
   ASSERT_TRUE(Raw::matched(gw, false, 5s));
-  // It floods too: its own scene, then 200 evaluations (64 queue, the rest refused at once).
+  // It floods too: its own scene, then 200 evaluations (64 queue, the rest refused at once). A
+  // flood can outrun sweptd's intake on a loaded machine: sweptd's request reader (64 samples) is
+  // then full and the flooder's writes time out after their 100 ms. That back-pressure falls on the
+  // flooder alone, so a timed-out write is counted, not failed; any other write error fails.
+  int flood_sent = 0, flood_timed_out = 0;
+  auto flood = [&](uint64_t id, const Call& call) {
+    wire::WireRequest request(RequestHeader{"stalled", id, {}, 5000}, call);
+    const dds_return_t rc = dds_write(w, &request.sample());
+    if (rc == DDS_RETCODE_TIMEOUT) {
+      ++flood_timed_out;
+    } else {
+      ASSERT_GE(rc, 0) << "flood write " << id;
+      ++flood_sent;
+    }
+  };
   sendRaw(w, {"stalled", 1, {}, 5000}, Call{SceneCall{"s", SceneOp::Upload, cloudScene(randomCloud(200, 8))}});
   const std::vector<MotionSpec> flood_motions = someMotions(16);
-  for (uint64_t i = 2; i <= 40; ++i) sendRaw(w, {"stalled", i, {}, 5000}, Call{InfoCall{}});
-  for (uint64_t i = 41; i <= 240; ++i) sendRaw(w, {"stalled", i, {}, 5000}, Call{EvaluateCall{"s", "", flood_motions}});
+  for (uint64_t i = 2; i <= 40; ++i) flood(i, Call{InfoCall{}});
+  for (uint64_t i = 41; i <= 240; ++i) flood(i, Call{EvaluateCall{"s", "", flood_motions}});
+  std::printf("flooder: %d requests delivered, %d writes timed out on sweptd's full request reader\n", flood_sent,
+              flood_timed_out);
+  // Enough of the flood arrived to fill the stalled reader's 4 samples many times over.
+  EXPECT_GE(flood_sent, 32);
   std::array<uint8_t, 16> garbage;
   garbage.fill(0xab);
   for (uint64_t i = 1; i <= 10; ++i) {
