@@ -8,7 +8,10 @@
 #include <benchmark/benchmark.h>
 
 #include "swept/box_world.hpp"
+#include "swept/cpu_evaluator.hpp"
+#include "swept/gcc_nn.hpp"
 #include "swept/motion.hpp"
+#include "swept/network.hpp"
 #include "swept/swept_bound.hpp"
 
 namespace {
@@ -94,5 +97,38 @@ void BM_BoundTests(benchmark::State& state) {
   state.SetLabel(cells ? "cell by cell (cullCells)" : "every point (beyond)");
 }
 BENCHMARK(BM_BoundTests)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
+
+// The whole single-motion culling call of GCC-NN's first loop (GccNn with NetworkCallMode::PerMotion):
+// the shipped bound-input model, its own bound prepared near the cloud, then one evaluator call on
+// the motion's row, CPU bf16 where the CPU has it. Arg: evaluator threads. GCC-NN beats GCC0 in the
+// box world only when this stays well under an exact check of a colliding motion.
+void BM_CulledSingleMotionCall(benchmark::State& state) {
+  static swept::Network net = swept::Network::load(SWEPT_ASSETS_DIR "/models/kr6r900_linear_bound.safetensors");
+  static const swept::SweptBound net_bound = swept::SweptBound::forNetwork(kr6(), *net.bound_input);
+  const auto precision =
+      swept::CpuEvaluator::bf16Supported() ? swept::CpuEvaluator::Precision::Bf16 : swept::CpuEvaluator::Precision::Fp32;
+  swept::CpuEvaluator evaluator(net, precision, static_cast<int>(state.range(0)));
+  const swept::PointCloud& cloud = world().scene.points;
+  std::vector<std::vector<swept::Motion>> one;
+  std::vector<swept::MotionBatch> rows;
+  for (const auto& m : world().motions) {
+    one.push_back({m});
+    std::vector<int> owner;
+    rows.push_back(swept::networkRows(one.back(), owner));
+  }
+  size_t k = 0;
+  int64_t pairs = 0;
+  for (auto _ : state) {
+    const auto b = net_bound.prepareRows(one[k], {}, &index(), kCap);
+    swept::EvaluateOptions o;
+    o.bounds = &b;
+    o.cap = kCap;
+    o.cloud_index = &index();
+    pairs += evaluator.evaluate(cloud, rows[k], o).network_pairs;
+    k = (k + 1) % one.size();
+  }
+  state.counters["pairs"] = benchmark::Counter(static_cast<double>(pairs), benchmark::Counter::kAvgIterations);
+}
+BENCHMARK(BM_CulledSingleMotionCall)->Arg(1)->Arg(2)->Unit(benchmark::kMicrosecond);
 
 }  // namespace

@@ -32,6 +32,7 @@ struct BoxWorldArgs {
   int single_calls = 10;
   std::string disagreements;
   int compare_modes = 0;
+  bool cloud_truth = false;
   CullOptions cull;
 };
 
@@ -100,6 +101,10 @@ void runBoxWorld(const BoxWorldArgs& a) {
   resolveAllowance(cull, predictor);
   const std::unique_ptr<SweptBound> bound = makeBound(robot, cull, &predictor);
   const float cap = static_cast<float>(a.margin + cull.allowance);
+  // --cloud-truth prunes its ground-truth search with a bound: the culling one, or a default one.
+  std::unique_ptr<SweptBound> own_bound;
+  if (a.cloud_truth && !bound) own_bound = std::make_unique<SweptBound>(robot, SphereModel::build(robot, {}));
+  const SweptBound* truth_bound = bound ? bound.get() : own_bound.get();
 
   std::vector<SceneRecord> scenes;
   std::string checker_description;
@@ -126,6 +131,7 @@ void runBoxWorld(const BoxWorldArgs& a) {
       mr.decision_seconds = dr.seconds;
     }
     predictSceneCulled(predictor, bound.get(), cap, w.scene.points, w.motions, rec, a.single_calls);
+    if (a.cloud_truth) cloudTruth(robot, *truth_bound, w.scene.points, w.motions, rec, a.predictor.threads);
     // A false negative (predicted free, not free) is the network's dangerous error: log it in full.
     for (size_t m = 0; m < w.motions.size(); ++m)
       if (rec.motions[m].predicted > a.margin && !rec.motions[m].free && log.is_open()) {
@@ -143,9 +149,14 @@ void runBoxWorld(const BoxWorldArgs& a) {
 
   const Classification c = classify(scenes, a.margin);
   const ReplayStats st = replay(scenes, a.permutations, a.margin, a.seed * 7919 + 1);
-  double exact_total = 0;
+  double exact_total = 0, exact_free = 0, decision_total = 0, decision_free = 0;
+  long free_motions = 0;
   for (const auto& s : scenes)
-    for (const auto& m : s.motions) exact_total += m.exact_seconds;
+    for (const auto& m : s.motions) {
+      exact_total += m.exact_seconds;
+      decision_total += m.decision_seconds;
+      if (m.free) exact_free += m.exact_seconds, decision_free += m.decision_seconds, ++free_motions;
+    }
   const double pct = 100.0 / std::max<long>(1, c.motions);
   std::printf("\nBox world (paper section VI-C): %d scenes x %d motions, margin %.1f mm, seeds %llu..%llu\n", a.scenes,
               a.goals, a.margin * 1e3, static_cast<unsigned long long>(a.seed),
@@ -153,6 +164,13 @@ void runBoxWorld(const BoxWorldArgs& a) {
   std::printf("exact checker: %s mode, %s\n", toString(mode), checker_description.c_str());
   std::printf("  mean exact check %.2f ms per motion, %.0f FCL queries per motion, %ld threw and counted as contacts\n",
               exact_total / c.motions * 1e3, static_cast<double>(queries) / c.motions, failures);
+  // Every method exact-checks the motion it returns, so GCC0's cost over the check of a free motion
+  // is the most any prediction can save (the speed-up it can reach).
+  const long colliding = c.motions - free_motions;
+  std::printf("  per motion, free / colliding: %.2f / %.2f ms in this mode, %.2f / %.2f ms in decision mode\n",
+              exact_free / std::max(1L, free_motions) * 1e3, (exact_total - exact_free) / std::max(1L, colliding) * 1e3,
+              decision_free / std::max(1L, free_motions) * 1e3,
+              (decision_total - decision_free) / std::max(1L, colliding) * 1e3);
   if (!first_failure.empty()) std::fprintf(stderr, "first FCL failure, in full:\n%s\n", first_failure.c_str());
   std::printf("predictions: %s\n", predictor.evaluator ? "network" : "oracle");
   std::printf("  %s\n", predictor.description.c_str());
@@ -173,6 +191,28 @@ void runBoxWorld(const BoxWorldArgs& a) {
   std::printf("| false negatives (predicted free, collides) | %.1f %% | 0.6 %% |\n", c.false_neg * pct);
   if (!a.disagreements.empty())
     std::printf("(%ld false negatives written in full to %s)\n", false_negatives_logged, a.disagreements.c_str());
+
+  if (a.cloud_truth) {
+    // What the cloud itself hides: a motion whose every sampled point is farther than the margin
+    // although the solid boxes come within it is a false "free" for a perfect network too.
+    const Classification t = classify(scenes, a.margin, Predictions::CloudTruth);
+    long truth_below_exact = 0, motions_with_truth = 0;
+    double gap = 0;
+    for (const auto& s : scenes)
+      for (const auto& m : s.motions)
+        if (std::isfinite(m.cloud_truth) && std::isfinite(m.clearance)) {
+          ++motions_with_truth;
+          gap += m.cloud_truth - m.clearance;
+          truth_below_exact += m.cloud_truth < m.clearance - 5e-4;
+        }
+    std::printf("\n| classification at %.0f mm by the ground truth on the cloud (min over its points of the exact "
+                "swept distance: a perfect network) | |\n| --- | --- |\n", a.margin * 1e3);
+    std::printf("| accuracy | %.1f %% |\n| false positives | %.1f %% (%ld) |\n| false negatives | %.1f %% (%ld) |\n",
+                (t.true_pos + t.true_neg) * pct, t.false_pos * pct, t.false_pos, t.false_neg * pct, t.false_neg);
+    std::printf("mean gap cloud truth - exact clearance: %.2f mm over %ld motions (%ld below the exact clearance by "
+                "more than the 0.5 mm ground-truth tolerance: the exact checker's %s discretisation)\n",
+                gap / std::max(1L, motions_with_truth) * 1e3, motions_with_truth, truth_below_exact, toString(mode));
+  }
 
   const Summary g0 = summarize(st.gcc0_ms), nb = summarize(st.nn_batch_ms), np = summarize(st.nn_per_motion_ms);
   std::printf("\nTable IV over %d permutations of the motion order per scene (%zu samples, %d in scenes with no free "
@@ -218,6 +258,9 @@ void addBoxWorldCommand(CLI::App& app) {
   addCullOptions(*cmd, args->cull, "83.7 mm, the p99 error of the paper-architecture LINEAR model (assets/models/kr6r900_linear.md)");
   cmd->add_option("--disagreements", args->disagreements,
                   "write every false negative and every disagreement between modes as a paste-able reproduction");
+  cmd->add_flag("--cloud-truth", args->cloud_truth,
+                "also classify by the ground truth on the cloud (min over its points of the exact swept distance): "
+                "the false negatives no network of this cloud can avoid");
   cmd->add_option("--compare-modes", args->compare_modes,
                   "also run all three exact-checker modes on this many motions and compare them")->capture_default_str();
   cmd->callback([args] { runBoxWorld(*args); });

@@ -2,6 +2,7 @@
 
 #include "swept/backends.hpp"
 #include "swept/network.hpp"
+#include "swept/swept_sdf.hpp"
 
 #include <chrono>
 #include <cmath>
@@ -10,6 +11,9 @@
 #include <numeric>
 #include <random>
 #include <stdexcept>
+
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 namespace swept::bench {
 
@@ -40,6 +44,7 @@ float predictionOf(const MotionRecord& m, Predictions p) {
     case Predictions::Network: return m.predicted;
     case Predictions::Culled: return m.predicted_culled;
     case Predictions::BoundOnly: return m.bound_only;
+    case Predictions::CloudTruth: return m.cloud_truth;
   }
   return m.predicted;
 }
@@ -389,6 +394,31 @@ void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap
     begin += count;
   }
   record.culled_per_motion_seconds = calls ? total / calls : 0;
+}
+
+void cloudTruth(const RobotModel& robot, const SweptBound& bound, const PointCloud& cloud,
+                const std::vector<Motion>& motions, SceneRecord& record, int threads) {
+  const SweptSdf sdf(robot);
+  tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
+  arena.execute([&] {
+    tbb::parallel_for(size_t{0}, motions.size(), [&](size_t k) {
+      MotionRecord& m = record.motions[k];
+      const std::optional<Path> path = Path::tryMake(robot, motions[k]);
+      if (!path) return;  // infeasible: no swept volume, stays NaN
+      const SweptSdf::Sweep sweep = sdf.prepare(*path);
+      const SweptBoundMotion b = bound.prepare(*path);
+      std::vector<std::pair<float, Eigen::Index>> by_bound(static_cast<size_t>(cloud.rows()));
+      for (Eigen::Index i = 0; i < cloud.rows(); ++i)
+        by_bound[i] = {SweptBound::lowerBound(b, &cloud(i, 0), std::numeric_limits<float>::infinity()), i};
+      std::sort(by_bound.begin(), by_bound.end());
+      double best = std::numeric_limits<double>::infinity();
+      for (const auto& [lb, i] : by_bound) {
+        if (lb >= best) break;
+        best = std::min(best, sweep.distance(cloud.row(i).cast<double>().transpose()));
+      }
+      m.cloud_truth = static_cast<float>(best);
+    });
+  });
 }
 
 void progress(const std::string& what, int done, int total, double elapsed) {

@@ -8,6 +8,7 @@
 // permutation's time is the sum over the checks Algorithm 1 makes in that order (swept::algorithm1
 // and swept::baselineInOrder, the code GccNn and Gcc0 run). The tables say so.
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -33,6 +34,10 @@ struct MotionRecord {
   float bound_only = 0;        ///< min over the cloud of the certified lower bound, no network
   bool decision_free = false;  ///< exact verdict in decision mode (equals `free` up to FCL's rounding)
   double decision_seconds = 0; ///< measured time of its decision-mode exact check
+  /// min over the cloud of the ground-truth distance to the swept volume (SweptSdf), NaN unless
+  /// asked for: the best any network of the cloud can predict, so what it misses of `clearance` is
+  /// the cloud's own sampling error, not the network's.
+  float cloud_truth = std::numeric_limits<float>::quiet_NaN();
 };
 
 struct SceneRecord {
@@ -50,7 +55,7 @@ struct SceneRecord {
 };
 
 /// Which prediction and which exact-check times a replay uses.
-enum class Predictions { Network, Culled, BoundOnly };
+enum class Predictions { Network, Culled, BoundOnly, CloudTruth };
 enum class ExactTimes { Discrete, Decision };
 
 /// Mean and standard deviation over samples.
@@ -147,6 +152,12 @@ struct Classification {
 Classification classify(const std::vector<SceneRecord>& scenes, double margin,
                         Predictions predictions = Predictions::Network);
 
+/// Sets every motion's cloud_truth: min over `cloud` of the ground-truth swept distance (SweptSdf of
+/// the robot's detailed geometry, 0.5 mm tolerance), the points visited in ascending order of the
+/// certified lower bound of `bound` and the search stopped where that bound reaches the minimum
+/// found (LB <= d, so no point left can be nearer). Motions in parallel on `threads` (0: all cores).
+void cloudTruth(const RobotModel& robot, const SweptBound& bound, const PointCloud& cloud,
+                const std::vector<Motion>& motions, SceneRecord& record, int threads);
 /// Prints a progress line to stderr with an ETA.
 void progress(const std::string& what, int done, int total, double elapsed_seconds);
 
