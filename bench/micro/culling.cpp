@@ -100,7 +100,8 @@ BENCHMARK(BM_BoundTests)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 // The whole single-motion culling call of GCC-NN's first loop (GccNn with NetworkCallMode::PerMotion):
 // the shipped bound-input model, its own bound prepared near the cloud, then one evaluator call on
-// the motion's row, CPU bf16 where the CPU has it. Arg: evaluator threads. GCC-NN beats GCC0 in the
+// the motion's row, CPU bf16 where the CPU has it. Args: evaluator threads, cloud index cell (mm; 0:
+// the default), settling at the 5 mm margin (EvaluateOptions::settle_below) or not. GCC-NN beats GCC0 in the
 // box world only when this stays well under an exact check of a colliding motion.
 void BM_CulledSingleMotionCall(benchmark::State& state) {
   static swept::Network net = swept::Network::load(SWEPT_ASSETS_DIR "/models/kr6r900_linear_bound.safetensors");
@@ -116,19 +117,22 @@ void BM_CulledSingleMotionCall(benchmark::State& state) {
     std::vector<int> owner;
     rows.push_back(swept::networkRows(one.back(), owner));
   }
+  const double cell = state.range(1) ? state.range(1) * 1e-3 : swept::CloudIndex::kDefaultCell;
+  const swept::CloudIndex idx = swept::CloudIndex::build(cloud, cell);
   size_t k = 0;
   int64_t pairs = 0;
   for (auto _ : state) {
-    const auto b = net_bound.prepareRows(one[k], {}, &index(), kCap);
+    const auto b = net_bound.prepareRows(one[k], {}, &idx, kCap);
     swept::EvaluateOptions o;
     o.bounds = &b;
     o.cap = kCap;
-    o.cloud_index = &index();
+    o.cloud_index = &idx;
+    if (state.range(2)) o.settle_below = 0.005f;  // GCC-NN's first loop: only "<= margin?" matters
     pairs += evaluator.evaluate(cloud, rows[k], o).network_pairs;
     k = (k + 1) % one.size();
   }
   state.counters["pairs"] = benchmark::Counter(static_cast<double>(pairs), benchmark::Counter::kAvgIterations);
 }
-BENCHMARK(BM_CulledSingleMotionCall)->Arg(1)->Arg(2)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_CulledSingleMotionCall)->Args({1, 0, 0})->Args({2, 0, 0})->Args({1, 0, 1})->Args({2, 0, 1})->Unit(benchmark::kMicrosecond);
 
 }  // namespace

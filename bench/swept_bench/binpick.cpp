@@ -75,7 +75,7 @@ void runBinPick(const BinPickArgs& a) {
         rec.motions[m].decision_seconds = dr.seconds;
         ++motions;
       }
-      predictSceneCulled(predictor, bound.get(), cap, bp.scene.points, set, rec, a.single_calls);
+      predictSceneCulled(predictor, bound.get(), cap, bp.scene.points, set, rec, a.single_calls, a.margin);
       (direction == 0 ? into : out).push_back(std::move(rec));
     }
     progress("binpick scenes", s + 1, a.scenes, std::chrono::duration<double>(Clock::now() - start).count());

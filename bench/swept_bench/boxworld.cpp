@@ -130,7 +130,7 @@ void runBoxWorld(const BoxWorldArgs& a) {
       mr.decision_free = dr.free;
       mr.decision_seconds = dr.seconds;
     }
-    predictSceneCulled(predictor, bound.get(), cap, w.scene.points, w.motions, rec, a.single_calls);
+    predictSceneCulled(predictor, bound.get(), cap, w.scene.points, w.motions, rec, a.single_calls, a.margin);
     if (a.cloud_truth) cloudTruth(robot, *truth_bound, w.scene.points, w.motions, rec, a.predictor.threads);
     // A false negative (predicted free, not free) is the network's dangerous error: log it in full.
     for (size_t m = 0; m < w.motions.size(); ++m)

@@ -61,6 +61,8 @@ ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, dou
     std::vector<int> order(n);
     std::vector<float> predicted(n);
     for (int i = 0; i < n; ++i) predicted[i] = predictionOf(scene.motions[i], predictions);
+    std::vector<float> settled(n);
+    for (int i = 0; i < n; ++i) settled[i] = scene.motions[i].settled_prediction;
     const auto free = [&](int i) { return decision ? scene.motions[i].decision_free : scene.motions[i].free; };
     const auto seconds = [&](int i) { return decision ? scene.motions[i].decision_seconds : scene.motions[i].exact_seconds; };
     double batch_seconds = scene.network_batch_seconds, per_motion_seconds = scene.network_per_motion_seconds;
@@ -90,6 +92,15 @@ ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, dou
       st.gcc0_exact.push_back(base.exact_checks);
       st.nn_batch_ms.push_back((nn_s + batch_seconds) * 1e3);
       st.nn_per_motion_ms.push_back((nn_s + run_seconds + nn.network_checks * per_motion_seconds) * 1e3);
+      if (predictions == Predictions::Culled) {
+        const GccOutcome sn = algorithm1Settled(
+            order, settled, margin, [&](int i) { return predicted[i]; }, free);
+        if (sn.checked != nn.checked) throw std::logic_error("replay: settling changed the exact checks");
+        double t = 0;
+        for (int k = 0; k < sn.network_checks; ++k) t += scene.motions[order[k]].settled_seconds;
+        t += sn.full_predictions * scene.culled_per_motion_seconds;
+        st.nn_settled_ms.push_back((nn_s + run_seconds + t) * 1e3);
+      }
       st.nn_exact.push_back(nn.exact_checks);
       st.nn_network_checks.push_back(nn.network_checks);
       st.nn_network_rows.push_back(rows);
@@ -121,6 +132,8 @@ void printMethodTable(const std::vector<SceneRecord>& scenes, int permutations, 
     if (!culling) continue;
     const ReplayStats cul = replay(scenes, permutations, margin, seed, Predictions::Culled, mode);
     row("GCC-NN culled, network per motion", cul.nn_per_motion_ms, cul.nn_exact, summarize(cul.nn_network_checks).format(2));
+    row("GCC-NN culled, network per motion settled at the margin", cul.nn_settled_ms, cul.nn_exact,
+        summarize(cul.nn_network_checks).format(2));
     row("GCC-NN culled, one batch call", cul.nn_batch_ms, cul.nn_exact, all);
     const ReplayStats bo = replay(scenes, permutations, margin, seed, Predictions::BoundOnly, mode);
     row("bound only (min LB, no network), per motion", bo.nn_per_motion_ms, bo.nn_exact, summarize(bo.nn_network_checks).format(2));
@@ -131,8 +144,13 @@ void printCullingSummary(const std::vector<SceneRecord>& scenes, double margin, 
   int64_t offered = 0, evaluated = 0;
   double batch = 0, culled_batch = 0, single = 0, culled_single = 0, prepare = 0, cull = 0, bound_only = 0, index = 0;
   int64_t substeps = 0, refined = 0;
-  long motions = 0;
+  long motions = 0, settled_collide = 0, settled_free = 0;
+  double settled_collide_s = 0, settled_free_s = 0;
   for (const auto& s : scenes) {
+    for (const auto& m : s.motions) {
+      if (m.predicted_culled <= margin) ++settled_collide, settled_collide_s += m.settled_seconds;
+      else ++settled_free, settled_free_s += m.settled_seconds;
+    }
     offered += s.pairs_offered;
     evaluated += s.pairs_evaluated;
     batch += s.network_batch_seconds;
@@ -155,6 +173,10 @@ void printCullingSummary(const std::vector<SceneRecord>& scenes, double margin, 
   std::printf("| network time per motion | not culled | culled (bound included) |\n| --- | --- | --- |\n");
   std::printf("| one batch call per scene, per motion (ms) | %.3f | %.3f |\n", batch / motions * 1e3, culled_batch / motions * 1e3);
   std::printf("| single-motion call (ms) | %.3f | %.3f |\n", single / n * 1e3, culled_single / n * 1e3);
+  std::printf("| single-motion call settled at the margin (GCC-NN's first loop), mean over every motion (ms) | | %.3f |\n",
+              (settled_collide_s + settled_free_s) / std::max(1L, motions) * 1e3);
+  std::printf("| the same, motions predicted at or below the margin / above it (ms) | | %.3f / %.3f |\n",
+              settled_collide_s / std::max(1L, settled_collide) * 1e3, settled_free_s / std::max(1L, settled_free) * 1e3);
   std::printf("bound cost, batch: preparing the motions' bounds %.3f ms per motion on the host (one thread), bound "
               "tests and compaction in the evaluator %.3f ms per motion; bound-only prediction %.3f ms per motion\n",
               prepare / motions * 1e3, cull / motions * 1e3, bound_only / motions * 1e3);
@@ -331,9 +353,10 @@ Classification classify(const std::vector<SceneRecord>& scenes, double margin, P
 }
 
 void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap, const PointCloud& cloud,
-                        const std::vector<Motion>& motions, SceneRecord& record, int single_calls) {
+                        const std::vector<Motion>& motions, SceneRecord& record, int single_calls, double margin) {
   predictScene(predictor, cloud, motions, record, single_calls);
-  for (auto& m : record.motions) m.predicted_culled = m.predicted;
+  // Without a bound or a network (the oracle) nothing settles: the full prediction, in no time.
+  for (auto& m : record.motions) m.predicted_culled = m.settled_prediction = m.predicted;
   if (!bound) return;
   std::vector<int> owner;
   const MotionBatch rows = networkRows(motions, owner);
@@ -394,6 +417,29 @@ void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap
     begin += count;
   }
   record.culled_per_motion_seconds = calls ? total / calls : 0;
+  // GCC-NN's first loop as it runs (GccOptions::settle): every motion's call settled at the margin.
+  begin = 0;
+  for (size_t k = 0; k < motions.size(); ++k) {
+    const Eigen::Index count = record.motions[k].rows;
+    const MotionBatch one = rows.middleRows(begin, count);
+    t = Clock::now();
+    const std::vector<SweptBoundMotion> b = bound->prepareRows({motions[k]}, {}, &index, cap);
+    EvaluateOptions ok;
+    ok.bounds = &b;
+    ok.cap = cap;
+    ok.cloud_index = &index;
+    ok.settle_below = static_cast<float>(margin);
+    const EvaluateResult r = predictor.evaluator->evaluate(cloud, one, ok);
+    record.motions[k].settled_seconds = since(t);
+    float p = std::numeric_limits<float>::infinity();
+    for (const auto& m : r.motions) p = std::min(p, m.distance);
+    record.motions[k].settled_prediction = p;
+    if ((p <= margin) != (record.motions[k].predicted_culled <= margin))
+      throw std::runtime_error("motion " + std::to_string(k) + ": settled prediction " + std::to_string(p) +
+                               " m and full prediction " + std::to_string(record.motions[k].predicted_culled) +
+                               " m fall on different sides of the margin");
+    begin += count;
+  }
 }
 
 void cloudTruth(const RobotModel& robot, const SweptBound& bound, const PointCloud& cloud,

@@ -38,6 +38,10 @@ struct MotionRecord {
   /// asked for: the best any network of the cloud can predict, so what it misses of `clearance` is
   /// the cloud's own sampling error, not the network's.
   float cloud_truth = std::numeric_limits<float>::quiet_NaN();
+  /// Its single-motion culling call settled at the margin (GccOptions::settle, GCC-NN's first
+  /// loop): bound preparation included; 0 without a bound.
+  double settled_seconds = 0;
+  float settled_prediction = 0;  ///< what that call predicted (<= margin: only "at most")
 };
 
 struct SceneRecord {
@@ -69,6 +73,10 @@ struct ReplayStats {
   // Samples over scenes x permutations.
   std::vector<double> gcc0_ms, gcc0_exact;
   std::vector<double> nn_batch_ms, nn_per_motion_ms, nn_exact, nn_network_checks, nn_network_rows;
+  /// Predictions::Culled only: GccNn with settling (algorithm1Settled): each first-loop call settled
+  /// at the margin (its own measured time), then each full prediction the second loop asks for (the
+  /// mean single-motion culled call).
+  std::vector<double> nn_settled_ms;
   int none_free_samples = 0;  ///< permutations of scenes with no free motion at all
 };
 
@@ -122,8 +130,10 @@ void predictScene(Predictor& predictor, const PointCloud& cloud, const std::vect
                   SceneRecord& record, int single_calls);
 /// With a bound: the same with culling at `cap` (predicted_culled, culled times, pairs), and the
 /// bound-only prediction (bound_only, its time). Without one, predicted_culled = predicted.
+/// Also times every motion's single-motion call settled at `margin` (settled_seconds), and throws
+/// std::runtime_error if a settled prediction and the full one fall on different sides of it.
 void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap, const PointCloud& cloud,
-                        const std::vector<Motion>& motions, SceneRecord& record, int single_calls);
+                        const std::vector<Motion>& motions, SceneRecord& record, int single_calls, double margin);
 
 /// Adds --no-cull, --cull-allowance, --sphere-cell and --bound-step to a bench command.
 struct CullOptions {

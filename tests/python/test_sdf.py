@@ -71,7 +71,9 @@ def test_swept_sdf_releases_the_gil(kr6):
     # pause between its loop iterations stays far below the call's duration.
     rng = np.random.default_rng(8)
     motion = swept.LinearMotion(random_q(kr6, rng), random_q(kr6, rng))
-    pts = rng.uniform([-1, -1, 0], [1, 1, 1.2], size=(20000, 3))
+    # 60,000 points: about 0.9 s on this project's 2-core CI machine (20,000 took 0.28 s once the
+    # ground truth got faster, below the 0.3 s the check needs to tell a stall from a short call).
+    pts = rng.uniform([-1, -1, 0], [1, 1, 1.2], size=(60000, 3))
     worker = threading.Thread(target=swept.swept_sdf, args=(kr6, motion, pts))
     start = time.perf_counter()
     worker.start()

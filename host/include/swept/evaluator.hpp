@@ -43,6 +43,14 @@ struct EvaluateOptions {
   /// culled at once (CpuEvaluator; VkEngine culls on the device and does not need it). It must be
   /// built from exactly these points: std::invalid_argument otherwise.
   const CloudIndex* cloud_index = nullptr;
+  /// Optional, with culling and `cloud_index`, without `all_distances`: a motion may be settled as
+  /// soon as the network predicts some point at or below this value (m). Its answer is then that
+  /// point's prediction: <= settle_below and >= the full minimum, not necessarily the minimum. A
+  /// motion whose full minimum is above it is answered in full, as without it. For a caller that
+  /// only compares the prediction with a margin (GCC-NN's first loop): CpuEvaluator visits the
+  /// cells nearest to the motion first and stops there; an evaluator may ignore it (VkEngine does),
+  /// since the full answer keeps this contract too. -infinity: off.
+  float settle_below = -std::numeric_limits<float>::infinity();
 };
 
 struct EvaluateResult {

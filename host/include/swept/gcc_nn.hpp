@@ -46,6 +46,12 @@ struct GccOptions {
   /// `bound`). With `bound` set too, both must be the same object: one bound serves both. It must
   /// outlive the GccNn.
   const SweptBound* input_bound = nullptr;
+  /// With culling and NetworkCallMode::PerMotion: the first loop's calls settle at the margin
+  /// (EvaluateOptions::settle_below), since it only asks whether a prediction is above it; if the
+  /// second loop is reached, it predicts again in full, one motion per call, the motions it needs
+  /// for its order (algorithm1Settled). The same exact checks in the same order as without it, for
+  /// less network and bound work.
+  bool settle = true;
 };
 
 struct GccOutcome {
@@ -56,6 +62,7 @@ struct GccOutcome {
   int network_checks = 0;        ///< network rows evaluated (segments for composites)
   int network_calls = 0;         ///< evaluator calls
   bool second_loop = false;      ///< GccNn reached its second loop
+  int full_predictions = 0;      ///< settling: motions the second loop predicted again in full
   double exact_seconds = 0;
   double network_seconds = 0;    ///< evaluator calls, culling on the device or CPU included
   double bound_seconds = 0;      ///< preparing the motions' bounds on the host (culling or a bound input)
@@ -72,6 +79,14 @@ struct GccOutcome {
 /// Throws std::invalid_argument when `order` is not a permutation of the indices of `predicted`.
 GccOutcome algorithm1(std::span<const int> order, std::span<const float> predicted, double margin,
                       const std::function<bool(int)>& exact_free);
+
+/// Algorithm 1 as GccNn runs it with GccOptions::settle: `settled[i]` is motion i's first-loop
+/// prediction (settled at the margin, so at or above its full one), `full_prediction(i)` its full
+/// prediction, which the second loop asks for lazily (best first; full_predictions counts the
+/// calls). The same exact checks in the same order as algorithm1 on the full predictions. Throws as
+/// algorithm1.
+GccOutcome algorithm1Settled(std::span<const int> order, std::span<const float> settled, double margin,
+                             const std::function<float(int)>& full_prediction, const std::function<bool(int)>& exact_free);
 
 /// Baseline on the same footing: exact-check in `order` until one is free.
 GccOutcome baselineInOrder(std::span<const int> order, const std::function<bool(int)>& exact_free);
@@ -90,7 +105,9 @@ class GccNn {
   /// an empty set or a bad motion, std::runtime_error when the evaluator answers with the wrong
   /// number of motions.
   GccOutcome run(const std::vector<Motion>& motions, const PointCloud& cloud);
-  /// The predictions of the last run, one per motion (the minimum over its rows), metres.
+  /// The predictions of the last run, one per motion (the minimum over its rows), metres; +infinity
+  /// for a motion the run never predicted. With GccOptions::settle, a motion settled in the first
+  /// loop and not predicted again holds a value <= the margin that may be above its full prediction.
   const std::vector<float>& predictions() const { return predicted_; }
 
  private:

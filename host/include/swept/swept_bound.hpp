@@ -33,6 +33,7 @@
 #include <cstdint>
 #include <limits>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -154,6 +155,12 @@ class SweptBound {
   static void cullCells(const SweptBoundMotion& motion, const PointCloud& cloud, const CloudIndex& index, int cell_begin,
                         int cell_end, float cap, std::vector<int32_t>& kept, std::vector<float>* values = nullptr,
                         float query_cap = 0);
+  /// The cells of `index` that hold a point with LB < cap possibly, nearest first: (a lower bound
+  /// of LB over the cell's ball, cell), ascending (ties by cell). A cell left out holds only points
+  /// with LB >= cap. A motion without a bound gives every cell at -infinity. For a caller that
+  /// wants a point near the swept volume early (EvaluateOptions::settle_below).
+  static void cellsByDistance(const SweptBoundMotion& motion, const CloudIndex& index, float cap,
+                              std::vector<std::pair<float, int>>& out);
   /// min(cap, min over the points of `cloud` of LB): the bound-only prediction. With `index` (of
   /// `cloud`: checked, std::invalid_argument otherwise) whole cells are skipped that cannot beat
   /// the running minimum.

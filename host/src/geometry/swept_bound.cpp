@@ -497,6 +497,32 @@ void SweptBound::cullCells(const SweptBoundMotion& motion, const PointCloud& clo
   }
 }
 
+void SweptBound::cellsByDistance(const SweptBoundMotion& motion, const CloudIndex& index, float cap,
+                                 std::vector<std::pair<float, int>>& out) {
+  out.clear();
+  if (motion.empty()) {
+    for (int c = 0; c < index.cells(); ++c) out.emplace_back(-std::numeric_limits<float>::infinity(), c);
+    return;
+  }
+  const int S = motion.substeps, C = motion.chunks;
+  for (int c = 0; c < index.cells(); ++c) {
+    const float* ball = index.ball(c);
+    // As cellCapsules: a node or link capsule nearer to the centre than cap + radius can hold a
+    // point of the cell below cap; the nearest of them bounds LB over the ball from below.
+    const float within = cap + ball[3] + 1e-5f;
+    float nearest = within;
+    for (int l = 0; l < motion.links; ++l)
+      for (int n = 0; n < C; ++n) {
+        if (sphereDistance(ball, &motion.nodes[(static_cast<size_t>(l) * C + n) * 4]) >= nearest) continue;
+        const int k1 = std::min(S, (n + 1) * motion.chunk);
+        for (int k = n * motion.chunk; k < k1; ++k)
+          nearest = std::min(nearest, capsuleDistance(ball, &motion.link_capsules[(static_cast<size_t>(l) * S + k) * 8]));
+      }
+    if (nearest < within) out.emplace_back(nearest - ball[3], c);
+  }
+  std::sort(out.begin(), out.end());
+}
+
 float SweptBound::minOverCloud(const SweptBoundMotion& motion, const PointCloud& cloud, float cap, const CloudIndex* index) {
   if (motion.empty()) return -std::numeric_limits<float>::infinity();
   float best = cap;

@@ -173,6 +173,9 @@ struct CpuEvaluator::Impl {
     }
   }
 
+  EvaluateResult evaluateSettling(const PointCloud& points, const RowMatrix& x_norm, const RowMatrix& motion_terms,
+                                  const EvaluateOptions& options);
+
   // Runs one tile: rows [row_begin, row_end) of the flattened (motion, point) grid.
   // `rows` (may be null: the identity) maps tile positions to rows k * N + i; `row_bound` (null
   // unless the network takes the bound) holds each position's b in metres.
@@ -287,6 +290,91 @@ CpuEvaluator::CpuEvaluator(Network net, Precision precision, int threads) {
   impl_ = std::make_unique<Impl>(std::move(net), precision, threads);
 }
 
+// EvaluateOptions::settle_below: per motion (motions in parallel), its cells nearest first
+// (SweptBound::cellsByDistance), each cell's points culled as in the batch path, and the network
+// run on every kSmallRows kept pairs as they come, until a prediction at or below settle_below.
+// A motion in collision usually has such a point in its first cells, so most of its bound tests
+// and network work is never done; a motion that stays above runs its every kept pair, as before.
+EvaluateResult CpuEvaluator::Impl::evaluateSettling(const PointCloud& points, const RowMatrix& x_norm,
+                                                    const RowMatrix& motion_terms, const EvaluateOptions& options) {
+  const int64_t num_points = points.rows(), num_motions = motion_terms.rows();
+  const CloudIndex& index = *options.cloud_index;
+  if (!index.describes(points))
+    throw std::invalid_argument("CpuEvaluator::evaluate: EvaluateOptions::cloud_index was not built from these points (" +
+                                std::to_string(index.points()) + " indexed, " + std::to_string(num_points) + " given)");
+  const bool bound_input = net.bound_input.has_value();
+  const float clamp = bound_input ? static_cast<float>(net.bound_input->clamp) : 0.0f;
+  const float cap = options.cap, settle = options.settle_below;
+  std::vector<std::atomic<uint64_t>> best(static_cast<size_t>(num_motions));
+  for (auto& b : best) b.store(std::numeric_limits<uint64_t>::max(), std::memory_order_relaxed);
+  std::atomic<int64_t> pairs{0};
+  std::vector<double> cull_seconds(static_cast<size_t>(num_motions), 0.0);
+  std::vector<char> no_bound(static_cast<size_t>(num_motions), 0);
+  arena.execute([&] {
+    tbb::parallel_for(int64_t{0}, num_motions, [&](int64_t k) {
+      const SweptBoundMotion& bound = (*options.bounds)[k];
+      if (bound_input && bound.empty()) {  // a bound-input network cannot run without its bound
+        no_bound[k] = 1;
+        return;
+      }
+      Scratch& s = scratch.local();
+      std::vector<std::pair<float, int>> cells;
+      std::vector<int32_t> kept;
+      std::vector<float> values;
+      std::vector<int64_t> rows;
+      std::vector<float> row_bound;
+      const auto t0 = std::chrono::steady_clock::now();
+      SweptBound::cellsByDistance(bound, index, cap, cells);
+      double network = 0;
+      // Runs the network on the kept pairs; true once the motion is settled.
+      const auto flush = [&] {
+        const auto t = std::chrono::steady_clock::now();
+        for (size_t j0 = 0; j0 < kept.size(); j0 += kSmallRows) {
+          const size_t j1 = std::min(kept.size(), j0 + kSmallRows);
+          rows.clear();
+          row_bound.clear();
+          for (size_t j = j0; j < j1; ++j) {
+            rows.push_back(k * num_points + kept[j]);
+            if (bound_input) row_bound.push_back(std::min(values[j], clamp));
+          }
+          runTile(s, 0, static_cast<int64_t>(rows.size()), num_points, x_norm, motion_terms, nullptr, best, rows.data(),
+                  bound_input ? row_bound.data() : nullptr);
+          pairs += static_cast<int64_t>(rows.size());
+        }
+        kept.clear();
+        values.clear();
+        network += std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+        return fromOrderedBits(static_cast<uint32_t>(best[k].load(std::memory_order_relaxed) >> 32)) <= settle;
+      };
+      // The first batches are small (a motion in collision is usually settled by its nearest
+      // points), then they grow to the small GEMM's rows.
+      bool settled = false;
+      size_t batch = 8;
+      for (const auto& [lower, c] : cells) {
+        SweptBound::cullCells(bound, points, index, c, c + 1, cap, kept, bound_input ? &values : nullptr, cap);
+        if (kept.size() < batch) continue;
+        if ((settled = flush())) break;
+        batch = std::min<size_t>(2 * batch, kSmallRows);
+      }
+      if (!settled && !kept.empty()) flush();
+      cull_seconds[k] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() - network;
+    });
+  });
+  EvaluateResult result;
+  result.network_pairs = pairs.load();
+  for (double c : cull_seconds) result.cull_seconds += c;
+  result.motions.resize(static_cast<size_t>(num_motions));
+  for (int64_t k = 0; k < num_motions; ++k) {
+    const uint64_t key = best[k].load(std::memory_order_relaxed);
+    const uint32_t bits = static_cast<uint32_t>(key >> 32);
+    result.motions[k].distance = fromOrderedBits(bits);
+    result.motions[k].point = bits == 0xffffffffu ? -1 : static_cast<int32_t>(key & 0xffffffffu);
+    if (!(result.motions[k].distance < cap)) result.motions[k] = {cap, -1};
+    if (no_bound[k]) result.motions[k] = {-std::numeric_limits<float>::infinity(), -1};
+  }
+  return result;
+}
+
 CpuEvaluator::~CpuEvaluator() = default;
 
 const Network& CpuEvaluator::network() const { return impl_->net; }
@@ -330,6 +418,11 @@ EvaluateResult CpuEvaluator::evaluate(const PointCloud& points, const MotionBatc
   const bool bound_input = net.bound_input.has_value();
   const bool culling = SweptBound::checkCulling(options, num_motions, "CpuEvaluator::evaluate", bound_input);
   if (options.all_distances) result.all.assign(static_cast<size_t>(num_points * num_motions), culling ? options.cap : 0.0f);
+  if (std::isnan(options.settle_below))
+    throw std::invalid_argument("CpuEvaluator::evaluate: expected a settle_below that is a number (-infinity: off), got NaN");
+  if (culling && options.cloud_index && !options.all_distances &&
+      options.settle_below > -std::numeric_limits<float>::infinity())
+    return m.evaluateSettling(points, x_norm, motion_terms, options);
   std::vector<int64_t> surviving;
   std::vector<float> surviving_bound;  // b of each surviving pair (bound-input networks)
   std::vector<char> no_bound;          // per motion: a bound-input network without its bound

@@ -33,9 +33,16 @@ void requirePermutation(std::span<const int> order, size_t n) {
 }
 
 // Algorithm 1 with the prediction behind `predict(i)`, which the first loop calls once per motion
-// in order (the paper's one-motion-per-call loop); the second loop reuses those predictions.
+// in order (the paper's one-motion-per-call loop); the second loop reuses those predictions. With
+// `full_prediction`, the first loop's predictions were settled at the margin (each one is >= the
+// motion's full prediction, up to the evaluator's rounding): the second loop then takes the motions
+// left in descending order of full_prediction(i), asked for lazily, best first. A settled value is
+// an upper bound of the full one, so the motion with the highest value is asked for its full
+// prediction until the highest is a full one, which comes next: the order of sorting every full
+// prediction (ties in the given order), without asking for those the loop never reaches.
 GccOutcome algorithm1Core(std::span<const int> order, const std::function<float(int)>& predict, double margin,
-                          const std::function<bool(int)>& exact_free) {
+                          const std::function<bool(int)>& exact_free,
+                          const std::function<float(int)>& full_prediction = {}) {
   GccOutcome out;
   std::vector<float> predicted(order.size());
   std::vector<char> done(order.size(), 0);
@@ -56,16 +63,51 @@ GccOutcome algorithm1Core(std::span<const int> order, const std::function<float(
   std::vector<int> rest;
   for (int i : order)
     if (!done[i]) rest.push_back(i);
-  // Stable: motions with equal predictions keep the given order.
-  std::stable_sort(rest.begin(), rest.end(), [&](int a, int b) { return predicted[a] > predicted[b]; });
-  for (int i : rest) {  // second loop
+  const auto check = [&](int i) {
     out.checked.push_back(i);
     ++out.exact_checks;
-    if (exact_free(i)) {
-      out.motion = i;
-      return out;
+    if (!exact_free(i)) return false;
+    out.motion = i;
+    return true;
+  };
+  if (full_prediction) {
+    // Items (key, full, position in the order): the largest key first; on equal keys a settled one
+    // first (its full value may tie), then the earlier position. A settled key is its value plus
+    // kRounding, so that evaluator rounding (1e-6 m) cannot put it below its full value.
+    constexpr float kRounding = 1e-4f;
+    struct Item {
+      float key;
+      bool full;
+      int position, motion;
+    };
+    const auto after = [](const Item& a, const Item& b) {  // a comes after b
+      if (a.key != b.key) return a.key < b.key;
+      if (a.full != b.full) return a.full;
+      return a.position > b.position;
+    };
+    std::vector<Item> heap;
+    for (size_t j = 0; j < rest.size(); ++j) heap.push_back({predicted[rest[j]] + kRounding, false, static_cast<int>(j), rest[j]});
+    std::make_heap(heap.begin(), heap.end(), after);
+    while (!heap.empty()) {
+      std::pop_heap(heap.begin(), heap.end(), after);
+      Item top = heap.back();
+      heap.pop_back();
+      if (!top.full) {
+        top.key = predicted[top.motion] = full_prediction(top.motion);
+        top.full = true;
+        ++out.full_predictions;
+        heap.push_back(top);
+        std::push_heap(heap.begin(), heap.end(), after);
+        continue;
+      }
+      if (check(top.motion)) return out;
     }
+    return out;
   }
+  // Stable: motions with equal predictions keep the given order.
+  std::stable_sort(rest.begin(), rest.end(), [&](int a, int b) { return predicted[a] > predicted[b]; });
+  for (int i : rest)  // second loop
+    if (check(i)) return out;
   return out;
 }
 
@@ -81,6 +123,12 @@ GccOutcome algorithm1(std::span<const int> order, std::span<const float> predict
                       const std::function<bool(int)>& exact_free) {
   requirePermutation(order, predicted.size());
   return algorithm1Core(order, [&](int i) { return predicted[i]; }, margin, exact_free);
+}
+
+GccOutcome algorithm1Settled(std::span<const int> order, std::span<const float> settled, double margin,
+                             const std::function<float(int)>& full_prediction, const std::function<bool(int)>& exact_free) {
+  requirePermutation(order, settled.size());
+  return algorithm1Core(order, [&](int i) { return settled[i]; }, margin, exact_free, full_prediction);
 }
 
 GccOutcome baselineInOrder(std::span<const int> order, const std::function<bool(int)>& exact_free) {
@@ -182,22 +230,33 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
     index = CloudIndex::build(cloud);
     timing.bound_seconds += since(ti);
   }
-  const auto evaluateRows = [&](Eigen::Index begin, Eigen::Index count) {
+  // Settling (GccOptions::settle): the first loop's per-motion calls only need to know whether a
+  // prediction is above the margin.
+  const bool settling = options_.settle && options_.network == NetworkCallMode::PerMotion && options_.bound;
+  // The network on the rows of `which` (whole motions, ascending), settled at the margin or not.
+  const auto evaluateMotions = [&](const std::vector<int>& which, bool settle) {
+    std::vector<Eigen::Index> picked;
+    std::vector<Motion> part;
+    for (int i : which) {
+      part.push_back(motions[i]);
+      for (Eigen::Index r = first_row[i]; r < first_row[i + 1]; ++r) picked.push_back(r);
+    }
+    const Eigen::Index count = static_cast<Eigen::Index>(picked.size());
     EvaluateOptions eo;
     if (const SweptBound* bound = options_.bound ? options_.bound : options_.input_bound) {
-      // The rows [begin, begin + count) belong to whole motions (networkRows keeps a motion's rows
-      // together): prepare exactly those motions' bounds, once.
+      // Exactly those motions' bounds, once.
       const auto tb = Clock::now();
-      const std::vector<Motion> part(motions.begin() + row_motion[begin], motions.begin() + row_motion[begin + count - 1] + 1);
       bounds = bound->prepareRows(part, {}, index ? &*index : nullptr, cap);
       timing.bound_seconds += since(tb);
       eo.bounds = &bounds;
       eo.cap = cap;
       eo.cloud_index = index ? &*index : nullptr;
+      if (settle) eo.settle_below = static_cast<float>(options_.margin);
     }
     const auto t = Clock::now();
-    const MotionBatch part = rows.middleRows(begin, count);
-    const EvaluateResult result = network_.evaluate(cloud, part, eo);
+    MotionBatch sub(count, rows.cols());
+    for (Eigen::Index r = 0; r < count; ++r) sub.row(r) = rows.row(picked[r]);
+    const EvaluateResult result = network_.evaluate(cloud, sub, eo);
     timing.network_seconds += since(t);
     timing.network_pairs += result.network_pairs;
     timing.offered_pairs += static_cast<int64_t>(count) * cloud.rows();
@@ -206,18 +265,26 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
     if (static_cast<Eigen::Index>(result.motions.size()) != count)
       throw std::runtime_error("GccNn: evaluator " + network_.name() + " answered " + std::to_string(result.motions.size()) +
                                " motions for " + std::to_string(count) + " rows");
+    for (int i : which) predicted_[i] = std::numeric_limits<float>::infinity();
     for (Eigen::Index r = 0; r < count; ++r) {
-      float& p = predicted_[row_motion[begin + r]];
+      float& p = predicted_[row_motion[picked[r]]];
       p = std::min(p, result.motions[r].distance);
     }
   };
-  if (options_.network == NetworkCallMode::Batch) evaluateRows(0, rows.rows());
+  if (options_.network == NetworkCallMode::Batch) evaluateMotions(order, false);
   const auto predict = [&](int i) {
-    if (options_.network == NetworkCallMode::PerMotion) evaluateRows(first_row[i], first_row[i + 1] - first_row[i]);
+    if (options_.network == NetworkCallMode::PerMotion) evaluateMotions({i}, settling);
+    return predicted_[i];
+  };
+  // A settled prediction is only known to be <= the margin: the second loop asks for the full ones
+  // it needs, one motion per call (algorithm1Core).
+  const auto full = [&](int i) {
+    evaluateMotions({i}, false);
     return predicted_[i];
   };
   ExactSide side{exact_, motions, options_, &timing};
-  GccOutcome out = algorithm1Core(order, predict, options_.margin, side);
+  GccOutcome out = settling ? algorithm1Core(order, predict, options_.margin, side, full)
+                            : algorithm1Core(order, predict, options_.margin, side);
   out.clearance = out.motion ? timing.clearance : std::nullopt;
   out.exact_seconds = timing.exact_seconds;
   out.network_seconds = timing.network_seconds;

@@ -221,5 +221,80 @@ TEST(CloudIndex, CpuEvaluatorAnswersTheSameWithTheIndex) {
   }
 }
 
+// Settling (EvaluateOptions::settle_below, GCC-NN's first loop): a motion whose full minimum is at
+// or below the value is answered with a prediction in [full minimum, value], every other motion as
+// in full (the same point; the value up to the GEMM's tiling), and fewer pairs are evaluated. In
+// one call and motion by motion, plain and bound-input networks, one and two threads.
+TEST(CloudIndex, SettlingStopsAtAPredictionBelowTheValueAndAnswersTheRestInFull) {
+  BoundInput bi;
+  bi.sphere_cell = 0.07;
+  bi.max_step = 0.1;
+  bi.chunk = 8;
+  bi.clamp = 0.6;
+  const SweptBound bound = SweptBound::forNetwork(kr6(), bi);
+  constexpr float kCap = 0.2f, kTiling = 1e-5f;
+  for (const uint64_t seed : {1, 4}) {
+    const BoxWorld& w = world(seed);
+    const CloudIndex index = CloudIndex::build(w.scene.points);
+    const int n = static_cast<int>(w.motions.size());
+    MotionBatch rows(n, 12);
+    for (int k = 0; k < n; ++k) {
+      const auto& m = std::get<LinearMotion>(w.motions[k]);
+      rows.row(k) << m.q0.cast<float>().transpose(), m.q1.cast<float>().transpose();
+    }
+    const auto bounds = bound.prepareRows(w.motions, {}, &index, kCap);
+    for (const bool bound_input : {false, true}) {
+      for (const int threads : {1, 2}) {
+        SCOPED_TRACE("seed " + std::to_string(seed) + (bound_input ? ", bound input" : ", plain") + ", " +
+                     std::to_string(threads) + " threads");
+        CpuEvaluator evaluator(Network::random(6, 32, 2, 70 + seed, bound_input ? std::optional(bi) : std::nullopt),
+                               CpuEvaluator::Precision::Fp32, threads);
+        EvaluateOptions full_options;
+        full_options.bounds = &bounds;
+        full_options.cap = kCap;
+        full_options.cloud_index = &index;
+        const EvaluateResult full = evaluator.evaluate(w.scene.points, rows, full_options);
+        std::vector<float> sorted;
+        for (const auto& m : full.motions) sorted.push_back(m.distance);
+        std::sort(sorted.begin(), sorted.end());
+        EvaluateOptions settle_options = full_options;
+        settle_options.settle_below = sorted[sorted.size() / 2];  // about half the motions settle
+        const float settle = settle_options.settle_below;
+        const EvaluateResult settled = evaluator.evaluate(w.scene.points, rows, settle_options);
+        int64_t one_by_one_pairs = 0;
+        int settled_motions = 0;
+        for (int k = 0; k < n; ++k) {
+          const std::vector<SweptBoundMotion> one_bound{bounds[k]};
+          EvaluateOptions one = settle_options;
+          one.bounds = &one_bound;
+          const EvaluateResult single = evaluator.evaluate(w.scene.points, rows.middleRows(k, 1), one);
+          one_by_one_pairs += single.network_pairs;
+          const float f = full.motions[k].distance;
+          for (const MotionClearance& got : {settled.motions[k], single.motions[0]}) {
+            if (f <= settle) {
+              EXPECT_LE(got.distance, settle) << "motion " << k;
+              EXPECT_GE(got.distance, f - kTiling) << "motion " << k;
+            } else {
+              EXPECT_NEAR(got.distance, f, kTiling) << "motion " << k;
+              EXPECT_EQ(got.point, full.motions[k].point) << "motion " << k;
+            }
+          }
+          settled_motions += f <= settle;
+        }
+        ASSERT_GT(settled_motions, 0);
+        EXPECT_LT(settled.network_pairs, full.network_pairs);
+        EXPECT_EQ(one_by_one_pairs, settled.network_pairs);
+        // With every distance asked for there is nothing to settle: the full answer.
+        EvaluateOptions all = settle_options;
+        all.all_distances = true;
+        const EvaluateResult every = evaluator.evaluate(w.scene.points, rows, all);
+        EXPECT_EQ(every.network_pairs, full.network_pairs);
+        settle_options.settle_below = std::numeric_limits<float>::quiet_NaN();
+        EXPECT_THROW(evaluator.evaluate(w.scene.points, rows, settle_options), std::invalid_argument);
+      }
+    }
+  }
+}
+
 }  // namespace
 }  // namespace swept

@@ -2,10 +2,12 @@
 // random box scenes with honest, noisy and lying test-double evaluators: nothing is returned free
 // unless the exact checker proves it, and GccNn finds a free motion exactly when Gcc0 does.
 #include <cmath>
+#include <numeric>
 #include <random>
 
 #include <gtest/gtest.h>
 
+#include "swept/box_world.hpp"
 #include "swept/cpu_evaluator.hpp"
 #include "swept/gcc_nn.hpp"
 
@@ -102,6 +104,41 @@ TEST(Algorithm1, FirstLoopInOrderThenTheRestByDescendingPrediction) {
   EXPECT_EQ(baselineInOrder(order, [](int i) { return i >= 2; }).checked, (std::vector<int>{0, 1, 2}));
   EXPECT_THROW(algorithm1(std::vector<int>{0, 1, 1, 3}, predicted, 0.005, [](int) { return false; }),
                std::invalid_argument);
+}
+
+// Settled first-loop predictions (upper bounds of the full ones at or below the margin): the second
+// loop asks for full predictions best first, only as far as it goes, and checks in the order of
+// sorting them all, ties in the given order. Checked against algorithm1 on the full predictions over
+// random sets, with ties.
+TEST(Algorithm1, SettledPredictionsGiveTheSameChecksAskingOnlyForTheFullOnesNeeded) {
+  std::mt19937_64 rng(12);
+  int asked_fewer = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    const int n = 1 + static_cast<int>(rng() % 12);
+    std::vector<float> full(n), settled(n);
+    for (int i = 0; i < n; ++i) {
+      full[i] = 0.002f * static_cast<float>(static_cast<int>(rng() % 9) - 6);  // ties on a 2 mm grid
+      // A settled value lies between the full one and the margin (5 mm); above it, it is the full one.
+      // (A settled value is at or below the margin by construction: 0, 45 or 90 % of the way.)
+      settled[i] = full[i] > 0.005f ? full[i] : full[i] + (0.005f - full[i]) * 0.45f * static_cast<float>(rng() % 3);
+    }
+    std::vector<int> order(n);
+    std::iota(order.begin(), order.end(), 0);
+    std::shuffle(order.begin(), order.end(), rng);
+    const int free_one = static_cast<int>(rng() % (n + 1)) - 1;  // -1: none free
+    const auto free = [&](int i) { return i == free_one; };
+    int asked = 0;
+    const GccOutcome a = algorithm1(order, full, 0.005, free);
+    const GccOutcome b = algorithm1Settled(order, settled, 0.005, [&](int i) { ++asked; return full[i]; }, free);
+    ASSERT_EQ(a.checked, b.checked) << "trial " << trial;
+    EXPECT_EQ(a.motion, b.motion);
+    EXPECT_EQ(b.full_predictions, asked);
+    int left = 0;
+    for (int i = 0; i < n; ++i) left += !(full[i] > 0.005f);
+    EXPECT_LE(asked, a.second_loop ? left : 0);
+    asked_fewer += a.second_loop && asked < left;
+  }
+  EXPECT_GT(asked_fewer, 0) << "no trial stopped the second loop before every full prediction was asked for";
 }
 
 TEST(GccNn, CompositeMotionsGiveOneNetworkRowPerSegment) {
@@ -282,4 +319,53 @@ TEST(GccNn, BoundInputNetworksGetTheirRowsBoundsCulledOrNot) {
   const SweptBound other(kr6(), SphereModel::build(kr6()));
   options.bound = &other;
   EXPECT_THROW(GccNn two(checker, net, options), std::invalid_argument);
+}
+
+// Settling (GccOptions::settle, EvaluateOptions::settle_below): the first loop's calls only ask
+// whether a prediction is above the margin, so they may stop at the first point below it. Run on
+// box worlds with the shipped bound-input model, GccNn must make the same exact checks in the same
+// order as with every prediction in full, the second loop included (it orders by full predictions,
+// asked for again), for fewer network pairs. Margins 5 mm (the paper's) and 0.1 m (few motions free:
+// the second loop is reached).
+TEST(GccNn, SettlingAtTheMarginMakesTheSameExactChecksInTheSameOrder) {
+  Network net = Network::load(SWEPT_ASSETS_DIR "/models/kr6r900_linear_bound.safetensors");
+  const SweptBound bound = SweptBound::forNetwork(kr6(), *net.bound_input);
+  CpuEvaluator evaluator(std::move(net), CpuEvaluator::Precision::Fp32, 1);
+  int runs = 0, second_loops = 0;
+  int64_t settled_pairs = 0, full_pairs = 0;
+  for (const uint64_t seed : {1, 2, 3}) {
+    BoxWorldOptions world;
+    world.goals = 16;
+    const BoxWorld w = makeBoxWorld(kr6(), seed, world);
+    ExactChecker checker(kr6(), w.scene);
+    for (const double margin : {0.005, 0.1}) {
+      SCOPED_TRACE("box world " + std::to_string(seed) + ", margin " + std::to_string(margin));
+      GccOptions options;
+      options.network = NetworkCallMode::PerMotion;
+      options.margin = margin;
+      options.bound = &bound;
+      options.input_bound = &bound;
+      options.cull_allowance = 0.037;
+      options.settle = false;
+      GccNn full(checker, evaluator, options);
+      const GccOutcome a = full.run(w.motions, w.scene.points);
+      options.settle = true;
+      GccNn settled(checker, evaluator, options);
+      const GccOutcome b = settled.run(w.motions, w.scene.points);
+      EXPECT_EQ(a.checked, b.checked);
+      EXPECT_EQ(a.motion, b.motion);
+      EXPECT_EQ(a.second_loop, b.second_loop);
+      ++runs;
+      second_loops += b.second_loop;
+      settled_pairs += b.network_pairs;
+      full_pairs += a.network_pairs;
+      // A motion predicted above the margin was predicted in full.
+      for (size_t k = 0; k < w.motions.size(); ++k)
+        if (settled.predictions()[k] > margin && std::isfinite(settled.predictions()[k]))
+          EXPECT_NEAR(settled.predictions()[k], full.predictions()[k], 1e-5f) << "motion " << k;
+    }
+  }
+  EXPECT_GT(second_loops, 0) << "no run reached the second loop: the test does not cover it";
+  EXPECT_LT(second_loops, runs);
+  EXPECT_LT(settled_pairs, full_pairs);
 }
