@@ -66,6 +66,16 @@ void BM_BoundPrepare(benchmark::State& state) {
 }
 BENCHMARK(BM_BoundPrepare)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
+// The part of a preparation that refines nothing (a cloud out of reach): the path, forward
+// kinematics, link capsules and nodes, what every bound costs before any sphere is placed.
+void BM_BoundPrepareNothingRefined(benchmark::State& state) {
+  swept::PointCloud far(1, 3);
+  far << 10.0f, 10.0f, 10.0f;
+  const swept::CloudIndex far_index = swept::CloudIndex::build(far);
+  eachMotion(state, [&](const swept::Motion& m) { benchmark::DoNotOptimize(bound().prepareRows({m}, {}, &far_index, kCap)); });
+}
+BENCHMARK(BM_BoundPrepareNothingRefined)->Unit(benchmark::kMicrosecond);
+
 void BM_CloudIndex(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(swept::CloudIndex::build(world().scene.points));
   state.counters["cells"] = index().cells();

@@ -28,6 +28,7 @@ struct BinPickArgs {
   uint64_t seed = 1;
   PredictorOptions predictor;
   int single_calls = 10;
+  bool cloud_truth = false;
   CullOptions cull = {.allowance = 0.196};
 };
 
@@ -44,6 +45,10 @@ void runBinPick(const BinPickArgs& a) {
   resolveAllowance(cull, predictor);
   const std::unique_ptr<SweptBound> bound = makeBound(robot, cull, &predictor);
   const float cap = static_cast<float>(a.margin + cull.allowance);
+  // --cloud-truth prunes its ground-truth search with a bound: the culling one, or a default one.
+  std::unique_ptr<SweptBound> own_bound;
+  if (a.cloud_truth && !bound) own_bound = std::make_unique<SweptBound>(robot, SphereModel::build(robot, {}));
+  const SweptBound* truth_bound = bound ? bound.get() : own_bound.get();
 
   std::vector<SceneRecord> into, out;
   std::string checker_description;
@@ -76,6 +81,7 @@ void runBinPick(const BinPickArgs& a) {
         ++motions;
       }
       predictSceneCulled(predictor, bound.get(), cap, bp.scene.points, set, rec, a.single_calls, a.margin);
+      if (a.cloud_truth) cloudTruth(robot, *truth_bound, bp.scene.points, set, rec, a.predictor.threads);
       (direction == 0 ? into : out).push_back(std::move(rec));
     }
     progress("binpick scenes", s + 1, a.scenes, std::chrono::duration<double>(Clock::now() - start).count());
@@ -98,6 +104,13 @@ void runBinPick(const BinPickArgs& a) {
   std::printf("network classification at the margin: into %.1f %% accurate (%.1f %% FN), out %.1f %% accurate (%.1f %% FN)\n",
               100.0 * (ci.true_pos + ci.true_neg) / std::max<long>(1, ci.motions), 100.0 * ci.false_neg / std::max<long>(1, ci.motions),
               100.0 * (co.true_pos + co.true_neg) / std::max<long>(1, co.motions), 100.0 * co.false_neg / std::max<long>(1, co.motions));
+
+  if (a.cloud_truth) {
+    std::printf("\ninto the bin:");
+    printCloudTruth(into, a.margin, toString(mode));
+    std::printf("\nout of the bin:");
+    printCloudTruth(out, a.margin, toString(mode));
+  }
 
   const ReplayStats si = replay(into, a.permutations, a.margin, a.seed * 104729 + 1);
   const ReplayStats so = replay(out, a.permutations, a.margin, a.seed * 104729 + 2);
@@ -150,6 +163,9 @@ void addBinPickCommand(CLI::App& app) {
   cmd->add_option("--mode", args->mode, "exact checker mode: discrete (the paper's), decision or certified")->capture_default_str();
   cmd->add_flag("--convex", args->convex, "check the robot's convex variant (one hull per link)");
   cmd->add_option("--seed", args->seed, "seed of the first scene; scene i uses seed + i")->capture_default_str();
+  cmd->add_flag("--cloud-truth", args->cloud_truth,
+                "also classify by the ground truth on the cloud (min over its points of the exact swept distance): "
+                "what a perfect network of the camera's cloud would decide");
   addPredictorOptions(*cmd, args->predictor);
   addCullOptions(*cmd, args->cull, "195.5 mm, the p99 error of the first SPLINE model (assets/models/kr6r900_gripper_spline.md)");
   cmd->callback([args] { runBinPick(*args); });

@@ -192,27 +192,7 @@ void runBoxWorld(const BoxWorldArgs& a) {
   if (!a.disagreements.empty())
     std::printf("(%ld false negatives written in full to %s)\n", false_negatives_logged, a.disagreements.c_str());
 
-  if (a.cloud_truth) {
-    // What the cloud itself hides: a motion whose every sampled point is farther than the margin
-    // although the solid boxes come within it is a false "free" for a perfect network too.
-    const Classification t = classify(scenes, a.margin, Predictions::CloudTruth);
-    long truth_below_exact = 0, motions_with_truth = 0;
-    double gap = 0;
-    for (const auto& s : scenes)
-      for (const auto& m : s.motions)
-        if (std::isfinite(m.cloud_truth) && std::isfinite(m.clearance)) {
-          ++motions_with_truth;
-          gap += m.cloud_truth - m.clearance;
-          truth_below_exact += m.cloud_truth < m.clearance - 5e-4;
-        }
-    std::printf("\n| classification at %.0f mm by the ground truth on the cloud (min over its points of the exact "
-                "swept distance: a perfect network) | |\n| --- | --- |\n", a.margin * 1e3);
-    std::printf("| accuracy | %.1f %% |\n| false positives | %.1f %% (%ld) |\n| false negatives | %.1f %% (%ld) |\n",
-                (t.true_pos + t.true_neg) * pct, t.false_pos * pct, t.false_pos, t.false_neg * pct, t.false_neg);
-    std::printf("mean gap cloud truth - exact clearance: %.2f mm over %ld motions (%ld below the exact clearance by "
-                "more than the 0.5 mm ground-truth tolerance: the exact checker's %s discretisation)\n",
-                gap / std::max(1L, motions_with_truth) * 1e3, motions_with_truth, truth_below_exact, toString(mode));
-  }
+  if (a.cloud_truth) printCloudTruth(scenes, a.margin, toString(mode));
 
   const Summary g0 = summarize(st.gcc0_ms), nb = summarize(st.nn_batch_ms), np = summarize(st.nn_per_motion_ms);
   std::printf("\nTable IV over %d permutations of the motion order per scene (%zu samples, %d in scenes with no free "

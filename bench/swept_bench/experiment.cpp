@@ -467,6 +467,29 @@ void cloudTruth(const RobotModel& robot, const SweptBound& bound, const PointClo
   });
 }
 
+void printCloudTruth(const std::vector<SceneRecord>& scenes, double margin, const std::string& exact_mode) {
+  // A motion whose every sampled point is farther than the margin although the solid obstacles
+  // come within it is a false "free" for a perfect network too.
+  const Classification t = classify(scenes, margin, Predictions::CloudTruth);
+  long below_exact = 0, with_truth = 0;
+  double gap = 0;
+  for (const auto& s : scenes)
+    for (const auto& m : s.motions)
+      if (std::isfinite(m.cloud_truth) && std::isfinite(m.clearance)) {
+        ++with_truth;
+        gap += m.cloud_truth - m.clearance;
+        below_exact += m.cloud_truth < m.clearance - 5e-4;
+      }
+  const double pct = 100.0 / std::max<long>(1, t.motions);
+  std::printf("\n| classification at %.0f mm by the ground truth on the cloud (min over its points of the exact swept "
+              "distance: a perfect network) | |\n| --- | --- |\n", margin * 1e3);
+  std::printf("| accuracy | %.1f %% |\n| false positives | %.1f %% (%ld) |\n| false negatives | %.1f %% (%ld) |\n",
+              (t.true_pos + t.true_neg) * pct, t.false_pos * pct, t.false_pos, t.false_neg * pct, t.false_neg);
+  std::printf("mean gap cloud truth - exact clearance: %.2f mm over %ld motions (%ld below the exact clearance by more "
+              "than the 0.5 mm ground-truth tolerance: the exact checker's %s discretisation)\n",
+              gap / std::max(1L, with_truth) * 1e3, with_truth, below_exact, exact_mode.c_str());
+}
+
 void progress(const std::string& what, int done, int total, double elapsed) {
   const double eta = done > 0 ? elapsed / done * (total - done) : 0;
   std::fprintf(stderr, "\r%s %d/%d, %.0f s elapsed, ETA %.0f s   %s", what.c_str(), done, total, elapsed, eta,

@@ -168,6 +168,9 @@ Classification classify(const std::vector<SceneRecord>& scenes, double margin,
 /// found (LB <= d, so no point left can be nearer). Motions in parallel on `threads` (0: all cores).
 void cloudTruth(const RobotModel& robot, const SweptBound& bound, const PointCloud& cloud,
                 const std::vector<Motion>& motions, SceneRecord& record, int threads);
+/// The classification of cloudTruth() at the margin (a perfect network of the cloud: the false
+/// negatives the cloud's sampling itself causes) and its mean gap to the exact clearance.
+void printCloudTruth(const std::vector<SceneRecord>& scenes, double margin, const std::string& exact_mode);
 /// Prints a progress line to stderr with an ETA.
 void progress(const std::string& what, int done, int total, double elapsed_seconds);
 
