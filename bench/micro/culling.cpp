@@ -111,8 +111,10 @@ BENCHMARK(BM_BoundTests)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 // The whole single-motion culling call of GCC-NN's first loop (GccNn with NetworkCallMode::PerMotion):
 // the shipped bound-input model, its own bound prepared near the cloud, then one evaluator call on
 // the motion's row, CPU bf16 where the CPU has it. Args: evaluator threads, cloud index cell (mm; 0:
-// the default), settling at the 5 mm margin (EvaluateOptions::settle_below) or not. GCC-NN beats GCC0 in the
-// box world only when this stays well under an exact check of a colliding motion.
+// the default), settling: 0 none, 1 at the 5 mm margin (EvaluateOptions::settle_below), 2 the
+// settling path at a value no prediction reaches (a full answer: what the path costs without the
+// early stop; 2026-12-19 it was as fast as 0, so the gain of 1 is the stop itself). GCC-NN beats GCC0
+// in the box world only when this stays well under an exact check of a colliding motion.
 void BM_CulledSingleMotionCall(benchmark::State& state) {
   static swept::Network net = swept::Network::load(SWEPT_ASSETS_DIR "/models/kr6r900_linear_bound.safetensors");
   static const swept::SweptBound net_bound = swept::SweptBound::forNetwork(kr6(), *net.bound_input);
@@ -137,12 +139,13 @@ void BM_CulledSingleMotionCall(benchmark::State& state) {
     o.bounds = &b;
     o.cap = kCap;
     o.cloud_index = &idx;
-    if (state.range(2)) o.settle_below = 0.005f;  // GCC-NN's first loop: only "<= margin?" matters
+    if (state.range(2) == 1) o.settle_below = 0.005f;  // GCC-NN's first loop: only "<= margin?" matters
+    if (state.range(2) == 2) o.settle_below = -1e30f;  // the settling path, never settled: a full answer
     pairs += evaluator.evaluate(cloud, rows[k], o).network_pairs;
     k = (k + 1) % one.size();
   }
   state.counters["pairs"] = benchmark::Counter(static_cast<double>(pairs), benchmark::Counter::kAvgIterations);
 }
-BENCHMARK(BM_CulledSingleMotionCall)->Args({1, 0, 0})->Args({2, 0, 0})->Args({1, 0, 1})->Args({2, 0, 1})->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_CulledSingleMotionCall)->Args({1, 0, 0})->Args({2, 0, 0})->Args({1, 0, 1})->Args({2, 0, 1})->Args({1, 0, 2})->Unit(benchmark::kMicrosecond);
 
 }  // namespace
