@@ -91,15 +91,25 @@ ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, dou
       st.gcc0_ms.push_back(base_s * 1e3);
       st.gcc0_exact.push_back(base.exact_checks);
       st.nn_batch_ms.push_back((nn_s + batch_seconds) * 1e3);
-      st.nn_per_motion_ms.push_back((nn_s + run_seconds + nn.network_checks * per_motion_seconds) * 1e3);
+      double per_motion = nn.network_checks * per_motion_seconds;
+      if (predictions == Predictions::Culled) {  // every motion's own culled call
+        per_motion = 0;
+        for (int k = 0; k < nn.network_checks; ++k) per_motion += scene.motions[order[k]].culled_seconds;
+      }
+      st.nn_per_motion_ms.push_back((nn_s + run_seconds + per_motion) * 1e3);
       if (predictions == Predictions::Culled) {
-        const GccOutcome sn = algorithm1Settled(
-            order, settled, margin, [&](int i) { return predicted[i]; }, free);
-        if (sn.checked != nn.checked) throw std::logic_error("replay: settling changed the exact checks");
         double t = 0;
+        const GccOutcome sn = algorithm1Settled(
+            order, settled, margin,
+            [&](int i) {  // a full prediction of the second loop: that motion's own culled call
+              t += scene.motions[i].culled_seconds;
+              return predicted[i];
+            },
+            free);
+        if (sn.checked != nn.checked) throw std::logic_error("replay: settling changed the exact checks");
         for (int k = 0; k < sn.network_checks; ++k) t += scene.motions[order[k]].settled_seconds;
-        t += sn.full_predictions * scene.culled_per_motion_seconds;
         st.nn_settled_ms.push_back((nn_s + run_seconds + t) * 1e3);
+        st.nn_full_predictions.push_back(sn.full_predictions);
       }
       st.nn_exact.push_back(nn.exact_checks);
       st.nn_network_checks.push_back(nn.network_checks);
@@ -133,7 +143,8 @@ void printMethodTable(const std::vector<SceneRecord>& scenes, int permutations, 
     const ReplayStats cul = replay(scenes, permutations, margin, seed, Predictions::Culled, mode);
     row("GCC-NN culled, network per motion", cul.nn_per_motion_ms, cul.nn_exact, summarize(cul.nn_network_checks).format(2));
     row("GCC-NN culled, network per motion settled at the margin", cul.nn_settled_ms, cul.nn_exact,
-        summarize(cul.nn_network_checks).format(2));
+        summarize(cul.nn_network_checks).format(2) + " + " + summarize(cul.nn_full_predictions).format(2) +
+            " full again");
     row("GCC-NN culled, one batch call", cul.nn_batch_ms, cul.nn_exact, all);
     const ReplayStats bo = replay(scenes, permutations, margin, seed, Predictions::BoundOnly, mode);
     row("bound only (min LB, no network), per motion", bo.nn_per_motion_ms, bo.nn_exact, summarize(bo.nn_network_checks).format(2));
@@ -399,8 +410,10 @@ void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap
     auto& m = record.motions[owner[r]];
     m.predicted_culled = std::min(m.predicted_culled, culled.motions[r].distance);
   }
-  // The paper's mode with culling: per motion, its bound prepared on the spot, then one call.
-  const int calls = std::min<int>(single_calls, static_cast<int>(motions.size()));
+  // The paper's mode with culling: per motion, its bound prepared on the spot, then one call; every
+  // motion timed (the settled row's second loop asks for full predictions of the motions at or
+  // below the margin, which cost more than the mean).
+  const int calls = static_cast<int>(motions.size());
   double total = 0;
   Eigen::Index begin = 0;
   for (int k = 0; k < calls; ++k) {
@@ -413,7 +426,8 @@ void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap
     ok.cap = cap;
     ok.cloud_index = &index;
     predictor.evaluator->evaluate(cloud, one, ok);
-    total += since(t);
+    record.motions[k].culled_seconds = since(t);
+    total += record.motions[k].culled_seconds;
     begin += count;
   }
   record.culled_per_motion_seconds = calls ? total / calls : 0;
@@ -485,8 +499,9 @@ void printCloudTruth(const std::vector<SceneRecord>& scenes, double margin, cons
               "distance: a perfect network) | |\n| --- | --- |\n", margin * 1e3);
   std::printf("| accuracy | %.1f %% |\n| false positives | %.1f %% (%ld) |\n| false negatives | %.1f %% (%ld) |\n",
               (t.true_pos + t.true_neg) * pct, t.false_pos * pct, t.false_pos, t.false_neg * pct, t.false_neg);
-  std::printf("mean gap cloud truth - exact clearance: %.2f mm over %ld motions (%ld below the exact clearance by more "
-              "than the 0.5 mm ground-truth tolerance: the exact checker's %s discretisation)\n",
+  std::printf("mean gap cloud truth (detailed geometry) - exact clearance: %.2f mm over %ld motions (%ld below the exact "
+              "clearance by more than the 0.5 mm ground-truth tolerance: the exact checker's %s discretisation, or its "
+              "convex variant)\n",
               gap / std::max(1L, with_truth) * 1e3, with_truth, below_exact, exact_mode.c_str());
 }
 

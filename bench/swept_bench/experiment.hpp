@@ -41,6 +41,8 @@ struct MotionRecord {
   /// Its single-motion culling call settled at the margin (GccOptions::settle, GCC-NN's first
   /// loop): bound preparation included; 0 without a bound.
   double settled_seconds = 0;
+  /// Its single-motion culling call in full (bound preparation included); 0 without a bound.
+  double culled_seconds = 0;
   float settled_prediction = 0;  ///< what that call predicted (<= margin: only "at most")
 };
 
@@ -74,9 +76,11 @@ struct ReplayStats {
   std::vector<double> gcc0_ms, gcc0_exact;
   std::vector<double> nn_batch_ms, nn_per_motion_ms, nn_exact, nn_network_checks, nn_network_rows;
   /// Predictions::Culled only: GccNn with settling (algorithm1Settled): each first-loop call settled
-  /// at the margin (its own measured time), then each full prediction the second loop asks for (the
-  /// mean single-motion culled call).
+  /// at the margin (its own measured time), then each full prediction the second loop asks for (that
+  /// motion's own measured culled call). The culled per-motion row sums the motions' own culled
+  /// calls too.
   std::vector<double> nn_settled_ms;
+  std::vector<double> nn_full_predictions;  ///< the settled run's second-loop full predictions
   int none_free_samples = 0;  ///< permutations of scenes with no free motion at all
 };
 
@@ -130,8 +134,9 @@ void predictScene(Predictor& predictor, const PointCloud& cloud, const std::vect
                   SceneRecord& record, int single_calls);
 /// With a bound: the same with culling at `cap` (predicted_culled, culled times, pairs), and the
 /// bound-only prediction (bound_only, its time). Without one, predicted_culled = predicted.
-/// Also times every motion's single-motion call settled at `margin` (settled_seconds), and throws
-/// std::runtime_error if a settled prediction and the full one fall on different sides of it.
+/// Times every motion's single-motion culled call, in full (culled_seconds) and settled at `margin`
+/// (settled_seconds), and throws std::runtime_error if a settled prediction and the full one fall
+/// on different sides of it.
 void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap, const PointCloud& cloud,
                         const std::vector<Motion>& motions, SceneRecord& record, int single_calls, double margin);
 
@@ -165,7 +170,10 @@ Classification classify(const std::vector<SceneRecord>& scenes, double margin,
 /// Sets every motion's cloud_truth: min over `cloud` of the ground-truth swept distance (SweptSdf of
 /// the robot's detailed geometry, 0.5 mm tolerance), the points visited in ascending order of the
 /// certified lower bound of `bound` and the search stopped where that bound reaches the minimum
-/// found (LB <= d, so no point left can be nearer). Motions in parallel on `threads` (0: all cores).
+/// found (LB <= d, so no point left can be nearer). Inside the swept volume LB certifies nothing
+/// (SweptSdf's depth there is that of one element), so a negative value is some inside value, not
+/// necessarily the deepest: a classification at a margin >= 0 is exact, a mean over negative values
+/// is not. Always the robot's detailed geometry. Motions in parallel on `threads` (0: all cores).
 void cloudTruth(const RobotModel& robot, const SweptBound& bound, const PointCloud& cloud,
                 const std::vector<Motion>& motions, SceneRecord& record, int threads);
 /// The classification of cloudTruth() at the margin (a perfect network of the cloud: the false

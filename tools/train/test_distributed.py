@@ -38,7 +38,24 @@ def run(cmd):
     return p.stdout
 
 
-def run_ranks(cmd, world):
+# Failures of the rendezvous itself, not of training: the free port the test probed can be taken
+# by another process (the suite runs DDS tests beside this one) before rank 0 binds it.
+RENDEZVOUS_ERRORS = ("address already in use", "connection refused", "connection reset", "rendezvous")
+
+
+def run_ranks(cmd, world, attempts=3):
+    """run_ranks_once, again on a new port (at most `attempts` times in all) when a rank failed in the
+    rendezvous (RENDEZVOUS_ERRORS); any other failure is raised at once."""
+    for attempt in range(attempts):
+        try:
+            return run_ranks_once(cmd, world)
+        except AssertionError as e:
+            if attempt + 1 == attempts or not any(m in str(e).lower() for m in RENDEZVOUS_ERRORS):
+                raise
+            print(f"rendezvous failed (attempt {attempt + 1}), retrying on a new port:\n{e}", file=sys.stderr)
+
+
+def run_ranks_once(cmd, world):
     """Starts `world` ranks with the environment torchrun gives them (env:// rendezvous on a free
     loopback port). Debian's torchrun (torch 1.13) fails under Python 3.11 before it starts any
     worker (its --redirects parsing returns None), so the test does what torchrun would; on the GPU

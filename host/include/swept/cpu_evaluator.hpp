@@ -25,6 +25,7 @@ class CpuEvaluator final : public ClearanceEvaluator {
   EvaluateResult evaluate(const PointCloud& points, const MotionBatch& motions,
                           const EvaluateOptions& options = {}) override;
   std::string name() const override;
+  bool settles() const override { return true; }
 
   const Network& network() const;
   static bool bf16Supported();

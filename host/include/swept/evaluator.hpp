@@ -48,8 +48,11 @@ struct EvaluateOptions {
   /// point's prediction: <= settle_below and >= the full minimum, not necessarily the minimum. A
   /// motion whose full minimum is above it is answered in full, as without it. For a caller that
   /// only compares the prediction with a margin (GCC-NN's first loop): CpuEvaluator visits the
-  /// cells nearest to the motion first and stops there; an evaluator may ignore it (VkEngine does),
-  /// since the full answer keeps this contract too. -infinity: off.
+  /// cells nearest to the motion first and stops there, each motion's rows on one thread (a
+  /// single-motion call then uses one core whatever its thread count); an evaluator may ignore it
+  /// (VkEngine does; settles() says which), since the full answer keeps this contract too. A
+  /// settled answer and a full one can differ by float rounding (other GEMM tile sizes).
+  /// -infinity: off.
   float settle_below = -std::numeric_limits<float>::infinity();
 };
 
@@ -98,6 +101,10 @@ class ClearanceEvaluator {
   }
   /// "cpu fp32 (2 threads)", "vulkan fp16 on NVIDIA H100 80GB HBM3", ...
   virtual std::string name() const = 0;
+  /// Whether this evaluator acts on EvaluateOptions::settle_below (stops early) rather than
+  /// ignoring it; GccNn settles only with one that does, since settled answers cost a second loop
+  /// full predictions again.
+  virtual bool settles() const { return false; }
 };
 
 }  // namespace swept

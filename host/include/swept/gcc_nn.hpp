@@ -46,11 +46,13 @@ struct GccOptions {
   /// `bound`). With `bound` set too, both must be the same object: one bound serves both. It must
   /// outlive the GccNn.
   const SweptBound* input_bound = nullptr;
-  /// With culling and NetworkCallMode::PerMotion: the first loop's calls settle at the margin
-  /// (EvaluateOptions::settle_below), since it only asks whether a prediction is above it; if the
-  /// second loop is reached, it predicts again in full, one motion per call, the motions it needs
-  /// for its order (algorithm1Settled). The same exact checks in the same order as without it, for
-  /// less network and bound work.
+  /// With culling, NetworkCallMode::PerMotion and an evaluator that settles (CpuEvaluator): the
+  /// first loop's calls settle at the margin (EvaluateOptions::settle_below), since it only asks
+  /// whether a prediction is above it; if the second loop is reached, it predicts again in full,
+  /// one motion per call, the motions it needs for its order (algorithm1Settled). The same exact
+  /// checks in the same order as without it (up to float rounding of a prediction within a few
+  /// ulps of the margin: the settled and full paths tile the GEMM differently), for less network
+  /// and bound work.
   bool settle = true;
 };
 

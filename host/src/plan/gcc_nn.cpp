@@ -232,7 +232,11 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
   }
   // Settling (GccOptions::settle): the first loop's per-motion calls only need to know whether a
   // prediction is above the margin.
-  const bool settling = options_.settle && options_.network == NetworkCallMode::PerMotion && options_.bound;
+  const bool settling =
+      options_.settle && options_.network == NetworkCallMode::PerMotion && options_.bound && network_.settles();
+  // The largest float at or below the margin: a settled value must not exceed the margin itself.
+  float settle_at = static_cast<float>(options_.margin);
+  if (static_cast<double>(settle_at) > options_.margin) settle_at = std::nextafter(settle_at, -std::numeric_limits<float>::infinity());
   // The network on the rows of `which` (whole motions, ascending), settled at the margin or not.
   const auto evaluateMotions = [&](const std::vector<int>& which, bool settle) {
     std::vector<Eigen::Index> picked;
@@ -251,7 +255,7 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
       eo.bounds = &bounds;
       eo.cap = cap;
       eo.cloud_index = index ? &*index : nullptr;
-      if (settle) eo.settle_below = static_cast<float>(options_.margin);
+      if (settle) eo.settle_below = settle_at;
     }
     const auto t = Clock::now();
     MotionBatch sub(count, rows.cols());

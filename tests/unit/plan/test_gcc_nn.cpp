@@ -139,6 +139,15 @@ TEST(Algorithm1, SettledPredictionsGiveTheSameChecksAskingOnlyForTheFullOnesNeed
     asked_fewer += a.second_loop && asked < left;
   }
   EXPECT_GT(asked_fewer, 0) << "no trial stopped the second loop before every full prediction was asked for";
+  // A settled key (value + the heap's 1e-4 m rounding allowance) equal to another motion's full
+  // value: the settled one is asked first, since its full value may tie and it comes first in the
+  // order. Motion 0: settled 0, full 1e-4; motion 1: full 1e-4 (settled at its full value).
+  const std::vector<float> full{1e-4f, 1e-4f}, settled{0.0f, 1e-4f};
+  const std::vector<int> order{0, 1};
+  const GccOutcome a = algorithm1(order, full, 0.005, [](int) { return false; });
+  const GccOutcome b = algorithm1Settled(order, settled, 0.005, [&](int i) { return full[i]; }, [](int) { return false; });
+  EXPECT_EQ(a.checked, (std::vector<int>{0, 1}));
+  EXPECT_EQ(b.checked, a.checked);
 }
 
 TEST(GccNn, CompositeMotionsGiveOneNetworkRowPerSegment) {
@@ -326,7 +335,7 @@ TEST(GccNn, BoundInputNetworksGetTheirRowsBoundsCulledOrNot) {
 // box worlds with the shipped bound-input model, GccNn must make the same exact checks in the same
 // order as with every prediction in full, the second loop included (it orders by full predictions,
 // asked for again), for fewer network pairs. Margins 5 mm (the paper's) and 0.1 m (few motions free:
-// the second loop is reached).
+// the second loop is reached); linear motions and composites of two (two rows each).
 TEST(GccNn, SettlingAtTheMarginMakesTheSameExactChecksInTheSameOrder) {
   Network net = Network::load(SWEPT_ASSETS_DIR "/models/kr6r900_linear_bound.safetensors");
   const SweptBound bound = SweptBound::forNetwork(kr6(), *net.bound_input);
@@ -338,8 +347,21 @@ TEST(GccNn, SettlingAtTheMarginMakesTheSameExactChecksInTheSameOrder) {
     world.goals = 16;
     const BoxWorld w = makeBoxWorld(kr6(), seed, world);
     ExactChecker checker(kr6(), w.scene);
-    for (const double margin : {0.005, 0.1}) {
-      SCOPED_TRACE("box world " + std::to_string(seed) + ", margin " + std::to_string(margin));
+    // The box world's linear motions, and composites of two of them (start -> goal k -> goal k+1:
+    // two network rows per motion, each settled on its own).
+    std::vector<Motion> composites;
+    for (size_t k = 0; k + 1 < w.motions.size(); k += 2) {
+      const auto& a = std::get<LinearMotion>(w.motions[k]);
+      const auto& b = std::get<LinearMotion>(w.motions[k + 1]);
+      CompositeMotion c;
+      c.segments.push_back(LinearMotion{a.q0, a.q1});
+      c.segments.push_back(LinearMotion{a.q1, b.q1});
+      composites.push_back(c);
+    }
+    for (const auto& [margin, motions] : {std::pair<double, const std::vector<Motion>*>{0.005, &w.motions},
+                                          {0.1, &w.motions}, {0.005, &composites}}) {
+      SCOPED_TRACE("box world " + std::to_string(seed) + ", margin " + std::to_string(margin) +
+                   (motions == &composites ? ", composite motions" : ", linear motions"));
       GccOptions options;
       options.network = NetworkCallMode::PerMotion;
       options.margin = margin;
@@ -348,10 +370,10 @@ TEST(GccNn, SettlingAtTheMarginMakesTheSameExactChecksInTheSameOrder) {
       options.cull_allowance = 0.037;
       options.settle = false;
       GccNn full(checker, evaluator, options);
-      const GccOutcome a = full.run(w.motions, w.scene.points);
+      const GccOutcome a = full.run(*motions, w.scene.points);
       options.settle = true;
       GccNn settled(checker, evaluator, options);
-      const GccOutcome b = settled.run(w.motions, w.scene.points);
+      const GccOutcome b = settled.run(*motions, w.scene.points);
       EXPECT_EQ(a.checked, b.checked);
       EXPECT_EQ(a.motion, b.motion);
       EXPECT_EQ(a.second_loop, b.second_loop);
@@ -360,7 +382,7 @@ TEST(GccNn, SettlingAtTheMarginMakesTheSameExactChecksInTheSameOrder) {
       settled_pairs += b.network_pairs;
       full_pairs += a.network_pairs;
       // A motion predicted above the margin was predicted in full.
-      for (size_t k = 0; k < w.motions.size(); ++k)
+      for (size_t k = 0; k < motions->size(); ++k)
         if (settled.predictions()[k] > margin && std::isfinite(settled.predictions()[k]))
           EXPECT_NEAR(settled.predictions()[k], full.predictions()[k], 1e-5f) << "motion " << k;
     }
