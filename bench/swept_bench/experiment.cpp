@@ -97,7 +97,10 @@ ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, dou
         for (int k = 0; k < nn.network_checks; ++k) per_motion += scene.motions[order[k]].culled_seconds;
       }
       st.nn_per_motion_ms.push_back((nn_s + run_seconds + per_motion) * 1e3);
-      if (predictions == Predictions::Culled) {
+      if (predictions == Predictions::Culled && !scene.settles) {  // GccNn does not settle with it
+        st.nn_settled_ms.push_back(st.nn_per_motion_ms.back());
+        st.nn_full_predictions.push_back(0);
+      } else if (predictions == Predictions::Culled) {
         double t = 0;
         const GccOutcome sn = algorithm1Settled(
             order, settled, margin,
@@ -157,7 +160,9 @@ void printCullingSummary(const std::vector<SceneRecord>& scenes, double margin, 
   int64_t substeps = 0, refined = 0;
   long motions = 0, settled_collide = 0, settled_free = 0;
   double settled_collide_s = 0, settled_free_s = 0;
+  bool settles = false;
   for (const auto& s : scenes) {
+    settles |= s.settles;
     for (const auto& m : s.motions) {
       if (m.predicted_culled <= margin) ++settled_collide, settled_collide_s += m.settled_seconds;
       else ++settled_free, settled_free_s += m.settled_seconds;
@@ -184,10 +189,14 @@ void printCullingSummary(const std::vector<SceneRecord>& scenes, double margin, 
   std::printf("| network time per motion | not culled | culled (bound included) |\n| --- | --- | --- |\n");
   std::printf("| one batch call per scene, per motion (ms) | %.3f | %.3f |\n", batch / motions * 1e3, culled_batch / motions * 1e3);
   std::printf("| single-motion call (ms) | %.3f | %.3f |\n", single / n * 1e3, culled_single / n * 1e3);
-  std::printf("| single-motion call settled at the margin (GCC-NN's first loop), mean over every motion (ms) | | %.3f |\n",
-              (settled_collide_s + settled_free_s) / std::max(1L, motions) * 1e3);
-  std::printf("| the same, motions predicted at or below the margin / above it (ms) | | %.3f / %.3f |\n",
-              settled_collide_s / std::max(1L, settled_collide) * 1e3, settled_free_s / std::max(1L, settled_free) * 1e3);
+  if (!settles) {
+    std::printf("| single-motion call settled at the margin (GCC-NN's first loop) | | this evaluator does not settle |\n");
+  } else {
+    std::printf("| single-motion call settled at the margin (GCC-NN's first loop), mean over every motion (ms) | | %.3f |\n",
+                (settled_collide_s + settled_free_s) / std::max(1L, motions) * 1e3);
+    std::printf("| the same, motions predicted at or below the margin / above it (ms) | | %.3f / %.3f |\n",
+                settled_collide_s / std::max(1L, settled_collide) * 1e3, settled_free_s / std::max(1L, settled_free) * 1e3);
+  }
   std::printf("bound cost, batch: preparing the motions' bounds %.3f ms per motion on the host (one thread), bound "
               "tests and compaction in the evaluator %.3f ms per motion; bound-only prediction %.3f ms per motion\n",
               prepare / motions * 1e3, cull / motions * 1e3, bound_only / motions * 1e3);
@@ -432,6 +441,8 @@ void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap
   }
   record.culled_per_motion_seconds = calls ? total / calls : 0;
   // GCC-NN's first loop as it runs (GccOptions::settle): every motion's call settled at the margin.
+  record.settles = predictor.evaluator->settles();
+  if (!record.settles) return;
   begin = 0;
   for (size_t k = 0; k < motions.size(); ++k) {
     const Eigen::Index count = record.motions[k].rows;

@@ -58,6 +58,9 @@ struct SceneRecord {
   double index_seconds = 0;              ///< building the cloud's CloudIndex (once per run of GCC-NN)
   int64_t link_substeps = 0, refined_substeps = 0;  ///< of the culled batch's bounds: all and refined
   int64_t pairs_offered = 0, pairs_evaluated = 0;  ///< batch call with culling
+  /// The evaluator settles (ClearanceEvaluator::settles()); else GccNn does not settle with it and
+  /// the settled row is the culled per-motion one.
+  bool settles = false;
 };
 
 /// Which prediction and which exact-check times a replay uses.
