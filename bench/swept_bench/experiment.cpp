@@ -422,48 +422,41 @@ void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap
   // The paper's mode with culling: per motion, its bound prepared on the spot, then one call; every
   // motion timed (the settled row's second loop asks for full predictions of the motions at or
   // below the margin, which cost more than the mean).
-  const int calls = static_cast<int>(motions.size());
-  double total = 0;
-  Eigen::Index begin = 0;
-  for (int k = 0; k < calls; ++k) {
-    const Eigen::Index count = record.motions[k].rows;
-    const MotionBatch one = rows.middleRows(begin, count);
-    t = Clock::now();
+  // Motion k's single-motion call with its bound prepared on the spot, as GccNn makes it: its
+  // prediction (min over its rows) and, in `seconds`, its time.
+  std::vector<Eigen::Index> first_row(motions.size() + 1, 0);
+  for (size_t k = 0; k < motions.size(); ++k) first_row[k + 1] = first_row[k] + record.motions[k].rows;
+  const auto singleCall = [&](size_t k, float settle_below, double& seconds) {
+    const MotionBatch one = rows.middleRows(first_row[k], record.motions[k].rows);
+    const auto t0 = Clock::now();
     const std::vector<SweptBoundMotion> b = bound->prepareRows({motions[k]}, {}, &index, cap);
     EvaluateOptions ok;
     ok.bounds = &b;
     ok.cap = cap;
     ok.cloud_index = &index;
-    predictor.evaluator->evaluate(cloud, one, ok);
-    record.motions[k].culled_seconds = since(t);
+    ok.settle_below = settle_below;
+    const EvaluateResult r = predictor.evaluator->evaluate(cloud, one, ok);
+    seconds = since(t0);
+    float p = std::numeric_limits<float>::infinity();
+    for (const auto& m : r.motions) p = std::min(p, m.distance);
+    return p;
+  };
+  double total = 0;
+  for (size_t k = 0; k < motions.size(); ++k) {
+    singleCall(k, -std::numeric_limits<float>::infinity(), record.motions[k].culled_seconds);
     total += record.motions[k].culled_seconds;
-    begin += count;
   }
-  record.culled_per_motion_seconds = calls ? total / calls : 0;
+  record.culled_per_motion_seconds = motions.empty() ? 0 : total / static_cast<double>(motions.size());
   // GCC-NN's first loop as it runs (GccOptions::settle): every motion's call settled at the margin.
   record.settles = predictor.evaluator->settles();
   if (!record.settles) return;
-  begin = 0;
   for (size_t k = 0; k < motions.size(); ++k) {
-    const Eigen::Index count = record.motions[k].rows;
-    const MotionBatch one = rows.middleRows(begin, count);
-    t = Clock::now();
-    const std::vector<SweptBoundMotion> b = bound->prepareRows({motions[k]}, {}, &index, cap);
-    EvaluateOptions ok;
-    ok.bounds = &b;
-    ok.cap = cap;
-    ok.cloud_index = &index;
-    ok.settle_below = static_cast<float>(margin);
-    const EvaluateResult r = predictor.evaluator->evaluate(cloud, one, ok);
-    record.motions[k].settled_seconds = since(t);
-    float p = std::numeric_limits<float>::infinity();
-    for (const auto& m : r.motions) p = std::min(p, m.distance);
+    const float p = singleCall(k, static_cast<float>(margin), record.motions[k].settled_seconds);
     record.motions[k].settled_prediction = p;
     if ((p <= margin) != (record.motions[k].predicted_culled <= margin))
       throw std::runtime_error("motion " + std::to_string(k) + ": settled prediction " + std::to_string(p) +
                                " m and full prediction " + std::to_string(record.motions[k].predicted_culled) +
                                " m fall on different sides of the margin");
-    begin += count;
   }
 }
 

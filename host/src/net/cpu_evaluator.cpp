@@ -68,6 +68,17 @@ float fromOrderedBits(uint32_t key) {
   return d;
 }
 
+// A motion's answer from its running minimum key (ordered distance bits << 32 | point): no key is
+// no point; at or beyond `cap` (culling, +infinity otherwise) it is {cap, -1}; without the bound a
+// bound-input network needs, -infinity.
+MotionClearance decodeBest(uint64_t key, float cap, bool no_bound) {
+  if (no_bound) return {-std::numeric_limits<float>::infinity(), -1};
+  const uint32_t bits = static_cast<uint32_t>(key >> 32);
+  MotionClearance c{fromOrderedBits(bits), bits == 0xffffffffu ? -1 : static_cast<int32_t>(key & 0xffffffffu)};
+  if (!(c.distance < cap)) c = {cap, -1};
+  return c;
+}
+
 void atomicMin(std::atomic<uint64_t>& target, uint64_t value) {
   uint64_t current = target.load(std::memory_order_relaxed);
   while (value < current && !target.compare_exchange_weak(current, value, std::memory_order_relaxed)) {
@@ -364,14 +375,8 @@ EvaluateResult CpuEvaluator::Impl::evaluateSettling(const PointCloud& points, co
   result.network_pairs = pairs.load();
   for (double c : cull_seconds) result.cull_seconds += c;
   result.motions.resize(static_cast<size_t>(num_motions));
-  for (int64_t k = 0; k < num_motions; ++k) {
-    const uint64_t key = best[k].load(std::memory_order_relaxed);
-    const uint32_t bits = static_cast<uint32_t>(key >> 32);
-    result.motions[k].distance = fromOrderedBits(bits);
-    result.motions[k].point = bits == 0xffffffffu ? -1 : static_cast<int32_t>(key & 0xffffffffu);
-    if (!(result.motions[k].distance < cap)) result.motions[k] = {cap, -1};
-    if (no_bound[k]) result.motions[k] = {-std::numeric_limits<float>::infinity(), -1};
-  }
+  for (int64_t k = 0; k < num_motions; ++k)
+    result.motions[k] = decodeBest(best[k].load(std::memory_order_relaxed), cap, no_bound[k]);
   return result;
 }
 
@@ -540,14 +545,10 @@ EvaluateResult CpuEvaluator::evaluate(const PointCloud& points, const MotionBatc
   });
 
   result.motions.resize(static_cast<size_t>(num_motions));
-  for (int64_t k = 0; k < num_motions; ++k) {
-    const uint64_t key = best[k].load(std::memory_order_relaxed);
-    const uint32_t bits = static_cast<uint32_t>(key >> 32);
-    result.motions[k].distance = fromOrderedBits(bits);
-    result.motions[k].point = bits == 0xffffffffu ? -1 : static_cast<int32_t>(key & 0xffffffffu);
-    if (culling && !(result.motions[k].distance < options.cap)) result.motions[k] = {options.cap, -1};
-    if (!no_bound.empty() && no_bound[k]) result.motions[k] = {-std::numeric_limits<float>::infinity(), -1};
-  }
+  for (int64_t k = 0; k < num_motions; ++k)
+    result.motions[k] = decodeBest(best[k].load(std::memory_order_relaxed),
+                                   culling ? options.cap : std::numeric_limits<float>::infinity(),
+                                   !no_bound.empty() && no_bound[k]);
   return result;
 }
 
