@@ -4,6 +4,7 @@
 add_library(swept_core
   src/geometry/shapes.cpp
   src/geometry/convex_hull.cpp
+  src/geometry/oriented_box.cpp
   src/geometry/scene.cpp
   src/geometry/shape_sdf.cpp
   src/geometry/swept_sdf.cpp

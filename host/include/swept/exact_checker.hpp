@@ -88,8 +88,11 @@ struct ExactCheckerOptions {
   bool boxes_as_meshes = false;
   double octree_resolution = 0.01;  ///< leaf edge (m) for SceneGeometry::PointCloud
   /// Detailed variant, discrete and decision modes: a link with mesh elements is first checked as
-  /// its convex hull (the convex variant), and its meshes only where the hull cannot decide. The
-  /// answers are the detailed check's; false checks every element directly.
+  /// an oriented box around its convex hull (the convex variant), and its meshes only where the box
+  /// cannot decide; the discrete mode also skips what earlier steps proved cannot matter (an
+  /// element far at a measured step, less its motion since; a mesh, whose depth FCL cannot measure,
+  /// once a deeper contact is known). The answers are the detailed check's; false checks every
+  /// element directly at every step (the plain reference the tests compare against).
   bool convex_broad_phase = true;
   int steps = 200;                  ///< the paper's discretization
   /// Certified: most bisections of one interval, and most distance evaluations of one motion,
@@ -122,6 +125,7 @@ struct ExactResult {
   double critical_s = -1;    ///< the path parameter of that configuration
   int configurations = 0;    ///< configurations placed and queried
   long fcl_queries = 0;      ///< narrow-phase fcl::distance / fcl::collide calls on object pairs
+  long fcl_mesh_queries = 0; ///< those of them on a BVH mesh (a triangle-tree traversal, the costly kind)
   double seconds = 0;        ///< wall time of the check, path construction included
   /// FCL queries that threw (libccd on degenerate convex pairs; no signed-distance EPA is ever run). Each is answered
   /// conservatively as a contact, so a failure can only turn free into not free, never the reverse.

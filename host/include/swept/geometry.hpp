@@ -68,4 +68,16 @@ std::vector<Eigen::Vector3d> surfaceSamples(const Shape& shape, double spacing, 
 /// when the points span less than three dimensions.
 TriangleMesh convexHull(const std::vector<Eigen::Vector3d>& points, const std::string& source);
 
+/// An oriented box holding a point set: its frame B (centre and axes) in the points' frame M, and
+/// its full side lengths, as Box.
+struct OrientedBox {
+  Pose X_MB = Pose::Identity();
+  Eigen::Vector3d size = Eigen::Vector3d::Zero();
+};
+
+/// A tight oriented box around the vertices of `hull` (a convex hull, convexHull; any mesh works,
+/// the facets only propose axes): every vertex lies inside it. Throws std::invalid_argument for a
+/// mesh without vertices.
+OrientedBox orientedBoundingBox(const TriangleMesh& hull);
+
 }  // namespace swept

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <exception>
 #include <limits>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 
@@ -81,11 +82,13 @@ std::shared_ptr<fcl::CollisionGeometryd> bvhGeometry(const TriangleMesh& mesh) {
   return model;
 }
 
-// The broad phase's stand-in for a link hull: the intersection of the hull's supporting halfspaces
-// in K directions spread over the sphere (a K-DOP), which holds the hull (so it stays conservative)
-// with about 2K vertices instead of the thousands of a finely tessellated link. FCL's convex
-// support search is linear in the vertices, so this is what makes the broad phase cheap; the
-// halfspace intersection is a convex hull of the dual points u_i / h_i (qhull, as convexHull).
+// A robot mesh's own bound (behind its link's box, in front of FCL's BVH traversal): the
+// intersection of the mesh hull's supporting halfspaces in K directions spread over the sphere (a
+// K-DOP), which holds the hull (so it stays conservative) with about 2K vertices instead of the
+// thousands of a finely tessellated link. FCL's convex support search is linear in the vertices,
+// so few vertices keep it cheap; it is tighter than a box around a cylinder or a rounded part, so
+// it sits where only the few pairs the box cannot dismiss reach it. The halfspace intersection is
+// a convex hull of the dual points u_i / h_i (qhull, as convexHull).
 TriangleMesh boundingPolytope(const TriangleMesh& hull, int K) {
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
   for (const auto& v : hull.vertices) c += v;
@@ -265,8 +268,9 @@ struct ExactChecker::Impl {
   };
   std::vector<Element> elements;
 
-  // Broad phase for the detailed variant: per link, the convex variant's hull (which holds every
-  // element of the link) stands in front of the link's elements when any of them is a mesh. It
+  // Broad phase for the detailed variant: per link, a tight oriented box around the convex
+  // variant's hull (which holds every element of the link) stands in front of the link's elements
+  // when any of them is a mesh ("the hull" below). It
   // decides alone whenever it can: hull apart means every element apart, hull farther than a
   // threshold means every element farther. Only links whose hull cannot decide touch their
   // detailed meshes, so the answers are the detailed check's.
@@ -296,6 +300,7 @@ struct ExactChecker::Impl {
   struct LinkGroup {
     int hull = -1;              // index into hulls, -1: the elements are checked directly
     std::vector<int> elements;  // indices into elements
+    bool blind = false;         // no element's penetration depth is known (all BVH meshes)
   };
   std::vector<LinkGroup> groups;
   std::vector<Element> hulls;
@@ -307,7 +312,11 @@ struct ExactChecker::Impl {
   size_t octree_bytes = 0;
 
   Eigen::VectorXd q;  // scratch
-  long queries = 0;
+  long queries = 0, mesh_queries = 0;
+  void count(const fcl::CollisionObjectd* a, const fcl::CollisionObjectd* b) {
+    ++queries;
+    mesh_queries += a->getObjectType() == fcl::OT_BVH || b->getObjectType() == fcl::OT_BVH;
+  }
   int configurations = 0;
 
   Impl(const RobotModel& r, const Scene& scene, const ExactCheckerOptions& o) : robot(&r), options(o), ws(r), q(r.dof()) {
@@ -378,6 +387,10 @@ struct ExactChecker::Impl {
       if (groups.empty() || elements[groups.back().elements.front()].link != elements[i].link) groups.emplace_back();
       groups.back().elements.push_back(i);
     }
+    for (auto& g : groups) {
+      g.blind = true;
+      for (const int i : g.elements) g.blind = g.blind && !elements[i].info.depth_known;
+    }
     if (options.robot_geometry != CollisionVariant::Detailed || !options.convex_broad_phase) return;
     const auto& links = robot->links();
     for (auto& g : groups) {
@@ -389,9 +402,10 @@ struct ExactChecker::Impl {
       h.link = li;
       h.X_LG = Pose::Identity();
       h.name = links[li].name + "/hull";
-      const TriangleMesh polytope = boundingPolytope(*links[li].convex, 80);
-      h.geometry = convexGeometry(polytope);
-      h.lever = leverArms(li, shapeReach(std::make_shared<TriangleMesh>(polytope), Pose::Identity()));
+      const OrientedBox box = orientedBoundingBox(*links[li].convex);
+      h.geometry = std::make_shared<fcl::Boxd>(box.size);
+      h.X_LG = box.X_MB;
+      h.lever = leverArms(li, shapeReach(Box{box.size}, box.X_MB));
       h.info.robot = true;
       h.info.depth_known = true;
       g.hull = static_cast<int>(hulls.size());
@@ -479,7 +493,7 @@ struct ExactChecker::Impl {
       const LinkGroup& g = groups[gi];
       if (g.hull >= 0) {
         Element& h = hulls[g.hull];
-        h.object->setTransform(ws.X_WL[h.link]);
+        h.object->setTransform(ws.X_WL[h.link] * h.X_LG);
         h.object->computeAABB();
       }
       if (lazy && g.hull >= 0) posed_[gi] = false;
@@ -539,7 +553,7 @@ struct ExactChecker::Impl {
     request.enable_contact = depth != nullptr;
     fcl::CollisionResultd result;
     if (depth) *depth = 0;
-    ++queries;
+    count(a, b);
     try {
       fcl::collide(a, b, request, result);
     } catch (const std::exception& e) {
@@ -563,6 +577,8 @@ struct ExactChecker::Impl {
   double pairDistance(const fcl::CollisionObjectd* a, const fcl::CollisionObjectd* b, double limit = kInf,
                       bool apart = false) {
     double depth = 0;
+    // Boxes apart (both are posed and hold their shapes) prove the shapes apart: no collide needed.
+    if (!apart) apart = a->getAABB().distance(b->getAABB()) > 0;
     if (!apart && pairCollides(a, b, depthKnown(a, b) ? &depth : nullptr)) return -depth;
     fcl::DistanceRequestd request;
     request.gjk_solver_type = fcl::GST_LIBCCD;
@@ -575,7 +591,7 @@ struct ExactChecker::Impl {
     const double preset = bvh_pair && limit > 0 && limit < kInf ? std::nextafter(limit, kInf) : kInf;
     if (preset < kInf) result.min_distance = preset;
     double d;
-    ++queries;
+    count(a, b);
     try {
       d = fcl::distance(a, b, request, result);
     } catch (const std::exception& e) {
@@ -690,22 +706,58 @@ struct ExactChecker::Impl {
   // `cutoff`, else some value >= cutoff. A link whose hull is not closer than the cut-off (and
   // than the best element so far) is never measured in detail: its elements are farther still.
   // `known`, when given, holds per group what robotLowerBound found for the hull at this pose.
-  double robotDistance(double cutoff = kInf, const HullValue* known = nullptr) {
+  // `element_known` (optional, one per element): a lower bound of each element's distance at this
+  // pose; an element proven no closer than needed is not measured. `element_out` (optional, one
+  // per element) receives what is known after the call: a lower bound of each element's distance,
+  // positive only where the element is proven apart.
+  double robotDistance(double cutoff = kInf, const HullValue* known = nullptr, const double* element_known = nullptr,
+                       double* element_out = nullptr) {
     double m = kInf;
+    if (element_out)
+      for (size_t i = 0; i < elements.size(); ++i) element_out[i] = element_known ? element_known[i] : -kInf;
+    auto learn = [&](int i, double lower) {
+      if (element_out) element_out[i] = std::max(element_out[i], lower);
+    };
     for (size_t gi = 0; gi < groups.size(); ++gi) {
       const LinkGroup& g = groups[gi];
       const double limit = std::min(m, cutoff);
+      // An element whose depth FCL cannot measure (a BVH mesh) reads 0 in contact, so below a
+      // cut-off <= 0 (a deeper contact is already known) it can never matter: such a link is not
+      // measured at all, which spares a colliding motion's every other step in contact.
+      if (limit <= 0 && g.blind && options.convex_broad_phase) continue;
+      if (limit > 0 && element_known) {
+        bool far = true;
+        for (const int i : g.elements) far = far && element_known[i] >= limit;
+        if (far) continue;  // every element proven no closer than needed: the link is not posed
+      }
       // A hull apart decides for its elements; in contact it decides nothing (its depth is no
       // bound on an element's).
       if (g.hull >= 0) {
         const int decided = known ? known[gi].decides(limit) : -1;
-        if (decided == 1) continue;
-        if (decided < 0 &&
-            (limit > 0 ? cutDistance(hulls[g.hull].object.get(), limit) >= limit : !collides(hulls[g.hull].object.get())))
+        bool apart = decided == 1;
+        double lower = apart ? known[gi].lowerBound() : -kInf;
+        if (decided < 0) {
+          if (limit > 0) {
+            apart = cutDistance(hulls[g.hull].object.get(), limit) >= limit;
+            lower = apart ? limit : -kInf;
+          } else {
+            apart = !collides(hulls[g.hull].object.get());
+          }
+        }
+        if (apart) {
+          for (const int i : g.elements) learn(i, lower);
           continue;
+        }
       }
       ensurePosed(gi);
-      for (const int i : g.elements) m = std::min(m, cutDistance(elements[i].object.get(), std::min(m, cutoff)));
+      for (const int i : g.elements) {
+        const double c = std::min(m, cutoff);
+        if (c <= 0 && !elements[i].info.depth_known && options.convex_broad_phase) continue;  // as for a blind link
+        if (c > 0 && element_known && element_known[i] >= c) continue;
+        const double d = cutDistance(elements[i].object.get(), c);
+        if (c > 0) learn(i, std::min(d, c));  // exact below c, else only known to be >= c
+        m = std::min(m, d);
+      }
     }
     return m;
   }
@@ -766,13 +818,41 @@ struct ExactChecker::Impl {
 
   void discrete(const Path& path, ExactResult& r) {
     double best = kInf;
+    // What a measured step told about each element's distance (a lower bound, positive only
+    // where it was apart) holds at any other step less the element's motion in between (at most
+    // sum_j |dq_j| R_j, its lever arms): an element far at the nearest measured step on either side
+    // is not measured again. That spares the links a motion barely moves (the base, a still
+    // wrist), whose hulls cannot dismiss them at any step when they are the closest.
+    const int E = static_cast<int>(elements.size());
+    Eigen::MatrixXd qs(robot->dof(), options.steps + 1);
+    for (int k = 0; k <= options.steps; ++k) {
+      path.at(static_cast<double>(k) / options.steps, q);
+      qs.col(k) = q;
+    }
+    std::vector<double> element_bounds(static_cast<size_t>(options.steps + 1) * E);
+    std::set<int> measured;
+    std::vector<double> element_known(E);
     // `known`: what the hulls told at this step (robotLowerBound), if anything.
     auto measure = [&](int k, const HullValue* known = nullptr) {
       const double s = static_cast<double>(k) / options.steps;
-      path.at(s, q);
+      std::fill(element_known.begin(), element_known.end(), -kInf);
+      const auto next = measured.lower_bound(k);
+      for (const auto at : {next, next == measured.begin() ? measured.end() : std::prev(next)}) {
+        if (at == measured.end()) continue;
+        const Eigen::VectorXd moved = (qs.col(k) - qs.col(*at)).cwiseAbs();
+        const double* b = &element_bounds[static_cast<size_t>(*at) * E];
+        for (int i = 0; i < E; ++i)
+          if (b[i] > 0) element_known[i] = std::max(element_known[i], b[i] - moved.dot(elements[i].lever));
+      }
+      q = qs.col(k);
       place(q, true);
-      // Only a step at or below the best so far can change the answer: measure exactly there.
-      const double d = robotDistance(std::nextafter(best, kInf), known);
+      // Only a step at or below the best so far can change the answer: measure exactly there
+      // (a tie matters only before the critical step: the answer is the first step of the least).
+      const bool shortcuts = options.convex_broad_phase;  // false: the plain reference, every element
+      const double d =
+          robotDistance(k < r.critical_step || !shortcuts ? std::nextafter(best, kInf) : best, known,
+                        shortcuts ? element_known.data() : nullptr, &element_bounds[static_cast<size_t>(k) * E]);
+      measured.insert(k);
       if (d < best || (d == best && k < r.critical_step)) {
         best = d;
         r.critical_step = k;
@@ -790,11 +870,6 @@ struct ExactChecker::Impl {
       // boxes alone; what the hulls told at each step is kept for that step's measure.
       const int G = static_cast<int>(groups.size());
       hull_values_.assign(static_cast<size_t>(options.steps + 1) * G, HullValue{});
-      Eigen::MatrixXd qs(robot->dof(), options.steps + 1);
-      for (int k = 0; k <= options.steps; ++k) {
-        path.at(static_cast<double>(k) / options.steps, q);
-        qs.col(k) = q;
-      }
       auto boundAt = [&](int k, double cap, const double* known = nullptr) {
         place(qs.col(k), true);
         return robotLowerBound(cap, &hull_values_[static_cast<size_t>(k) * G], known);
@@ -900,6 +975,7 @@ ExactResult ExactChecker::check(const Path& path, CheckMode mode, double margin)
   r.mode = mode;
   r.margin = margin;
   impl_->queries = 0;
+  impl_->mesh_queries = 0;
   impl_->configurations = 0;
   impl_->failures = 0;
   impl_->first_failure.clear();
@@ -909,6 +985,7 @@ ExactResult ExactChecker::check(const Path& path, CheckMode mode, double margin)
     case CheckMode::Certified: impl_->certified(path, r); break;
   }
   r.fcl_queries = impl_->queries;
+  r.fcl_mesh_queries = impl_->mesh_queries;
   r.configurations = impl_->configurations;
   r.fcl_failures = impl_->failures;
   r.failure = impl_->first_failure;
@@ -944,7 +1021,7 @@ std::string broadPhaseSummary(size_t hulls) {
   if (hulls == 0) return {};
   std::string out = ", ";
   out += std::to_string(hulls);
-  out += " link hulls as broad phase";
+  out += " link boxes as broad phase";
   return out;
 }
 }  // namespace
