@@ -112,9 +112,17 @@ class Distributed:
             model, device_ids=[self.local_rank] if self.device.type == "cuda" else None)
 
     def close(self):
+        """Ends a rank's part; with several processes the process ends here (os._exit), once every
+        rank has reached this point. PyTorch 1.13's gloo process group can deadlock in its
+        destructor (the main thread joins a worker thread, holding the GIL, while the worker frees a
+        tensor and waits for the GIL: seen here as a rank spinning after training, the suite's
+        train_distributed test then timing out), and nothing is left to clean up: every file is
+        written and closed by then."""
         if self.world > 1:
             self.dist.barrier()
-            self.dist.destroy_process_group()
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(0)
 
 
 def evaluate(model, split, device, precision, batch, max_points=None):
