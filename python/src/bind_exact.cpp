@@ -172,6 +172,7 @@ placed by pose X_WM. A closed convex mesh is a solid; any other mesh a surface o
       .def_readonly("critical_s", &ExactResult::critical_s)
       .def_readonly("configurations", &ExactResult::configurations)
       .def_readonly("fcl_queries", &ExactResult::fcl_queries)
+      .def_readonly("fcl_mesh_queries", &ExactResult::fcl_mesh_queries)
       .def_readonly("fcl_failures", &ExactResult::fcl_failures)
       .def_readonly("failure", &ExactResult::failure)
       .def_readonly("seconds", &ExactResult::seconds)
