@@ -146,10 +146,12 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
   }
   if (j.contains("cull")) {
     const json& cu = j["cull"];
-    r.onlyKeys(cu, "cull", {"enabled", "cap_m", "allowance_m"});
-    if (cu.contains("enabled")) {
-      if (!cu["enabled"].is_boolean()) r.fail("cull.enabled", std::string("expected true or false, got ") + cu["enabled"].dump());
-      c.cull.enabled = cu["enabled"].get<bool>();
+    r.onlyKeys(cu, "cull", {"enabled", "settle", "cap_m", "allowance_m"});
+    for (const auto& [key, out] : {std::pair<const char*, bool*>{"enabled", &c.cull.enabled}, {"settle", &c.cull.settle}}) {
+      if (!cu.contains(key)) continue;
+      const std::string name = std::string("cull.") + key;
+      if (!cu[key].is_boolean()) r.fail(name, std::string("expected true or false, got ") + cu[key].dump());
+      *out = cu[key].get<bool>();
     }
     // A cap or allowance of 0 would cull nothing useful and is a typo more likely than a wish; the
     // upper end (10 m) is far beyond any cell and keeps the float cap exact enough.

@@ -58,6 +58,12 @@ struct ExactConfig {
 /// record), allowance_m when the file records none.
 struct CullConfig {
   bool enabled = true;
+  /// FindFirstFree with culling on an evaluator that settles (the CPU backend): the motions are
+  /// predicted one per call as Algorithm 1 reaches them, each settled at the margin, and the second
+  /// loop asks for the full predictions it needs (swept::algorithm1Lazy, as GccNn's settle): the
+  /// same exact checks for less network work. false, or the Vulkan backend: one batch call for
+  /// every motion first (batched with other requests).
+  bool settle = true;
   double cap_m = 0.1;
   /// The shipped LINEAR model's measured p99 error (assets/models/kr6r900_linear.md), the fallback.
   double allowance_m = 0.084;

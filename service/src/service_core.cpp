@@ -209,6 +209,7 @@ struct ServiceCore::NetworkJob {
   std::vector<PerModel> parts;
   std::vector<MotionClearance> predictions;
   std::exception_ptr error;
+  float settle_below = -std::numeric_limits<float>::infinity();  // EvaluateOptions::settle_below
 };
 
 // An Evaluate or FindFirstFree between prepare() and finish().
@@ -219,6 +220,7 @@ struct ServiceCore::Pending {
   std::shared_ptr<const ServiceScene> scene;
   ResolvedMotions resolved;
   const SceneCheckers::Checker* checker = nullptr;  // FindFirstFree
+  bool settle = false;  // FindFirstFree: the network motion by motion in finish(), not in job
   NetworkJob job;
 };
 
@@ -449,6 +451,7 @@ void ServiceCore::runJobs(const std::vector<NetworkJob*>& jobs) {
           g.options.bounds = &part.bounds;
           g.options.cap = part.cap;
           g.options.cloud_index = job->index;
+          g.options.settle_below = job->settle_below;
         }
         mine.emplace_back(job, &part);
         groups.push_back(g);
@@ -525,6 +528,9 @@ void ServiceCore::prepare(Pending& p) const {
                                 "': FindFirstFree needs geometry for the exact checker; upload boxes, meshes or "
                                 "cloud_for_exact with it");
   }
+  // Settling: no network work here; finish() predicts each motion as Algorithm 1 reaches it.
+  p.settle = settlesFindFree();
+  if (p.settle) return;
   // The predictions of the Evaluate path; a motion's is the minimum over its rows.
   // Culled at cap = margin + the model's allowance, as GccNn culls (gcc_nn.hpp): a prediction is
   // min(cap, the network over the points the bound keeps), and only the exact checker says free.
@@ -532,7 +538,14 @@ void ServiceCore::prepare(Pending& p) const {
                    [&](int model) { return static_cast<float>(call.margin + models_[model].cull_allowance_m); });
 }
 
-Answer ServiceCore::finish(Pending& p) const {
+bool ServiceCore::settlesFindFree() const {
+  if (!config_.cull.enabled || !config_.cull.settle || evaluators_.empty()) return false;
+  for (const auto& e : evaluators_.front())
+    if (!e->settles()) return false;
+  return true;
+}
+
+Answer ServiceCore::finish(Pending& p) {
   if (p.job.error) std::rethrow_exception(p.job.error);
   const std::vector<MotionClearance>& rows = p.job.predictions;
   const ResolvedMotions& resolved = p.resolved;
@@ -565,12 +578,40 @@ Answer ServiceCore::finish(Pending& p) const {
     return a;
   }
   const auto& call = std::get<FindFreeCall>(*p.call);
-  const double network_ms = msSince(p.t0);  // in a batch: until the batch's network work ended
+  double network_ms = msSince(p.t0);  // in a batch: until the batch's network work ended
   std::vector<float> predicted(resolved.motions.size(), std::numeric_limits<float>::infinity());
   for (size_t r = 0; r < rows.size(); ++r) {
     float& pr = predicted[resolved.row_motion[r]];
     pr = std::min(pr, rows[r].distance);
   }
+  // Settling: motion i's rows alone, planned (bounds) and evaluated as the loops ask for them,
+  // settled at the largest float at or below the margin in the first loop (GccNn's settle).
+  size_t rows_evaluated = rows.size();
+  float settle_at = static_cast<float>(call.margin);
+  if (static_cast<double>(settle_at) > call.margin) settle_at = std::nextafter(settle_at, -std::numeric_limits<float>::infinity());
+  const auto predictMotion = [&](int i, bool settle) {
+    const auto t = Clock::now();
+    ResolvedMotions one;
+    one.robot = resolved.robot;
+    one.motions = {resolved.motions[i]};
+    for (size_t r = 0; r < resolved.row_motion.size(); ++r) {
+      if (resolved.row_motion[r] != i) continue;
+      one.row_motion.push_back(0);
+      one.row_segment.push_back(resolved.row_segment[r]);
+      one.row_model.push_back(resolved.row_model[r]);
+    }
+    NetworkJob job = planRows(one, scene, [&](int model) {
+      return static_cast<float>(call.margin + models_[model].cull_allowance_m);
+    });
+    if (settle) job.settle_below = settle_at;
+    runJobs({&job});
+    if (job.error) std::rethrow_exception(job.error);
+    float pr = std::numeric_limits<float>::infinity();
+    for (const MotionClearance& c : job.predictions) pr = std::min(pr, c.distance);
+    if (settle) rows_evaluated += job.predictions.size();
+    network_ms += std::chrono::duration<double, std::milli>(Clock::now() - t).count();
+    return predicted[i] = pr;
+  };
   std::vector<int> order(resolved.motions.size());
   std::iota(order.begin(), order.end(), 0);
   const CheckMode mode = parseCheckMode(config_.exact.mode);
@@ -591,7 +632,10 @@ Answer ServiceCore::finish(Pending& p) const {
     exact_seconds += std::chrono::duration<double>(Clock::now() - t).count();
     return free;
   };
-  const GccOutcome outcome = algorithm1(order, predicted, call.margin, exact_free);
+  const GccOutcome outcome =
+      p.settle ? algorithm1Lazy(order, predicted.size(), [&](int i) { return predictMotion(i, true); }, call.margin,
+                                exact_free, [&](int i) { return predictMotion(i, false); })
+               : algorithm1(order, predicted, call.margin, exact_free);
   FindFreeAnswer a;
   a.found = outcome.motion.has_value();
   if (a.found) {
@@ -601,7 +645,7 @@ Answer ServiceCore::finish(Pending& p) const {
     a.predicted_clearance = predicted[*outcome.motion];
   }
   a.exact_checks = static_cast<uint32_t>(outcome.exact_checks);
-  a.motions_evaluated = static_cast<uint32_t>(rows.size());
+  a.motions_evaluated = static_cast<uint32_t>(rows_evaluated);
   a.network_ms = network_ms;
   a.exact_ms = exact_seconds * 1e3;
   a.timings.compute_ms = msSince(p.t0);

@@ -116,6 +116,9 @@ class ServiceCore {
   const std::vector<LoadedModel>& models() const { return models_; }
   const SceneCache& scenes() const { return scenes_; }
   bool culling() const { return config_.cull.enabled; }
+  /// Whether FindFirstFree settles (CullConfig::settle): culling on, and every model's evaluator
+  /// acts on EvaluateOptions::settle_below.
+  bool settlesFindFree() const;
   /// Evaluate's cap for model `index`: cull.cap_m + the model's allowance (m).
   float evaluateCap(int index) const;
   CullCounters cullCounters() const;
@@ -137,8 +140,9 @@ class ServiceCore {
   /// An Evaluate or FindFirstFree up to its network work: scene, validation, rows and bounds.
   /// Throws what the request's answer must say.
   void prepare(Pending& p) const;
-  /// Its answer from the network's predictions (FindFirstFree: algorithm1 with the exact checker).
-  Answer finish(Pending& p) const;
+  /// Its answer from the network's predictions (FindFirstFree: algorithm1 with the exact checker;
+  /// settling, algorithm1Lazy with the network called here, motion by motion).
+  Answer finish(Pending& p);
   std::shared_ptr<const ServiceScene> sceneOf(const std::string& client, const std::string& id) const;
   /// The network rows of `resolved`, each for its segment's model, and their bounds. With culling
   /// on, row r's prediction is min(cap_of_model(row_model[r]), the network over the points the

@@ -90,6 +90,15 @@ GccOutcome algorithm1(std::span<const int> order, std::span<const float> predict
 GccOutcome algorithm1Settled(std::span<const int> order, std::span<const float> settled, double margin,
                              const std::function<float(int)>& full_prediction, const std::function<bool(int)>& exact_free);
 
+/// Algorithm 1 with the predictions asked for as the loops reach them: `predict(i)` once per motion
+/// in the first loop's order (which stops at the first verified free motion, so the motions after it
+/// are never predicted), and, when given, `full_prediction(i)` as algorithm1Settled asks for it
+/// (`predict` then settles at the margin). What sweptd's FindFirstFree runs on an evaluator that
+/// settles. `motions` is the number of motions `order` permutes. Throws as algorithm1.
+GccOutcome algorithm1Lazy(std::span<const int> order, size_t motions, const std::function<float(int)>& predict,
+                          double margin, const std::function<bool(int)>& exact_free,
+                          const std::function<float(int)>& full_prediction = {});
+
 /// Baseline on the same footing: exact-check in `order` until one is free.
 GccOutcome baselineInOrder(std::span<const int> order, const std::function<bool(int)>& exact_free);
 

@@ -131,6 +131,13 @@ GccOutcome algorithm1Settled(std::span<const int> order, std::span<const float> 
   return algorithm1Core(order, [&](int i) { return settled[i]; }, margin, exact_free, full_prediction);
 }
 
+GccOutcome algorithm1Lazy(std::span<const int> order, size_t motions, const std::function<float(int)>& predict,
+                          double margin, const std::function<bool(int)>& exact_free,
+                          const std::function<float(int)>& full_prediction) {
+  requirePermutation(order, motions);
+  return algorithm1Core(order, predict, margin, exact_free, full_prediction);
+}
+
 GccOutcome baselineInOrder(std::span<const int> order, const std::function<bool(int)>& exact_free) {
   GccOutcome out;
   for (int i : order) {

@@ -133,12 +133,26 @@ TEST(Algorithm1, SettledPredictionsGiveTheSameChecksAskingOnlyForTheFullOnesNeed
     ASSERT_EQ(a.checked, b.checked) << "trial " << trial;
     EXPECT_EQ(a.motion, b.motion);
     EXPECT_EQ(b.full_predictions, asked);
+    // algorithm1Lazy (sweptd's settled FindFirstFree): the same, with the first loop's predictions
+    // asked for as it reaches them, each once, none after the first verified free motion.
+    std::vector<int> predicted_order;
+    const GccOutcome c = algorithm1Lazy(
+        order, n, [&](int i) { predicted_order.push_back(i); return settled[i]; }, 0.005, free,
+        [&](int i) { return full[i]; });
+    ASSERT_EQ(c.checked, a.checked) << "trial " << trial;
+    EXPECT_EQ(c.motion, a.motion);
+    EXPECT_EQ(c.full_predictions, b.full_predictions);
+    const size_t reached = c.second_loop ? order.size()
+                                         : static_cast<size_t>(std::find(order.begin(), order.end(), *c.motion) - order.begin()) + 1;
+    EXPECT_EQ(predicted_order, std::vector<int>(order.begin(), order.begin() + reached)) << "trial " << trial;
     int left = 0;
     for (int i = 0; i < n; ++i) left += !(full[i] > 0.005f);
     EXPECT_LE(asked, a.second_loop ? left : 0);
     asked_fewer += a.second_loop && asked < left;
   }
   EXPECT_GT(asked_fewer, 0) << "no trial stopped the second loop before every full prediction was asked for";
+  EXPECT_THROW(algorithm1Lazy(std::vector<int>{0, 0}, 2, [](int) { return 0.0f; }, 0.005, [](int) { return false; }),
+               std::invalid_argument);
   // A settled key (value + the heap's 1e-4 m rounding allowance) equal to another motion's full
   // value: the settled one is asked first, since its full value may tie and it comes first in the
   // order. Motion 0: settled 0, full 1e-4; motion 1: full 1e-4 (settled at its full value).

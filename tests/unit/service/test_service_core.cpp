@@ -254,11 +254,17 @@ TEST(ServiceCoreAnswers, FindFirstFreeIsTheLibrarysGccNn) {
   const SweptBound kr6_bound(kr6(), SphereModel::build(kr6()));
   go.bound = &kr6_bound;  // the service culls by default, at margin + the model's allowance
   go.cull_allowance = core().models()[0].cull_allowance_m;
+  // On the CPU it settles (cull.settle): motion by motion as Algorithm 1 reaches them, as GccNn's
+  // per-motion calls with settle.
+  ASSERT_TRUE(core().settlesFindFree());
+  go.network = NetworkCallMode::PerMotion;
   GccNn gcc(checker, lin, go);
   const GccOutcome ref = gcc.run(motions, core().scenes().find("me", boxSceneId())->cloud);
   ASSERT_EQ(a.found, ref.motion.has_value());
   EXPECT_EQ(a.exact_checks, static_cast<uint32_t>(ref.exact_checks));
-  EXPECT_EQ(a.motions_evaluated, 12u);
+  // The first loop's motions (one row each); the second loop's full predictions repeat some.
+  EXPECT_EQ(a.motions_evaluated, static_cast<uint32_t>(ref.network_checks - ref.full_predictions));
+  EXPECT_LE(a.motions_evaluated, 12u);
   if (a.found) {
     EXPECT_EQ(a.motion_index, static_cast<uint32_t>(*ref.motion));
     EXPECT_DOUBLE_EQ(a.exact_clearance, *ref.clearance);
@@ -498,18 +504,75 @@ TEST(ServiceCoreCulling, FindFirstFreeAnswersAsUnculledAndAsTheLibrarysCulledGcc
   EXPECT_LT(culled.cullCounters().network_pairs, culled.cullCounters().offered_pairs);
 }
 
+// FindFirstFree settling (cull.settle, on by default on the CPU) against the batch path (off):
+// the same exact checks in the same order, so the same answer, with the network asked for fewer
+// motions and (point, motion) pairs. Box worlds with free and blocked motions, margins of 5 mm to
+// 30 cm, requests that end in the first loop and in the second.
+TEST(ServiceCoreCulling, FindFirstFreeSettlesWithTheBatchPathsExactChecks) {
+  // Both networks: the shipped model (accurate: most requests end in the first loop) and a random
+  // one (its predictions send many requests to the second loop, where the full ones are asked for).
+  for (const bool shipped : {true, false}) {
+    DaemonConfig settle_config = shipped ? shippedConfig(true) : config();
+    DaemonConfig batch_config = settle_config;
+    batch_config.cull.settle = false;
+    ServiceCore settled(settle_config), batch(batch_config);
+    ASSERT_TRUE(settled.settlesFindFree());
+    ASSERT_FALSE(batch.settlesFindFree());
+    const SceneSpec world = boxWorld();
+    for (ServiceCore* c : {&settled, &batch}) ASSERT_TRUE(statusOf(c->handle("me", SceneCall{"w", SceneOp::Upload, world})).ok());
+    int found = 0, second_loop = 0, second_found = 0, fewer = 0;
+    for (uint64_t seed : {61, 62, 63, 64, 65, 66}) {
+      for (const double margin : {0.005, 0.05, 0.15, 0.25}) {
+        FindFreeCall f;
+        f.scene_id = "w";
+        f.motions = randomLinear(seed, 16);
+        f.margin = margin;
+        f.model = "lin";
+        const auto a = std::get<FindFreeAnswer>(settled.handle("me", f));
+        const auto b = std::get<FindFreeAnswer>(batch.handle("me", f));
+        ASSERT_TRUE(a.status.ok()) << a.status.message;
+        ASSERT_TRUE(b.status.ok()) << b.status.message;
+        ASSERT_EQ(a.found, b.found) << "seed " << seed;
+        EXPECT_EQ(a.exact_checks, b.exact_checks) << "seed " << seed << " margin " << margin;
+        EXPECT_EQ(b.motions_evaluated, 16u);
+        EXPECT_LE(a.motions_evaluated, b.motions_evaluated);
+        fewer += a.motions_evaluated < b.motions_evaluated;
+        // Every motion predicted in the first loop: it found none free (or, rarely, the last one),
+        // and the second loop ran on the full predictions it asked for, lazily.
+        second_loop += a.motions_evaluated == 16u;
+        second_found += a.motions_evaluated == 16u && a.found;
+        if (!a.found) continue;
+        ++found;
+        EXPECT_EQ(a.motion_index, b.motion_index) << "seed " << seed << " margin " << margin;
+        EXPECT_DOUBLE_EQ(a.exact_clearance, b.exact_clearance);
+        EXPECT_GT(a.exact_clearance, margin);
+      }
+    }
+    std::printf("FindFirstFree settled, %s network: %d of 24 found, %d with fewer motions predicted, %d in the second "
+                "loop (%d found there)\n", shipped ? "shipped" : "random", found, fewer, second_loop, second_found);
+    EXPECT_GT(found, 0);
+    EXPECT_GT(fewer, 0);
+    EXPECT_GT(second_loop, 0);
+    if (!shipped) EXPECT_GT(second_found, 0);
+    EXPECT_LT(settled.cullCounters().network_pairs, batch.cullCounters().network_pairs);
+  }
+}
+
 TEST(ServiceCoreConfig, CullKeysAreValidated) {
   const std::string model = R"({"models": [{"file": "a.safetensors", "robot": "r.urdf"}])";
-  const auto parsed = DaemonConfig::fromJsonText(model + R"(, "cull": {"enabled": false, "cap_m": 0.05, "allowance_m": 0.02}})",
-                                                 "/x", "t.json");
+  const auto parsed = DaemonConfig::fromJsonText(
+      model + R"(, "cull": {"enabled": false, "settle": false, "cap_m": 0.05, "allowance_m": 0.02}})", "/x", "t.json");
   EXPECT_FALSE(parsed.cull.enabled);
+  EXPECT_FALSE(parsed.cull.settle);
   EXPECT_DOUBLE_EQ(parsed.cull.cap_m, 0.05);
   EXPECT_DOUBLE_EQ(parsed.cull.allowance_m, 0.02);
   const auto defaults = DaemonConfig::fromJsonText(model + "}", "/x", "t.json");
   EXPECT_TRUE(defaults.cull.enabled);
+  EXPECT_TRUE(defaults.cull.settle);
   EXPECT_DOUBLE_EQ(defaults.cull.cap_m, 0.1);
   const std::vector<std::pair<std::string, std::vector<std::string>>> bad = {
       {R"({"enabled": "yes"})", {"cull.enabled", "expected true or false", "\"yes\""}},
+      {R"({"settle": 1})", {"cull.settle", "expected true or false", "1"}},
       {R"({"cap_m": -1})", {"cull.cap_m", "expected a value in (0, 10] m", "-1"}},
       {R"({"cap_m": 0})", {"cull.cap_m", "(0, 10]"}},
       {R"({"cap_m": "0.1"})", {"cull.cap_m", "expected a number of metres"}},
