@@ -61,6 +61,10 @@ target_compile_definitions(test_gen PRIVATE SWEPT_GEN_BIN="$<TARGET_FILE:swept-g
 add_dependencies(test_gen swept-gen)
 
 if(TARGET swept_service)
+  # swept-bench service --find-free on one scene: the settled and the batch FindFirstFree paths
+  # through a daemon must find the same motion (the bench fails otherwise), so the mode cannot rot.
+  add_test(NAME bench_service_find_free COMMAND swept-bench service --model ${SWEPT_ASSETS_DIR}/models/kr6r900_linear_bound.safetensors
+           --find-free 1 --requests 2 --threads 1)
   swept_test(test_service_parts SOURCES unit/service/test_service_parts.cpp LIBS swept_service)
   target_include_directories(test_service_parts PRIVATE ${CMAKE_SOURCE_DIR}/service/client/src)
   target_link_libraries(test_service_parts PRIVATE swept_proto)

@@ -29,6 +29,7 @@
 #include "commands.hpp"
 #include "daemon.hpp"
 #include "swept/backends.hpp"
+#include "swept/box_world.hpp"
 #include "swept/network.hpp"
 #include "swept/robot_model.hpp"
 #include "swept_client/client.hpp"
@@ -56,6 +57,7 @@ struct ServiceOptions {
   std::vector<int> batch{16};      // sweptd's limits.batch_requests (Vulkan backend); one daemon per value
   bool in_process = false;
   bool no_cull = false;  // sweptd's cull.enabled false: every point evaluated
+  int find_free = 0;     // > 0: FindFirstFree on this many box-world scenes instead of the Evaluate runs
 };
 
 // sweptd beside this executable, as a child with its log in a file; stopped by SIGTERM.
@@ -182,6 +184,104 @@ RunResult run(const std::string& partition, const RobotModel& robot, const Servi
   return result;
 }
 
+// FindFirstFree as a cell controller sends it: the paper's box world (swept/box_world.hpp: solid
+// boxes for the exact checker, their surface points for the network, 100 goals from one start),
+// margin 5 mm, `requests` requests per scene from one client, on an in-process daemon with the
+// network settled at the margin (cull.settle, the CPU default) and with one batch call first.
+void runFindFreeBench(const ServiceOptions& o, const std::string& model_file, const std::string& urdf,
+                      const RobotModel& robot) {
+  std::vector<BoxWorld> worlds;
+  for (int k = 0; k < o.find_free; ++k) worlds.push_back(makeBoxWorld(robot, static_cast<uint64_t>(k), {}));
+  std::printf("FindFirstFree over loopback DDS, daemon in process, model %s; %d box-world scenes (seeds 0..%d), "
+              "margin 5 mm, %d requests per scene\n", model_file.c_str(), o.find_free, o.find_free - 1, o.requests);
+  bool header = false;
+  const auto printHeader = [&] {
+    if (header) return;
+    header = true;
+    std::printf("| FindFirstFree network path | requests | p50 ms | p99 ms | mean ms | mean daemon network ms | mean exact ms | "
+                "mean exact checks | mean motions predicted | found | errors |\n");
+    std::printf("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
+  };
+  std::vector<int> reference;  // the motion the first path found per scene (-1: none)
+  for (const bool settle : {true, false}) {
+    DaemonConfig config;
+    config.models = {{"bench", model_file, urdf}};
+    config.backend = o.backend;
+    config.cpu_threads = o.threads;
+    config.limits.points_per_scene = 1'000'000;
+    config.limits.motions_per_request = 1000;
+    config.dds.partition = "swept-bench-ff-" + std::to_string(getpid()) + (settle ? "-s" : "-b");
+    config.log_level = "warn";
+    config.workers = 1;
+    config.cull.enabled = !o.no_cull;
+    config.cull.settle = settle;
+    auto quiet = std::make_shared<spdlog::logger>("sweptd-bench", std::make_shared<spdlog::sinks::null_sink_mt>());
+    Daemon daemon(config, quiet);
+    ClientOptions co;
+    co.partition = config.dds.partition;
+    co.client_id = "bench-ff";
+    co.connect_timeout = std::chrono::seconds(30);
+    co.request_timeout = std::chrono::seconds(120);
+    Client client(co);
+    if (settle) std::printf("device: %s\n\n", client.info().device.c_str());
+    std::vector<double> latency, network, exact;
+    double checks = 0, predicted = 0;
+    int found = 0, errors = 0;
+    std::string first_error;
+    for (size_t k = 0; k < worlds.size(); ++k) {
+      SceneSpec spec;
+      const Scene& scene = worlds[k].scene;
+      for (Eigen::Index r = 0; r < scene.points.rows(); ++r)
+        spec.points.insert(spec.points.end(), {scene.points(r, 0), scene.points(r, 1), scene.points(r, 2)});
+      for (const auto& b : scene.boxes) {
+        SceneBoxSpec box;
+        const Eigen::Quaterniond q(b.X_WB.linear());
+        box.X_WG.position = {b.X_WB.translation().x(), b.X_WB.translation().y(), b.X_WB.translation().z()};
+        box.X_WG.orientation = {q.x(), q.y(), q.z(), q.w()};
+        box.size = {b.size.x(), b.size.y(), b.size.z()};
+        spec.boxes.push_back(box);
+      }
+      const std::string id = "w" + std::to_string(k);
+      const SceneAnswer up = client.uploadScene(id, spec, true);
+      if (!up.status.ok()) throw std::runtime_error("scene upload failed: " + up.status.message);
+      for (int r = 0; r < o.requests; ++r) {
+        const auto t = Clock::now();
+        const FindFreeAnswer a = client.findFirstFree(id, worlds[k].motions, 0.005);
+        latency.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t).count());
+        if (!a.status.ok()) {
+          if (errors++ == 0) first_error = std::string(toString(a.status.code)) + ": " + a.status.message;
+          if (r == 0 && settle) reference.push_back(-2);
+          continue;
+        }
+        network.push_back(a.network_ms);
+        exact.push_back(a.exact_ms);
+        checks += a.exact_checks;
+        predicted += a.motions_evaluated;
+        found += a.found;
+        const int motion = a.found ? static_cast<int>(a.motion_index) : -1;
+        if (r == 0 && settle) reference.push_back(motion);
+        // Both paths make the same exact checks in the same order: the same answer.
+        if (!settle && k < reference.size() && motion != reference[k]) {
+          if (errors++ == 0) first_error = "scene " + std::to_string(k) + ": the batch path found another motion";
+        }
+      }
+    }
+    const auto mean = [](const std::vector<double>& v) {
+      double sum = 0;
+      for (const double x : v) sum += x;
+      return v.empty() ? 0.0 : sum / static_cast<double>(v.size());
+    };
+    const double n = static_cast<double>(std::max<size_t>(network.size(), 1));
+    printHeader();
+    std::printf("| %s | %zu | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.1f | %d | %d%s%s |\n",
+                settle ? "settled at the margin, motion by motion (cull.settle, CPU default)" : "one batch call first (cull.settle false)",
+                latency.size(), percentile(latency, 0.5), percentile(latency, 0.99), mean(latency), mean(network), mean(exact),
+                checks / n, predicted / n, found, errors, errors ? " " : "", first_error.c_str());
+    std::fflush(stdout);
+    if (errors > 0) throw std::runtime_error("FindFirstFree bench: " + std::to_string(errors) + " errors; first: " + first_error);
+  }
+}
+
 void runServiceBench(const ServiceOptions& o) {
   // Loopback only, unless the caller configured Cyclone already.
   if (!std::getenv("CYCLONEDDS_URI")) {
@@ -201,6 +301,11 @@ void runServiceBench(const ServiceOptions& o) {
     model_note = "random weights";
   } else {
     model_note = model_file;
+  }
+  if (o.find_free > 0) {
+    runFindFreeBench(o, model_file, urdf, robot);
+    if (o.model.empty()) std::filesystem::remove(model_file);
+    return;
   }
   std::vector<std::pair<int, int>> daemons;  // (workers, batch_requests), one daemon each
   for (const int w : o.workers)
@@ -329,6 +434,10 @@ void addServiceCommand(CLI::App& app) {
   cmd->add_option("--threads", o->threads, "CPU evaluator threads (0: all cores)")->capture_default_str();
   cmd->add_flag("--in-process", o->in_process, "run the daemon inside swept-bench (Cyclone's local delivery)");
   cmd->add_flag("--no-cull", o->no_cull, "sweptd evaluates every point (config cull.enabled false; default: it culls)");
+  cmd->add_option("--find-free", o->find_free,
+                  "instead of the Evaluate runs: FindFirstFree on this many box-world scenes (margin 5 mm, --requests per scene), "
+                  "settled at the margin and with one batch call, in process")
+      ->check(CLI::NonNegativeNumber);
   cmd->callback([o] { runServiceBench(*o); });
 }
 
