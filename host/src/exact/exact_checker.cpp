@@ -832,13 +832,14 @@ struct ExactChecker::Impl {
     std::vector<double> element_bounds(static_cast<size_t>(options.steps + 1) * E);
     std::set<int> measured;
     std::vector<double> element_known(E);
+    const bool shortcuts = options.convex_broad_phase;  // false: the plain reference, every element
     // `known`: what the hulls told at this step (robotLowerBound), if anything.
     auto measure = [&](int k, const HullValue* known = nullptr) {
       const double s = static_cast<double>(k) / options.steps;
       std::fill(element_known.begin(), element_known.end(), -kInf);
       const auto next = measured.lower_bound(k);
       for (const auto at : {next, next == measured.begin() ? measured.end() : std::prev(next)}) {
-        if (at == measured.end()) continue;
+        if (!shortcuts || at == measured.end()) continue;
         const Eigen::VectorXd moved = (qs.col(k) - qs.col(*at)).cwiseAbs();
         const double* b = &element_bounds[static_cast<size_t>(*at) * E];
         for (int i = 0; i < E; ++i)
@@ -848,7 +849,6 @@ struct ExactChecker::Impl {
       place(q, true);
       // Only a step at or below the best so far can change the answer: measure exactly there
       // (a tie matters only before the critical step: the answer is the first step of the least).
-      const bool shortcuts = options.convex_broad_phase;  // false: the plain reference, every element
       const double d =
           robotDistance(k < r.critical_step || !shortcuts ? std::nextafter(best, kInf) : best, known,
                         shortcuts ? element_known.data() : nullptr, &element_bounds[static_cast<size_t>(k) * E]);
