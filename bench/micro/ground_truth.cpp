@@ -5,7 +5,11 @@
 //    the generator's setting on this machine.
 //  - BM_SweptSdfQuery: one label, for points drawn like the dataset's (uniform in the robot box,
 //    on the swept surface, Gaussian around it).
+//  - BM_SweptSdfQueryKind: the labels of BM_SweptSdfQuery split by the kind of point.
 //  - BM_SweptSurface: the surface mesh alone at the generator's default grid.
+// Configured with -DCMAKE_CXX_FLAGS=-DSWEPT_SDF_STATS (a build folder of its own), the query and
+// surface benches also report the search's work per label or per surface: link evaluations,
+// mesh grid bounds, exact mesh searches with their tree nodes and triangles, seed bounds.
 // Each runs on the primitive KR6 (argument 0) and on kr6r900_mesh, the same arm as 36,000
 // triangles (argument 1), side by side: mesh robots must label at primitive speed.
 #include <random>
@@ -72,6 +76,69 @@ void BM_SweptSdfQuery(benchmark::State& state) {
 }
 BENCHMARK(BM_SweptSdfQuery)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
+#ifdef SWEPT_SDF_STATS
+}  // namespace
+namespace swept {
+extern long g_link_evals, g_leaves, g_s_evals, g_nodes, g_decide_queries, g_decide_evals, g_value_queries;
+extern long g_mesh_exact, g_mesh_bounded, g_mesh_tris, g_mesh_nodes, g_mesh_seed, g_mesh_seed_tris;
+}  // namespace swept
+namespace {
+#endif
+
+// The search's work counters (compiled in with -DSWEPT_SDF_STATS only), per unit of `per`.
+void resetStats() {
+#ifdef SWEPT_SDF_STATS
+  swept::g_link_evals = swept::g_leaves = swept::g_s_evals = swept::g_nodes = 0;
+  swept::g_decide_queries = swept::g_decide_evals = swept::g_value_queries = 0;
+  swept::g_mesh_exact = swept::g_mesh_bounded = swept::g_mesh_tris = swept::g_mesh_nodes = swept::g_mesh_seed = swept::g_mesh_seed_tris = 0;
+#endif
+}
+void reportStats([[maybe_unused]] benchmark::State& state, [[maybe_unused]] double per) {
+#ifdef SWEPT_SDF_STATS
+  state.counters["link_evals"] = swept::g_link_evals / per;
+  state.counters["leaves"] = swept::g_leaves / per;
+  state.counters["s_evals"] = swept::g_s_evals / per;
+  state.counters["mesh_exact"] = swept::g_mesh_exact / per;
+  state.counters["mesh_bounded"] = swept::g_mesh_bounded / per;
+  state.counters["mesh_tris"] = swept::g_mesh_tris / per;
+  state.counters["mesh_nodes"] = swept::g_mesh_nodes / per;
+  state.counters["seed"] = swept::g_mesh_seed / per;
+  state.counters["seed_tris"] = swept::g_mesh_seed_tris / per;
+  state.counters["decide"] = swept::g_decide_queries / per;
+  state.counters["decide_evals"] = swept::g_decide_evals / per;
+  state.counters["values"] = swept::g_value_queries / per;
+#endif
+}
+
+void BM_SweptSdfQueryKind(benchmark::State& state) {
+  // The same labels split by the kind of point (0 uniform, 1 surface, 2 Gaussian, 3 segment):
+  // which kinds cost what. Built with -DSWEPT_SDF_STATS it also counts the search's work per label.
+  const int which = static_cast<int>(state.range(0));
+  const int kind = static_cast<int>(state.range(1));
+  const auto sampling = paperSampling();
+  swept::SweptSdf::Sweep sweep;
+  const auto m = swept::gen::generateMotion(robotSdf(which), swept::MotionType::Linear, sampling, 7, 3, sweep);
+  const int64_t counts[4] = {m.uniform, m.surface, m.gaussian, m.segment};
+  int64_t first = 0;
+  for (int k = 0; k < kind; ++k) first += counts[k];
+  const int64_t n = counts[kind];
+  if (n == 0) {
+    state.SkipWithError("no points of this kind");
+    return;
+  }
+  resetStats();
+  int64_t i = 0;
+  for (auto _ : state) {
+    const int64_t at = first + i;
+    const Eigen::Vector3d p(m.points[3 * at], m.points[3 * at + 1], m.points[3 * at + 2]);
+    benchmark::DoNotOptimize(sweep.distance(p));
+    i = (i + 1) % n;
+  }
+  state.counters["points"] = static_cast<double>(n);
+  reportStats(state, static_cast<double>(state.iterations()));
+}
+BENCHMARK(BM_SweptSdfQueryKind)->ArgsProduct({{0, 1}, {0, 1, 2, 3}})->Unit(benchmark::kMicrosecond);
+
 void BM_SweptSurface(benchmark::State& state) {
   const int which = static_cast<int>(state.range(0));
   Eigen::VectorXd q0(6), q1(6);
@@ -79,9 +146,11 @@ void BM_SweptSurface(benchmark::State& state) {
   q1 << 0.6, -0.9, 1.2, -0.4, -0.6, 1.5;
   const auto sweep = robotSdf(which).prepare(swept::Path::make(robot(which), swept::LinearMotion{q0, q1}));
   const swept::gen::SamplingOptions s;
+  resetStats();
   for (auto _ : state) {
     benchmark::DoNotOptimize(swept::sweptSurface(sweep, {.cell = s.surface_cell, .tolerance = s.surface_tolerance}));
   }
+  reportStats(state, static_cast<double>(state.iterations()));
 }
 BENCHMARK(BM_SweptSurface)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 

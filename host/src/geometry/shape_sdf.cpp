@@ -13,9 +13,11 @@
 
 namespace swept {
 
-// Counters for profiling (compile with -DSWEPT_SDF_STATS); compiled out otherwise.
+// Counters for profiling (compile with -DSWEPT_SDF_STATS; bench/micro/ground_truth.cpp reports
+// them): grid lower bounds, exact searches, the tree nodes and triangles they visit, seed bounds
+// and their triangles. Compiled out otherwise.
 #ifdef SWEPT_SDF_STATS
-long g_mesh_exact = 0, g_mesh_bounded = 0, g_mesh_tris = 0, g_mesh_nodes = 0;
+long g_mesh_exact = 0, g_mesh_bounded = 0, g_mesh_tris = 0, g_mesh_nodes = 0, g_mesh_seed = 0, g_mesh_seed_tris = 0;
 #define MESH_STAT(x) ++(x)
 #else
 #define MESH_STAT(x) (void)0
@@ -460,13 +462,14 @@ double MeshSdf::distance(const Eigen::Vector3d& p_GQ, double upper) const {
 }
 
 double MeshSdf::signedDistance(const Eigen::Vector3d& p_GQ) const {
+  MESH_STAT(g_mesh_exact);
   return impl_->exactSigned(p_GQ, impl_->seedTriangle(p_GQ));
 }
 
 double MeshSdf::signedDistance(const Eigen::Vector3d& p_GQ, double cutoff, bool* exact) const {
+  MESH_STAT(g_mesh_bounded);
   const double lb = impl_->lowerBound(p_GQ);
   if (lb >= cutoff) {
-    MESH_STAT(g_mesh_bounded);
     if (exact) *exact = false;
     return lb;
   }
@@ -475,12 +478,16 @@ double MeshSdf::signedDistance(const Eigen::Vector3d& p_GQ, double cutoff, bool*
   return impl_->exactSigned(p_GQ, impl_->seedTriangle(p_GQ));
 }
 
-double MeshSdf::lowerBound(const Eigen::Vector3d& p_GQ) const { return impl_->lowerBound(p_GQ); }
+double MeshSdf::lowerBound(const Eigen::Vector3d& p_GQ) const {
+  MESH_STAT(g_mesh_bounded);
+  return impl_->lowerBound(p_GQ);
+}
 double MeshSdf::gridSpacing() const { return impl_->h; }
 
 double MeshSdf::seedBound(const Eigen::Vector3d& p_GQ) const {
   // The nearest triangles of the corners of p's grid cell: one of them is nearly always p's own.
   const Impl& m = *impl_;
+  MESH_STAT(g_mesh_seed);
   const Eigen::Vector3d c = p_GQ.cwiseMax(m.origin).cwiseMin(m.far);
   const Eigen::Vector3d t = (c - m.origin) * m.inv_h;
   const int i = std::clamp(static_cast<int>(t.x()), 0, m.dims.x() - 2);
@@ -493,6 +500,7 @@ double MeshSdf::seedBound(const Eigen::Vector3d& p_GQ) const {
     const int tri = m.grid_tri[at];
     if (tri == last) continue;
     last = tri;
+    MESH_STAT(g_mesh_seed_tris);
     const Impl::Tri& T = m.tris[tri];
     best_sq = std::min(best_sq, (p_GQ - closestPointOnTriangle(p_GQ, T.a, T.b, T.c)).squaredNorm());
   }

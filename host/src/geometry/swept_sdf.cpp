@@ -5,7 +5,7 @@
 namespace swept {
 
 #ifdef SWEPT_SDF_STATS
-long g_link_evals = 0, g_leaves = 0, g_s_evals = 0, g_nodes = 0;
+long g_link_evals = 0, g_leaves = 0, g_s_evals = 0, g_nodes = 0, g_decide_queries = 0, g_decide_evals = 0, g_value_queries = 0;
 #endif
 
 namespace {
@@ -28,6 +28,21 @@ double SweptSdf::Sweep::Impl::leafBound(int slot, int c, const Eigen::Vector3d& 
 double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool refine_sign, double decide_at) const {
   double best = std::numeric_limits<double>::infinity();
   const bool deciding = decide_at < HUGE_VAL;
+#ifdef SWEPT_SDF_STATS
+  // Counts the query by kind (decision or value) and a decision's link evaluations on any return.
+  struct Tally {
+    long evals_before;
+    bool deciding;
+    ~Tally() {
+      if (!deciding) {
+        ++g_value_queries;
+        return;
+      }
+      ++g_decide_queries;
+      g_decide_evals += g_link_evals - evals_before;
+    }
+  } tally{g_link_evals, deciding};
+#endif
   // Below the threshold a sample must be measured. Values down to b - t keep the answer within t;
   // with the sign asked for, a small positive best also needs every sample proven positive (a
   // bound >= b / 2), else a mesh's tight bound inside (minus its seed triangle's distance) could

@@ -24,7 +24,7 @@ namespace swept {
 // Search counters for profiling (compile with -DSWEPT_SDF_STATS; defined in swept_sdf.cpp);
 // compiled out otherwise.
 #ifdef SWEPT_SDF_STATS
-extern long g_link_evals, g_leaves, g_s_evals, g_nodes;
+extern long g_link_evals, g_leaves, g_s_evals, g_nodes, g_decide_queries, g_decide_evals, g_value_queries;
 #define STAT(x) ++(x)
 #else
 #define STAT(x) (void)0
