@@ -15,7 +15,8 @@ namespace swept {
 
 // Counters for profiling (compile with -DSWEPT_SDF_STATS; bench/micro/ground_truth.cpp reports
 // them): grid lower bounds, exact searches, the tree nodes and triangles they visit, seed bounds
-// and their triangles. Compiled out otherwise.
+// and their triangles. Plain globals, so counts are only right in single-threaded runs.
+// Compiled out otherwise.
 #ifdef SWEPT_SDF_STATS
 long g_mesh_exact = 0, g_mesh_bounded = 0, g_mesh_tris = 0, g_mesh_nodes = 0, g_mesh_seed = 0, g_mesh_seed_tris = 0;
 #define MESH_STAT(x) ++(x)
