@@ -85,28 +85,31 @@ extern long g_mesh_exact, g_mesh_bounded, g_mesh_tris, g_mesh_nodes, g_mesh_seed
 namespace {
 #endif
 
-// The search's work counters (compiled in with -DSWEPT_SDF_STATS only), per unit of `per`.
+// The search's work counters (compiled in with -DSWEPT_SDF_STATS only): one table, so that every
+// counter reported is also reset.
+#ifdef SWEPT_SDF_STATS
+struct StatCounter {
+  const char* name;
+  long* value;
+};
+const StatCounter kStats[] = {
+    {"link_evals", &swept::g_link_evals},   {"leaves", &swept::g_leaves},
+    {"s_evals", &swept::g_s_evals},         {"mesh_exact", &swept::g_mesh_exact},
+    {"mesh_bounded", &swept::g_mesh_bounded}, {"mesh_tris", &swept::g_mesh_tris},
+    {"mesh_nodes", &swept::g_mesh_nodes},   {"seed", &swept::g_mesh_seed},
+    {"seed_tris", &swept::g_mesh_seed_tris}, {"decide", &swept::g_decide_queries},
+    {"decide_evals", &swept::g_decide_evals}, {"values", &swept::g_value_queries},
+};
+#endif
 void resetStats() {
 #ifdef SWEPT_SDF_STATS
-  swept::g_link_evals = swept::g_leaves = swept::g_s_evals = swept::g_nodes = 0;
-  swept::g_decide_queries = swept::g_decide_evals = swept::g_value_queries = 0;
-  swept::g_mesh_exact = swept::g_mesh_bounded = swept::g_mesh_tris = swept::g_mesh_nodes = swept::g_mesh_seed = swept::g_mesh_seed_tris = 0;
+  for (const auto& c : kStats) *c.value = 0;
 #endif
 }
+// Reports each counter per unit of `per` (labels, surfaces).
 void reportStats([[maybe_unused]] benchmark::State& state, [[maybe_unused]] double per) {
 #ifdef SWEPT_SDF_STATS
-  state.counters["link_evals"] = swept::g_link_evals / per;
-  state.counters["leaves"] = swept::g_leaves / per;
-  state.counters["s_evals"] = swept::g_s_evals / per;
-  state.counters["mesh_exact"] = swept::g_mesh_exact / per;
-  state.counters["mesh_bounded"] = swept::g_mesh_bounded / per;
-  state.counters["mesh_tris"] = swept::g_mesh_tris / per;
-  state.counters["mesh_nodes"] = swept::g_mesh_nodes / per;
-  state.counters["seed"] = swept::g_mesh_seed / per;
-  state.counters["seed_tris"] = swept::g_mesh_seed_tris / per;
-  state.counters["decide"] = swept::g_decide_queries / per;
-  state.counters["decide_evals"] = swept::g_decide_evals / per;
-  state.counters["values"] = swept::g_value_queries / per;
+  for (const auto& c : kStats) state.counters[c.name] = static_cast<double>(*c.value) / per;
 #endif
 }
 
