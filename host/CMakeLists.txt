@@ -17,6 +17,7 @@ add_library(swept_core
   src/robot/robot_model.cpp
   src/robot/kinematics.cpp
   src/motion/path.cpp
+  src/motion/motion_features.cpp
   src/net/network.cpp
   src/net/network_io.cpp
   src/net/cpu_evaluator.cpp

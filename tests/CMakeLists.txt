@@ -13,7 +13,7 @@ endfunction()
 swept_test(test_robot
   SOURCES unit/robot/test_urdf.cpp unit/robot/test_kinematics.cpp unit/robot/test_convex.cpp
   LIBS swept_core)
-swept_test(test_motion SOURCES unit/motion/test_path.cpp LIBS swept_core)
+swept_test(test_motion SOURCES unit/motion/test_path.cpp unit/motion/test_motion_features.cpp LIBS swept_core)
 swept_test(test_exact SOURCES unit/exact/test_exact_checker.cpp unit/exact/test_exact_broad_phase.cpp LIBS swept_exact swept_plan)
 # The exact checker's reproductions compile and pass as printed: a program prints one case per
 # motion type (and an infeasible one) at build time, and test_exact_reproduction is built from it.
@@ -57,8 +57,9 @@ swept_test(test_geometry
   SOURCES unit/geometry/test_shape_sdf.cpp unit/geometry/test_swept_sdf.cpp unit/geometry/test_swept_surface.cpp
   LIBS swept_core)
 swept_test(test_gen SOURCES unit/gen/test_gen.cpp LIBS swept_gen nlohmann_json::nlohmann_json)
-target_compile_definitions(test_gen PRIVATE SWEPT_GEN_BIN="$<TARGET_FILE:swept-gen>")
-add_dependencies(test_gen swept-gen)
+target_compile_definitions(test_gen PRIVATE SWEPT_GEN_BIN="$<TARGET_FILE:swept-gen>"
+  SWEPT_LABEL_FEATURES_BIN="$<TARGET_FILE:swept-label-features>")
+add_dependencies(test_gen swept-gen swept-label-features)
 
 if(TARGET swept_service)
   # swept-bench service --find-free on one scene: the settled and the batch FindFirstFree paths

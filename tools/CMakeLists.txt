@@ -19,3 +19,6 @@ target_compile_definitions(swept-mesh PRIVATE SWEPT_ASSETS_DIR="${SWEPT_ASSETS_D
 # swept-label-bound: the swept-sphere bound of a dataset's points, for networks that take it as input.
 add_executable(swept-label-bound gen/label_bound.cpp)
 target_link_libraries(swept-label-bound PRIVATE swept_gen CLI11::CLI11 TBB::tbb nlohmann_json::nlohmann_json)
+# swept-label-features: the per-motion input features of a dataset, for networks that take them.
+add_executable(swept-label-features gen/label_features.cpp)
+target_link_libraries(swept-label-features PRIVATE swept_gen CLI11::CLI11 TBB::tbb nlohmann_json::nlohmann_json)

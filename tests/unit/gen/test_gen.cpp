@@ -15,7 +15,9 @@
 #include <nlohmann/json.hpp>
 
 #include "generator.hpp"
+#include "dataset.hpp"
 #include "npy.hpp"
+#include "swept/motion_features.hpp"
 
 namespace fs = std::filesystem;
 
@@ -334,4 +336,54 @@ TEST(SweptGen, SplineGoalsAreReachableSoFewDrawsAreWasted) {
   std::printf("spline: %lld infeasible draws for %d motions (%.1f%% of all draws)\n",
               static_cast<long long>(redraws_total), motions, 100 * share);
   EXPECT_LT(share, 0.5);
+}
+
+TEST(SweptLabelFeatures, WritesEachShardsFeaturesAsTheLibraryComputesThem) {
+  const fs::path dir = scratch("features");
+  swept::gen::runGenerator(smallKr6Run(dir, 2));
+  const std::string tool = SWEPT_LABEL_FEATURES_BIN;
+  const std::string robot = SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900.urdf";
+  auto run = [&](const std::string& args) {
+    FILE* pipe = popen((tool + " " + args + " 2>&1").c_str(), "r");
+    std::string out;
+    std::array<char, 512> buf;
+    while (fgets(buf.data(), buf.size(), pipe)) out += buf.data();
+    const int status = pclose(pipe);
+    return ::Run{WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+  };
+  const ::Run ok = run("--robot " + robot + " --data " + dir.string() + " --quiet --s 0 0.5 1");
+  ASSERT_EQ(ok.status, 0) << ok.output;
+  const auto model = swept::RobotModel::fromUrdfFile(robot);
+  const auto spec = swept::MotionFeatures::forRobot(model, {0.0, 0.5, 1.0});
+  const auto manifest = swept::gen::readManifest(dir.string());
+  const auto meta = nlohmann::json::parse(readAll(dir / "features.json"));
+  EXPECT_EQ(meta["count"], spec.count());
+  EXPECT_EQ(swept::MotionFeatures::fromJson(meta["spec"].dump()), spec);
+  for (const auto& entry : manifest.shards) {
+    const auto shard = swept::gen::readShard(manifest, entry);
+    const std::string file = (dir / entry.name / "features.npy").string();
+    const auto header = swept::gen::readNpyHeader(file);
+    const int64_t motions = shard.motionCount(manifest.dof);
+    ASSERT_EQ(header.shape, (std::vector<int64_t>{motions, spec.count()})) << file;
+    const std::string bytes = readAll(file);
+    for (int64_t k = 0; k < motions; ++k) {
+      Eigen::VectorXd q0(6), q1(6);
+      for (int j = 0; j < 6; ++j) {
+        q0[j] = shard.motions[k * 12 + j];
+        q1[j] = shard.motions[k * 12 + 6 + j];
+      }
+      std::vector<float> want(spec.count());
+      spec.compute(model, swept::Path::make(model, swept::LinearMotion{q0, q1}), want.data());
+      const float* got = reinterpret_cast<const float*>(bytes.data() + header.data_offset) + k * spec.count();
+      for (int i = 0; i < spec.count(); ++i) ASSERT_EQ(got[i], want[i]) << file << " motion " << k << " feature " << i;
+    }
+  }
+  // Bad input: another robot, and path parameters out of order, each named.
+  const ::Run other = run("--robot " SWEPT_ASSETS_DIR "/robots/kr6r900_mesh/kr6r900_mesh.urdf --data " + dir.string());
+  EXPECT_EQ(other.status, 2);
+  EXPECT_NE(other.output.find("urdf hash"), std::string::npos) << other.output;
+  const ::Run order = run("--robot " + robot + " --data " + dir.string() + " --s 0.5 0.2");
+  EXPECT_EQ(order.status, 2);
+  EXPECT_NE(order.output.find("--s: "), std::string::npos) << order.output;
+  fs::remove_all(dir);
 }
