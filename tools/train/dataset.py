@@ -34,19 +34,27 @@ class Split:
     motions: torch.Tensor    # (M, 2 dof) float32, radians
     motion_id: torch.Tensor  # (M,) int64, global motion index
     bound: torch.Tensor = None  # (P,) float32, metres: b = min(LB, clamp) (bound.npy), or None
+    features: torch.Tensor = None  # (M, F) float32, metres: per-motion features (features.npy), or None
 
     def __len__(self) -> int:
         return self.points.shape[0]
 
     def inputs(self, index: torch.Tensor) -> torch.Tensor:
-        """(len(index), 3 + 2 dof) network inputs in SI units; (x, b, q0, q1) with the bound."""
+        """(len(index), 3 + 2 dof) network inputs in SI units: (x, [b], q0, q1, [f]), with b the
+        bound and f the motion features when the split has them."""
+        columns = [self.points[index]]
         if self.bound is not None:
-            return torch.cat([self.points[index], self.bound[index, None], self.motions[self.motion[index]]], dim=1)
-        return torch.cat([self.points[index], self.motions[self.motion[index]]], dim=1)
+            columns.append(self.bound[index, None])
+        motion = self.motion[index]
+        columns.append(self.motions[motion])
+        if self.features is not None:
+            columns.append(self.features[motion])
+        return torch.cat(columns, dim=1)
 
     def to(self, device) -> "Split":
         return Split(*(t.to(device) for t in (self.points, self.distance, self.motion, self.motions, self.motion_id)),
-                     bound=None if self.bound is None else self.bound.to(device))
+                     bound=None if self.bound is None else self.bound.to(device),
+                     features=None if self.features is None else self.features.to(device))
 
 
 def _load_array(path: str, dtype, ndim: int, what: str) -> np.ndarray:
@@ -69,11 +77,13 @@ def _find_pair(d: dict, pairs):
 
 
 class SweptDataset:
-    def __init__(self, root: str, splits=("train", "val", "test"), bound: bool = False):
+    def __init__(self, root: str, splits=("train", "val", "test"), bound: bool = False, features: bool = False):
         """bound: also read each shard's bound.npy (swept-label-bound), whose settings
-        DIR/bound.json holds (self.bound)."""
+        DIR/bound.json holds (self.bound). features: also read each shard's features.npy
+        (swept-label-features), whose spec DIR/features.json holds (self.features: {"count", "spec"})."""
         self.root = root
         self.bound = None
+        self.features = None
         manifest_path = os.path.join(root, "manifest.json")
         try:
             with open(manifest_path) as f:
@@ -101,11 +111,25 @@ class SweptDataset:
                 raise DatasetError(f"{path}: expected swept-bound-labels for robot hash {self.robot_hash}, got "
                                    f"{b.get('format')!r} for {b.get('robot_hash')!r}")
             self.bound = {k: b[k] for k in ("sphere_cell", "max_step", "chunk", "clamp_m", "base")}
+        if features:
+            path = os.path.join(root, "features.json")
+            try:
+                with open(path) as f:
+                    j = json.load(f)
+            except (OSError, json.JSONDecodeError) as e:
+                raise DatasetError(f"{path}: cannot read the motion features' spec ({e}); run swept-label-features "
+                                   f"--data {root} first") from e
+            if j.get("format") != "swept-motion-features" or j.get("robot_hash") != self.robot_hash:
+                raise DatasetError(f"{path}: expected swept-motion-features for robot hash {self.robot_hash}, got "
+                                   f"{j.get('format')!r} for {j.get('robot_hash')!r}")
+            if not isinstance(j.get("count"), int) or j["count"] <= 0 or "spec" not in j:
+                raise DatasetError(f"{path}: expected a positive feature \"count\" and a \"spec\"")
+            self.features = {"count": j["count"], "spec": j["spec"]}
         self.splits = {name: self._load_split(name) for name in splits}
 
     def _load_split(self, split: str) -> Split:
         shards = [s for s in self.manifest["shards"] if s.get("split") == split]
-        points, distance, motion, motions, motion_id, bound = [], [], [], [], [], []
+        points, distance, motion, motions, motion_id, bound, features = [], [], [], [], [], [], []
         motion_base = 0
         for s in shards:
             d = os.path.join(self.root, s["name"])
@@ -129,6 +153,11 @@ class SweptDataset:
                 if b.shape[0] != n_p:
                     raise DatasetError(f"{d}: bound.npy holds {b.shape[0]} values for {n_p} points")
                 bound.append(torch.from_numpy(np.array(b)))
+            if self.features is not None:
+                fe = _load_array(os.path.join(d, "features.npy"), np.float32, 2, "motion features")
+                if fe.shape != (n_m, self.features["count"]):
+                    raise DatasetError(f"{d}: features.npy is {fe.shape}, expected ({n_m}, {self.features['count']})")
+                features.append(torch.from_numpy(np.array(fe)))
             points.append(torch.from_numpy(np.array(p)))
             distance.append(torch.from_numpy(np.array(dist)))
             motion.append(torch.from_numpy(mi.astype(np.int64)) + motion_base)
@@ -138,9 +167,11 @@ class SweptDataset:
         if not shards:
             empty = torch.zeros(0)
             return Split(empty.reshape(0, 3), empty, empty.long(), empty.reshape(0, 2 * self.dof), empty.long(),
-                         bound=None if self.bound is None else empty)
+                         bound=None if self.bound is None else empty,
+                         features=None if self.features is None else empty.reshape(0, self.features["count"]))
         return Split(torch.cat(points), torch.cat(distance), torch.cat(motion), torch.cat(motions), torch.cat(motion_id),
-                     bound=torch.cat(bound) if self.bound is not None else None)
+                     bound=torch.cat(bound) if self.bound is not None else None,
+                     features=torch.cat(features) if self.features is not None else None)
 
     def normalization(self):
         """(offset, scale, source): u_n = (u - offset) * scale maps the sampling box and the joint
@@ -182,6 +213,11 @@ class SweptDataset:
         else:
             lo = np.concatenate([box[0], limits[0], limits[0]])
             hi = np.concatenate([box[1], limits[1], limits[1]])
+        if self.features is not None:  # key point positions: the sampling box, per coordinate
+            n = self.features["count"] // 3
+            lo = np.concatenate([lo, np.tile(box[0], n)])
+            hi = np.concatenate([hi, np.tile(box[1], n)])
+            source.append("f: the sampling box per coordinate")
         half = np.maximum((hi - lo) / 2, 1e-6)
         offset = (hi + lo) / 2
         return offset.astype(np.float32), (1.0 / half).astype(np.float32), "; ".join(source)
@@ -247,3 +283,22 @@ def add_synthetic_bound(root: str, clamp: float = 0.5, slack: float = 0.03, base
     with open(os.path.join(root, "bound.json"), "w") as f:
         json.dump(dict(settings, format="swept-bound-labels", version=1, robot_hash=m["robot_hash"]), f)
     return settings
+
+
+def add_synthetic_features(root: str) -> dict:
+    """features.npy and features.json for a synthetic dataset, as swept-label-features writes them
+    for a real one: the two ends of write_synthetic's capsule (the "key point" of one link at s = 0
+    and s = 1), so that the features carry what the distance depends on."""
+    with open(os.path.join(root, "manifest.json")) as f:
+        m = json.load(f)
+    dof = int(m["dof"])
+    for s in m["shards"]:
+        mo = np.load(os.path.join(root, s["name"], "motions.npy")).astype(np.float64)
+        ends = [np.stack([0.5 * np.cos(mo[:, o]), 0.5 * np.sin(mo[:, o]), 0.6 + 0.3 * np.sin(mo[:, o + 1])], 1)
+                for o in (0, dof)]
+        np.save(os.path.join(root, s["name"], "features.npy"), np.concatenate(ends, 1).astype(np.float32))
+    spec = {"kind": "link_key_points", "s": [0.0, 1.0], "points": [{"link": "synthetic", "p_L": [0.0, 0.0, 0.0]}]}
+    j = {"format": "swept-motion-features", "version": 1, "robot_hash": m["robot_hash"], "count": 6, "spec": spec}
+    with open(os.path.join(root, "features.json"), "w") as f:
+        json.dump(j, f)
+    return j

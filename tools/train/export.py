@@ -129,6 +129,12 @@ def export(model: SweptNet, path: str, robot: str, robot_hash: str, motion_type:
            fp16: bool = False) -> dict:
     """Writes the folded model; a 16-bit variant stores every weight as F16 and keeps the
     normalization F32 (as Network::save does). Returns the folded float64 tensors."""
+    if model.features:
+        # No file format names motion features yet: swept/network.hpp would need a version that
+        # says which, and CpuEvaluator and VkEngine would compute them per motion. The variant did
+        # not beat the bound alone (tools/train/README.md), so it was not carried into the engines.
+        raise ValueError("export: a network that takes motion features cannot be exported; the engines do not "
+                         "compute them (train with --no-export and score with tools/train/score.py)")
     tensors = fold(model)
     dtypes = {name: ("F16" if fp16 and not name.startswith("input_") else "F32") for name in tensors}
     write_safetensors(path, tensors, metadata_for(model, robot, robot_hash, motion_type, training), dtypes)
@@ -166,7 +172,7 @@ def write_golden(model: SweptNet, path: str, points: np.ndarray, motions: np.nda
 def load_checkpoint(path: str) -> tuple:
     ckpt = torch.load(path, map_location="cpu")
     arch = ckpt["architecture"]
-    model = SweptNet(arch["dof"], arch["n_b"], arch["n_dim"], bound=arch.get("bound"))
+    model = SweptNet(arch["dof"], arch["n_b"], arch["n_dim"], bound=arch.get("bound"), features=arch.get("features"))
     model.load_state_dict(ckpt["model"])
     model.eval()
     return model, ckpt

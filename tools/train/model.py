@@ -21,6 +21,11 @@ Bound input (issue 12; swept/network.hpp "Bound input"): with `bound` (the setti
 swept-label-bound wrote to the dataset's bound.json: sphere_cell, max_step, chunk, clamp_m, base)
 the input is u = (x, y, z, b, q0, q1), b = min(LB(x), clamp) the certified swept-sphere lower
 bound in metres, and with base the output is b (in mm) plus the network's correction.
+
+Motion features (issue 12; swept/motion_features.hpp): with `features` ({"count": F, "spec": ...},
+swept-label-features' features.json) F per-motion values f (world positions of link key points at
+a few path parameters, metres) follow q1: u = (x, y, z, [b], q0, q1, f). Like q0 and q1 they depend
+on the motion only, so an engine computes their part of every layer once per motion.
 """
 import torch
 from torch import nn
@@ -41,12 +46,13 @@ class Block(nn.Module):
 
 class SweptNet(nn.Module):
     def __init__(self, dof: int = 6, n_b: int = 5, n_dim: int = 512,
-                 input_offset=None, input_scale=None, bound=None):
+                 input_offset=None, input_scale=None, bound=None, features=None):
         super().__init__()
         self.dof, self.n_b, self.n_dim = dof, n_b, n_dim
         self.bound = dict(bound) if bound else None
         self.base = bool(self.bound and self.bound.get("base", True))
-        self.in_dim = 3 + 2 * dof + (1 if self.bound else 0)
+        self.features = dict(features) if features else None
+        self.in_dim = 3 + 2 * dof + (1 if self.bound else 0) + (int(self.features["count"]) if self.features else 0)
         offset = torch.zeros(self.in_dim) if input_offset is None else torch.as_tensor(input_offset, dtype=torch.float32)
         scale = torch.ones(self.in_dim) if input_scale is None else torch.as_tensor(input_scale, dtype=torch.float32)
         if offset.shape != (self.in_dim,) or scale.shape != (self.in_dim,):
@@ -72,6 +78,8 @@ class SweptNet(nn.Module):
         a = {"dof": self.dof, "n_b": self.n_b, "n_dim": self.n_dim}
         if self.bound:
             a["bound"] = self.bound
+        if self.features:
+            a["features"] = self.features
         return a
 
 

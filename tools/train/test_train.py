@@ -19,7 +19,8 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import export  # noqa: E402
 import train  # noqa: E402
-from dataset import DatasetError, SweptDataset, add_synthetic_bound, write_synthetic  # noqa: E402
+import score  # noqa: E402
+from dataset import DatasetError, SweptDataset, add_synthetic_bound, add_synthetic_features, write_synthetic  # noqa: E402
 
 OUT = None
 OUT_BOUND = None
@@ -134,6 +135,56 @@ class TrainBoundPipelineTest(unittest.TestCase):
             u = np.concatenate([points, bound[k][:, None], np.repeat(q[None], len(points), 0)], 1)
             out_m = export.folded_forward(tensors, u, base=True) * 0.001
             np.testing.assert_allclose(out_m, golden["distance"][k], rtol=1e-5, atol=1e-6)
+
+
+class TrainFeaturesPipelineTest(unittest.TestCase):
+    """Per-motion input features (--motion-features) with the bound: they train, score.py scores
+    the checkpoint as train.py did, and export refuses them (no engine computes them)."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.mkdtemp(prefix="swept-train-features-test-")
+        cls.data = write_synthetic(os.path.join(cls.tmp, "data"), motions=40, points_per_motion=300, seed=7)
+        add_synthetic_bound(cls.data, clamp=2.0, slack=0.03)
+        cls.spec = add_synthetic_features(cls.data)
+        cls.run_dir = os.path.join(cls.tmp, "run")
+        cls.args = ["--data", cls.data, "--out", cls.run_dir, "--blocks", "2", "--width", "16", "--epochs", "2",
+                    "--batch", "256", "--threads", "1", "--precision", "fp32", "--seed", "3", "--bound",
+                    "--motion-features"]
+        cls.results = train.main(cls.args + ["--no-export"])
+
+    @classmethod
+    def tearDownClass(cls):
+        shutil.rmtree(cls.tmp)
+
+    def test_inputs_carry_each_points_motion_features(self):
+        bare = write_synthetic(os.path.join(self.tmp, "bare"), motions=10, points_per_motion=20, seed=1)
+        with self.assertRaisesRegex(DatasetError, "swept-label-features"):
+            SweptDataset(bare, features=True)
+        ds = SweptDataset(self.data, bound=True, features=True)
+        split = ds.splits["train"]
+        u = split.inputs(torch_arange(len(split)))
+        self.assertEqual(u.shape, (len(split), 3 + 1 + 12 + 6))
+        np.testing.assert_array_equal(u[:, 16:].numpy(), split.features[split.motion].numpy())
+        offset, scale, source = ds.normalization()
+        self.assertEqual(offset.shape, (22,))
+        self.assertIn("f: the sampling box", source)
+        np.testing.assert_allclose(offset[16:19], offset[:3])
+
+    def test_it_trains_and_score_agrees_with_train(self):
+        self.assertEqual(self.results["motion_features"], {"count": 6, "spec": self.spec["spec"]})
+        self.assertLess(self.results["test_mae_mm"], 20.0)  # as TrainBoundPipelineTest: b plus a correction
+        out = score.main([os.path.join(self.run_dir, "best.pt"), "--data", self.data, "--threads", "1"])
+        self.assertAlmostEqual(out["mae_mm"], self.results["test_mae_mm"], delta=1e-3)
+        self.assertAlmostEqual(out["right"] + out["false_positive"] + out["false_negative"], 1.0, places=9)
+
+    def test_export_refuses_it(self):
+        with self.assertRaises(SystemExit) as e:
+            train.main(self.args)
+        self.assertIn("--no-export", str(e.exception))
+        model, _ = export.load_checkpoint(os.path.join(self.run_dir, "best.pt"))
+        with self.assertRaisesRegex(ValueError, "motion features"):
+            export.export(model, os.path.join(self.tmp, "x.safetensors"), "synthetic", "synthetic-0", "linear", {})
 
 
 def torch_arange(n):

@@ -189,6 +189,9 @@ def main(argv=None):
                          "dataset must carry swept-label-bound's bound.npy; see model.py")
     ap.add_argument("--bound-feature-only", action="store_true",
                     help="with --bound: b is an input only, the output is not b plus a correction")
+    ap.add_argument("--motion-features", action="store_true",
+                    help="the network also takes per-motion features (link key points, swept/motion_features.hpp): the "
+                         "dataset must carry swept-label-features' features.npy; see model.py")
     ap.add_argument("--near-weight", type=float, default=1.0,
                     help="loss weight of points with |d| < --near-band relative to the others (1: plain L1)")
     ap.add_argument("--near-band", type=float, default=0.1, help="metres; see --near-weight")
@@ -208,7 +211,7 @@ def main(argv=None):
     os.makedirs(args.out, exist_ok=True)
 
     t_load = time.time()
-    ds = SweptDataset(args.data, bound=args.bound)
+    ds = SweptDataset(args.data, bound=args.bound, features=args.motion_features)
     if args.bound and args.bound_feature_only:
         ds.bound["base"] = False
     offset, scale, norm_source = ds.normalization()
@@ -219,7 +222,7 @@ def main(argv=None):
     log(f"data: {len(train)} train / {len(val)} val / {len(test)} test points, robot {ds.robot}, "
           f"{ds.motion_type}, loaded in {time.time() - t_load:.1f} s; normalization from {norm_source}", flush=True)
 
-    model = SweptNet(ds.dof, args.blocks, args.width, offset, scale, bound=ds.bound).to(device)
+    model = SweptNet(ds.dof, args.blocks, args.width, offset, scale, bound=ds.bound, features=ds.features).to(device)
     # Start the output at the median training distance (or, correcting the bound, at the median
     # correction): distances are hundreds of mm, and with Adam's ~lr-sized steps a zero-mean start
     # spends thousands of steps only learning that offset.
@@ -234,6 +237,9 @@ def main(argv=None):
     optimizer = torch.optim.Adam(net.parameters(), lr=args.lr, betas=(0.9, 0.999))
     scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimizer, mode="min", factor=0.1, patience=args.patience)
     scaler = torch.cuda.amp.GradScaler(enabled=(precision == "fp16" and device.type == "cuda"))
+    if args.motion_features and not (args.no_export or args.finish and args.no_export):
+        raise SystemExit("train: --motion-features needs --no-export: no engine computes motion features, so the "
+                         "model cannot be exported (score it with tools/train/score.py)")
     if args.near_weight <= 0:
         raise SystemExit("train: --near-weight must be > 0")
 
@@ -340,7 +346,7 @@ def main(argv=None):
                "architecture": f"{args.blocks}x{args.width}", "batch": batch, "steps_per_epoch": steps,
                "loss": "L1 on signed distance in mm" + (
                    f", weight {args.near_weight:g} within {args.near_band:g} m" if args.near_weight != 1.0 else ""),
-               "bound_input": ds.bound, "command": " ".join([sys.executable] + sys.argv),
+               "bound_input": ds.bound, "motion_features": ds.features, "command": " ".join([sys.executable] + sys.argv),
                "torch": torch.__version__, "dataset": dataset_record}
     with open(os.path.join(args.out, "results.json"), "w") as f:
         json.dump(results, f, indent=1)
