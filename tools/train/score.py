@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from dataset import SweptDataset  # noqa: E402
+from dataset import DatasetError, SweptDataset  # noqa: E402
 from export import load_checkpoint  # noqa: E402
 from model import OUTPUT_SCALE  # noqa: E402
 
@@ -33,9 +33,15 @@ def main(argv=None):
     ap.add_argument("--batch", type=int, default=65536)
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
-    model, ckpt = load_checkpoint(args.checkpoint)
-    ds = SweptDataset(args.data, splits=(args.split,), bound=model.bound is not None,
-                      features=model.features is not None)
+    try:
+        model, ckpt = load_checkpoint(args.checkpoint)
+    except (OSError, RuntimeError, KeyError) as e:
+        raise SystemExit(f"score: {args.checkpoint}: not a checkpoint written by train.py ({e})") from e
+    try:
+        ds = SweptDataset(args.data, splits=(args.split,), bound=model.bound is not None,
+                          features=model.features is not None)
+    except DatasetError as e:
+        raise SystemExit(f"score: {e}") from e
     if model.bound is not None and ds.bound != {k: model.bound[k] for k in ds.bound}:
         raise SystemExit(f"score: {args.data}'s bound.json has {ds.bound}, the checkpoint takes {model.bound}")
     if model.features is not None and ds.features["spec"] != model.features["spec"]:
@@ -43,6 +49,9 @@ def main(argv=None):
     if ds.robot_hash != ckpt["dataset"]["robot_hash"]:
         raise SystemExit(f"score: {args.data} is for robot hash {ds.robot_hash}, the checkpoint for "
                          f"{ckpt['dataset']['robot_hash']}")
+    if ds.motion_type != ckpt["dataset"]["motion_type"]:
+        raise SystemExit(f"score: {args.data} holds {ds.motion_type} motions, the checkpoint was trained on "
+                         f"{ckpt['dataset']['motion_type']} ones")
     split = ds.splits[args.split]
     if len(split) == 0:
         raise SystemExit(f"score: {args.data} has no points in split '{args.split}'")
