@@ -93,4 +93,26 @@ std::vector<std::vector<float>> splitMotions(const DatasetManifest& m, const std
   return rows;
 }
 
+Motion shardMotion(const DatasetManifest& manifest, const ShardData& shard, int64_t k) {
+  const int dof = manifest.dof;
+  Eigen::VectorXd q0(dof), q1(dof);
+  for (int j = 0; j < dof; ++j) {
+    q0[j] = shard.motions[static_cast<size_t>(k * 2 * dof + j)];
+    q1[j] = shard.motions[static_cast<size_t>(k * 2 * dof + dof + j)];
+  }
+  if (manifest.motion_type == "spline") return SplineMotion{q0, q1};
+  return LinearMotion{q0, q1};
+}
+
+void requireDatasetRobot(const RobotModel& model, const std::string& robot_path, const DatasetManifest& manifest,
+                         const std::string& data) {
+  if (manifest.robot_hash != model.urdfHash()) {
+    throw std::invalid_argument("--robot '" + robot_path + "' has urdf hash " + model.urdfHash() + ", the dataset " +
+                                data + " was made for " + manifest.robot + " (" + manifest.robot_hash + ")");
+  }
+  if (manifest.dof != model.dof())
+    throw std::invalid_argument("--data " + data + ": " + std::to_string(manifest.dof) + " joints, the robot of --robot '" +
+                                robot_path + "' has " + std::to_string(model.dof()));
+}
+
 }  // namespace swept::gen

@@ -6,6 +6,9 @@
 #include <string>
 #include <vector>
 
+#include "swept/motion.hpp"
+#include "swept/robot_model.hpp"
+
 namespace swept::gen {
 
 struct ShardEntry {
@@ -38,6 +41,15 @@ struct ShardData {
 /// Reads one shard. Throws std::invalid_argument naming the file when a column is missing, has
 /// the wrong dtype or shape, is truncated, or a point names a motion the shard does not have.
 ShardData readShard(const DatasetManifest& manifest, const ShardEntry& shard);
+
+/// Motion `k` of a shard (its row of q0 then q1) as the dataset's motion type.
+Motion shardMotion(const DatasetManifest& manifest, const ShardData& shard, int64_t k);
+
+/// For the tools that add columns to a dataset (swept-label-bound, swept-label-features): throws
+/// std::invalid_argument naming --robot `robot_path` and the dataset folder `data` when `model` is
+/// not the robot the dataset was made for (URDF hash, joint count).
+void requireDatasetRobot(const RobotModel& model, const std::string& robot_path, const DatasetManifest& manifest,
+                         const std::string& data);
 
 /// The motions (q0 then q1 rows) of every shard of one split, in order.
 std::vector<std::vector<float>> splitMotions(const DatasetManifest& manifest, const std::string& split);

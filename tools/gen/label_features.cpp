@@ -19,21 +19,7 @@
 #include "npy.hpp"
 #include "swept/motion_features.hpp"
 
-namespace {
-
 using namespace swept;
-
-Motion rowMotion(const std::string& type, const float* row, int dof) {
-  Eigen::VectorXd q0(dof), q1(dof);
-  for (int j = 0; j < dof; ++j) {
-    q0[j] = row[j];
-    q1[j] = row[dof + j];
-  }
-  if (type == "spline") return SplineMotion{q0, q1};
-  return LinearMotion{q0, q1};
-}
-
-}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"swept-label-features: per-motion input features of a swept-gen dataset (features.npy per shard)"};
@@ -54,11 +40,7 @@ int main(int argc, char** argv) {
     if (threads > 0) limit.emplace(tbb::global_control::max_allowed_parallelism, threads);
     const RobotModel model = gen::loadRobot(robot_path, package_path);
     const gen::DatasetManifest manifest = gen::readManifest(data);
-    if (manifest.robot_hash != model.urdfHash()) {
-      throw std::invalid_argument("--robot '" + robot_path + "' has urdf hash " + model.urdfHash() + ", the dataset " +
-                                  data + " was made for " + manifest.robot + " (" + manifest.robot_hash + ")");
-    }
-    if (manifest.dof != model.dof()) throw std::invalid_argument("--data: dof differs from the robot's");
+    gen::requireDatasetRobot(model, robot_path, manifest, data);
     MotionFeatures spec;
     try {
       spec = MotionFeatures::forRobot(model, s);
@@ -74,7 +56,7 @@ int main(int argc, char** argv) {
       const int64_t motions = shard.motionCount(manifest.dof);
       std::vector<float> f(static_cast<size_t>(motions * nf));
       tbb::parallel_for(int64_t{0}, motions, [&](int64_t k) {
-        const Motion motion = rowMotion(manifest.motion_type, &shard.motions[k * 2 * manifest.dof], manifest.dof);
+        const Motion motion = gen::shardMotion(manifest, shard, k);
         std::string why;
         auto path = Path::tryMake(model, motion, {}, &why);
         if (!path) {
