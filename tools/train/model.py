@@ -25,7 +25,8 @@ bound in metres, and with base the output is b (in mm) plus the network's correc
 Motion features (issue 12; swept/motion_features.hpp): with `features` ({"count": F, "spec": ...},
 swept-label-features' features.json) F per-motion values f (world positions of link key points at
 a few path parameters, metres) follow q1: u = (x, y, z, [b], q0, q1, f). Like q0 and q1 they depend
-on the motion only, so an engine computes their part of every layer once per motion.
+on the motion only, so an engine would compute their part of every layer once per motion. None does
+(the variant did not pay, tools/train/README.md): export.py refuses such a model.
 """
 import torch
 from torch import nn

@@ -196,6 +196,9 @@ def main(argv=None):
                     help="loss weight of points with |d| < --near-band relative to the others (1: plain L1)")
     ap.add_argument("--near-band", type=float, default=0.1, help="metres; see --near-weight")
     args = ap.parse_args(argv)
+    if args.motion_features and not args.no_export:
+        raise SystemExit("train: --motion-features needs --no-export: no engine computes motion features, so the "
+                         "model cannot be exported (score it with tools/train/score.py)")
 
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
@@ -237,9 +240,6 @@ def main(argv=None):
     optimizer = torch.optim.Adam(net.parameters(), lr=args.lr, betas=(0.9, 0.999))
     scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimizer, mode="min", factor=0.1, patience=args.patience)
     scaler = torch.cuda.amp.GradScaler(enabled=(precision == "fp16" and device.type == "cuda"))
-    if args.motion_features and not (args.no_export or args.finish and args.no_export):
-        raise SystemExit("train: --motion-features needs --no-export: no engine computes motion features, so the "
-                         "model cannot be exported (score it with tools/train/score.py)")
     if args.near_weight <= 0:
         raise SystemExit("train: --near-weight must be > 0")
 
