@@ -100,32 +100,30 @@ class SweptDataset:
         self.dof = int(m["dof"])
         self.robot, self.robot_hash, self.motion_type = m["robot"], m["robot_hash"], m["motion_type"]
         if bound:
-            path = os.path.join(root, "bound.json")
-            try:
-                with open(path) as f:
-                    b = json.load(f)
-            except (OSError, json.JSONDecodeError) as e:
-                raise DatasetError(f"{path}: cannot read the bound labels' settings ({e}); run swept-label-bound "
-                                   f"--data {root} first") from e
-            if b.get("format") != "swept-bound-labels" or b.get("robot_hash") != self.robot_hash:
-                raise DatasetError(f"{path}: expected swept-bound-labels for robot hash {self.robot_hash}, got "
-                                   f"{b.get('format')!r} for {b.get('robot_hash')!r}")
+            b = self._labels_json("bound.json", "swept-bound-labels", "the bound labels' settings", "swept-label-bound")
             self.bound = {k: b[k] for k in ("sphere_cell", "max_step", "chunk", "clamp_m", "base")}
         if features:
             path = os.path.join(root, "features.json")
-            try:
-                with open(path) as f:
-                    j = json.load(f)
-            except (OSError, json.JSONDecodeError) as e:
-                raise DatasetError(f"{path}: cannot read the motion features' spec ({e}); run swept-label-features "
-                                   f"--data {root} first") from e
-            if j.get("format") != "swept-motion-features" or j.get("robot_hash") != self.robot_hash:
-                raise DatasetError(f"{path}: expected swept-motion-features for robot hash {self.robot_hash}, got "
-                                   f"{j.get('format')!r} for {j.get('robot_hash')!r}")
+            j = self._labels_json("features.json", "swept-motion-features", "the motion features' spec",
+                                  "swept-label-features")
             if not isinstance(j.get("count"), int) or j["count"] <= 0 or "spec" not in j:
                 raise DatasetError(f"{path}: expected a positive feature \"count\" and a \"spec\"")
             self.features = {"count": j["count"], "spec": j["spec"]}
         self.splits = {name: self._load_split(name) for name in splits}
+
+    def _labels_json(self, name: str, fmt: str, what: str, tool: str) -> dict:
+        """DIR/name, the settings a labelling tool wrote beside the shards, checked to be its format
+        for this dataset's robot."""
+        path = os.path.join(self.root, name)
+        try:
+            with open(path) as f:
+                j = json.load(f)
+        except (OSError, json.JSONDecodeError) as e:
+            raise DatasetError(f"{path}: cannot read {what} ({e}); run {tool} --data {self.root} first") from e
+        if j.get("format") != fmt or j.get("robot_hash") != self.robot_hash:
+            raise DatasetError(f"{path}: expected {fmt} for robot hash {self.robot_hash}, got "
+                               f"{j.get('format')!r} for {j.get('robot_hash')!r}")
+        return j
 
     def _load_split(self, split: str) -> Split:
         shards = [s for s in self.manifest["shards"] if s.get("split") == split]
