@@ -30,6 +30,9 @@ target_link_libraries(swept_core
   PRIVATE urdfdom::urdfdom_model console_bridge::console_bridge assimp::assimp Qhull::qhull_r
           nlohmann_json::nlohmann_json TBB::tbb DNNL::dnnl gomp)
 set_target_properties(swept_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# SweptBound::prepare's sphere loop takes square roots of values it has clamped to >= 0; without
+# errno (which nothing here reads) the compiler can vectorize them. Results are unchanged (IEEE sqrt).
+set_source_files_properties(src/geometry/swept_bound.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
 
 # swept_exact: the FCL exact checker; FCL and octomap stay private (pImpl in exact_checker.hpp).
 find_package(fcl REQUIRED)

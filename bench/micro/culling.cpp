@@ -134,7 +134,10 @@ void BM_CulledSingleMotionCall(benchmark::State& state) {
   size_t k = 0;
   int64_t pairs = 0;
   for (auto _ : state) {
-    const auto b = net_bound.prepareRows(one[k], {}, &idx, kCap);
+    // As GccNn: a settled call's bound is refined on demand, cell by cell.
+    const auto b = net_bound.prepareRows(one[k], {}, &idx, kCap,
+                                         state.range(2) ? swept::SweptBound::Refinement::OnDemand
+                                                        : swept::SweptBound::Refinement::Eager);
     swept::EvaluateOptions o;
     o.bounds = &b;
     o.cap = kCap;

@@ -429,7 +429,9 @@ void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap
   const auto singleCall = [&](size_t k, float settle_below, double& seconds) {
     const MotionBatch one = rows.middleRows(first_row[k], record.motions[k].rows);
     const auto t0 = Clock::now();
-    const std::vector<SweptBoundMotion> b = bound->prepareRows({motions[k]}, {}, &index, cap);
+    const bool settle = settle_below > -std::numeric_limits<float>::infinity();  // as GccNn prepares it
+    const std::vector<SweptBoundMotion> b = bound->prepareRows(
+        {motions[k]}, {}, &index, cap, settle ? SweptBound::Refinement::OnDemand : SweptBound::Refinement::Eager);
     EvaluateOptions ok;
     ok.bounds = &b;
     ok.cap = cap;

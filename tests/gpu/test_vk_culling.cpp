@@ -167,6 +167,24 @@ TEST(VkCulling, BoundsPreparedNearTheCloudReadTheFlagAsTheCpu) {
   };
   compare(near_cloud, c.bounds, "the index's own points, device near bounds against CPU full bounds");
   compare(everywhere, near, "points everywhere, near bounds on both");
+  // Bounds refined on demand (what a settled CPU call gets) are completed near the index before
+  // the upload: the device answers exactly as with the eager near bounds.
+  const std::vector<SweptBoundMotion> deferred =
+      defaultBound().prepareRows(motions, {}, &index, cap, SweptBound::Refinement::OnDemand);
+  ASSERT_TRUE(deferred[0].deferred.has_value());
+  EvaluateOptions eager_o;
+  eager_o.all_distances = true;
+  eager_o.bounds = &near;
+  eager_o.cap = cap;
+  eager_o.cloud_index = &index;
+  EvaluateOptions deferred_o = eager_o;
+  deferred_o.bounds = &deferred;
+  const EvaluateResult e = vk.evaluate(near_cloud, c.rows, eager_o), d = vk.evaluate(near_cloud, c.rows, deferred_o);
+  EXPECT_FALSE(deferred[0].deferred.has_value()) << "the engine should have completed the bound";
+  EXPECT_EQ(e.network_pairs, d.network_pairs);
+  ASSERT_EQ(e.all.size(), d.all.size());
+  for (size_t j = 0; j < e.all.size(); ++j) ASSERT_EQ(e.all[j], d.all[j]) << "pair " << j;
+  for (size_t k = 0; k < near.size(); ++k) EXPECT_EQ(near[k].refined, deferred[k].refined) << "motion " << k;
 }
 
 TEST(VkCulling, FarCloudCostsNoNetworkWorkAndUnculledStillWorks) {

@@ -32,6 +32,7 @@
 // holds only points beyond cap (the distance to a set is 1-Lipschitz).
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -89,18 +90,34 @@ struct SweptBoundOptions {
 
 /// One motion made ready for bound queries: plain float arrays in the layout the Vulkan shader
 /// reads too. A capsule is 8 floats: a.xyz, radius, b.xyz, 0.
+///
+/// Refinement on demand (SweptBound::Refinement::OnDemand): `deferred` then holds what refining a
+/// link sub-step needs, and SweptBound::refineCells refines, in place, those that the points of the
+/// cells it is given reach, before an evaluator queries those points; the queries of those points
+/// then give the eagerly prepared values bit for bit (see prepare). Until then an unrefined link
+/// capsule stands for its spheres, so every query is a lower bound all the same. The arrays that
+/// refinement writes are mutable for it: a motion is refined by the one thread that evaluates it.
 struct SweptBoundMotion {
   int links = 0, substeps = 0, chunks = 0, chunk = 8;
-  std::vector<float> nodes;            ///< links x chunks spheres: x, y, z, radius
-  std::vector<float> link_capsules;    ///< links x substeps capsules
-  std::vector<float> group_capsules;   ///< per link l, substeps x groups(l) capsules, from group_offset[l]
-  std::vector<float> sphere_capsules;  ///< per link l, substeps x spheres(l) capsules, from sphere_offset[l]
+  std::vector<float> nodes;                    ///< links x chunks spheres: x, y, z, radius
+  mutable std::vector<float> link_capsules;    ///< links x substeps capsules
+  mutable std::vector<float> group_capsules;   ///< per link l, substeps x groups(l) capsules, from group_offset[l]
+  mutable std::vector<float> sphere_capsules;  ///< per link l, substeps x spheres(l) capsules, from sphere_offset[l]
   std::vector<int> group_offset;       ///< per link: first capsule of its block in group_capsules
   std::vector<int> group_count;        ///< per link: its groups (spheres(l) = kGroup x groups(l))
   std::vector<int> sphere_offset;      ///< per link: first capsule of its block in sphere_capsules
   /// Link sub-steps whose group and sphere capsules were computed (links x substeps when prepared
   /// without a cloud); the others' link capsules carry the flag (8th float 1) and stand for them.
-  int refined = 0;
+  mutable int refined = 0;
+  /// What refining on demand needs (absent once prepared eagerly or completed).
+  struct Deferred {
+    const class SweptBound* owner = nullptr;  ///< prepared it; must outlive the refinement
+    float reach = 0;                          ///< refine what a cloud point lies within this of
+    std::vector<Pose> pose;                   ///< (substeps + 1) x links link frames
+    std::vector<double> delta;                ///< substeps x links: the motion bound per link sub-step
+    std::vector<char> done;                   ///< links x substeps: refined
+  };
+  mutable std::optional<Deferred> deferred;
   /// No bound (a motion that could not be made into a path): LB is -infinity, nothing is culled.
   bool empty() const { return links == 0; }
   /// Floats of all arrays together (what a device upload costs).
@@ -127,20 +144,37 @@ class SweptBound {
   const SphereModel& spheres() const { return spheres_; }
   const SweptBoundOptions& options() const { return options_; }
 
+  /// When prepare() refines the link sub-steps near a cloud: at once, or as the caller asks.
+  enum class Refinement { Eager, OnDemand };
   /// Throws std::invalid_argument when the path's dof differs from the robot's. With `near`, only
   /// the link sub-steps that some cell of it reaches within `reach` (m) are refined (see the top of
   /// this file): then every query of one of near's points with a cap <= `reach` gives the value of
   /// the full preparation, and any other query a lower bound that may be looser. An infinite
   /// `reach` refines everything.
+  ///
+  /// With Refinement::OnDemand (and `near` and a finite `reach`) nothing is refined yet: the caller
+  /// refines each cell's reach with refineCells before it queries that cell's points (what
+  /// CpuEvaluator's settling calls do, which visit a few cells of a motion in collision), or all at
+  /// once with complete(). A motion so prepared must not outlive this SweptBound until completed.
   SweptBoundMotion prepare(const Path& path, const CloudIndex* near = nullptr,
-                           float reach = std::numeric_limits<float>::infinity()) const;
+                           float reach = std::numeric_limits<float>::infinity(),
+                           Refinement refinement = Refinement::Eager) const;
+  /// Refines the link sub-steps of a motion prepared on demand that some point of cells
+  /// [cell_begin, cell_end) of `near` (the index it was prepared with) lies within its reach of.
+  /// Nothing for a motion prepared eagerly.
+  static void refineCells(const SweptBoundMotion& motion, const CloudIndex& near, int cell_begin, int cell_end);
+  /// Refines the rest of a motion prepared on demand, as prepare() would have eagerly: near `near`
+  /// (the index it was prepared with), or without it every link sub-step (more than eagerly, which
+  /// changes no query of a cloud point at a cap <= reach). Then the motion is as if prepared eagerly.
+  static void complete(const SweptBoundMotion& motion, const CloudIndex* near);
 
   /// One bound per network row of `motions` (one per segment of a composite, as networkRows in
   /// gcc_nn.hpp lays them out); a row whose path is infeasible gets an empty bound. Throws
   /// std::invalid_argument for a motion of the wrong dof.
   std::vector<SweptBoundMotion> prepareRows(const std::vector<Motion>& motions, const PathOptions& options = {},
                                             const CloudIndex* near = nullptr,
-                                            float reach = std::numeric_limits<float>::infinity()) const;
+                                            float reach = std::numeric_limits<float>::infinity(),
+                                            Refinement refinement = Refinement::Eager) const;
 
   /// min(LB(x), cap): the exact bound where it is below cap, else cap (the search prunes at cap).
   static float lowerBound(const SweptBoundMotion& motion, const float* p_WQ, float cap);
@@ -185,6 +219,9 @@ class SweptBound {
     std::vector<Eigen::Vector4d> spheres;                 // grouped order, padded to kGroup
     std::vector<Eigen::Vector3d> group_centre_L;          // mean of the group's centres
     std::vector<double> group_outer;                      // max |c_i - group centre| + r_i
+    // The same spheres and groups as float columns (x, y, z, radius), for prepare()'s second pass.
+    std::vector<float> soa_spheres[4], soa_groups[4];
+    double sphere_reach = 0, group_reach = 0;  // max |c_i| and max |group centre| in the link frame
     std::vector<std::pair<int, double>> levers;           // (q index, pose-free lever arm, 1 for prismatic)
     struct Axis {
       int q_index, frame;
@@ -194,6 +231,9 @@ class SweptBound {
     std::vector<Axis> axes;
   };
   std::vector<LinkInfo> links_;
+  static void markNear(const SweptBoundMotion& m, const SweptBoundMotion::Deferred& d, const CloudIndex& near,
+                       int cell_begin, int cell_end, std::vector<int>& marked);
+  void refineMarked(const SweptBoundMotion& m, SweptBoundMotion::Deferred& d, const std::vector<int>& marked) const;
 };
 
 }  // namespace swept

@@ -49,6 +49,74 @@ void putCapsule(float* out, const Eigen::Vector3d& a, const Eigen::Vector3d& b, 
   out[7] = 0;
 }
 
+// The float second pass of SweptBound::prepare. Rounding: a placed centre is off by a few float
+// ulps of its coordinates (under 1e-6 m within 10 m of the origin), far inside kRoundingSlack, which
+// covers the queries' own float rounding as well. The allowance is what needs care: sqrt(delta^2 -
+// chord^2) is steep where the chord nearly equals delta, so the chord is taken from the difference
+// of the two poses (its error scales with the chord, not with the coordinates) and lowered by a
+// bound of that error, delta is rounded up, and the difference of squares is formed as a product
+// of the difference and the sum (exact differences, then relative rounding only): every allowance
+// is at least the one the exact chord gives.
+void placeColumns(const Eigen::Matrix3d& R, const Eigen::Vector3d& t, const std::vector<float> (&in)[4], size_t n,
+                  std::vector<float> (&out)[3]) {
+  const float* x = in[0].data();
+  const float* y = in[1].data();
+  const float* z = in[2].data();
+  for (int r = 0; r < 3; ++r) {
+    out[r].resize(n);
+    const float a = static_cast<float>(R(r, 0)), b = static_cast<float>(R(r, 1)), c = static_cast<float>(R(r, 2));
+    const float o = static_cast<float>(t[r]);
+    float* dst = out[r].data();
+    for (size_t i = 0; i < n; ++i) dst[i] = a * x[i] + b * y[i] + c * z[i] + o;
+  }
+}
+
+void putCapsules(float* block, const std::vector<float> (&a)[3], const std::vector<float> (&b)[3],
+                 const std::vector<float> (&local)[4], size_t n, const Eigen::Matrix3d& dR, const Eigen::Vector3d& dt,
+                 double reach, double delta) {
+  float m[9], o[3];
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) m[3 * r + c] = static_cast<float>(dR(r, c));
+    o[r] = static_cast<float>(dt[r]);
+  }
+  // Float rounding of dR, dt and the products: a few ulps of |dR| |c| + |dt| per component.
+  const float chord_error = static_cast<float>(1e-6 * (3 * dR.cwiseAbs().maxCoeff() * reach + dt.cwiseAbs().maxCoeff()) + 1e-9);
+  const float d = std::nextafter(static_cast<float>(delta), std::numeric_limits<float>::infinity());
+  const float slack = SweptBound::kRoundingSlack;
+  const float* __restrict x = local[0].data();
+  const float* __restrict y = local[1].data();
+  const float* __restrict z = local[2].data();
+  const float* __restrict radius = local[3].data();
+  // Radii first (a loop over columns that vectorizes), then the capsules written out.
+  thread_local std::vector<float> grown;
+  grown.resize(n);
+  float* __restrict g = grown.data();
+  for (size_t i = 0; i < n; ++i) {
+    const float cx = m[0] * x[i] + m[1] * y[i] + m[2] * z[i] + o[0];
+    const float cy = m[3] * x[i] + m[4] * y[i] + m[5] * z[i] + o[1];
+    const float cz = m[6] * x[i] + m[7] * y[i] + m[8] * z[i] + o[2];
+    const float chord = std::max(0.0f, std::sqrt(cx * cx + cy * cy + cz * cz) - chord_error);
+    g[i] = radius[i] + 0.5f * std::sqrt(std::max(0.0f, (d - chord) * (d + chord))) + slack;
+  }
+  const float* __restrict a0 = a[0].data();
+  const float* __restrict a1 = a[1].data();
+  const float* __restrict a2 = a[2].data();
+  const float* __restrict b0 = b[0].data();
+  const float* __restrict b1 = b[1].data();
+  const float* __restrict b2 = b[2].data();
+  float* __restrict out = block;
+  for (size_t i = 0; i < n; ++i) {
+    out[8 * i + 0] = a0[i];
+    out[8 * i + 1] = a1[i];
+    out[8 * i + 2] = a2[i];
+    out[8 * i + 3] = g[i];
+    out[8 * i + 4] = b0[i];
+    out[8 * i + 5] = b1[i];
+    out[8 * i + 6] = b2[i];
+    out[8 * i + 7] = 0;
+  }
+}
+
 // Above this cap a full query first looks for a close sphere capsule (seedBest): with a cap of
 // decimetres nothing prunes the search of a point far from the robot (every node is nearer than the
 // cap), which then tests nearly every sphere capsule of the motion (labelling points up to a 1 m
@@ -222,6 +290,15 @@ SweptBound::SweptBound(const RobotModel& model, SphereModel spheres, const Swept
       info.group_centre_L.push_back(mean);
       info.group_outer.push_back(outer);
     }
+    for (const auto& sp : info.spheres) {
+      for (int c = 0; c < 4; ++c) info.soa_spheres[c].push_back(static_cast<float>(sp[c]));
+      info.sphere_reach = std::max(info.sphere_reach, sp.head<3>().norm());
+    }
+    for (size_t g = 0; g < info.group_centre_L.size(); ++g) {
+      for (int c = 0; c < 3; ++c) info.soa_groups[c].push_back(static_cast<float>(info.group_centre_L[g][c]));
+      info.soa_groups[3].push_back(static_cast<float>(info.group_outer[g]));
+      info.group_reach = std::max(info.group_reach, info.group_centre_L[g].norm());
+    }
     // Pose-free lever arms, as SweptSdf: walking up the chain, `reach` bounds the distance of the
     // ball B from the origin of the current joint frame, which lies on that joint's axis.
     double reach = info.centre_L.norm() + info.rho;
@@ -239,7 +316,7 @@ SweptBound::SweptBound(const RobotModel& model, SphereModel spheres, const Swept
   }
 }
 
-SweptBoundMotion SweptBound::prepare(const Path& path, const CloudIndex* near, float reach) const {
+SweptBoundMotion SweptBound::prepare(const Path& path, const CloudIndex* near, float reach, Refinement refinement) const {
   const RobotModel& model = *model_;
   if (path.dof() != model.dof())
     throw std::invalid_argument("SweptBound::prepare: expected a path with " + std::to_string(model.dof()) +
@@ -250,44 +327,64 @@ SweptBoundMotion SweptBound::prepare(const Path& path, const CloudIndex* near, f
   const int dof = model.dof();
   const Eigen::MatrixXd& knots = path.knots();
   const double step = options_.max_step;
-  auto poseFree = [&](const Eigen::VectorXd& tv) {
+  // The pose-free lever arms as one flat table: per link, its (q index, lever) pairs.
+  thread_local std::vector<int> lever_q, lever_end;
+  thread_local std::vector<double> lever_arm;
+  lever_q.clear(), lever_end.clear(), lever_arm.clear();
+  for (const auto& li : links_) {
+    for (const auto& [qi, lever] : li.levers) lever_q.push_back(qi), lever_arm.push_back(lever);
+    lever_end.push_back(static_cast<int>(lever_q.size()));
+  }
+  const auto poseFree = [&](const double* tv) {
     double worst = 0;
-    for (const auto& li : links_) {
+    for (int l = 0, i = 0; l < L; ++l) {
       double g = 0;
-      for (const auto& [qi, lever] : li.levers) g += tv[qi] * lever;
+      for (; i < lever_end[l]; ++i) g += tv[lever_q[i]] * lever_arm[i];
       worst = std::max(worst, g);
     }
     return worst;
   };
   // Fine parts: every knot interval split so that each part alone stays within max_step; then
   // consecutive parts merged greedily while the sub-step's pose-free bound stays within it.
-  // (The vectors are allocated once: this loop runs some fifty times per motion.)
-  std::vector<Eigen::VectorXd> samples{knots.col(0)};
-  std::vector<Eigen::VectorXd> variation;  // per sub-step: total |dq_j| over it
-  Eigen::VectorXd tv = Eigen::VectorXd::Zero(dof), last = knots.col(0);
-  Eigen::VectorXd dq(dof), q(dof), part(dof), trial(dof);
+  // (Flat arrays, reused: this loop runs once per knot interval, some two hundred times per motion.)
+  thread_local std::vector<double> sample_q, variation_q, scratch;
+  sample_q.assign(knots.col(0).data(), knots.col(0).data() + dof);
+  variation_q.clear();
+  scratch.assign(5 * static_cast<size_t>(dof), 0.0);
+  double* tv = scratch.data();
+  double* last = tv + dof;
+  double* part = last + dof;
+  double* trial = part + dof;
+  double* q = trial + dof;
+  std::copy(knots.col(0).data(), knots.col(0).data() + dof, last);
   bool open = false;
   for (int k = 0; k + 1 < knots.cols(); ++k) {
-    dq = knots.col(k + 1) - knots.col(k);
-    part = dq.cwiseAbs();
+    const double* k0 = knots.col(k).data();
+    const double* k1 = knots.col(k + 1).data();
+    for (int i = 0; i < dof; ++i) part[i] = std::abs(k1[i] - k0[i]);
     const int parts = std::max(1, static_cast<int>(std::ceil(poseFree(part) / step)));
     for (int p = 1; p <= parts; ++p) {
-      q = knots.col(k) + dq * (static_cast<double>(p) / parts);
-      part = (q - last).cwiseAbs();
-      trial = tv + part;
-      if (open && poseFree(trial) > step) {
-        samples.push_back(last);
-        variation.push_back(tv);
-        tv.setZero();
+      const double f = static_cast<double>(p) / parts;
+      for (int i = 0; i < dof; ++i) {
+        q[i] = k0[i] + (k1[i] - k0[i]) * f;
+        part[i] = std::abs(q[i] - last[i]);
+        trial[i] = tv[i] + part[i];
       }
-      tv += part;
+      if (open && poseFree(trial) > step) {
+        sample_q.insert(sample_q.end(), last, last + dof);
+        variation_q.insert(variation_q.end(), tv, tv + dof);
+        std::fill(tv, tv + dof, 0.0);
+      }
+      for (int i = 0; i < dof; ++i) tv[i] += part[i];
+      std::copy(q, q + dof, last);
       open = true;
-      last = q;
     }
   }
-  samples.push_back(last);
-  variation.push_back(tv);
-  const int S = static_cast<int>(variation.size());
+  sample_q.insert(sample_q.end(), last, last + dof);
+  variation_q.insert(variation_q.end(), tv, tv + dof);
+  const int S = static_cast<int>(variation_q.size() / dof);
+  const auto sampleAt = [&](int j) { return Eigen::Map<const Eigen::VectorXd>(sample_q.data() + static_cast<size_t>(j) * dof, dof); };
+  const auto variationAt = [&](int j) { return variation_q.data() + static_cast<size_t>(j) * dof; };
 
   SweptBoundMotion m;
   m.links = L;
@@ -317,13 +414,13 @@ SweptBoundMotion SweptBound::prepare(const Path& path, const CloudIndex* near, f
   std::vector<Eigen::Vector3d> centre(static_cast<size_t>(S + 1) * L);  // link ball centres
   std::vector<double> delta(static_cast<size_t>(S) * L);
   for (int j = 0; j <= S; ++j) {
-    forwardKinematics(model, ws, samples[j]);
+    forwardKinematics(model, ws, sampleAt(j));
     for (int l = 0; l < L; ++l) {
       pose[static_cast<size_t>(j) * L + l] = ws.X_WL[links_[l].link];
       centre[static_cast<size_t>(j) * L + l] = ws.X_WL[links_[l].link] * links_[l].centre_L;
     }
     if (j == S) break;
-    const Eigen::VectorXd& v = variation[j];
+    const double* v = variationAt(j);
     for (int l = 0; l < L; ++l) {
       const LinkInfo& li = links_[l];
       double global = 0;
@@ -380,83 +477,133 @@ SweptBoundMotion SweptBound::prepare(const Path& path, const CloudIndex* near, f
       node[3] = static_cast<float>(all.w()) + kRoundingSlack;
     }
   // Which link sub-steps to refine: all, or (with a cloud) those that some point of it lies within
-  // `reach` of, found through the cells: a node, then its link capsules against the cells near
-  // the node, then the points of a cell that can be near. kReachSlack keeps these float tests
-  // clear of the queries' own rounding. The tests compare squares (no square root); a capsule's
-  // radius r grows the test radius, which is then never negative.
-  std::vector<char> refine(static_cast<size_t>(L) * S, 1);
-  if (near && std::isfinite(reach)) {
-    constexpr float kReachSlack = 1e-3f;
-    const float within = reach + kReachSlack;
-    std::fill(refine.begin(), refine.end(), 0);
-    const auto& order = near->order();
-    std::vector<int> close;
-    for (int l = 0; l < L; ++l)
-      for (int c = 0; c < m.chunks; ++c) {
-        const float* node = &m.nodes[(static_cast<size_t>(l) * m.chunks + c) * 4];
-        close.clear();
-        for (int i = 0; i < near->cells(); ++i) {
-          const float* b = near->ball(i);
-          const float dx = b[0] - node[0], dy = b[1] - node[1], dz = b[2] - node[2], r = within + b[3] + node[3];
-          if (dx * dx + dy * dy + dz * dz < r * r) close.push_back(i);
-        }
-        if (close.empty()) continue;
-        for (int k = c * m.chunk; k < std::min(S, (c + 1) * m.chunk); ++k) {
-          const float* cap = &m.link_capsules[(static_cast<size_t>(l) * S + k) * 8];
-          const float r_point = within + cap[3];
-          bool hit = false;
-          for (int i : close) {
-            const float* b = near->ball(i);
-            const float r_ball = r_point + b[3];
-            if (segmentDistance2(b, cap) >= r_ball * r_ball) continue;
-            for (int32_t j = near->cellBegin(i); j < near->cellBegin(i + 1) && !hit; ++j)
-              hit = segmentDistance2(near->point(order[j]), cap) < r_point * r_point;
-            if (hit) break;
-          }
-          refine[static_cast<size_t>(l) * S + k] = hit;
-        }
-      }
+  // `reach` of (markNear), now or as the evaluator visits the cloud's cells (Refinement::OnDemand).
+  SweptBoundMotion::Deferred d;
+  d.owner = this;
+  d.reach = reach;
+  d.pose = std::move(pose);
+  d.delta = std::move(delta);
+  d.done.assign(static_cast<size_t>(L) * S, 0);
+  for (int i = 0; i < L * S; ++i) m.link_capsules[static_cast<size_t>(i) * 8 + 7] = 1;  // stands for its spheres
+  if (!near || !std::isfinite(reach)) {
+    std::vector<int> all(static_cast<size_t>(L) * S);
+    for (int i = 0; i < L * S; ++i) all[i] = i;
+    refineMarked(m, d, all);
+    return m;
   }
-  // Second pass, the refined link sub-steps: sphere and group capsules from the spheres placed at
-  // both ends (each end placed once while consecutive sub-steps are refined).
-  std::vector<Eigen::Vector3d> at[2], group_at[2];
-  for (int l = 0; l < L; ++l) {
-    const LinkInfo& li = links_[l];
-    const auto& spheres = li.spheres;
-    const size_t groups = li.group_centre_L.size();
-    int tag[2] = {-1, -1};  // the sample each buffer holds
-    int cur = 0;
-    const auto place = [&](int buffer, int j) {
-      const Pose& X = pose[static_cast<size_t>(j) * L + l];
-      at[buffer].resize(spheres.size());
-      group_at[buffer].resize(groups);
-      for (size_t i = 0; i < spheres.size(); ++i) at[buffer][i] = X * Eigen::Vector3d(spheres[i].head<3>());
-      for (size_t g = 0; g < groups; ++g) group_at[buffer][g] = X * li.group_centre_L[g];
-      tag[buffer] = j;
-    };
-    for (int k = 0; k < S; ++k) {
-      float* link_cap = &m.link_capsules[(static_cast<size_t>(l) * S + k) * 8];
-      if (!refine[static_cast<size_t>(l) * S + k]) {
-        link_cap[7] = 1;  // stands for its spheres
-        continue;
-      }
-      ++m.refined;
-      if (tag[cur] != k) place(cur, k);
-      place(1 - cur, k + 1);
-      const double d = delta[static_cast<size_t>(k) * L + l];
-      const auto& prev = at[cur];
-      const auto& next = at[1 - cur];
-      float* block = &m.sphere_capsules[(static_cast<size_t>(m.sphere_offset[l]) + static_cast<size_t>(k) * spheres.size()) * 8];
-      for (size_t i = 0; i < spheres.size(); ++i)
-        putCapsule(block + 8 * i, prev[i], next[i], spheres[i].w() + allowance(d, (next[i] - prev[i]).norm()));
-      float* gblock = &m.group_capsules[(static_cast<size_t>(m.group_offset[l]) + static_cast<size_t>(k) * groups) * 8];
-      for (size_t g = 0; g < groups; ++g)
-        putCapsule(gblock + 8 * g, group_at[cur][g], group_at[1 - cur][g],
-                   li.group_outer[g] + allowance(d, (group_at[1 - cur][g] - group_at[cur][g]).norm()));
-      cur = 1 - cur;
-    }
+  if (refinement == Refinement::OnDemand) {
+    m.deferred = std::move(d);
+    return m;
   }
+  std::vector<int> marked;
+  markNear(m, d, *near, 0, near->cells(), marked);
+  refineMarked(m, d, marked);
   return m;
+}
+
+// The link sub-steps not yet refined that some point of cells [cell_begin, cell_end) lies within
+// `reach` of, ascending (l * substeps + k): a node, then its link capsules against the cells near the
+// node, then the points of a cell that can be near. kReachSlack keeps these float tests clear of the
+// queries' own rounding. The tests compare squares (no square root); a capsule's radius r grows
+// the test radius, which is then never negative. Whether a link sub-step is marked depends only on
+// the points, not on the cell ranges asked for: cells visited one at a time mark, together, what
+// all cells at once mark.
+void SweptBound::markNear(const SweptBoundMotion& m, const SweptBoundMotion::Deferred& d, const CloudIndex& near,
+                          int cell_begin, int cell_end, std::vector<int>& marked) {
+  constexpr float kReachSlack = 1e-3f;
+  const float within = d.reach + kReachSlack;
+  const int L = m.links, S = m.substeps;
+  const auto& order = near.order();
+  thread_local std::vector<int> close;
+  marked.clear();
+  for (int l = 0; l < L; ++l)
+    for (int c = 0; c < m.chunks; ++c) {
+      const float* node = &m.nodes[(static_cast<size_t>(l) * m.chunks + c) * 4];
+      close.clear();
+      for (int i = cell_begin; i < cell_end; ++i) {
+        const float* b = near.ball(i);
+        const float dx = b[0] - node[0], dy = b[1] - node[1], dz = b[2] - node[2], r = within + b[3] + node[3];
+        if (dx * dx + dy * dy + dz * dz < r * r) close.push_back(i);
+      }
+      if (close.empty()) continue;
+      for (int k = c * m.chunk; k < std::min(S, (c + 1) * m.chunk); ++k) {
+        if (d.done[static_cast<size_t>(l) * S + k]) continue;
+        const float* cap = &m.link_capsules[(static_cast<size_t>(l) * S + k) * 8];
+        const float r_point = within + cap[3];
+        bool hit = false;
+        for (int i : close) {
+          const float* b = near.ball(i);
+          const float r_ball = r_point + b[3];
+          if (segmentDistance2(b, cap) >= r_ball * r_ball) continue;
+          for (int32_t j = near.cellBegin(i); j < near.cellBegin(i + 1) && !hit; ++j)
+            hit = segmentDistance2(near.point(order[j]), cap) < r_point * r_point;
+          if (hit) break;
+        }
+        if (hit) marked.push_back(l * S + k);
+      }
+    }
+}
+
+// Refines the link sub-steps `marked` (ascending l * substeps + k): sphere and group capsules from
+// the spheres placed at both ends (each end placed once while consecutive sub-steps are refined),
+// and the link capsule's flag cleared. This loop is most of a preparation (thousands of sphere
+// capsules per motion), so it runs in float over columns, which the compiler vectorizes; what that
+// costs in rounding is accounted for in placeColumns.
+void SweptBound::refineMarked(const SweptBoundMotion& m, SweptBoundMotion::Deferred& d, const std::vector<int>& marked) const {
+  const int L = m.links, S = m.substeps;
+  thread_local std::vector<float> at[2][3], group_at[2][3];
+  int tag[2] = {-1, -1};  // the sample (l * (S + 1) + j) each buffer holds
+  int cur = 0;
+  for (int n : marked) {
+    const int l = n / S, k = n % S;
+    const LinkInfo& li = links_[l];
+    const size_t spheres = li.spheres.size(), groups = li.group_centre_L.size();
+    const auto place = [&](int buffer, int j) {
+      const Pose& X = d.pose[static_cast<size_t>(j) * L + l];
+      placeColumns(X.linear(), X.translation(), li.soa_spheres, spheres, at[buffer]);
+      placeColumns(X.linear(), X.translation(), li.soa_groups, groups, group_at[buffer]);
+      tag[buffer] = l * (S + 1) + j;
+    };
+    if (tag[cur] != l * (S + 1) + k) {
+      if (tag[1 - cur] == l * (S + 1) + k) cur = 1 - cur;
+      else place(cur, k);
+    }
+    place(1 - cur, k + 1);
+    const Pose& X0 = d.pose[static_cast<size_t>(k) * L + l];
+    const Pose& X1 = d.pose[static_cast<size_t>(k + 1) * L + l];
+    const Eigen::Matrix3d dR = X1.linear() - X0.linear();
+    const Eigen::Vector3d dt = X1.translation() - X0.translation();
+    const double delta = d.delta[static_cast<size_t>(k) * L + l];
+    float* block = &m.sphere_capsules[(static_cast<size_t>(m.sphere_offset[l]) + static_cast<size_t>(k) * spheres) * 8];
+    putCapsules(block, at[cur], at[1 - cur], li.soa_spheres, spheres, dR, dt, li.sphere_reach, delta);
+    float* gblock = &m.group_capsules[(static_cast<size_t>(m.group_offset[l]) + static_cast<size_t>(k) * groups) * 8];
+    putCapsules(gblock, group_at[cur], group_at[1 - cur], li.soa_groups, groups, dR, dt, li.group_reach, delta);
+    m.link_capsules[static_cast<size_t>(n) * 8 + 7] = 0;
+    d.done[static_cast<size_t>(n)] = 1;
+    ++m.refined;
+    cur = 1 - cur;
+  }
+}
+
+void SweptBound::refineCells(const SweptBoundMotion& motion, const CloudIndex& near, int cell_begin, int cell_end) {
+  if (!motion.deferred) return;
+  SweptBoundMotion::Deferred& d = *motion.deferred;
+  thread_local std::vector<int> marked;
+  markNear(motion, d, near, cell_begin, cell_end, marked);
+  if (!marked.empty()) d.owner->refineMarked(motion, d, marked);
+}
+
+void SweptBound::complete(const SweptBoundMotion& motion, const CloudIndex* near) {
+  if (!motion.deferred) return;
+  if (near) {
+    refineCells(motion, *near, 0, near->cells());
+  } else {
+    std::vector<int> rest;
+    for (size_t i = 0; i < motion.deferred->done.size(); ++i)
+      if (!motion.deferred->done[i]) rest.push_back(static_cast<int>(i));
+    motion.deferred->owner->refineMarked(motion, *motion.deferred, rest);
+  }
+  motion.deferred.reset();
 }
 
 float SweptBound::lowerBound(const SweptBoundMotion& motion, const float* p_WQ, float cap) {
@@ -667,10 +814,10 @@ bool SweptBound::matches(const BoundInput& input) const {
 }
 
 std::vector<SweptBoundMotion> SweptBound::prepareRows(const std::vector<Motion>& motions, const PathOptions& options,
-                                                     const CloudIndex* near, float reach) const {
+                                                     const CloudIndex* near, float reach, Refinement refinement) const {
   std::vector<SweptBoundMotion> out;
   const auto add = [&](const auto& segment) {
-    if (auto path = Path::tryMake(*model_, Motion(segment), options)) out.push_back(prepare(*path, near, reach));
+    if (auto path = Path::tryMake(*model_, Motion(segment), options)) out.push_back(prepare(*path, near, reach, refinement));
     else out.emplace_back();
   };
   for (const Motion& m : motions) {

@@ -362,6 +362,9 @@ EvaluateResult CpuEvaluator::Impl::evaluateSettling(const PointCloud& points, co
       bool settled = false;
       size_t batch = 8;
       for (const auto& [lower, c] : cells) {
+        // A bound prepared on demand is refined where this cell's points reach, just before they are
+        // queried: a motion settled by its first cells never pays for the rest.
+        SweptBound::refineCells(bound, index, c, c + 1);
         SweptBound::cullCells(bound, points, index, c, c + 1, cap, kept, bound_input ? &values : nullptr, cap);
         if (kept.size() < batch) continue;
         if ((settled = flush())) break;
@@ -455,6 +458,10 @@ EvaluateResult CpuEvaluator::evaluate(const PointCloud& points, const MotionBatc
     if (index && !index->describes(points))
       throw std::invalid_argument("CpuEvaluator::evaluate: EvaluateOptions::cloud_index was not built from these points (" +
                                   std::to_string(index->points()) + " indexed, " + std::to_string(num_points) + " given)");
+    // Bounds prepared on demand are refined in full before the tasks below share them.
+    m.arena.execute([&] {
+      tbb::parallel_for(int64_t{0}, num_motions, [&](int64_t k) { SweptBound::complete((*options.bounds)[k], index); });
+    });
     if (index) {
       constexpr int kCellBlock = 64;
       const int64_t cell_blocks = (index->cells() + kCellBlock - 1) / kCellBlock;

@@ -257,7 +257,10 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
     if (const SweptBound* bound = options_.bound ? options_.bound : options_.input_bound) {
       // Exactly those motions' bounds, once.
       const auto tb = Clock::now();
-      bounds = bound->prepareRows(part, {}, index ? &*index : nullptr, cap);
+      // A settled call refines each bound only where the cells it visits reach (a motion in
+      // collision settles in its first cells); its answer is the eager one (SweptBound::Refinement).
+      bounds = bound->prepareRows(part, {}, index ? &*index : nullptr, cap,
+                                  settle ? SweptBound::Refinement::OnDemand : SweptBound::Refinement::Eager);
       timing.bound_seconds += since(tb);
       eo.bounds = &bounds;
       eo.cap = cap;

@@ -565,6 +565,10 @@ struct VkEngine::Impl {
     const auto t_start = std::chrono::steady_clock::now();
     CullPack pack;
     if (listed) {
+      // The device reads every capsule: bounds prepared on demand are refined in full first (near
+      // the cloud's index when it is this cloud's, as eagerly).
+      const CloudIndex* index = culling && opt.cloud_index && opt.cloud_index->describes(cloud) ? opt.cloud_index : nullptr;
+      for (const SweptBoundMotion& b : *opt.bounds) SweptBound::complete(b, index);
       pack = packBounds(*opt.bounds);
       if (pack.data.empty()) pack.data.push_back(0.0f);
     }

@@ -7,7 +7,9 @@
 // points uniform in the workspace (not in the cloud), caps from 5 mm to 0.3 m.
 #include <cmath>
 #include <cstdio>
+#include <algorithm>
 #include <map>
+#include <numeric>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -128,6 +130,109 @@ TEST(CloudIndex, NearPreparationIsExactOnTheCloudAndALowerBoundElsewhere) {
   std::printf("link sub-steps refined near box-world clouds (caps 5 mm, 42 mm, 0.3 m): %.1f %% of %ld\n",
               100.0 * refined / all, all);
   EXPECT_LT(refined, all) << "the cloud should leave some link sub-steps unrefined";
+}
+
+// Refinement on demand (SweptBound::Refinement::OnDemand, what GCC-NN's settled calls use): cells
+// refined one at a time in any order give their points exactly the eager values, the motion ends
+// up as the eager one (same capsules, bit for bit), an unrefined motion is still a lower bound,
+// and complete() without an index refines every link sub-step as a preparation without a cloud.
+TEST(CloudIndex, OnDemandRefinementIsTheEagerOneCellByCell) {
+  const PointCloud elsewhere = uniformPoints(150, 8);
+  const SweptSdf sdf(kr6());
+  std::mt19937_64 rng(9);
+  for (const uint64_t seed : {1, 2}) {
+    const BoxWorld& w = world(seed);
+    const CloudIndex index = CloudIndex::build(w.scene.points);
+    for (const float cap : {0.005f, 0.042f, 0.3f}) {
+      const auto eager = kr6Bound().prepareRows(w.motions, {}, &index, cap);
+      const auto lazy = kr6Bound().prepareRows(w.motions, {}, &index, cap, SweptBound::Refinement::OnDemand);
+      for (size_t k = 0; k < w.motions.size(); ++k) {
+        const SweptBoundMotion& e = eager[k];
+        const SweptBoundMotion& d = lazy[k];
+        ASSERT_TRUE(d.deferred.has_value());
+        EXPECT_FALSE(e.deferred.has_value());
+        EXPECT_EQ(d.refined, 0);
+        if (k == 0 && cap == 0.042f) {  // nothing refined yet: still a lower bound of the truth
+          const auto sweep = sdf.prepare(Path::make(kr6(), w.motions[k]));
+          for (Eigen::Index i = 0; i < elsewhere.rows(); ++i) {
+            const float lb = SweptBound::lowerBound(d, &elsewhere(i, 0), HUGE_VALF);
+            if (lb > 0) EXPECT_LE(lb, sweep.distance(elsewhere.row(i).cast<double>().transpose()) + 1e-6) << "point " << i;
+          }
+        }
+        std::vector<int> cells(static_cast<size_t>(index.cells()));
+        std::iota(cells.begin(), cells.end(), 0);
+        std::shuffle(cells.begin(), cells.end(), rng);
+        for (const int c : cells) {
+          SweptBound::refineCells(d, index, c, c + 1);
+          for (int32_t j = index.cellBegin(c); j < index.cellBegin(c + 1); ++j) {
+            const float* p = &w.scene.points(index.order()[j], 0);
+            for (const float at : {cap, cap / 2}) {
+              ASSERT_EQ(SweptBound::lowerBound(d, p, at), SweptBound::lowerBound(e, p, at))
+                  << "seed " << seed << " motion " << k << " cell " << c << " cap " << at;
+              ASSERT_EQ(SweptBound::beyond(d, p, at), SweptBound::beyond(e, p, at));
+            }
+          }
+        }
+        EXPECT_EQ(d.refined, e.refined) << "motion " << k;
+        EXPECT_EQ(d.link_capsules, e.link_capsules) << "motion " << k;
+        EXPECT_EQ(d.group_capsules, e.group_capsules) << "motion " << k;
+        EXPECT_EQ(d.sphere_capsules, e.sphere_capsules) << "motion " << k;
+        SweptBound::complete(d, &index);
+        EXPECT_FALSE(d.deferred.has_value());
+        EXPECT_EQ(d.sphere_capsules, e.sphere_capsules) << "motion " << k;
+      }
+    }
+    // Completed without the index: every link sub-step, as prepared without a cloud.
+    const auto full = kr6Bound().prepareRows(w.motions);
+    const auto lazy = kr6Bound().prepareRows(w.motions, {}, &index, 0.042f, SweptBound::Refinement::OnDemand);
+    for (size_t k = 0; k < w.motions.size(); ++k) {
+      SweptBound::complete(lazy[k], nullptr);
+      EXPECT_EQ(lazy[k].refined, full[k].refined);
+      EXPECT_EQ(lazy[k].link_capsules, full[k].link_capsules) << "motion " << k;
+      EXPECT_EQ(lazy[k].sphere_capsules, full[k].sphere_capsules) << "motion " << k;
+    }
+  }
+}
+
+// The evaluator with bounds refined on demand answers as with eager ones: settled (cell by cell)
+// and in a batch call (completed first), plain and bound-input networks.
+TEST(CloudIndex, CpuEvaluatorAnswersTheSameWithBoundsRefinedOnDemand) {
+  BoundInput bi;
+  bi.sphere_cell = 0.07;
+  bi.max_step = 0.1;
+  bi.chunk = 8;
+  bi.clamp = 0.6;
+  const SweptBound bound = SweptBound::forNetwork(kr6(), bi);
+  const BoxWorld& w = world(4);
+  const CloudIndex index = CloudIndex::build(w.scene.points);
+  MotionBatch rows(static_cast<Eigen::Index>(w.motions.size()), 12);
+  for (size_t k = 0; k < w.motions.size(); ++k) {
+    const auto& m = std::get<LinearMotion>(w.motions[k]);
+    rows.row(static_cast<Eigen::Index>(k)) << m.q0.cast<float>().transpose(), m.q1.cast<float>().transpose();
+  }
+  const float cap = 0.042f;
+  for (const bool bound_input : {false, true}) {
+    CpuEvaluator evaluator(Network::random(6, 32, 2, 77, bound_input ? std::optional(bi) : std::nullopt),
+                           CpuEvaluator::Precision::Fp32, 2);
+    for (const float settle : {-std::numeric_limits<float>::infinity(), 0.005f, 0.02f}) {
+      const auto eager = bound.prepareRows(w.motions, {}, &index, cap);
+      const auto lazy = bound.prepareRows(w.motions, {}, &index, cap, SweptBound::Refinement::OnDemand);
+      EvaluateOptions o;
+      o.bounds = &eager;
+      o.cap = cap;
+      o.cloud_index = &index;
+      o.settle_below = settle;
+      EvaluateOptions od = o;
+      od.bounds = &lazy;
+      const EvaluateResult a = evaluator.evaluate(w.scene.points, rows, o);
+      const EvaluateResult b = evaluator.evaluate(w.scene.points, rows, od);
+      EXPECT_EQ(a.network_pairs, b.network_pairs) << "settle " << settle;
+      for (size_t k = 0; k < a.motions.size(); ++k) {
+        EXPECT_EQ(a.motions[k].distance, b.motions[k].distance) << "motion " << k << " settle " << settle;
+        EXPECT_EQ(a.motions[k].point, b.motions[k].point) << "motion " << k << " settle " << settle;
+      }
+    }
+  }
 }
 
 TEST(CloudIndex, CellByCellCullingIsPointByPoint) {
