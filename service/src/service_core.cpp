@@ -380,7 +380,7 @@ CullCounters ServiceCore::cullCounters() const {
 }
 
 ServiceCore::NetworkJob ServiceCore::planRows(const ResolvedMotions& resolved, const ServiceScene& scene,
-                                              const std::function<float(int)>& cap_of_model) const {
+                                              const std::function<float(int)>& cap_of_model, bool settle) const {
   const PointCloud& cloud = scene.cloud;
   std::vector<int> row_motion;
   const MotionBatch rows = networkRows(resolved.motions, row_motion);  // the rows GccNn gives a network
@@ -404,7 +404,8 @@ ServiceCore::NetworkJob ServiceCore::planRows(const ResolvedMotions& resolved, c
     const bool near = config_.cull.enabled && std::isfinite(reach);
     std::vector<SweptBoundMotion> all =
         lm.bound->prepareRows(resolved.motions, {}, near ? &scene.index : nullptr,
-                              near ? reach : std::numeric_limits<float>::infinity());
+                              near ? reach : std::numeric_limits<float>::infinity(),
+                              settle ? SweptBound::Refinement::OnDemand : SweptBound::Refinement::Eager);
     SWEPT_ASSERT(all.size() == static_cast<size_t>(rows.rows()));
     if (bounds.empty()) bounds.resize(all.size());
     for (size_t m = 0; m < models_.size(); ++m) {
@@ -600,9 +601,8 @@ Answer ServiceCore::finish(Pending& p) {
       one.row_segment.push_back(resolved.row_segment[r]);
       one.row_model.push_back(resolved.row_model[r]);
     }
-    NetworkJob job = planRows(one, scene, [&](int model) {
-      return static_cast<float>(call.margin + models_[model].cull_allowance_m);
-    });
+    NetworkJob job = planRows(
+        one, scene, [&](int model) { return static_cast<float>(call.margin + models_[model].cull_allowance_m); }, settle);
     if (settle) job.settle_below = settle_at;
     runJobs({&job});
     if (job.error) std::rethrow_exception(job.error);

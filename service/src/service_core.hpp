@@ -147,9 +147,11 @@ class ServiceCore {
   /// The network rows of `resolved`, each for its segment's model, and their bounds. With culling
   /// on, row r's prediction is min(cap_of_model(row_model[r]), the network over the points the
   /// bound keeps) and its point -1 when every point was culled. Bounds are refined only near the
-  /// scene's cloud (its CloudIndex) when culling: farther than every cap of the bound's models.
+  /// scene's cloud (its CloudIndex) when culling: farther than every cap of the bound's models;
+  /// with `settle` (a settled call on evaluators that settle) refined on demand, cell by cell
+  /// (SweptBound::Refinement::OnDemand).
   NetworkJob planRows(const ResolvedMotions& resolved, const ServiceScene& scene,
-                      const std::function<float(int)>& cap_of_model) const;
+                      const std::function<float(int)>& cap_of_model, bool settle = false) const;
   /// The predictions of every job, on one evaluator set: per model one evaluateGroups() call for
   /// all jobs (one evaluate() for a single job). A job's failure is stored in it, not thrown.
   void runJobs(const std::vector<NetworkJob*>& jobs);

@@ -58,7 +58,11 @@ struct CullPack {
   std::vector<uint32_t> index;
 };
 
-CullPack packBounds(const std::vector<SweptBoundMotion>& bounds) {
+CullPack packBounds(const std::vector<SweptBoundMotion>& bounds, const PointCloud& cloud, const CloudIndex* index) {
+  // The device reads every capsule: bounds prepared on demand are refined in full first (near the
+  // cloud's index when it is this cloud's, as eagerly).
+  if (index && !index->describes(cloud)) index = nullptr;
+  for (const SweptBoundMotion& b : bounds) SweptBound::complete(b, index);
   CullPack pack;
   const size_t K = bounds.size();
   pack.index.assign(8 * K, 0);
@@ -565,11 +569,7 @@ struct VkEngine::Impl {
     const auto t_start = std::chrono::steady_clock::now();
     CullPack pack;
     if (listed) {
-      // The device reads every capsule: bounds prepared on demand are refined in full first (near
-      // the cloud's index when it is this cloud's, as eagerly).
-      const CloudIndex* index = culling && opt.cloud_index && opt.cloud_index->describes(cloud) ? opt.cloud_index : nullptr;
-      for (const SweptBoundMotion& b : *opt.bounds) SweptBound::complete(b, index);
-      pack = packBounds(*opt.bounds);
+      pack = packBounds(*opt.bounds, cloud, culling ? opt.cloud_index : nullptr);
       if (pack.data.empty()) pack.data.push_back(0.0f);
     }
     const uint64_t total_pairs = uint64_t{n_points} * n_motions;
@@ -794,7 +794,7 @@ struct VkEngine::Impl {
         r.plan = plan(n_points, n_motions);
         r.culling = SweptBound::checkCulling(group.options, static_cast<int64_t>(n_motions), "VkEngine::evaluate");
         if (r.culling) {
-          r.pack = packBounds(*group.options.bounds);
+          r.pack = packBounds(*group.options.bounds, *group.points, group.options.cloud_index);
           if (r.pack.data.empty()) r.pack.data.push_back(0.0f);
           const uint64_t total_pairs = uint64_t{n_points} * n_motions;
           r.scan_groups = (total_pairs + kCullPairsPerGroup - 1) / kCullPairsPerGroup;
