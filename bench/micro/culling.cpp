@@ -152,3 +152,40 @@ void BM_CulledSingleMotionCall(benchmark::State& state) {
 BENCHMARK(BM_CulledSingleMotionCall)->Args({1, 0, 0})->Args({2, 0, 0})->Args({1, 0, 1})->Args({2, 0, 1})->Args({1, 0, 2})->Unit(benchmark::kMicrosecond);
 
 }  // namespace
+
+namespace {
+
+// GCC-NN's first loop with look-ahead: the next `motions` of the order in one settled call (the
+// evaluator runs a settled call's motions in parallel, one per thread). Args: motions per call,
+// evaluator threads. Time per call; per motion is the time divided by the first argument.
+void BM_SettledLookAheadCall(benchmark::State& state) {
+  static swept::Network net = swept::Network::load(SWEPT_ASSETS_DIR "/models/kr6r900_linear_bound.safetensors");
+  static const swept::SweptBound net_bound = swept::SweptBound::forNetwork(kr6(), *net.bound_input);
+  const auto precision =
+      swept::CpuEvaluator::bf16Supported() ? swept::CpuEvaluator::Precision::Bf16 : swept::CpuEvaluator::Precision::Fp32;
+  swept::CpuEvaluator evaluator(net, precision, static_cast<int>(state.range(1)));
+  const swept::PointCloud& cloud = world().scene.points;
+  const size_t per_call = static_cast<size_t>(state.range(0));
+  std::vector<std::vector<swept::Motion>> calls;
+  std::vector<swept::MotionBatch> rows;
+  for (size_t k = 0; k + per_call <= world().motions.size(); k += per_call) {
+    calls.emplace_back(world().motions.begin() + static_cast<std::ptrdiff_t>(k),
+                       world().motions.begin() + static_cast<std::ptrdiff_t>(k + per_call));
+    std::vector<int> owner;
+    rows.push_back(swept::networkRows(calls.back(), owner));
+  }
+  size_t k = 0;
+  for (auto _ : state) {
+    const auto b = net_bound.prepareRows(calls[k], {}, &index(), kCap, swept::SweptBound::Refinement::OnDemand);
+    swept::EvaluateOptions o;
+    o.bounds = &b;
+    o.cap = kCap;
+    o.cloud_index = &index();
+    o.settle_below = 0.005f;
+    benchmark::DoNotOptimize(evaluator.evaluate(cloud, rows[k], o));
+    k = (k + 1) % calls.size();
+  }
+}
+BENCHMARK(BM_SettledLookAheadCall)->Args({1, 1})->Args({1, 2})->Args({2, 1})->Args({2, 2})->Args({4, 2})->Unit(benchmark::kMicrosecond);
+
+}  // namespace

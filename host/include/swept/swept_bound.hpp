@@ -101,11 +101,24 @@ struct SweptBoundMotion {
   int links = 0, substeps = 0, chunks = 0, chunk = 8;
   std::vector<float> nodes;                    ///< links x chunks spheres: x, y, z, radius
   mutable std::vector<float> link_capsules;    ///< links x substeps capsules
-  mutable std::vector<float> group_capsules;   ///< per link l, substeps x groups(l) capsules, from group_offset[l]
-  mutable std::vector<float> sphere_capsules;  ///< per link l, substeps x spheres(l) capsules, from sphere_offset[l]
-  std::vector<int> group_offset;       ///< per link: first capsule of its block in group_capsules
+  /// The refined link sub-steps' group and sphere capsules, one block per link sub-step in the
+  /// order they were refined: link sub-step n = l * substeps + k has groups(l) group capsules from
+  /// capsule group_block[n] on and kGroup x groups(l) sphere capsules from sphere_block[n] on, -1
+  /// while unrefined. (Only what was refined is stored: a full array of a long motion is hundreds
+  /// of kilobytes, most of which a cloud never reaches. VkEngine lays them out per link for the
+  /// device.)
+  mutable std::vector<float> group_capsules, sphere_capsules;
+  mutable std::vector<int> group_block, sphere_block;
   std::vector<int> group_count;        ///< per link: its groups (spheres(l) = kGroup x groups(l))
-  std::vector<int> sphere_offset;      ///< per link: first capsule of its block in sphere_capsules
+  /// Link l's group and sphere capsules at sub-step k, or nullptr while unrefined.
+  const float* groupCapsules(int l, int k) const {
+    const int b = group_block[static_cast<size_t>(l) * substeps + k];
+    return b < 0 ? nullptr : group_capsules.data() + static_cast<size_t>(b) * 8;
+  }
+  const float* sphereCapsules(int l, int k) const {
+    const int b = sphere_block[static_cast<size_t>(l) * substeps + k];
+    return b < 0 ? nullptr : sphere_capsules.data() + static_cast<size_t>(b) * 8;
+  }
   /// Link sub-steps whose group and sphere capsules were computed (links x substeps when prepared
   /// without a cloud); the others' link capsules carry the flag (8th float 1) and stand for them.
   mutable int refined = 0;
@@ -120,8 +133,8 @@ struct SweptBoundMotion {
   mutable std::optional<Deferred> deferred;
   /// No bound (a motion that could not be made into a path): LB is -infinity, nothing is culled.
   bool empty() const { return links == 0; }
-  /// Floats of all arrays together (what a device upload costs).
-  size_t floats() const { return nodes.size() + link_capsules.size() + sphere_capsules.size(); }
+  /// Floats of all arrays together, as held here (the device gets every link sub-step's blocks).
+  size_t floats() const { return nodes.size() + link_capsules.size() + group_capsules.size() + sphere_capsules.size(); }
 };
 
 class SweptBound {

@@ -136,23 +136,23 @@ inline float seedBest(const SweptBoundMotion& m, const float* p, float cap) {
   int best_link = -1;
   size_t best_index = 0;
   for (int l = 0; l < m.links; ++l) {
-    const float* block = m.group_capsules.data() + static_cast<size_t>(m.group_offset[l]) * 8;
     const int groups = m.group_count[l];
-    const size_t count = static_cast<size_t>(m.substeps) * groups;
-    const float* link_block = m.link_capsules.data() + static_cast<size_t>(l) * m.substeps * 8;
-    for (size_t g = 0; g < count; ++g) {
-      if (link_block[(g / groups) * 8 + 7] != 0) continue;  // not refined: no group capsules
-      const float d = capsuleDistance(p, block + 8 * g);
-      if (d < nearest) {
-        nearest = d;
-        best_link = l;
-        best_index = g;
+    for (int k = 0; k < m.substeps; ++k) {
+      const float* block = m.groupCapsules(l, k);
+      if (!block) continue;  // not refined: no group capsules
+      for (int j = 0; j < groups; ++j) {
+        const float d = capsuleDistance(p, block + 8 * j);
+        if (d < nearest) {
+          nearest = d;
+          best_link = l * m.substeps + k;
+          best_index = static_cast<size_t>(j);
+        }
       }
     }
   }
   if (best_link < 0) return cap;
-  // Group capsule g = k * groups + j of a link covers its sphere capsules g * G .. g * G + G - 1.
-  const float* spheres = m.sphere_capsules.data() + (static_cast<size_t>(m.sphere_offset[best_link]) + best_index * G) * 8;
+  // Group capsule j of a link sub-step covers its sphere capsules j * G .. j * G + G - 1.
+  const float* spheres = m.sphereCapsules(best_link / m.substeps, best_link % m.substeps) + best_index * G * 8;
   float best = cap;
   for (int i = 0; i < G; ++i) best = std::min(best, capsuleDistance(p, spheres + 8 * i));
   return best;
@@ -179,9 +179,8 @@ inline float query(const SweptBoundMotion& m, const float* p, float cap, bool fi
       return !first;
     }
     const int groups = m.group_count[l];
-    const float* gk = m.group_capsules.data() + (static_cast<size_t>(m.group_offset[l]) + static_cast<size_t>(k) * groups) * 8;
-    const float* sk =
-        m.sphere_capsules.data() + (static_cast<size_t>(m.sphere_offset[l]) + static_cast<size_t>(k) * groups * G) * 8;
+    const float* gk = m.groupCapsules(l, k);
+    const float* sk = m.sphereCapsules(l, k);
     for (int g = 0; g < groups; ++g) {
       if (capsuleDistance(p, gk + 8 * g) >= best) continue;
       for (int i = g * G; i < (g + 1) * G; ++i) {
@@ -391,19 +390,12 @@ SweptBoundMotion SweptBound::prepare(const Path& path, const CloudIndex* near, f
   m.substeps = S;
   m.chunk = options_.chunk;
   m.chunks = (S + m.chunk - 1) / m.chunk;
-  m.sphere_offset.resize(L);
-  m.group_offset.resize(L);
   m.group_count.resize(L);
-  int total = 0, total_groups = 0;
-  for (int l = 0; l < L; ++l) {
-    m.sphere_offset[l] = total;
-    m.group_offset[l] = total_groups;
-    m.group_count[l] = static_cast<int>(links_[l].group_centre_L.size());
-    total += m.group_count[l] * kGroup * S;
-    total_groups += m.group_count[l] * S;
-  }
-  m.sphere_capsules.assign(static_cast<size_t>(total) * 8, 0.0f);
-  m.group_capsules.assign(static_cast<size_t>(total_groups) * 8, 0.0f);
+  for (int l = 0; l < L; ++l) m.group_count[l] = static_cast<int>(links_[l].group_centre_L.size());
+  m.sphere_block.assign(static_cast<size_t>(L) * S, -1);
+  m.group_block.assign(static_cast<size_t>(L) * S, -1);
+  m.sphere_capsules.clear();
+  m.group_capsules.clear();
   m.link_capsules.assign(static_cast<size_t>(L) * S * 8, 0.0f);
   m.nodes.assign(static_cast<size_t>(L) * m.chunks * 4, 0.0f);
 
@@ -574,9 +566,14 @@ void SweptBound::refineMarked(const SweptBoundMotion& m, SweptBoundMotion::Defer
     const Eigen::Matrix3d dR = X1.linear() - X0.linear();
     const Eigen::Vector3d dt = X1.translation() - X0.translation();
     const double delta = d.delta[static_cast<size_t>(k) * L + l];
-    float* block = &m.sphere_capsules[(static_cast<size_t>(m.sphere_offset[l]) + static_cast<size_t>(k) * spheres) * 8];
+    // Appended: the blocks lie in the order they were refined (sphere_block / group_block say where).
+    m.sphere_block[static_cast<size_t>(n)] = static_cast<int>(m.sphere_capsules.size() / 8);
+    m.sphere_capsules.resize(m.sphere_capsules.size() + spheres * 8);
+    m.group_block[static_cast<size_t>(n)] = static_cast<int>(m.group_capsules.size() / 8);
+    m.group_capsules.resize(m.group_capsules.size() + groups * 8);
+    float* block = &m.sphere_capsules[static_cast<size_t>(m.sphere_block[static_cast<size_t>(n)]) * 8];
     putCapsules(block, at[cur], at[1 - cur], li.soa_spheres, spheres, dR, dt, li.sphere_reach, delta);
-    float* gblock = &m.group_capsules[(static_cast<size_t>(m.group_offset[l]) + static_cast<size_t>(k) * groups) * 8];
+    float* gblock = &m.group_capsules[static_cast<size_t>(m.group_block[static_cast<size_t>(n)]) * 8];
     putCapsules(gblock, group_at[cur], group_at[1 - cur], li.soa_groups, groups, dR, dt, li.group_reach, delta);
     m.link_capsules[static_cast<size_t>(n) * 8 + 7] = 0;
     d.done[static_cast<size_t>(n)] = 1;
@@ -652,19 +649,44 @@ void SweptBound::cellsByDistance(const SweptBoundMotion& motion, const CloudInde
     return;
   }
   const int S = motion.substeps, C = motion.chunks;
+  // Per link a sphere around its nodes, so that a cell far from a link's whole sweep skips its
+  // nodes: the link's capsules lie in it (grown by kRoundingSlack against float rounding), so the
+  // skip changes no minimum.
+  thread_local std::vector<float> link_sphere;
+  link_sphere.assign(static_cast<size_t>(motion.links) * 4, 0.0f);
+  for (int l = 0; l < motion.links; ++l) {
+    const float* first = &motion.nodes[static_cast<size_t>(l) * C * 4];
+    double lo[3], hi[3];
+    for (int i = 0; i < 3; ++i) lo[i] = hi[i] = first[i];
+    for (int n = 0; n < C; ++n)
+      for (int i = 0; i < 3; ++i) {
+        lo[i] = std::min(lo[i], static_cast<double>(first[4 * n + i]));
+        hi[i] = std::max(hi[i], static_cast<double>(first[4 * n + i]));
+      }
+    double centre[3], r = 0;
+    for (int i = 0; i < 3; ++i) centre[i] = (lo[i] + hi[i]) / 2;
+    for (int n = 0; n < C; ++n) {
+      const double dx = first[4 * n] - centre[0], dy = first[4 * n + 1] - centre[1], dz = first[4 * n + 2] - centre[2];
+      r = std::max(r, std::sqrt(dx * dx + dy * dy + dz * dz) + first[4 * n + 3]);
+    }
+    for (int i = 0; i < 3; ++i) link_sphere[4 * l + i] = static_cast<float>(centre[i]);
+    link_sphere[4 * l + 3] = static_cast<float>(r) + kRoundingSlack;
+  }
   for (int c = 0; c < index.cells(); ++c) {
     const float* ball = index.ball(c);
     // As cellCapsules: a node or link capsule nearer to the centre than cap + radius can hold a
     // point of the cell below cap; the nearest of them bounds LB over the ball from below.
     const float within = cap + ball[3] + 1e-5f;
     float nearest = within;
-    for (int l = 0; l < motion.links; ++l)
+    for (int l = 0; l < motion.links; ++l) {
+      if (sphereDistance(ball, &link_sphere[4 * l]) >= nearest) continue;
       for (int n = 0; n < C; ++n) {
         if (sphereDistance(ball, &motion.nodes[(static_cast<size_t>(l) * C + n) * 4]) >= nearest) continue;
         const int k1 = std::min(S, (n + 1) * motion.chunk);
         for (int k = n * motion.chunk; k < k1; ++k)
           nearest = std::min(nearest, capsuleDistance(ball, &motion.link_capsules[(static_cast<size_t>(l) * S + k) * 8]));
       }
+    }
     if (nearest < within) out.emplace_back(nearest - ball[3], c);
   }
   std::sort(out.begin(), out.end());

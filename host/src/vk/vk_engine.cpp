@@ -78,15 +78,32 @@ CullPack packBounds(const std::vector<SweptBoundMotion>& bounds, const PointClou
     pack.data.insert(pack.data.end(), b.nodes.begin(), b.nodes.end());
     h[5] = static_cast<uint32_t>(pack.data.size());
     pack.data.insert(pack.data.end(), b.link_capsules.begin(), b.link_capsules.end());
+    // Sphere and group capsules per link, sub-step after sub-step (an unrefined one's block zeros,
+    // never read: its link capsule carries the flag).
+    const size_t S = static_cast<size_t>(b.substeps);
+    std::vector<uint32_t> sphere_offset(b.links), group_offset(b.links);
+    const auto lay = [&](bool spheres) {
+      uint32_t capsules = 0;
+      for (int l = 0; l < b.links; ++l) {
+        (spheres ? sphere_offset : group_offset)[l] = capsules;
+        const size_t per = static_cast<size_t>(b.group_count[l]) * (spheres ? SweptBound::kGroup : 1);
+        for (size_t k = 0; k < S; ++k) {
+          const float* block = spheres ? b.sphereCapsules(l, static_cast<int>(k)) : b.groupCapsules(l, static_cast<int>(k));
+          if (block) pack.data.insert(pack.data.end(), block, block + 8 * per);
+          else pack.data.insert(pack.data.end(), 8 * per, 0.0f);
+        }
+        capsules += static_cast<uint32_t>(per * S);
+      }
+    };
     h[6] = static_cast<uint32_t>(pack.data.size());
-    pack.data.insert(pack.data.end(), b.sphere_capsules.begin(), b.sphere_capsules.end());
+    lay(true);
     const uint32_t group_caps = static_cast<uint32_t>(pack.data.size());
-    pack.data.insert(pack.data.end(), b.group_capsules.begin(), b.group_capsules.end());
+    lay(false);
     h[7] = static_cast<uint32_t>(pack.index.size());
     pack.index.push_back(group_caps);
     for (int l = 0; l < b.links; ++l) {
-      pack.index.push_back(static_cast<uint32_t>(b.sphere_offset[l]));
-      pack.index.push_back(static_cast<uint32_t>(b.group_offset[l]));
+      pack.index.push_back(sphere_offset[l]);
+      pack.index.push_back(group_offset[l]);
       pack.index.push_back(static_cast<uint32_t>(b.group_count[l]));
     }
     h = &pack.index[8 * k];  // the push_backs may have moved the storage

@@ -132,6 +132,24 @@ TEST(CloudIndex, NearPreparationIsExactOnTheCloudAndALowerBoundElsewhere) {
   EXPECT_LT(refined, all) << "the cloud should leave some link sub-steps unrefined";
 }
 
+// The same group and sphere capsules at every refined link sub-step (blocks may lie in another order).
+void expectSameBlocks(const SweptBoundMotion& a, const SweptBoundMotion& b) {
+  ASSERT_EQ(a.links, b.links);
+  ASSERT_EQ(a.substeps, b.substeps);
+  for (int l = 0; l < a.links; ++l)
+    for (int k = 0; k < a.substeps; ++k) {
+      const float *ga = a.groupCapsules(l, k), *gb = b.groupCapsules(l, k);
+      const float *sa = a.sphereCapsules(l, k), *sb = b.sphereCapsules(l, k);
+      ASSERT_EQ(ga == nullptr, gb == nullptr) << "link " << l << " sub-step " << k;
+      ASSERT_EQ(sa == nullptr, sb == nullptr) << "link " << l << " sub-step " << k;
+      if (!ga) continue;
+      const size_t groups = static_cast<size_t>(a.group_count[l]);
+      EXPECT_EQ(std::vector<float>(ga, ga + 8 * groups), std::vector<float>(gb, gb + 8 * groups));
+      const size_t spheres = groups * SweptBound::kGroup;
+      EXPECT_EQ(std::vector<float>(sa, sa + 8 * spheres), std::vector<float>(sb, sb + 8 * spheres));
+    }
+}
+
 // Refinement on demand (SweptBound::Refinement::OnDemand, what GCC-NN's settled calls use): cells
 // refined one at a time in any order give their points exactly the eager values, the motion ends
 // up as the eager one (same capsules, bit for bit), an unrefined motion is still a lower bound,
@@ -175,11 +193,10 @@ TEST(CloudIndex, OnDemandRefinementIsTheEagerOneCellByCell) {
         }
         EXPECT_EQ(d.refined, e.refined) << "motion " << k;
         EXPECT_EQ(d.link_capsules, e.link_capsules) << "motion " << k;
-        EXPECT_EQ(d.group_capsules, e.group_capsules) << "motion " << k;
-        EXPECT_EQ(d.sphere_capsules, e.sphere_capsules) << "motion " << k;
+        expectSameBlocks(d, e);
         SweptBound::complete(d, &index);
         EXPECT_FALSE(d.deferred.has_value());
-        EXPECT_EQ(d.sphere_capsules, e.sphere_capsules) << "motion " << k;
+        expectSameBlocks(d, e);
       }
     }
     // Completed without the index: every link sub-step, as prepared without a cloud.
@@ -189,7 +206,7 @@ TEST(CloudIndex, OnDemandRefinementIsTheEagerOneCellByCell) {
       SweptBound::complete(lazy[k], nullptr);
       EXPECT_EQ(lazy[k].refined, full[k].refined);
       EXPECT_EQ(lazy[k].link_capsules, full[k].link_capsules) << "motion " << k;
-      EXPECT_EQ(lazy[k].sphere_capsules, full[k].sphere_capsules) << "motion " << k;
+      expectSameBlocks(lazy[k], full[k]);
     }
   }
 }
