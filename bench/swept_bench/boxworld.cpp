@@ -5,11 +5,14 @@
 #include <fstream>
 #include <limits>
 #include <memory>
+#include <numeric>
+#include <random>
 
 #include "commands.hpp"
 #include "experiment.hpp"
 #include "generator.hpp"
 #include "swept/box_world.hpp"
+#include "swept/gcc_nn.hpp"
 
 namespace swept::bench {
 
@@ -34,7 +37,53 @@ struct BoxWorldArgs {
   int compare_modes = 0;
   bool cloud_truth = false;
   CullOptions cull;
+  int end_to_end = 20;
 };
+
+// End to end: GccNn::run and Gcc0::run themselves on random orders of a scene's motions, the real
+// exact checker and evaluator, wall clock (the replay's tables compose measured pieces instead).
+// GCC-NN culled and settled as by default, with 1, 2 and 4 motions per settled call.
+constexpr int kLookaheads[] = {1, 2, 4};
+struct EndToEnd {
+  std::vector<double> gcc0_ms, nn_ms[3], nn_checks[3], exact[3];
+};
+
+void endToEnd(const BoxWorldArgs& a, CheckMode mode, ExactChecker& checker, Predictor& predictor, const SweptBound* bound,
+              double allowance, const BoxWorld& w, uint64_t seed, EndToEnd& out) {
+  GccOptions o;
+  o.margin = a.margin;
+  o.mode = mode;
+  o.network = NetworkCallMode::PerMotion;
+  o.bound = predictor.input_bound ? predictor.input_bound.get() : bound;
+  o.input_bound = predictor.input_bound.get();
+  o.cull_allowance = allowance;
+  const size_t n = w.motions.size();
+  std::vector<int> order(n);
+  std::vector<Motion> ordered(n);
+  std::mt19937_64 rng(seed);
+  for (int r = 0; r < a.end_to_end; ++r) {
+    std::iota(order.begin(), order.end(), 0);
+    std::shuffle(order.begin(), order.end(), rng);
+    for (size_t i = 0; i < n; ++i) ordered[i] = w.motions[order[i]];
+    auto t = std::chrono::steady_clock::now();
+    Gcc0(checker, o).run(ordered);
+    out.gcc0_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count());
+    std::vector<int> checked;
+    for (int k = 0; k < 3; ++k) {
+      const int lookahead = kLookaheads[k];
+      o.lookahead = lookahead;
+      GccNn gcc(checker, *predictor.evaluator, o);
+      t = std::chrono::steady_clock::now();
+      const GccOutcome g = gcc.run(ordered, w.scene.points);
+      out.nn_ms[k].push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count());
+      out.nn_checks[k].push_back(g.network_checks);
+      out.exact[k].push_back(g.exact_checks);
+      if (lookahead == 1) checked = g.checked;
+      else if (g.checked != checked)
+        throw std::logic_error("end to end: a look-ahead changed GCC-NN's exact checks (it must not)");
+    }
+  }
+}
 
 // The three exact-checker modes on the same motions: cost, and whether they agree. A motion the
 // discrete check calls free but the certified check does not collides (or comes within the margin)
@@ -107,6 +156,9 @@ void runBoxWorld(const BoxWorldArgs& a) {
   const SweptBound* truth_bound = bound ? bound.get() : own_bound.get();
 
   std::vector<SceneRecord> scenes;
+  EndToEnd e2e;
+  // (Only with an evaluator that settles: GccNn's look-ahead applies to settled calls alone.)
+  const bool run_e2e = a.end_to_end > 0 && predictor.evaluator && predictor.evaluator->settles() && bound;
   std::string checker_description;
   long queries = 0, false_negatives_logged = 0, failures = 0;
   std::string first_failure;
@@ -132,6 +184,7 @@ void runBoxWorld(const BoxWorldArgs& a) {
     }
     predictSceneCulled(predictor, bound.get(), cap, w.scene.points, w.motions, rec, a.single_calls, a.margin);
     if (a.cloud_truth) cloudTruth(robot, *truth_bound, w.scene.points, w.motions, rec, a.predictor.threads);
+    if (run_e2e) endToEnd(a, mode, checker, predictor, bound.get(), cull.allowance, w, a.seed * 104729 + s, e2e);
     // A false negative (predicted free, not free) is the network's dangerous error: log it in full.
     for (size_t m = 0; m < w.motions.size(); ++m)
       if (rec.motions[m].predicted > a.margin && !rec.motions[m].free && log.is_open()) {
@@ -215,6 +268,22 @@ void runBoxWorld(const BoxWorldArgs& a) {
               "with the same exact-checker mode%s\n", a.permutations, bound ? "" : " (--no-cull: no culled or bound-only rows)");
   printMethodTable(scenes, a.permutations, a.margin, a.seed * 7919 + 1, bound != nullptr, true);
   if (bound) printCullingSummary(scenes, a.margin, cap);
+  if (run_e2e) {
+    const Summary g0 = summarize(e2e.gcc0_ms);
+    std::printf("\nEnd to end (GccNn::run and Gcc0::run themselves, wall clock; %s exact checks; %d random orders per "
+                "scene, %zu runs each; GCC-NN culled and settled at the margin; %s)\n",
+                toString(mode), a.end_to_end, e2e.gcc0_ms.size(), predictor.evaluator->name().c_str());
+    std::printf("| method | total time (ms) | # exact checks | # NN checks (motions) | speed-up over GCC0 |\n| --- | --- | --- | --- | --- |\n");
+    std::printf("| GCC0 | %s | | | 1.00x |\n", g0.format(1).c_str());
+    for (int k = 0; k < 3; ++k) {
+      const Summary t = summarize(e2e.nn_ms[k]);
+      const int la = kLookaheads[k];
+      std::printf("| GCC-NN, %d motion%s per settled call (GccOptions::lookahead %d%s) | %s | %s | %s | %.2fx |\n", la,
+                  la == 1 ? "" : "s", la, la == GccOptions{}.lookahead ? ", the default" : "", t.format(1).c_str(),
+                  summarize(e2e.exact[k]).format(2).c_str(), summarize(e2e.nn_checks[k]).format(2).c_str(),
+                  g0.mean / std::max(1e-12, t.mean));
+    }
+  }
 }
 
 }  // namespace
@@ -241,6 +310,10 @@ void addBoxWorldCommand(CLI::App& app) {
   cmd->add_flag("--cloud-truth", args->cloud_truth,
                 "also classify by the ground truth on the cloud (min over its points of the exact swept distance): "
                 "the false negatives no network of this cloud can avoid");
+  cmd->add_option("--end-to-end", args->end_to_end,
+                  "random orders per scene on which GccNn::run and Gcc0::run are also timed end to end (0: none)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--compare-modes", args->compare_modes,
                   "also run all three exact-checker modes on this many motions and compare them")->capture_default_str();
   cmd->callback([args] { runBoxWorld(*args); });

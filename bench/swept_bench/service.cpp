@@ -203,18 +203,21 @@ void runFindFreeBench(const ServiceOptions& o, const std::string& model_file, co
     std::printf("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
   };
   std::vector<int> reference;  // the motion the first path found per scene (-1: none)
-  for (const bool settle : {true, false}) {
+  // Settled as by default (cull.lookahead 1), settled with 4 motions per call, one batch call.
+  for (const int path : {0, 1, 2}) {
+    const bool settle = path < 2;
     DaemonConfig config;
     config.models = {{"bench", model_file, urdf}};
     config.backend = o.backend;
     config.cpu_threads = o.threads;
     config.limits.points_per_scene = 1'000'000;
     config.limits.motions_per_request = 1000;
-    config.dds.partition = "swept-bench-ff-" + std::to_string(getpid()) + (settle ? "-s" : "-b");
+    config.dds.partition = "swept-bench-ff-" + std::to_string(getpid()) + "-" + std::to_string(path);
     config.log_level = "warn";
     config.workers = 1;
     config.cull.enabled = !o.no_cull;
     config.cull.settle = settle;
+    if (path == 1) config.cull.lookahead = 4;
     auto quiet = std::make_shared<spdlog::logger>("sweptd-bench", std::make_shared<spdlog::sinks::null_sink_mt>());
     Daemon daemon(config, quiet);
     ClientOptions co;
@@ -223,7 +226,7 @@ void runFindFreeBench(const ServiceOptions& o, const std::string& model_file, co
     co.connect_timeout = std::chrono::seconds(30);
     co.request_timeout = std::chrono::seconds(120);
     Client client(co);
-    if (settle) std::printf("device: %s\n\n", client.info().device.c_str());
+    if (path == 0) std::printf("device: %s\n\n", client.info().device.c_str());
     std::vector<double> latency, network, exact;
     double checks = 0, predicted = 0;
     int found = 0, errors = 0;
@@ -250,7 +253,7 @@ void runFindFreeBench(const ServiceOptions& o, const std::string& model_file, co
         latency.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t).count());
         if (!a.status.ok()) {
           if (errors++ == 0) first_error = std::string(toString(a.status.code)) + ": " + a.status.message;
-          if (r == 0 && settle) reference.push_back(-2);
+          if (r == 0 && path == 0) reference.push_back(-2);
           continue;
         }
         network.push_back(a.network_ms);
@@ -259,10 +262,10 @@ void runFindFreeBench(const ServiceOptions& o, const std::string& model_file, co
         predicted += a.motions_evaluated;
         found += a.found;
         const int motion = a.found ? static_cast<int>(a.motion_index) : -1;
-        if (r == 0 && settle) reference.push_back(motion);
-        // Both paths make the same exact checks in the same order: the same answer.
-        if (!settle && k < reference.size() && motion != reference[k]) {
-          if (errors++ == 0) first_error = "scene " + std::to_string(k) + ": the batch path found another motion";
+        if (r == 0 && path == 0) reference.push_back(motion);
+        // Every path makes the same exact checks in the same order: the same answer.
+        if (path > 0 && k < reference.size() && motion != reference[k]) {
+          if (errors++ == 0) first_error = "scene " + std::to_string(k) + ": path " + std::to_string(path) + " found another motion";
         }
       }
     }
@@ -274,7 +277,9 @@ void runFindFreeBench(const ServiceOptions& o, const std::string& model_file, co
     const double n = static_cast<double>(std::max<size_t>(network.size(), 1));
     printHeader();
     std::printf("| %s | %zu | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.1f | %d | %d%s%s |\n",
-                settle ? "settled at the margin, motion by motion (cull.settle, CPU default)" : "one batch call first (cull.settle false)",
+                path == 0 ? "settled at the margin, motion by motion (cull.settle, CPU default)"
+                : path == 1 ? "settled at the margin, 4 motions per call (cull.lookahead 4)"
+                            : "one batch call first (cull.settle false)",
                 latency.size(), percentile(latency, 0.5), percentile(latency, 0.99), mean(latency), mean(network), mean(exact),
                 checks / n, predicted / n, found, errors, errors ? " " : "", first_error.c_str());
     std::fflush(stdout);

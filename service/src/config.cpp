@@ -146,7 +146,8 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
   }
   if (j.contains("cull")) {
     const json& cu = j["cull"];
-    r.onlyKeys(cu, "cull", {"enabled", "settle", "cap_m", "allowance_m"});
+    r.onlyKeys(cu, "cull", {"enabled", "settle", "lookahead", "cap_m", "allowance_m"});
+    if (cu.contains("lookahead")) c.cull.lookahead = static_cast<int>(r.unsignedValue(cu["lookahead"], "cull.lookahead", 1, 64));
     for (const auto& [key, out] : {std::pair<const char*, bool*>{"enabled", &c.cull.enabled}, {"settle", &c.cull.settle}}) {
       if (!cu.contains(key)) continue;
       const std::string name = std::string("cull.") + key;

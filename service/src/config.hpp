@@ -64,6 +64,12 @@ struct CullConfig {
   /// same exact checks for less network work. false, or the Vulkan backend: one batch call for
   /// every motion first (batched with other requests).
   bool settle = true;
+  /// With settle: each settled call predicts the motion Algorithm 1 asks for and the next
+  /// lookahead - 1 of the request's order with it (CpuEvaluator runs them in parallel, one per
+  /// thread; swept::GccOptions::lookahead). The same exact checks. 1 to 64. 1 by default: unlike
+  /// GccNn in the box world, the daemon measured no gain from it on the 2-core machine
+  /// (service/README.md, "Culling").
+  int lookahead = 1;
   double cap_m = 0.1;
   /// The shipped LINEAR model's measured p99 error (assets/models/kr6r900_linear.md), the fallback.
   double allowance_m = 0.084;

@@ -590,27 +590,44 @@ Answer ServiceCore::finish(Pending& p) {
   size_t rows_evaluated = rows.size();
   float settle_at = static_cast<float>(call.margin);
   if (static_cast<double>(settle_at) > call.margin) settle_at = std::nextafter(settle_at, -std::numeric_limits<float>::infinity());
+  // Look-ahead (cull.lookahead): a settled call predicts motion i (the first loop asks in order)
+  // and the next motions not predicted yet with it; a motion so predicted is not asked again.
+  const int n_motions = static_cast<int>(resolved.motions.size());
+  std::vector<char> predicted_ahead(resolved.motions.size(), 0);
   const auto predictMotion = [&](int i, bool settle) {
+    if (settle && predicted_ahead[i]) return predicted[i];
     const auto t = Clock::now();
-    ResolvedMotions one;
-    one.robot = resolved.robot;
-    one.motions = {resolved.motions[i]};
-    for (size_t r = 0; r < resolved.row_motion.size(); ++r) {
-      if (resolved.row_motion[r] != i) continue;
-      one.row_motion.push_back(0);
-      one.row_segment.push_back(resolved.row_segment[r]);
-      one.row_model.push_back(resolved.row_model[r]);
+    std::vector<int> which{i};
+    if (settle)
+      for (int j = i + 1; j < n_motions && static_cast<int>(which.size()) < config_.cull.lookahead; ++j)
+        if (!predicted_ahead[j]) which.push_back(j);
+    ResolvedMotions part;
+    part.robot = resolved.robot;
+    for (size_t w = 0; w < which.size(); ++w) {
+      part.motions.push_back(resolved.motions[which[w]]);
+      for (size_t r = 0; r < resolved.row_motion.size(); ++r) {
+        if (resolved.row_motion[r] != which[w]) continue;
+        part.row_motion.push_back(static_cast<int>(w));
+        part.row_segment.push_back(resolved.row_segment[r]);
+        part.row_model.push_back(resolved.row_model[r]);
+      }
     }
     NetworkJob job = planRows(
-        one, scene, [&](int model) { return static_cast<float>(call.margin + models_[model].cull_allowance_m); }, settle);
+        part, scene, [&](int model) { return static_cast<float>(call.margin + models_[model].cull_allowance_m); }, settle);
     if (settle) job.settle_below = settle_at;
     runJobs({&job});
     if (job.error) std::rethrow_exception(job.error);
-    float pr = std::numeric_limits<float>::infinity();
-    for (const MotionClearance& c : job.predictions) pr = std::min(pr, c.distance);
-    if (settle) rows_evaluated += job.predictions.size();
+    for (const int j : which) predicted[j] = std::numeric_limits<float>::infinity();
+    for (size_t r = 0; r < job.predictions.size(); ++r) {
+      float& pr = predicted[which[part.row_motion[r]]];
+      pr = std::min(pr, job.predictions[r].distance);
+    }
+    if (settle) {
+      rows_evaluated += job.predictions.size();
+      for (const int j : which) predicted_ahead[j] = 1;
+    }
     network_ms += std::chrono::duration<double, std::milli>(Clock::now() - t).count();
-    return predicted[i] = pr;
+    return predicted[i];
   };
   std::vector<int> order(resolved.motions.size());
   std::iota(order.begin(), order.end(), 0);

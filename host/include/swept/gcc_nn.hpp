@@ -54,6 +54,14 @@ struct GccOptions {
   /// ulps of the margin: the settled and full paths tile the GEMM differently), for less network
   /// and bound work.
   bool settle = true;
+  /// With settling: each of the first loop's calls predicts the motion Algorithm 1 asks for and
+  /// the next lookahead - 1 motions of the order with it (those not predicted yet): CpuEvaluator
+  /// runs a settled call's motions in parallel, one per thread. The predictions, the exact checks
+  /// and their order are those of one motion per call (a motion's settled prediction does not
+  /// depend on the others of its call); the motions after the one that ends the loop are predicted
+  /// for nothing, and GccOutcome::network_checks counts them. 1: one motion per call (the paper's).
+  /// >= 1.
+  int lookahead = 4;
 };
 
 struct GccOutcome {

@@ -210,6 +210,8 @@ GccNn::GccNn(ExactChecker& exact, ClearanceEvaluator& network, const GccOptions&
   checkMargin(options.margin);
   if (options.bound && (!(options.cull_allowance > 0) || !std::isfinite(options.cull_allowance)))
     throw std::invalid_argument("GccNn: expected a finite cull allowance > 0 m, got " + std::to_string(options.cull_allowance));
+  if (options.lookahead < 1)
+    throw std::invalid_argument("GccNn: expected a look-ahead >= 1 motion per settled call, got " + std::to_string(options.lookahead));
   if (options.bound && options.input_bound && options.bound != options.input_bound)
     throw std::invalid_argument("GccNn: culling and the network's bound input must use one bound (the network's), got two");
 }
@@ -286,8 +288,18 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
     }
   };
   if (options_.network == NetworkCallMode::Batch) evaluateMotions(order, false);
+  // Look-ahead (GccOptions::lookahead): a settled first-loop call predicts motion i (the loop asks
+  // in order) and the next ones with it; a motion so predicted is not asked again.
+  std::vector<char> predicted_ahead(n, 0);
   const auto predict = [&](int i) {
-    if (options_.network == NetworkCallMode::PerMotion) evaluateMotions({i}, settling);
+    if (options_.network != NetworkCallMode::PerMotion) return predicted_[i];
+    if (settling && predicted_ahead[i]) return predicted_[i];
+    std::vector<int> which{i};
+    if (settling)
+      for (int j = i + 1; j < n && static_cast<int>(which.size()) < options_.lookahead; ++j)
+        if (!predicted_ahead[j]) which.push_back(j);
+    evaluateMotions(which, settling);
+    for (int j : which) predicted_ahead[j] = 1;
     return predicted_[i];
   };
   // A settled prediction is only known to be <= the margin: the second loop asks for the full ones

@@ -386,11 +386,29 @@ TEST(GccNn, SettlingAtTheMarginMakesTheSameExactChecksInTheSameOrder) {
       GccNn full(checker, evaluator, options);
       const GccOutcome a = full.run(*motions, w.scene.points);
       options.settle = true;
+      options.lookahead = 1;
       GccNn settled(checker, evaluator, options);
       const GccOutcome b = settled.run(*motions, w.scene.points);
       EXPECT_EQ(a.checked, b.checked);
       EXPECT_EQ(a.motion, b.motion);
       EXPECT_EQ(a.second_loop, b.second_loop);
+      // Look-ahead: the same predictions of every motion both runs predicted, the same exact checks,
+      // fewer calls.
+      for (const int lookahead : {2, 3}) {
+        options.lookahead = lookahead;
+        GccNn ahead(checker, evaluator, options);
+        const GccOutcome c = ahead.run(*motions, w.scene.points);
+        EXPECT_EQ(c.checked, b.checked) << "look-ahead " << lookahead;
+        EXPECT_EQ(c.motion, b.motion) << "look-ahead " << lookahead;
+        EXPECT_EQ(c.second_loop, b.second_loop) << "look-ahead " << lookahead;
+        EXPECT_GE(c.network_checks, b.network_checks) << "look-ahead " << lookahead;
+        EXPECT_LE(c.network_calls, b.network_calls) << "look-ahead " << lookahead;
+        for (size_t k = 0; k < motions->size(); ++k)
+          if (std::isfinite(settled.predictions()[k]))
+            EXPECT_EQ(ahead.predictions()[k], settled.predictions()[k]) << "look-ahead " << lookahead << " motion " << k;
+      }
+      options.lookahead = 0;
+      EXPECT_THROW(GccNn(checker, evaluator, options), std::invalid_argument);
       ++runs;
       second_loops += b.second_loop;
       settled_pairs += b.network_pairs;

@@ -258,6 +258,7 @@ TEST(ServiceCoreAnswers, FindFirstFreeIsTheLibrarysGccNn) {
   // per-motion calls with settle.
   ASSERT_TRUE(core().settlesFindFree());
   go.network = NetworkCallMode::PerMotion;
+  go.lookahead = DaemonConfig{}.cull.lookahead;  // sweptd's default look-ahead (1), not GccNn's
   GccNn gcc(checker, lin, go);
   const GccOutcome ref = gcc.run(motions, core().scenes().find("me", boxSceneId())->cloud);
   ASSERT_EQ(a.found, ref.motion.has_value());
@@ -515,11 +516,14 @@ TEST(ServiceCoreCulling, FindFirstFreeSettlesWithTheBatchPathsExactChecks) {
     DaemonConfig settle_config = shipped ? shippedConfig(true) : config();
     DaemonConfig batch_config = settle_config;
     batch_config.cull.settle = false;
-    ServiceCore settled(settle_config), batch(batch_config);
+    DaemonConfig ahead_config = settle_config;  // three motions per settled call (cull.lookahead)
+    ahead_config.cull.lookahead = 3;
+    ServiceCore settled(settle_config), batch(batch_config), ahead(ahead_config);
     ASSERT_TRUE(settled.settlesFindFree());
     ASSERT_FALSE(batch.settlesFindFree());
     const SceneSpec world = boxWorld();
-    for (ServiceCore* c : {&settled, &batch}) ASSERT_TRUE(statusOf(c->handle("me", SceneCall{"w", SceneOp::Upload, world})).ok());
+    for (ServiceCore* c : {&settled, &batch, &ahead})
+      ASSERT_TRUE(statusOf(c->handle("me", SceneCall{"w", SceneOp::Upload, world})).ok());
     int found = 0, second_loop = 0, second_found = 0, fewer = 0;
     for (uint64_t seed : {61, 62, 63, 64, 65, 66}) {
       for (const double margin : {0.005, 0.05, 0.15, 0.25}) {
@@ -530,10 +534,17 @@ TEST(ServiceCoreCulling, FindFirstFreeSettlesWithTheBatchPathsExactChecks) {
         f.model = "lin";
         const auto a = std::get<FindFreeAnswer>(settled.handle("me", f));
         const auto b = std::get<FindFreeAnswer>(batch.handle("me", f));
+        const auto c = std::get<FindFreeAnswer>(ahead.handle("me", f));
         ASSERT_TRUE(a.status.ok()) << a.status.message;
         ASSERT_TRUE(b.status.ok()) << b.status.message;
+        ASSERT_TRUE(c.status.ok()) << c.status.message;
         ASSERT_EQ(a.found, b.found) << "seed " << seed;
         EXPECT_EQ(a.exact_checks, b.exact_checks) << "seed " << seed << " margin " << margin;
+        // Look-ahead: the same exact checks and answer, at least as many motions predicted.
+        ASSERT_EQ(c.found, a.found) << "seed " << seed;
+        EXPECT_EQ(c.exact_checks, a.exact_checks) << "seed " << seed << " margin " << margin;
+        EXPECT_GE(c.motions_evaluated, a.motions_evaluated);
+        if (a.found) EXPECT_EQ(c.motion_index, a.motion_index) << "seed " << seed << " margin " << margin;
         EXPECT_EQ(b.motions_evaluated, 16u);
         EXPECT_LE(a.motions_evaluated, b.motions_evaluated);
         fewer += a.motions_evaluated < b.motions_evaluated;
@@ -561,7 +572,9 @@ TEST(ServiceCoreCulling, FindFirstFreeSettlesWithTheBatchPathsExactChecks) {
 TEST(ServiceCoreConfig, CullKeysAreValidated) {
   const std::string model = R"({"models": [{"file": "a.safetensors", "robot": "r.urdf"}])";
   const auto parsed = DaemonConfig::fromJsonText(
-      model + R"(, "cull": {"enabled": false, "settle": false, "cap_m": 0.05, "allowance_m": 0.02}})", "/x", "t.json");
+      model + R"(, "cull": {"enabled": false, "settle": false, "lookahead": 3, "cap_m": 0.05, "allowance_m": 0.02}})", "/x",
+      "t.json");
+  EXPECT_EQ(parsed.cull.lookahead, 3);
   EXPECT_FALSE(parsed.cull.enabled);
   EXPECT_FALSE(parsed.cull.settle);
   EXPECT_DOUBLE_EQ(parsed.cull.cap_m, 0.05);
@@ -570,9 +583,13 @@ TEST(ServiceCoreConfig, CullKeysAreValidated) {
   EXPECT_TRUE(defaults.cull.enabled);
   EXPECT_TRUE(defaults.cull.settle);
   EXPECT_DOUBLE_EQ(defaults.cull.cap_m, 0.1);
+  EXPECT_EQ(defaults.cull.lookahead, 1);
   const std::vector<std::pair<std::string, std::vector<std::string>>> bad = {
       {R"({"enabled": "yes"})", {"cull.enabled", "expected true or false", "\"yes\""}},
       {R"({"settle": 1})", {"cull.settle", "expected true or false", "1"}},
+      {R"({"lookahead": 0})", {"cull.lookahead", "0"}},
+      {R"({"lookahead": 65})", {"cull.lookahead", "65"}},
+      {R"({"lookahead": 1.5})", {"cull.lookahead"}},
       {R"({"cap_m": -1})", {"cull.cap_m", "expected a value in (0, 10] m", "-1"}},
       {R"({"cap_m": 0})", {"cull.cap_m", "(0, 10]"}},
       {R"({"cap_m": "0.1"})", {"cull.cap_m", "expected a number of metres"}},
