@@ -174,7 +174,9 @@ TEST(CloudIndex, OnDemandRefinementIsTheEagerOneCellByCell) {
           const auto sweep = sdf.prepare(Path::make(kr6(), w.motions[k]));
           for (Eigen::Index i = 0; i < elsewhere.rows(); ++i) {
             const float lb = SweptBound::lowerBound(d, &elsewhere(i, 0), HUGE_VALF);
-            if (lb > 0) EXPECT_LE(lb, sweep.distance(elsewhere.row(i).cast<double>().transpose()) + 1e-6) << "point " << i;
+            if (lb > 0) {
+              EXPECT_LE(lb, sweep.distance(elsewhere.row(i).cast<double>().transpose()) + 1e-6) << "point " << i;
+            }
           }
         }
         std::vector<int> cells(static_cast<size_t>(index.cells()));
