@@ -86,6 +86,10 @@ ServiceCore::ServiceCore(DaemonConfig config)
       scenes_(config_.limits.scenes, config_.limits.scene_memory_bytes),
       started_(Clock::now()) {
   if (config_.models.empty()) throw std::invalid_argument("sweptd config: expected at least one model, got none");
+  if (config_.cull.lookahead < 1 || config_.cull.lookahead > 64) {
+    throw std::invalid_argument("sweptd config cull.lookahead: expected 1..64 motions per settled call, got " +
+                                std::to_string(config_.cull.lookahead));
+  }
   if (config_.workers < 1 || config_.workers > 256) {
     throw std::invalid_argument("sweptd config workers: expected 1..256, got " + std::to_string(config_.workers));
   }

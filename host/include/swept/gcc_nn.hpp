@@ -75,7 +75,8 @@ struct GccOutcome {
   int full_predictions = 0;      ///< settling: motions the second loop predicted again in full
   double exact_seconds = 0;
   double network_seconds = 0;    ///< evaluator calls, culling on the device or CPU included
-  double bound_seconds = 0;      ///< preparing the motions' bounds on the host (culling or a bound input)
+  double bound_seconds = 0;      ///< preparing the motions' bounds on the host (culling or a bound input);
+                                 ///< a settled call's refinement on demand counts as network time
   int64_t network_pairs = 0;     ///< (point, row) pairs the network evaluated
   int64_t offered_pairs = 0;     ///< (point, row) pairs it was offered (before culling)
   std::vector<int> checked;      ///< motions exact-checked, in order

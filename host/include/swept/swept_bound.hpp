@@ -168,7 +168,8 @@ class SweptBound {
   /// With Refinement::OnDemand (and `near` and a finite `reach`) nothing is refined yet: the caller
   /// refines each cell's reach with refineCells before it queries that cell's points (what
   /// CpuEvaluator's settling calls do, which visit a few cells of a motion in collision), or all at
-  /// once with complete(). A motion so prepared must not outlive this SweptBound until completed.
+  /// once with complete(). A motion so prepared must not outlive this SweptBound (nor see it moved)
+  /// until completed.
   SweptBoundMotion prepare(const Path& path, const CloudIndex* near = nullptr,
                            float reach = std::numeric_limits<float>::infinity(),
                            Refinement refinement = Refinement::Eager) const;

@@ -140,6 +140,9 @@ inline float seedBest(const SweptBoundMotion& m, const float* p, float cap) {
     for (int k = 0; k < m.substeps; ++k) {
       const float* block = m.groupCapsules(l, k);
       if (!block) continue;  // not refined: no group capsules
+      // Only link sub-steps within cap: those are refined for a cloud point whether the motion was
+      // prepared eagerly or on demand (its own cell marks them), so both seed alike.
+      if (capsuleDistance(p, &m.link_capsules[(static_cast<size_t>(l) * m.substeps + k) * 8]) >= cap) continue;
       for (int j = 0; j < groups; ++j) {
         const float d = capsuleDistance(p, block + 8 * j);
         if (d < nearest) {

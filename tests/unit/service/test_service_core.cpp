@@ -607,6 +607,21 @@ TEST(ServiceCoreConfig, CullKeysAreValidated) {
   }
 }
 
+// A config built in code is checked as one read from JSON.
+TEST(ServiceCoreConfig, LookaheadOutOfRangeIsRefusedByName) {
+  for (const int lookahead : {0, -3, 65}) {
+    DaemonConfig c = config();
+    c.cull.lookahead = lookahead;
+    try {
+      ServiceCore s(c);
+      ADD_FAILURE() << "cull.lookahead " << lookahead << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("cull.lookahead"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(std::to_string(lookahead)), std::string::npos) << e.what();
+    }
+  }
+}
+
 TEST(ServiceCoreCulling, AllowanceFallsBackToTheConfigWhenTheFileRecordsNone) {
   DaemonConfig c = config();
   c.cull.allowance_m = 0.03;
