@@ -43,6 +43,26 @@ const BoxWorld& world(uint64_t seed) {
   return it->second;
 }
 
+// The bound input of the shipped LINEAR model (cell 70 mm, 100 mm sub-steps), clamp 0.6 m.
+BoundInput shippedLikeBoundInput() {
+  BoundInput bi;
+  bi.sphere_cell = 0.07;
+  bi.max_step = 0.1;
+  bi.chunk = 8;
+  bi.clamp = 0.6;
+  return bi;
+}
+
+// A box world's linear motions as network rows (q0, q1).
+MotionBatch linearRows(const BoxWorld& w) {
+  MotionBatch rows(static_cast<Eigen::Index>(w.motions.size()), 12);
+  for (size_t k = 0; k < w.motions.size(); ++k) {
+    const auto& m = std::get<LinearMotion>(w.motions[k]);
+    rows.row(static_cast<Eigen::Index>(k)) << m.q0.cast<float>().transpose(), m.q1.cast<float>().transpose();
+  }
+  return rows;
+}
+
 PointCloud uniformPoints(int n, uint64_t seed) {
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<float> u(-1.3f, 1.3f);
@@ -216,19 +236,11 @@ TEST(CloudIndex, OnDemandRefinementIsTheEagerOneCellByCell) {
 // The evaluator with bounds refined on demand answers as with eager ones: settled (cell by cell)
 // and in a batch call (completed first), plain and bound-input networks.
 TEST(CloudIndex, CpuEvaluatorAnswersTheSameWithBoundsRefinedOnDemand) {
-  BoundInput bi;
-  bi.sphere_cell = 0.07;
-  bi.max_step = 0.1;
-  bi.chunk = 8;
-  bi.clamp = 0.6;
+  const BoundInput bi = shippedLikeBoundInput();
   const SweptBound bound = SweptBound::forNetwork(kr6(), bi);
   const BoxWorld& w = world(4);
   const CloudIndex index = CloudIndex::build(w.scene.points);
-  MotionBatch rows(static_cast<Eigen::Index>(w.motions.size()), 12);
-  for (size_t k = 0; k < w.motions.size(); ++k) {
-    const auto& m = std::get<LinearMotion>(w.motions[k]);
-    rows.row(static_cast<Eigen::Index>(k)) << m.q0.cast<float>().transpose(), m.q1.cast<float>().transpose();
-  }
+  const MotionBatch rows = linearRows(w);
   const float cap = 0.042f;
   for (const bool bound_input : {false, true}) {
     CpuEvaluator evaluator(Network::random(6, 32, 2, 77, bound_input ? std::optional(bi) : std::nullopt),
@@ -292,21 +304,12 @@ TEST(CloudIndex, CellByCellCullingIsPointByPoint) {
 // The evaluator with the index answers exactly as without it: every distance, every minimum and
 // its point, the pairs evaluated; for a plain and a bound-input network, one and two threads.
 TEST(CloudIndex, CpuEvaluatorAnswersTheSameWithTheIndex) {
-  BoundInput bi;
-  bi.sphere_cell = 0.07;
-  bi.max_step = 0.1;
-  bi.chunk = 8;
-  bi.clamp = 0.6;
+  const BoundInput bi = shippedLikeBoundInput();
   const SweptBound bound = SweptBound::forNetwork(kr6(), bi);
   for (const uint64_t seed : {1, 4}) {
     const BoxWorld& w = world(seed);
     const CloudIndex index = CloudIndex::build(w.scene.points);
-    std::vector<int> owner;
-    MotionBatch rows(static_cast<Eigen::Index>(w.motions.size()), 12);
-    for (size_t k = 0; k < w.motions.size(); ++k) {
-      const auto& m = std::get<LinearMotion>(w.motions[k]);
-      rows.row(static_cast<Eigen::Index>(k)) << m.q0.cast<float>().transpose(), m.q1.cast<float>().transpose();
-    }
+    const MotionBatch rows = linearRows(w);
     for (const bool bound_input : {false, true}) {
       for (const int threads : {1, 2}) {
         CpuEvaluator evaluator(Network::random(6, 32, 2, 90 + seed, bound_input ? std::optional(bi) : std::nullopt),
@@ -350,11 +353,7 @@ TEST(CloudIndex, CpuEvaluatorAnswersTheSameWithTheIndex) {
 // in full (the same point; the value up to the GEMM's tiling), and fewer pairs are evaluated. In
 // one call and motion by motion, plain and bound-input networks, one and two threads.
 TEST(CloudIndex, SettlingStopsAtAPredictionBelowTheValueAndAnswersTheRestInFull) {
-  BoundInput bi;
-  bi.sphere_cell = 0.07;
-  bi.max_step = 0.1;
-  bi.chunk = 8;
-  bi.clamp = 0.6;
+  const BoundInput bi = shippedLikeBoundInput();
   const SweptBound bound = SweptBound::forNetwork(kr6(), bi);
   constexpr float kCap = 0.2f, kTiling = 1e-5f;
   for (const uint64_t seed : {1, 4}) {
