@@ -652,44 +652,19 @@ void SweptBound::cellsByDistance(const SweptBoundMotion& motion, const CloudInde
     return;
   }
   const int S = motion.substeps, C = motion.chunks;
-  // Per link a sphere around its nodes, so that a cell far from a link's whole sweep skips its
-  // nodes: the link's capsules lie in it (grown by kRoundingSlack against float rounding), so the
-  // skip changes no minimum.
-  thread_local std::vector<float> link_sphere;
-  link_sphere.assign(static_cast<size_t>(motion.links) * 4, 0.0f);
-  for (int l = 0; l < motion.links; ++l) {
-    const float* first = &motion.nodes[static_cast<size_t>(l) * C * 4];
-    double lo[3], hi[3];
-    for (int i = 0; i < 3; ++i) lo[i] = hi[i] = first[i];
-    for (int n = 0; n < C; ++n)
-      for (int i = 0; i < 3; ++i) {
-        lo[i] = std::min(lo[i], static_cast<double>(first[4 * n + i]));
-        hi[i] = std::max(hi[i], static_cast<double>(first[4 * n + i]));
-      }
-    double centre[3], r = 0;
-    for (int i = 0; i < 3; ++i) centre[i] = (lo[i] + hi[i]) / 2;
-    for (int n = 0; n < C; ++n) {
-      const double dx = first[4 * n] - centre[0], dy = first[4 * n + 1] - centre[1], dz = first[4 * n + 2] - centre[2];
-      r = std::max(r, std::sqrt(dx * dx + dy * dy + dz * dz) + first[4 * n + 3]);
-    }
-    for (int i = 0; i < 3; ++i) link_sphere[4 * l + i] = static_cast<float>(centre[i]);
-    link_sphere[4 * l + 3] = static_cast<float>(r) + kRoundingSlack;
-  }
   for (int c = 0; c < index.cells(); ++c) {
     const float* ball = index.ball(c);
     // As cellCapsules: a node or link capsule nearer to the centre than cap + radius can hold a
     // point of the cell below cap; the nearest of them bounds LB over the ball from below.
     const float within = cap + ball[3] + 1e-5f;
     float nearest = within;
-    for (int l = 0; l < motion.links; ++l) {
-      if (sphereDistance(ball, &link_sphere[4 * l]) >= nearest) continue;
+    for (int l = 0; l < motion.links; ++l)
       for (int n = 0; n < C; ++n) {
         if (sphereDistance(ball, &motion.nodes[(static_cast<size_t>(l) * C + n) * 4]) >= nearest) continue;
         const int k1 = std::min(S, (n + 1) * motion.chunk);
         for (int k = n * motion.chunk; k < k1; ++k)
           nearest = std::min(nearest, capsuleDistance(ball, &motion.link_capsules[(static_cast<size_t>(l) * S + k) * 8]));
       }
-    }
     if (nearest < within) out.emplace_back(nearest - ball[3], c);
   }
   std::sort(out.begin(), out.end());
