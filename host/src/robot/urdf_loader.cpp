@@ -30,8 +30,13 @@ class CapturingHandler : public console_bridge::OutputHandler {
  public:
   void log(const std::string& text, console_bridge::LogLevel level, const char*, int) override {
     if (level >= console_bridge::CONSOLE_BRIDGE_LOG_WARN) messages_ += (messages_.empty() ? "" : "; ") + text;
+    if (level >= console_bridge::CONSOLE_BRIDGE_LOG_ERROR) errors_ += (errors_.empty() ? "" : "; ") + text;
   }
   std::string messages_;
+  // What urdfdom reported as errors. It can report one and still return a model: a collision
+  // element whose numbers do not parse (size="nan 0.2 0.1", radius="inf") is dropped with its
+  // link's other elements, and a robot short of geometry would be answered "free" where it is not.
+  std::string errors_;
 };
 
 std::mutex parse_mutex;
@@ -165,6 +170,10 @@ struct UrdfBuilder {
         throw RobotDescriptionError(origin + ": not a valid URDF (" +
                                     (handler.messages_.empty() ? std::string("urdfdom gave no reason") : handler.messages_) +
                                     ")");
+      }
+      if (!handler.errors_.empty()) {
+        throw RobotDescriptionError(origin + ": expected a URDF that parses without errors, urdfdom reported: " +
+                                    handler.errors_ + " (a number that is not finite, such as nan or inf, is one cause)");
       }
     }
     RobotModel model;

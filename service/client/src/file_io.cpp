@@ -2,6 +2,7 @@
 // clouds) is far heavier than the three formats need, and assimp reads meshes, not bare vertex sets.
 #include "swept_client/file_io.hpp"
 
+#include <algorithm>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -29,15 +30,28 @@ std::ifstream openFile(const std::string& path, bool binary = false) {
   return in;
 }
 
-double parseNumber(const std::string& token, const std::string& path, size_t line, const std::string& what) {
+// A decimal number, whole token (std::stod alone would also take hexadecimal floats such as
+// 0x1p-1, which no robot file means). "nan" and "inf" read as numbers: the service refuses
+// them with the motion and joint named.
+bool parseDecimal(const std::string& token, double* value) {
+  if (token.empty() || token.find_first_of("xX") != std::string::npos) return false;
   size_t used = 0;
-  double v = 0;
   try {
-    v = std::stod(token, &used);
+    *value = std::stod(token, &used);
   } catch (const std::exception&) {
-    used = 0;
+    return false;
   }
-  if (used != token.size() || token.empty()) fail(path, line, what + ": expected a number, got '" + token + "'");
+  return used == token.size();
+}
+
+bool readsAsNumber(const std::string& token) {
+  double v;
+  return parseDecimal(token, &v);
+}
+
+double parseNumber(const std::string& token, const std::string& path, size_t line, const std::string& what) {
+  double v = 0;
+  if (!parseDecimal(token, &v)) fail(path, line, what + ": expected a number, got '" + token + "'");
   return v;
 }
 
@@ -286,6 +300,7 @@ std::vector<MotionSpec> readMotions(const std::string& path) {
     std::ifstream in = openFile(path);
     std::string text;
     size_t line = 0;
+    bool seen_line = false;
     while (std::getline(in, text)) {
       ++line;
       if (!text.empty() && text.back() == '\r') text.pop_back();
@@ -294,7 +309,16 @@ std::vector<MotionSpec> readMotions(const std::string& path) {
       std::stringstream ss(text);
       std::string f;
       while (std::getline(ss, f, ',')) fields.push_back(f.substr(f.find_first_not_of(' ') == std::string::npos ? 0 : f.find_first_not_of(' ')));
-      if (motions.empty() && fields[0] != "linear" && fields[0] != "spline") continue;  // header
+      // One header line is allowed: the first line that is not a comment, and only when none of
+      // its fields reads as a number. Anything else that does not start with a motion type is an
+      // error: skipping it would renumber every motion after it, and a reply's "motion 0" would
+      // name another motion than the file's first.
+      const bool first_line = !seen_line;
+      seen_line = true;
+      if (first_line && fields[0] != "linear" && fields[0] != "spline" &&
+          std::none_of(fields.begin(), fields.end(), [](const std::string& field) { return readsAsNumber(field); })) {
+        continue;
+      }
       const MotionType type = motionType(fields[0], path, line, false);
       if (fields.size() < 3 || (fields.size() - 1) % 2 != 0) {
         fail(path, line, "expected type,q0[n],q1[n] (an even number of joint values), got " + std::to_string(fields.size() - 1));

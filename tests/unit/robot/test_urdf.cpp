@@ -156,6 +156,18 @@ TEST(Urdf, ErrorsNameTheFileTheElementAndWhatWasExpected) {
       {"test.urdf", "not a valid URDF", "j1"});
 }
 
+TEST(Urdf, ANumberThatDoesNotParseIsRefusedNotDroppedWithItsLink) {
+  // urdfdom logs an error for size="nan ..." and returns a model without that link's collision
+  // elements, all of them: a robot short of geometry whose motions would read "free" through it.
+  // The link keeps a second, valid element here, so that a silent drop would show as a count.
+  const std::string valid = R"(</geometry></collision><collision><geometry><sphere radius="0.05"/>)";
+  expectError([&] { parse(robot(R"(<box size="nan 0.1 0.1"/>)" + valid)); }, {"test.urdf", "urdfdom reported", "[nan]", "arm"});
+  expectError([&] { parse(robot(R"(<cylinder radius="inf" length="0.1"/>)" + valid)); }, {"urdfdom reported", "inf", "arm"});
+  expectError([&] { parse(robot(R"(<mesh filename="unit_cube.stl" scale="nan 1 1"/>)" + valid)); }, {"urdfdom reported", "scale"});
+  const RobotModel ok = parse(robot(R"(<box size="0.1 0.1 0.1"/>)" + valid));
+  EXPECT_EQ(ok.collision(ok.chainTip(), swept::CollisionVariant::Detailed).size(), 2u);
+}
+
 TEST(Urdf, ATreeIsRefusedWhereAChainIsNeeded) {
   const auto m = parse(R"(<?xml version="1.0"?><robot name="tree"><link name="base"/>
       <joint name="left" type="revolute"><parent link="base"/><child link="l"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="0" velocity="1"/></joint>

@@ -229,6 +229,22 @@ TEST(FileIo, ReadsMotionsFromCsvAndJson) {
             std::string::npos);
 }
 
+TEST(FileIo, AMistypedFirstMotionIsRefusedNotTakenForAHeader) {
+  // Skipping "Linear,..." as a header made the file's second motion the reply's motion 0: a
+  // colliding first motion answered as free. A line with numbers is a motion or an error.
+  const std::string message = errorOf([] { readMotions(tempFile("h.csv", "Linear,0,0,1,1\nlinear,1,1,2,2\n").string()); });
+  EXPECT_NE(message.find("h.csv:1: motion type: expected linear or spline, got 'Linear'"), std::string::npos) << message;
+  EXPECT_NE(errorOf([] { readMotions(tempFile("f.csv", "# cell 7\nfoo,0,0,1,1\n").string()); }).find("f.csv:2: motion type"),
+            std::string::npos);
+  // Only one header, and only first: a second text line is an error too.
+  EXPECT_NE(errorOf([] { readMotions(tempFile("hh.csv", "type,a,b\nq0,a,b\nlinear,0,1\n").string()); }).find("hh.csv:2: motion type"),
+            std::string::npos);
+  // Comments before the header are fine; hexadecimal floats are not joint values.
+  EXPECT_EQ(readMotions(tempFile("c.csv", "# motions\ntype,a,b\nlinear,0,1\n").string()).size(), 1u);
+  EXPECT_NE(errorOf([] { readMotions(tempFile("x.csv", "linear,0x1p-1,1\n").string()); }).find("x.csv:1: q0: expected a number, got '0x1p-1'"),
+            std::string::npos);
+}
+
 TEST(WireConvert, RequestsAndRepliesSurviveTheGeneratedTypes) {
   RequestHeader h{"client/1", 42, {}, 250};
   h.reply_reader_guid[3] = 7;
