@@ -4,8 +4,10 @@
 // same run; `upload` alone checks that a scene is accepted.
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <exception>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -61,7 +63,9 @@ int main(int argc, char** argv) {
   std::string scene_id = "default", cloud_path, boxes_path, motions_path, model;
   std::vector<std::string> mesh_paths;
   bool replace = false;
-  double exact_cloud = 0, margin = 0;
+  // NaN: not given. A value that is given is sent as it is (the daemon states its range); one
+  // that is not a positive number is refused here, where it used to be dropped without a word.
+  double exact_cloud = std::numeric_limits<double>::quiet_NaN(), margin = 0;
 
   auto* info = app.add_subcommand("info", "loaded models, device, queue depth, scene cache");
   auto* upload = app.add_subcommand("upload", "upload a scene: a point cloud (PLY, PCD ascii, XYZ) and exact geometry");
@@ -86,6 +90,14 @@ int main(int argc, char** argv) {
   }
   find_free->add_option("--margin", margin, "free means exact clearance > margin (m)")->required();
   CLI11_PARSE(app, argc, argv);
+  if (timeout_ms < 1) {
+    std::fprintf(stderr, "swept-client: --timeout-ms: expected a deadline >= 1 ms, got %d\n", timeout_ms);
+    return 2;
+  }
+  if (!std::isnan(exact_cloud) && !(exact_cloud > 0 && std::isfinite(exact_cloud))) {
+    std::fprintf(stderr, "swept-client: --exact-cloud: expected an octree leaf size > 0 m, got %g\n", exact_cloud);
+    return 2;
+  }
 
   try {
     options.request_timeout = std::chrono::milliseconds(timeout_ms);
@@ -110,7 +122,7 @@ int main(int argc, char** argv) {
       scene.points = readPointCloud(cloud_path);
       if (!boxes_path.empty()) scene.boxes = readBoxes(boxes_path);
       for (const auto& p : mesh_paths) scene.meshes.push_back(meshSpec(p));
-      if (exact_cloud > 0) {
+      if (!std::isnan(exact_cloud)) {
         scene.cloud_for_exact = true;
         scene.cloud_resolution = exact_cloud;
       }

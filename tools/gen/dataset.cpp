@@ -1,5 +1,6 @@
 #include "dataset.hpp"
 
+#include <cmath>
 #include <fstream>
 #include <stdexcept>
 
@@ -74,6 +75,12 @@ ShardData readShard(const DatasetManifest& m, const ShardEntry& shard) {
   d.distance = readColumn<float>(base + "distance.npy", "<f4", {shard.points});
   d.motion = readColumn<int32_t>(base + "motion.npy", "<i4", {shard.points});
   d.motions = readColumn<float>(base + "motions.npy", "<f4", {shard.motions, 2 * m.dof});
+  for (size_t i = 0; i < d.points.size(); ++i) {
+    if (!std::isfinite(d.points[i])) {
+      throw std::invalid_argument("'" + base + "points.npy': expected finite coordinates, got " + std::to_string(d.points[i]) +
+                                  " at point " + std::to_string(i / 3));
+    }
+  }
   for (int32_t k : d.motion) {
     if (k < 0 || k >= shard.motions) {
       throw std::invalid_argument("'" + base + "motion.npy': expected motion indices in [0, " +

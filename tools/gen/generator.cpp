@@ -11,6 +11,7 @@
 #include <mutex>
 #include <numbers>
 #include <optional>
+#include <sstream>
 #include <stdexcept>
 
 #include <nlohmann/json.hpp>
@@ -111,13 +112,26 @@ json samplingJson(const SamplingOptions& s, const Eigen::AlignedBox3d& box) {
           {"point_order", "uniform, surface, gaussian, segment (per motion)"}};
 }
 
+// A number as a person writes it (1.2e+14, 0.001), not std::to_string's fixed six decimals.
+static std::string num(double v) {
+  std::ostringstream os;
+  os << v;
+  return os.str();
+}
+
 void validate(const GenOptions& o) {
   auto bad = [](const std::string& what) { throw std::invalid_argument(what); };
   if (o.robot.empty()) bad("--robot: expected a URDF path, got nothing");
   if (o.out.empty()) bad("--out: expected an output folder, got nothing");
   if (o.motions < 0) bad("--motions: expected a count >= 0, got " + std::to_string(o.motions));
   if (o.shard_motions < 1) bad("--shard-motions: expected >= 1, got " + std::to_string(o.shard_motions));
-  if (o.threads < 0) bad("--threads: expected >= 0 (0 = every core), got " + std::to_string(o.threads));
+  if (o.threads < 0 || o.threads > kMaxThreads) {
+    bad("--threads: expected 0 (every core) to " + std::to_string(kMaxThreads) + ", got " + std::to_string(o.threads));
+  }
+  if (o.shard_motions >= 1 && o.motions / o.shard_motions + 3 > kMaxShards) {
+    bad("--motions " + std::to_string(o.motions) + " in shards of --shard-motions " + std::to_string(o.shard_motions) +
+        ": expected at most " + std::to_string(kMaxShards) + " shards");
+  }
   if (!isSegmentType(o.motion)) bad("--motion: expected " + motionTypeList(true) + ", got " + toString(o.motion));
   const auto& s = o.sampling;
   auto positive = [&](double v, const char* flag) {
@@ -132,11 +146,19 @@ void validate(const GenOptions& o) {
   if (s.gaussian_per_surface < 0) bad("--gaussian-per-surface: expected >= 0, got " + std::to_string(s.gaussian_per_surface));
   if (s.segment_per_surface < 0) bad("--segment-per-surface: expected >= 0, got " + std::to_string(s.segment_per_surface));
   positive(s.surface_cell, "--surface-cell");
+  if (s.surface_cell < kMinSurfaceCell) {
+    bad("--surface-cell: expected at least " + num(kMinSurfaceCell) + " m (a finer grid takes hours per motion), got " +
+        num(s.surface_cell));
+  }
   positive(s.surface_tolerance, "--surface-tolerance");
   positive(s.sdf_tolerance, "--tolerance");
   if (s.max_redraws < 1) bad("--max-redraws: expected >= 1, got " + std::to_string(s.max_redraws));
   nonnegative(s.spline_goal_span, "--spline-goal-span");
   if (!s.box.isEmpty() && (s.box.sizes().array() <= 0).any()) bad("--box: expected min < max on every axis");
+  if (!s.box.isEmpty() && s.box.volume() * 1000.0 * s.box_density > kMaxPointsPerMotion) {
+    bad("--box and --box-density: " + num(s.box.volume() * 1000.0 * s.box_density) +
+        " uniform points per motion, expected at most " + num(kMaxPointsPerMotion));
+  }
   double sum = 0;
   for (double f : o.splits) {
     if (!(f >= 0) || !std::isfinite(f)) bad("--splits: expected three shares >= 0 (train,val,test), got " + std::to_string(f));
@@ -347,6 +369,10 @@ MotionSample generateMotion(const SweptSdf& sdf, MotionType type, const Sampling
   sdf.prepare(path, sweep);
   const Eigen::AlignedBox3d box = s.box;
   // Uniform points in the fixed box: the same count for every motion.
+  if (box.volume() * 1000.0 * s.box_density > kMaxPointsPerMotion) {
+    throw std::invalid_argument("--box-density: " + num(box.volume() * 1000.0 * s.box_density) +
+                                " uniform points per motion in the box, expected at most " + num(kMaxPointsPerMotion));
+  }
   out.uniform = std::llround(box.volume() * 1000.0 * s.box_density);
   std::vector<Eigen::Vector3d> points;
   points.reserve(static_cast<size_t>(out.uniform));
@@ -357,6 +383,13 @@ MotionSample generateMotion(const SweptSdf& sdf, MotionType type, const Sampling
   if (s.surface_density > 0) {
     const TriangleMesh mesh = sweptSurface(sweep, {.cell = s.surface_cell, .tolerance = s.surface_tolerance});
     out.surface_area = surfaceArea(mesh);
+    const double per_surface = 1.0 + s.gaussian_per_surface + s.segment_per_surface;
+    if (out.surface_area * 1e4 * s.surface_density * per_surface > kMaxPointsPerMotion) {
+      throw std::invalid_argument("--surface-density: " + num(out.surface_area * 1e4 * s.surface_density * per_surface) +
+                                  " surface, Gaussian and segment points for motion " + std::to_string(index) + " (" +
+                                  num(out.surface_area) + " m^2 of swept surface), expected at most " +
+                                  num(kMaxPointsPerMotion));
+    }
     out.surface = std::llround(out.surface_area * 1e4 * s.surface_density);
     const auto surface = sampleSurface(mesh, out.surface, [&] { return uniform01(rng); });
     points.insert(points.end(), surface.begin(), surface.end());

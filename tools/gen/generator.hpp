@@ -21,6 +21,14 @@ namespace swept::gen {
 // datasets are byte for byte those of 0.1.0.
 inline constexpr const char* kVersion = "0.2.0";
 
+/// Limits that turn a mistyped option into an error naming it, instead of an allocation failure or
+/// a run of days: points per motion (the paper's densities give about 40,000), shards per dataset,
+/// worker threads, and the finest surface grid.
+inline constexpr double kMaxPointsPerMotion = 2e7;
+inline constexpr int64_t kMaxShards = 1000000;
+inline constexpr int kMaxThreads = 1024;
+inline constexpr double kMinSurfaceCell = 1e-3;
+
 struct SamplingOptions {
   double box_density = 0.25;       ///< uniform points per dm^3 in the fixed box
   double surface_density = 0.2;    ///< surface points per cm^2 of swept surface

@@ -41,6 +41,19 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads, "worker threads, 0 = every core")->capture_default_str()->check(CLI::NonNegativeNumber);
   app.add_flag("--quiet", quiet, "no progress line");
   CLI11_PARSE(app, argc, argv);
+  if (const std::string problem = input.problem(); !problem.empty()) {
+    // CLI11's PositiveNumber lets nan and inf through; the flags' names for BoundInput's fields.
+    std::string text = problem;
+    for (const auto& [field, flag] : {std::pair{"sphere_cell", "--cell"}, {"max_step", "--max-step"}, {"chunk", "--chunk"}, {"clamp_m", "--clamp"}}) {
+      if (text.rfind(field, 0) == 0) text = flag + text.substr(std::string(field).size());
+    }
+    std::fprintf(stderr, "swept-label-bound: error: %s\n", text.c_str());
+    return 2;
+  }
+  if (threads > gen::kMaxThreads) {
+    std::fprintf(stderr, "swept-label-bound: error: --threads: expected 0 (every core) to %d, got %d\n", gen::kMaxThreads, threads);
+    return 2;
+  }
   try {
     std::optional<tbb::global_control> limit;
     if (threads > 0) limit.emplace(tbb::global_control::max_allowed_parallelism, threads);

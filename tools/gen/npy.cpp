@@ -48,6 +48,15 @@ NpyHeader readNpyHeader(const std::string& path) {
     throw std::runtime_error("'" + path + "' header has no descr");
   }
   h.descr = m[1];
+  // The readers take the data as C order (rows contiguous), as swept-gen writes it; a Fortran-order
+  // array of the same shape would be read transposed, every value in the wrong place.
+  if (!std::regex_search(header, m, std::regex("'fortran_order': (True|False)"))) {
+    throw std::runtime_error("'" + path + "' header has no fortran_order");
+  }
+  if (m[1] == "True") {
+    throw std::runtime_error("'" + path + "': expected a C-order array (fortran_order False, as numpy.save writes a C-contiguous "
+                             "array), got fortran_order True; save numpy.ascontiguousarray(a) instead");
+  }
   if (!std::regex_search(header, m, std::regex("'shape': \\(([^)]*)\\)"))) {
     throw std::runtime_error("'" + path + "' header has no shape");
   }

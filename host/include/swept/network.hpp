@@ -49,6 +49,10 @@ struct BoundInput {
   bool operator==(const BoundInput&) const = default;
   /// The metadata text ({"sphere_cell": ..., ...}).
   std::string json() const;
+  /// What is out of range, naming the field and the range expected, or "" when every field is
+  /// in it: sphere_cell and max_step in [1 mm, 10 m] (a finer cover or step would take minutes and
+  /// gigabytes per motion), chunk in [1, 4096], clamp_m in (0, 100 m], all finite.
+  std::string problem() const;
 };
 
 struct DenseLayer {

@@ -14,6 +14,20 @@ std::string BoundInput::json() const {
   return j.dump();
 }
 
+std::string BoundInput::problem() const {
+  auto within = [](double v, double lo, double hi) { return std::isfinite(v) && v >= lo && v <= hi; };
+  auto text = [](double v) {
+    std::ostringstream os;
+    os << v;
+    return os.str();
+  };
+  if (!within(sphere_cell, 1e-3, 10)) return "sphere_cell: expected 0.001 to 10 m, got " + text(sphere_cell);
+  if (!within(max_step, 1e-3, 10)) return "max_step: expected 0.001 to 10 m, got " + text(max_step);
+  if (chunk < 1 || chunk > 4096) return "chunk: expected 1 to 4096 sub-steps, got " + std::to_string(chunk);
+  if (!(std::isfinite(clamp) && clamp > 0 && clamp <= 100)) return "clamp_m: expected more than 0 and at most 100 m, got " + text(clamp);
+  return "";
+}
+
 double Network::flopsPerEvaluation() const {
   const double in = inputDim();
   return 2.0 * (width * in + blocks * width * (width + in) + width);
@@ -57,11 +71,8 @@ void Network::validate() const {
     fail("output_scale", "a positive number of metres per output unit", std::to_string(output_scale));
   }
   if (bound_input) {
-    const BoundInput& b = *bound_input;
-    if (!(std::isfinite(b.sphere_cell) && b.sphere_cell > 0) || !(std::isfinite(b.max_step) && b.max_step > 0) ||
-        b.chunk < 1 || !(std::isfinite(b.clamp) && b.clamp > 0)) {
-      fail("bound_input", "sphere_cell > 0, max_step > 0, chunk >= 1 and clamp_m > 0 (finite)", b.json());
-    }
+    const std::string problem = bound_input->problem();
+    if (!problem.empty()) fail("bound_input", "every field in range (" + problem + ")", bound_input->json());
   }
 }
 

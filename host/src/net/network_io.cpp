@@ -289,6 +289,23 @@ Network Network::load(const std::string& path) {
     r.fail("output_scale " + r.meta("output_scale") + " contradicts output_unit '" + net.info.output_unit + "'");
   }
   net.info.training = r.meta("training");
+  if (!net.info.training.empty()) {
+    // The training record is read for the model's measured error and its p99, which sets the
+    // culling allowance: a record that does not parse, or a figure that is not a length, would
+    // silently fall back to defaults.
+    const auto record = nlohmann::json::parse(net.info.training, nullptr, /*allow_exceptions=*/false);
+    if (!record.is_object()) r.fail("__metadata__ 'training': expected a JSON object, got '" + net.info.training.substr(0, 80) + "'");
+    for (const char* key : {"measured_mae_m", "test_mae_m", "mae_m", "val_mae_m", "measured_p99_m", "test_p99_m", "p99_m"}) {
+      if (record.contains(key) && !(record[key].is_number() && record[key].get<double>() > 0 && record[key].get<double>() <= 10)) {
+        r.fail(std::string("__metadata__ 'training' ") + key + ": expected a length in (0, 10] m, got " + record[key].dump());
+      }
+    }
+    for (const char* key : {"measured_mae_mm", "test_mae_mm", "mae_mm", "val_mae_mm", "measured_p99_mm", "test_p99_mm", "p99_mm"}) {
+      if (record.contains(key) && !(record[key].is_number() && record[key].get<double>() > 0 && record[key].get<double>() <= 10000)) {
+        r.fail(std::string("__metadata__ 'training' ") + key + ": expected a length in (0, 10000] mm, got " + record[key].dump());
+      }
+    }
+  }
 
   const int in = net.inputDim();
   const int n = net.width;

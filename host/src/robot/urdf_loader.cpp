@@ -71,6 +71,10 @@ std::vector<std::string> splitPath(const std::string& text) {
 
 }  // namespace
 
+// Lengths in a URDF beyond this are taken for a mistake (millimetres written as metres, a stray
+// exponent): the convex variant alone would sample a 1 km box for minutes and gigabytes.
+constexpr double kMaxLength = 100.0;
+
 struct UrdfBuilder {
   const std::string& origin;
   const std::string& base_dir;
@@ -116,9 +120,9 @@ struct UrdfBuilder {
 
   Shape shapeOf(const urdf::Geometry& g, const std::string& link) const {
     auto positive = [&](double v, const char* what) {
-      if (!(v > 0) || !std::isfinite(v)) {
-        throw RobotDescriptionError(where("link '" + link + "' collision " + what) + ": expected a positive size, got " +
-                                    std::to_string(v));
+      if (!(v > 0) || !std::isfinite(v) || v > kMaxLength) {
+        throw RobotDescriptionError(where("link '" + link + "' collision " + what) + ": expected a positive size of at most " +
+                                    std::to_string(static_cast<int>(kMaxLength)) + " m, got " + std::to_string(v));
       }
     };
     switch (g.type) {
@@ -148,11 +152,20 @@ struct UrdfBuilder {
                                       ": expected a non-zero scale on every axis");
         }
         const std::string path = resolveMesh(m.filename, link);
+        MeshPtr mesh;
         try {
-          return loadMesh(path, scale);
+          mesh = loadMesh(path, scale);
         } catch (const RobotDescriptionError& e) {
           throw RobotDescriptionError(where("link '" + link + "'") + ": " + e.what());
         }
+        Eigen::AlignedBox3d box;
+        for (const auto& v : mesh->vertices) box.extend(v);
+        if (!(box.sizes().maxCoeff() <= kMaxLength)) {
+          throw RobotDescriptionError(where("link '" + link + "' mesh '" + m.filename + "'") + ": expected a mesh of at most " +
+                                      std::to_string(static_cast<int>(kMaxLength)) + " m across (after its scale), got " +
+                                      std::to_string(box.sizes().maxCoeff()) + " m");
+        }
+        return mesh;
       }
     }
     throw RobotDescriptionError(where("link '" + link + "'") + ": unknown geometry type");
@@ -232,6 +245,10 @@ struct UrdfBuilder {
     joint.parent = parent;
     joint.X_PJ = toPose(j.parent_to_joint_origin_transform);
     const std::string element = "joint '" + j.name + "'";
+    if (!(joint.X_PJ.translation().norm() <= kMaxLength)) {
+      throw RobotDescriptionError(where(element) + ": expected an origin within " + std::to_string(static_cast<int>(kMaxLength)) +
+                                  " m of the parent link's frame, got " + std::to_string(joint.X_PJ.translation().norm()) + " m");
+    }
     switch (j.type) {
       case urdf::Joint::REVOLUTE: joint.type = JointType::Revolute; break;
       case urdf::Joint::CONTINUOUS: joint.type = JointType::Continuous; break;
@@ -262,6 +279,11 @@ struct UrdfBuilder {
       joint.velocity = j.limits->velocity;
       if (!(joint.upper > joint.lower) || !std::isfinite(joint.lower) || !std::isfinite(joint.upper)) {
         throw RobotDescriptionError(where(element) + " <limit>: expected finite lower < upper, got lower=" +
+                                    std::to_string(joint.lower) + " upper=" + std::to_string(joint.upper));
+      }
+      if (joint.type == JointType::Prismatic && std::max(std::abs(joint.lower), std::abs(joint.upper)) > kMaxLength) {
+        throw RobotDescriptionError(where(element) + " <limit>: expected a prismatic travel within " +
+                                    std::to_string(static_cast<int>(kMaxLength)) + " m, got lower=" +
                                     std::to_string(joint.lower) + " upper=" + std::to_string(joint.upper));
       }
     }

@@ -273,6 +273,20 @@ TEST(SweptGen, BadFlagsAndOutputsGetClearErrors) {
   r = runBinary("--robot /nonexistent.urdf --motions 1 --seed 1 --out " + out);
   EXPECT_NE(r.status, 0);
   EXPECT_NE(r.output.find("/nonexistent.urdf"), std::string::npos) << r.output;
+  // Sizes that would exhaust memory or run for days are refused up front, naming the flag (they
+  // ended in a crash inside TBB, std::bad_alloc or a run that never finished).
+  for (const auto& [flags, message] : std::vector<std::pair<std::string, std::string>>{
+           {"--motions 1 --threads 70000", "--threads: expected 0 (every core) to 1024, got 70000"},
+           {"--motions 1 --surface-cell 1e-6", "--surface-cell: expected at least 0.001 m"},
+           {"--motions 1 --box -1e9,-1e9,-1e9,1e9,1e9,1e9", "uniform points per motion, expected at most 2e+07"},
+           {"--motions 1 --box-density 1e12", "--box-density: 8.3"},
+           {"--motions 2000000000 --shard-motions 1", "expected at most 1000000 shards"},
+           {"--motions 1 --surface-density 1e9", "--surface-density: 1."}}) {
+    fs::remove_all(out);
+    r = runBinary(robot + " --seed 1 --quiet --out " + out + " " + flags);
+    EXPECT_EQ(r.status, 2) << flags << ": " << r.output;
+    EXPECT_NE(r.output.find(message), std::string::npos) << flags << ": " << r.output;
+  }
   fs::remove_all(out);
 }
 
@@ -385,5 +399,29 @@ TEST(SweptLabelFeatures, WritesEachShardsFeaturesAsTheLibraryComputesThem) {
   const ::Run order = run("--robot " + robot + " --data " + dir.string() + " --s 0.5 0.2");
   EXPECT_EQ(order.status, 2);
   EXPECT_NE(order.output.find("--s: "), std::string::npos) << order.output;
+  fs::remove_all(dir);
+}
+
+TEST(Npy, AFortranOrderArrayIsRefusedNotReadTransposed) {
+  // numpy.save of a Fortran-ordered array writes fortran_order True; read as C order, every
+  // point's coordinates would be another point's (the labels came out up to 1 m off).
+  const fs::path dir = scratch("npy");
+  fs::create_directories(dir);
+  const std::vector<float> data = {1, 2, 3, 4, 5, 6};
+  const std::string c_order = (dir / "c.npy").string();
+  swept::gen::writeNpy(c_order, "<f4", {2, 3}, data.data(), data.size() * sizeof(float));
+  EXPECT_EQ(swept::gen::readNpyHeader(c_order).shape, (std::vector<int64_t>{2, 3}));
+  std::string bytes = readAll(c_order);
+  const size_t at = bytes.find("'fortran_order': False");
+  ASSERT_NE(at, std::string::npos);
+  bytes.replace(at, 22, "'fortran_order': True ");  // same length: the header stays aligned
+  const std::string f_order = (dir / "f.npy").string();
+  std::ofstream(f_order, std::ios::binary) << bytes;
+  try {
+    swept::gen::readNpyHeader(f_order);
+    ADD_FAILURE() << "expected a Fortran-order file to be refused";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("expected a C-order array"), std::string::npos) << e.what();
+  }
   fs::remove_all(dir);
 }

@@ -150,6 +150,23 @@ TEST_P(BoundInputEvaluator, Bf16StaysCloseToFp32) {
 INSTANTIATE_TEST_SUITE_P(BaseAndFeature, BoundInputEvaluator, ::testing::Values(true, false),
                          [](const auto& info) { return info.param ? "Base" : "FeatureOnly"; });
 
+TEST(BoundInput, FieldsOutOfRangeAreNamed) {
+  // A 1e-7 m sphere cell in a model file took 13 s and 2 GB before std::bad_alloc.
+  EXPECT_EQ(swept::BoundInput{}.problem(), "");
+  swept::BoundInput b;
+  b.sphere_cell = 1e-7;
+  EXPECT_EQ(b.problem(), "sphere_cell: expected 0.001 to 10 m, got 1e-07");
+  b = {};
+  b.max_step = std::nan("");
+  EXPECT_EQ(b.problem(), "max_step: expected 0.001 to 10 m, got nan");
+  b = {};
+  b.chunk = 0;
+  EXPECT_EQ(b.problem(), "chunk: expected 1 to 4096 sub-steps, got 0");
+  b = {};
+  b.clamp = std::nan("");
+  EXPECT_EQ(b.problem(), "clamp_m: expected more than 0 and at most 100 m, got nan");
+}
+
 TEST(BoundInput, AMotionWithoutABoundIsPredictedInCollision) {
   const Network net = Network::random(6, 32, 2, 74, settings(true));
   Scenario s = makeScenario(50, 3, 12, kr6Bound());

@@ -224,6 +224,16 @@ TEST_F(NetworkFileTest, RefusesMissingMetadataKey) {
   expectRefused([](nlohmann::json& h, auto&) { h["__metadata__"].erase("robot_hash"); }, "'robot_hash'");
 }
 
+TEST_F(NetworkFileTest, RefusesATrainingRecordThatIsNotJsonOrHoldsNoLength) {
+  // The record's p99 sets the culling allowance; one that did not parse fell back to defaults
+  // without a word.
+  expectRefused([](nlohmann::json& h, auto&) { h["__metadata__"]["training"] = "{bad"; }, "'training': expected a JSON object");
+  expectRefused([](nlohmann::json& h, auto&) { h["__metadata__"]["training"] = R"({"test_p99_mm": -5})"; },
+                "test_p99_mm: expected a length in (0, 10000] mm, got -5");
+  expectRefused([](nlohmann::json& h, auto&) { h["__metadata__"]["training"] = R"({"test_p99_mm": "big"})"; }, "test_p99_mm");
+  expectRefused([](nlohmann::json& h, auto&) { h["__metadata__"]["training"] = R"({"test_mae_m": 1e300})"; }, "test_mae_m");
+}
+
 TEST_F(NetworkFileTest, RefusesNonIntegerArchitecture) {
   expectRefused([](nlohmann::json& h, auto&) { h["__metadata__"]["width"] = "8.5"; }, "'width'");
 }

@@ -164,6 +164,15 @@ TEST(Urdf, ANumberThatDoesNotParseIsRefusedNotDroppedWithItsLink) {
   expectError([&] { parse(robot(R"(<box size="nan 0.1 0.1"/>)" + valid)); }, {"test.urdf", "urdfdom reported", "[nan]", "arm"});
   expectError([&] { parse(robot(R"(<cylinder radius="inf" length="0.1"/>)" + valid)); }, {"urdfdom reported", "inf", "arm"});
   expectError([&] { parse(robot(R"(<mesh filename="unit_cube.stl" scale="nan 1 1"/>)" + valid)); }, {"urdfdom reported", "scale"});
+  // Lengths past 100 m are mistakes (the convex variant of a 1 km box took minutes and gigabytes).
+  expectError([&] { parse(robot(R"(<box size="1e6 1 1"/>)")); }, {"link 'arm'", "box size x", "at most 100 m"});
+  expectError([&] { parse(robot(R"(<mesh filename="unit_cube.stl" scale="1000 1 1"/>)")); }, {"unit_cube.stl", "at most 100 m across"});
+  expectError(
+      [] {
+        parse(robot("<sphere radius='1'/>", R"(<joint name="j1" type="revolute"><parent link="base"/><child link="arm"/>
+            <origin xyz="1e7 0 0"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="0" velocity="1"/></joint>)"));
+      },
+      {"joint 'j1'", "origin within 100 m"});
   const RobotModel ok = parse(robot(R"(<box size="0.1 0.1 0.1"/>)" + valid));
   EXPECT_EQ(ok.collision(ok.chainTip(), swept::CollisionVariant::Detailed).size(), 2u);
 }
