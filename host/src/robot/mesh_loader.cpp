@@ -3,6 +3,7 @@
 #include <map>
 #include <fstream>
 #include <stdexcept>
+#include <string>
 
 #include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>
@@ -74,6 +75,16 @@ MeshPtr loadMesh(const std::string& path, const Eigen::Vector3d& scale) {
   auto mesh = std::make_shared<TriangleMesh>();
   mesh->source = path;
   collect(scene, scene->mRootNode, aiMatrix4x4(), scale, *mesh);
+  // Before welding: its map orders vertices by position, and a NaN coordinate compares equal to
+  // every other, so such a vertex would be merged into an arbitrary one and its triangles bent or
+  // dropped without a word (an obstacle with holes, or a link with less geometry than it has).
+  for (size_t v = 0; v < mesh->vertices.size(); ++v) {
+    if (!mesh->vertices[v].allFinite()) {
+      throw RobotDescriptionError("mesh '" + path + "': vertex " + std::to_string(v) + " is not finite (" +
+                                  std::to_string(mesh->vertices[v].x()) + ", " + std::to_string(mesh->vertices[v].y()) + ", " +
+                                  std::to_string(mesh->vertices[v].z()) + "); expected finite coordinates");
+    }
+  }
   weld(*mesh);
   if (mesh->triangles.empty()) {
     throw RobotDescriptionError("mesh '" + path + "': holds no triangles; expected a surface mesh");

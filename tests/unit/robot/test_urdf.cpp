@@ -2,11 +2,13 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <numbers>
 
 #include <gtest/gtest.h>
 
 #include "swept/error.hpp"
+#include "swept/mesh_io.hpp"
 #include "swept/robot_model.hpp"
 
 namespace fs = std::filesystem;
@@ -100,6 +102,24 @@ TEST(Urdf, MeshesInEveryFormatLoadWithScale) {
     }
     EXPECT_TRUE((hi - lo).isApprox(Eigen::Vector3d(0.1, 0.2, 0.3), 1e-6)) << file << ": " << (hi - lo).transpose();
   }
+}
+
+TEST(Urdf, AMeshWithANanVertexIsRefused) {
+  // A NaN vertex compared equal to every other when vertices were welded: it was merged into an
+  // arbitrary one and its triangles bent or dropped, an obstacle or link with holes.
+  std::string bytes;
+  {
+    std::ifstream in(kMeshes + "/unit_cube.stl", std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  const size_t at = bytes.find("vertex ");
+  ASSERT_NE(at, std::string::npos) << "the test expects the ASCII STL";
+  const size_t x = at + 7, end = bytes.find(' ', x);
+  bytes.replace(x, end - x, "nan");  // the first triangle's first vertex: x = nan
+  const fs::path file = fs::temp_directory_path() / "swept_nan_vertex.stl";
+  std::ofstream(file, std::ios::binary) << bytes;
+  expectError([&] { swept::loadMesh(file.string()); }, {"swept_nan_vertex.stl", "is not finite", "expected finite coordinates"});
+  fs::remove(file);
 }
 
 TEST(Urdf, PackageUrisSearchThePackagePath) {
