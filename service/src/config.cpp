@@ -127,6 +127,10 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
       c.limits.scene_memory_bytes = r.unsignedValue(l["scene_memory_mb"], "limits.scene_memory_mb", 1, 1u << 20) << 20;
     }
   }
+  if (c.limits.default_timeout_ms > c.limits.max_timeout_ms) {
+    r.fail("limits.default_timeout_ms", "expected at most limits.max_timeout_ms (" + std::to_string(c.limits.max_timeout_ms) +
+                                            "), got " + std::to_string(c.limits.default_timeout_ms));
+  }
   if (j.contains("exact")) {
     const json& e = j["exact"];
     r.onlyKeys(e, "exact", {"mode", "robot_geometry", "steps"});

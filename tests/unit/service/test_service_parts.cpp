@@ -118,6 +118,9 @@ TEST(DaemonConfig, RefusesTyposWrongTypesAndRanges) {
   EXPECT_NE(parse("{" + model + R"(, "limits": {"scenes": -1}})").find("limits.scenes: expected >= 1"), std::string::npos);
   EXPECT_NE(parse("{" + model + R"(, "dds": {"partition": "cell*"}})").find("without wildcards"), std::string::npos);
   EXPECT_NE(parse(R"({"models": []})").find("models: expected a non-empty array"), std::string::npos);
+  EXPECT_NE(parse("{" + model + R"(, "limits": {"default_timeout_ms": 50000, "max_timeout_ms": 100}})")
+                .find("limits.default_timeout_ms: expected at most limits.max_timeout_ms (100), got 50000"),
+            std::string::npos);
   EXPECT_NE(parse("{ nope").find("expected JSON"), std::string::npos);
   // The shipped defaults say which model file is missing rather than inventing one.
   EXPECT_NE(errorOf([] { DaemonConfig::shippedDefaults("/nonexistent/assets"); })
