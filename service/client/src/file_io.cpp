@@ -267,6 +267,19 @@ std::vector<double> numbers(const nlohmann::json& j, const std::string& path, co
   return v;
 }
 
+// A key the format does not know is refused: a misspelt "orientaton" would otherwise leave a box
+// axis-aligned, and the exact checker would check another box than the cell holds.
+void onlyKeys(const nlohmann::json& object, std::initializer_list<const char*> known, const std::string& path,
+              const std::string& what) {
+  for (const auto& [key, value] : object.items()) {
+    if (std::none_of(known.begin(), known.end(), [&](const char* k) { return key == k; })) {
+      std::string list;
+      for (const char* k : known) list += (list.empty() ? "\"" : ", \"") + std::string(k) + "\"";
+      fail(path, 0, what + ": unknown key \"" + key + "\", expected " + list);
+    }
+  }
+}
+
 MotionType motionType(const std::string& text, const std::string& path, size_t line, bool allow_composite) {
   for (const MotionType type : motionTypes(!allow_composite)) {
     if (text == toString(type)) return type;
@@ -343,6 +356,8 @@ std::vector<MotionSpec> readMotions(const std::string& path) {
     spec.type = motionType(m["type"].get<std::string>(), path, 0, true);
     auto segment = [&](const nlohmann::json& s, const std::string& swhat) {
       if (!s.is_object() || !s.contains("q0") || !s.contains("q1")) fail(path, 0, swhat + ": expected \"q0\" and \"q1\"");
+      onlyKeys(s, {"type", "q0", "q1"}, path, swhat);
+      if (s.contains("type") && !s["type"].is_string()) fail(path, 0, swhat + " type: expected a string, got " + s["type"].dump());
       SegmentSpec seg;
       seg.type = s.contains("type") ? motionType(s["type"].get<std::string>(), path, 0, false) : spec.type;
       seg.q0 = numbers(s["q0"], path, swhat + " q0");
@@ -351,6 +366,7 @@ std::vector<MotionSpec> readMotions(const std::string& path) {
     };
     if (spec.type == MotionType::Composite) {
       if (!m.contains("segments") || !m["segments"].is_array()) fail(path, 0, what + ": expected \"segments\"");
+      onlyKeys(m, {"type", "segments"}, path, what);
       for (size_t s = 0; s < m["segments"].size(); ++s) {
         spec.segments.push_back(segment(m["segments"][s], what + " segment " + std::to_string(s)));
       }
@@ -370,6 +386,7 @@ std::vector<SceneBoxSpec> readBoxes(const std::string& path) {
     const std::string what = "box " + std::to_string(i);
     const auto& b = j[i];
     if (!b.is_object() || !b.contains("size")) fail(path, 0, what + ": expected an object with \"size\"");
+    onlyKeys(b, {"position", "orientation", "size"}, path, what);
     SceneBoxSpec box;
     const auto size = numbers(b["size"], path, what + " size");
     if (size.size() != 3) fail(path, 0, what + " size: expected 3 numbers, got " + std::to_string(size.size()));

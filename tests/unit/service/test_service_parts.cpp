@@ -232,6 +232,22 @@ TEST(FileIo, ReadsMotionsFromCsvAndJson) {
             std::string::npos);
 }
 
+TEST(FileIo, UnknownKeysAreRefused) {
+  // A misspelt key was ignored: "orientaton" left the box axis-aligned, another box than the cell's.
+  std::string message = errorOf([] {
+    readBoxes(tempFile("b.json", R"([{"size": [1, 1, 1], "orientaton": [0, 0, 0.7071, 0.7071]}])").string());
+  });
+  EXPECT_NE(message.find("box 0: unknown key \"orientaton\", expected \"position\", \"orientation\", \"size\""), std::string::npos)
+      << message;
+  message = errorOf([] { readMotions(tempFile("e.json", R"([{"type": "linear", "q0": [0], "q1": [1], "extra": 1}])").string()); });
+  EXPECT_NE(message.find("motion 0: unknown key \"extra\""), std::string::npos) << message;
+  message = errorOf([] {
+    readMotions(tempFile("s.json", R"([{"type": "composite", "segments": [{"q0": [0], "q1": [1], "qq": 2}]}])").string());
+  });
+  EXPECT_NE(message.find("motion 0 segment 0: unknown key \"qq\""), std::string::npos) << message;
+  EXPECT_EQ(readBoxes(tempFile("ok.json", R"([{"size": [1, 1, 1], "position": [0, 0, 1]}])").string()).size(), 1u);
+}
+
 TEST(FileIo, AMistypedFirstMotionIsRefusedNotTakenForAHeader) {
   // Skipping "Linear,..." as a header made the file's second motion the reply's motion 0: a
   // colliding first motion answered as free. A line with numbers is a motion or an error.
