@@ -34,10 +34,10 @@ int main(int argc, char** argv) {
   app.add_option("--robot", robot_path, "URDF of the dataset's robot")->required();
   app.add_option("--package-path", package_path, "folder searched for package:// meshes, before ROS_PACKAGE_PATH (repeatable)");
   app.add_option("--data", data, "dataset folder (swept-gen's manifest.json and shards)")->required();
-  app.add_option("--cell", input.sphere_cell, "sphere cover cell (m), SphereModelOptions::cell")->capture_default_str()->check(CLI::PositiveNumber);
-  app.add_option("--max-step", input.max_step, "bound sub-step (m of sphere-centre motion)")->capture_default_str()->check(CLI::PositiveNumber);
-  app.add_option("--chunk", input.chunk, "sub-steps per coarsest pruning node")->capture_default_str()->check(CLI::PositiveNumber);
-  app.add_option("--clamp", input.clamp, "b = min(LB, clamp) (m)")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--cell", input.sphere_cell, "sphere cover cell (m), SphereModelOptions::cell")->capture_default_str();
+  app.add_option("--max-step", input.max_step, "bound sub-step (m of sphere-centre motion)")->capture_default_str();
+  app.add_option("--chunk", input.chunk, "sub-steps per coarsest pruning node")->capture_default_str();
+  app.add_option("--clamp", input.clamp, "b = min(LB, clamp) (m)")->capture_default_str();
   app.add_option("--threads", threads, "worker threads, 0 = every core")->capture_default_str()->check(CLI::NonNegativeNumber);
   app.add_flag("--quiet", quiet, "no progress line");
   CLI11_PARSE(app, argc, argv);

@@ -123,8 +123,14 @@ int main(int argc, char** argv) {
     if (!box.empty()) o.sampling.box = parseBox(box);
     if (!splits.empty()) o.splits = parseSplits(splits);
     if (!shards.empty()) std::tie(o.shard_first, o.shard_end) = parseShards(shards);
+    if (app.count("--preview") > 0 && (preview < 0 || preview >= o.motions)) {
+      throw std::invalid_argument("--preview: expected a motion of the dataset, 0 to " + std::to_string(o.motions - 1) +
+                                  ", got " + std::to_string(preview));
+    }
     if (preview >= 0) {
-      if (!(preview_cell > 0)) throw std::invalid_argument("--preview-cell: expected > 0");
+      if (!(preview_cell >= 1e-3) || !std::isfinite(preview_cell)) {
+        throw std::invalid_argument("--preview-cell: expected a finite grid spacing >= 0.001 m, got " + std::to_string(preview_cell));
+      }
       std::filesystem::create_directories(o.out);
       const std::string stem = o.out + "/preview-" + std::to_string(preview);
       swept::gen::writePreview(o, preview, preview_cell, slice_z, stem + ".ply", stem + ".png");

@@ -58,10 +58,16 @@ Eigen::VectorXd parseJoints(const std::string& flag, const std::string& text, in
 
 void run(const Args& a) {
   using Clock = std::chrono::steady_clock;
-  if (!(a.cell > 0)) throw std::invalid_argument("--cell: expected > 0 m, got " + std::to_string(a.cell));
+  // Bounds that keep a typo from running for hours or failing to allocate only after the work:
+  // the grid has (extent / cell)^3 nodes, the picture image_size^2 pixels per panel.
+  if (!(a.cell >= 1e-3) || !std::isfinite(a.cell)) {
+    throw std::invalid_argument("--cell: expected a finite grid spacing >= 0.001 m, got " + std::to_string(a.cell));
+  }
   if (!(a.pad >= 0)) throw std::invalid_argument("--pad: expected >= 0 m, got " + std::to_string(a.pad));
   if (a.samples < 1) throw std::invalid_argument("--samples: expected >= 1, got " + std::to_string(a.samples));
-  if (a.image_size < 8) throw std::invalid_argument("--image-size: expected >= 8 pixels, got " + std::to_string(a.image_size));
+  if (a.image_size < 8 || a.image_size > 8192) {
+    throw std::invalid_argument("--image-size: expected 8 to 8192 pixels, got " + std::to_string(a.image_size));
+  }
   if (a.threads < 0) throw std::invalid_argument("--threads: expected >= 0 (0 = every core), got " + std::to_string(a.threads));
   // The output folder first: a typo should not cost the whole grid evaluation.
   const std::filesystem::path out_dir = std::filesystem::path(a.out).parent_path();
@@ -82,7 +88,11 @@ void run(const Args& a) {
                                   manifest.robot_hash + "), not --robot " + a.robot + " (urdf hash " + robot.urdfHash() + ")");
     }
     const auto test = swept::gen::splitMotions(manifest, "test");
-    if (a.test_motion >= static_cast<int64_t>(test.size())) {
+    if (test.empty()) {
+      throw std::invalid_argument("--dataset " + a.dataset + ": expected a test split with motions, got none (made with --splits "
+                                  "that leave the test share 0?); use --q0/--q1 instead");
+    }
+    if (a.test_motion < 0 || a.test_motion >= static_cast<int64_t>(test.size())) {
       throw std::invalid_argument("--test-motion: expected an index below " + std::to_string(test.size()) +
                                   " (the test split's motions), got " + std::to_string(a.test_motion));
     }
@@ -108,6 +118,9 @@ void run(const Args& a) {
   auto t0 = Clock::now();
   const swept::SweptSdf sdf(robot);
   const swept::SweptSdf::Sweep sweep = sdf.prepare(path);
+  if (a.truth_cell > 0 && a.truth_cell < 1e-3) {
+    throw std::invalid_argument("--truth-cell: expected a grid spacing >= 0.001 m, got " + std::to_string(a.truth_cell));
+  }
   const double truth_cell = a.truth_cell > 0 ? a.truth_cell : a.cell;
   const swept::TriangleMesh truth = swept::sweptSurface(sweep, {.cell = truth_cell, .tolerance = 1e-3});
   std::fprintf(stderr, "ground truth: %zu triangles (cell %.3f m) in %.1f s\n", truth.triangles.size(), truth_cell,

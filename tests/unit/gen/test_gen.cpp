@@ -281,7 +281,9 @@ TEST(SweptGen, BadFlagsAndOutputsGetClearErrors) {
            {"--motions 1 --box -1e9,-1e9,-1e9,1e9,1e9,1e9", "uniform points per motion, expected at most 2e+07"},
            {"--motions 1 --box-density 1e12", "--box-density: 8.3"},
            {"--motions 2000000000 --shard-motions 1", "expected at most 1000000 shards"},
-           {"--motions 1 --surface-density 1e9", "--surface-density: 1."}}) {
+           {"--motions 1 --surface-density 1e9", "--surface-density: 1."},
+           {"--motions 1 --preview 5", "--preview: expected a motion of the dataset, 0 to 0, got 5"},
+           {"--motions 1 --preview -1", "--preview: expected a motion of the dataset"}}) {
     fs::remove_all(out);
     r = runBinary(robot + " --seed 1 --quiet --out " + out + " " + flags);
     EXPECT_EQ(r.status, 2) << flags << ": " << r.output;

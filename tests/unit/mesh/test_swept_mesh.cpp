@@ -223,4 +223,16 @@ TEST(SweptMeshTool, TakesTheKthTestMotionOfADataset) {
   const auto beyond = runTool(common + " --test-motion 2");
   EXPECT_NE(beyond.status, 0);
   EXPECT_NE(beyond.output.find("--test-motion: expected an index below 2"), std::string::npos) << beyond.output;
+  // Sizes that ran for hours or failed to allocate after all the work are refused first.
+  auto with = [&](const std::string& from, const std::string& to) {
+    std::string command = common;
+    command.replace(command.find(from), from.size(), to);
+    return runTool(command + " --test-motion 0");
+  };
+  const auto fine = with("--cell 0.08", "--cell 1e-4");
+  EXPECT_NE(fine.status, 0);
+  EXPECT_NE(fine.output.find("--cell: expected a finite grid spacing >= 0.001 m"), std::string::npos) << fine.output;
+  const auto huge = with("--image-size 32", "--image-size 1000000");
+  EXPECT_NE(huge.status, 0);
+  EXPECT_NE(huge.output.find("--image-size: expected 8 to 8192 pixels, got 1000000"), std::string::npos) << huge.output;
 }
