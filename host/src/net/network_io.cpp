@@ -218,6 +218,24 @@ class Reader {
       }
       tensors_.emplace(name, t);
     }
+    // The safetensors format lays tensors end to end; two that share bytes are a damaged or
+    // hand-edited file (one tensor's weights read as another's), refused like any other.
+    std::vector<std::pair<uint64_t, uint64_t>> spans;
+    std::map<uint64_t, std::string> names_at;
+    for (const auto& [name, t] : tensors_) {
+      if (t.end > t.begin) {
+        spans.emplace_back(t.begin, t.end);
+        names_at[t.begin] = name;
+      }
+    }
+    std::sort(spans.begin(), spans.end());
+    for (size_t i = 1; i < spans.size(); ++i) {
+      if (spans[i].first < spans[i - 1].second) {
+        fail("tensors '" + names_at[spans[i - 1].first] + "' and '" + names_at[spans[i].first] + "': data_offsets [" +
+             std::to_string(spans[i - 1].first) + ", " + std::to_string(spans[i - 1].second) + "] and [" +
+             std::to_string(spans[i].first) + ", " + std::to_string(spans[i].second) + "] overlap; expected disjoint tensors");
+      }
+    }
   }
 
   std::string path_;

@@ -200,6 +200,11 @@ TEST_F(NetworkFileTest, RefusesTruncatedData) {
   expectLoadFails(path("net.safetensors"), "out of range");
 }
 
+TEST_F(NetworkFileTest, RefusesOverlappingTensors) {
+  // output.bias pointed at the first 4 bytes of another tensor and loaded: weights read twice.
+  expectRefused([](nlohmann::json& h, auto&) { h["output.bias"]["data_offsets"] = {0, 4}; }, "overlap; expected disjoint tensors");
+}
+
 TEST_F(NetworkFileTest, RefusesCorruptJson) {
   Network::random(6, 8, 2, 11).save(path("net.safetensors"));
   auto bytes = readBytes(path("net.safetensors"));
