@@ -7,7 +7,6 @@
 #include <cmath>
 #include <cstdio>
 #include <exception>
-#include <limits>
 #include <string>
 #include <vector>
 
@@ -63,9 +62,9 @@ int main(int argc, char** argv) {
   std::string scene_id = "default", cloud_path, boxes_path, motions_path, model;
   std::vector<std::string> mesh_paths;
   bool replace = false;
-  // NaN: not given. A value that is given is sent as it is (the daemon states its range); one
-  // that is not a positive number is refused here, where it used to be dropped without a word.
-  double exact_cloud = std::numeric_limits<double>::quiet_NaN(), margin = 0;
+  // A value that is given is sent as it is (the daemon states its range); one that is not a
+  // positive number (nan included) is refused here, where it used to be dropped without a word.
+  double exact_cloud = 0, margin = 0;
 
   auto* info = app.add_subcommand("info", "loaded models, device, queue depth, scene cache");
   auto* upload = app.add_subcommand("upload", "upload a scene: a point cloud (PLY, PCD ascii, XYZ) and exact geometry");
@@ -94,7 +93,9 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "swept-client: --timeout-ms: expected a deadline >= 1 ms, got %d\n", timeout_ms);
     return 2;
   }
-  if (!std::isnan(exact_cloud) && !(exact_cloud > 0 && std::isfinite(exact_cloud))) {
+  const bool exact_cloud_given =
+      upload->count("--exact-cloud") + evaluate->count("--exact-cloud") + find_free->count("--exact-cloud") > 0;
+  if (exact_cloud_given && !(exact_cloud > 0 && std::isfinite(exact_cloud))) {
     std::fprintf(stderr, "swept-client: --exact-cloud: expected an octree leaf size > 0 m, got %g\n", exact_cloud);
     return 2;
   }
@@ -122,7 +123,7 @@ int main(int argc, char** argv) {
       scene.points = readPointCloud(cloud_path);
       if (!boxes_path.empty()) scene.boxes = readBoxes(boxes_path);
       for (const auto& p : mesh_paths) scene.meshes.push_back(meshSpec(p));
-      if (!std::isnan(exact_cloud)) {
+      if (exact_cloud_given) {
         scene.cloud_for_exact = true;
         scene.cloud_resolution = exact_cloud;
       }

@@ -127,9 +127,15 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
       c.limits.scene_memory_bytes = r.unsignedValue(l["scene_memory_mb"], "limits.scene_memory_mb", 1, 1u << 20) << 20;
     }
   }
+  // A deadline that is not given follows a lower maximum; one that is given must not exceed it.
+  const bool default_given = j.contains("limits") && j["limits"].is_object() && j["limits"].contains("default_timeout_ms");
   if (c.limits.default_timeout_ms > c.limits.max_timeout_ms) {
-    r.fail("limits.default_timeout_ms", "expected at most limits.max_timeout_ms (" + std::to_string(c.limits.max_timeout_ms) +
-                                            "), got " + std::to_string(c.limits.default_timeout_ms));
+    if (!default_given) {
+      c.limits.default_timeout_ms = c.limits.max_timeout_ms;
+    } else {
+      r.fail("limits.default_timeout_ms", "expected at most limits.max_timeout_ms (" + std::to_string(c.limits.max_timeout_ms) +
+                                              "), got " + std::to_string(c.limits.default_timeout_ms));
+    }
   }
   if (j.contains("exact")) {
     const json& e = j["exact"];

@@ -81,6 +81,12 @@ ShardData readShard(const DatasetManifest& m, const ShardEntry& shard) {
                                   " at point " + std::to_string(i / 3));
     }
   }
+  for (size_t i = 0; i < d.distance.size(); ++i) {
+    if (!std::isfinite(d.distance[i])) {
+      throw std::invalid_argument("'" + base + "distance.npy': expected finite labels, got " + std::to_string(d.distance[i]) +
+                                  " at point " + std::to_string(i));
+    }
+  }
   for (int32_t k : d.motion) {
     if (k < 0 || k >= shard.motions) {
       throw std::invalid_argument("'" + base + "motion.npy': expected motion indices in [0, " +

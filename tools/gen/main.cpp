@@ -123,6 +123,9 @@ int main(int argc, char** argv) {
     if (!box.empty()) o.sampling.box = parseBox(box);
     if (!splits.empty()) o.splits = parseSplits(splits);
     if (!shards.empty()) std::tie(o.shard_first, o.shard_end) = parseShards(shards);
+    if (app.count("--preview") > 0 && o.motions == 0) {
+      throw std::invalid_argument("--preview: the dataset has no motions (--motions 0), so there is none to preview");
+    }
     if (app.count("--preview") > 0 && (preview < 0 || preview >= o.motions)) {
       throw std::invalid_argument("--preview: expected a motion of the dataset, 0 to " + std::to_string(o.motions - 1) +
                                   ", got " + std::to_string(preview));

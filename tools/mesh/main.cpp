@@ -63,7 +63,11 @@ void run(const Args& a) {
   if (!(a.cell >= 1e-3) || !std::isfinite(a.cell)) {
     throw std::invalid_argument("--cell: expected a finite grid spacing >= 0.001 m, got " + std::to_string(a.cell));
   }
-  if (!(a.pad >= 0)) throw std::invalid_argument("--pad: expected >= 0 m, got " + std::to_string(a.pad));
+  // -1: not given (the --cell spacing); anything else is a spacing of its own.
+  if (a.truth_cell != -1 && (!(a.truth_cell >= 1e-3) || !std::isfinite(a.truth_cell))) {
+    throw std::invalid_argument("--truth-cell: expected a finite grid spacing >= 0.001 m, got " + std::to_string(a.truth_cell));
+  }
+  if (!(a.pad >= 0) || !(a.pad <= 10)) throw std::invalid_argument("--pad: expected 0 to 10 m, got " + std::to_string(a.pad));
   if (a.samples < 1) throw std::invalid_argument("--samples: expected >= 1, got " + std::to_string(a.samples));
   if (a.image_size < 8 || a.image_size > 8192) {
     throw std::invalid_argument("--image-size: expected 8 to 8192 pixels, got " + std::to_string(a.image_size));
@@ -92,7 +96,7 @@ void run(const Args& a) {
       throw std::invalid_argument("--dataset " + a.dataset + ": expected a test split with motions, got none (made with --splits "
                                   "that leave the test share 0?); use --q0/--q1 instead");
     }
-    if (a.test_motion < 0 || a.test_motion >= static_cast<int64_t>(test.size())) {
+    if (a.test_motion >= static_cast<int64_t>(test.size())) {
       throw std::invalid_argument("--test-motion: expected an index below " + std::to_string(test.size()) +
                                   " (the test split's motions), got " + std::to_string(a.test_motion));
     }
@@ -118,9 +122,6 @@ void run(const Args& a) {
   auto t0 = Clock::now();
   const swept::SweptSdf sdf(robot);
   const swept::SweptSdf::Sweep sweep = sdf.prepare(path);
-  if (a.truth_cell > 0 && a.truth_cell < 1e-3) {
-    throw std::invalid_argument("--truth-cell: expected a grid spacing >= 0.001 m, got " + std::to_string(a.truth_cell));
-  }
   const double truth_cell = a.truth_cell > 0 ? a.truth_cell : a.cell;
   const swept::TriangleMesh truth = swept::sweptSurface(sweep, {.cell = truth_cell, .tolerance = 1e-3});
   std::fprintf(stderr, "ground truth: %zu triangles (cell %.3f m) in %.1f s\n", truth.triangles.size(), truth_cell,
@@ -130,6 +131,14 @@ void run(const Args& a) {
   Eigen::AlignedBox3d box = sweep.bounds();
   box.min().array() -= a.pad;
   box.max().array() += a.pad;
+  // The network's grid is dense: (box / cell)^3 points, each one evaluation.
+  const double grid_points = ((box.sizes() / a.cell).array() + 2).prod();
+  if (grid_points > 2e8) {
+    throw std::invalid_argument("--cell " + std::to_string(a.cell) + " m over the " + std::to_string(box.sizes().x()) + " x " +
+                                std::to_string(box.sizes().y()) + " x " + std::to_string(box.sizes().z()) +
+                                " m box: " + std::to_string(static_cast<long long>(grid_points)) +
+                                " network evaluations, expected at most 2e8 (a coarser --cell or a smaller --pad)");
+  }
   std::optional<swept::SweptBoundMotion> bound;
   if (net.bound_input) bound = swept::SweptBound::forNetwork(robot, *net.bound_input).prepare(path);
   swept::CpuEvaluator evaluator(std::move(net),

@@ -72,13 +72,25 @@ def folded_forward(tensors: dict, u: np.ndarray, base: bool = False) -> np.ndarr
     return out + (u[:, 3] / OUTPUT_SCALE if base else 0.0)
 
 
+def _json_safe(value):
+    """The training record with NaN and infinities as null (not measured): they are not JSON, and
+    the C++ loader refuses a record that does not parse."""
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
+
+
 def metadata_for(model: SweptNet, robot: str, robot_hash: str, motion_type: str, training: dict) -> dict:
     dof = model.dof
     meta = {"format": FORMAT, "format_version": FORMAT_VERSION_BOUND if model.bound else FORMAT_VERSION,
             "robot": robot, "robot_hash": robot_hash,
             "motion_type": motion_type, "dof": str(dof), "blocks": str(model.n_b), "width": str(model.n_dim),
             "input_layout": f"x,y,z,{'b,' if model.bound else ''}q0[{dof}],q1[{dof}]", "output_unit": OUTPUT_UNIT,
-            "output_scale": repr(OUTPUT_SCALE), "training": json.dumps(training, sort_keys=True)}
+            "output_scale": repr(OUTPUT_SCALE), "training": json.dumps(_json_safe(training), sort_keys=True, allow_nan=False)}
     if model.bound:  # the keys and order of BoundInput::json (network.hpp)
         b = model.bound
         meta["bound_input"] = json.dumps({"sphere_cell": float(b["sphere_cell"]), "max_step": float(b["max_step"]),

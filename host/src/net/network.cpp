@@ -37,6 +37,31 @@ void Network::validate() const {
   auto fail = [](const std::string& what, const std::string& expected, const std::string& got) {
     throw std::invalid_argument("network tensor " + what + ": expected " + expected + ", got " + got);
   };
+  if (!info.training.empty()) {
+    // The training record is read for the model's measured error and its p99, which sets the
+    // culling allowance: a record that does not parse, or a figure that is not a length, would
+    // silently fall back to defaults. Checked here, so that no such file is written either.
+    auto bad = [](const std::string& what) { throw std::invalid_argument("__metadata__ 'training'" + what); };
+    const auto record = nlohmann::json::parse(info.training, nullptr, /*allow_exceptions=*/false);
+    if (record.is_discarded()) {
+      bad(": expected a JSON object, got text that does not parse as JSON (NaN and Infinity are not JSON): '" +
+          info.training.substr(0, 80) + "'");
+    }
+    if (!record.is_object()) bad(": expected a JSON object, got " + record.dump().substr(0, 80));
+    auto length = [&](std::initializer_list<const char*> keys, double most, const char* unit) {
+      for (const char* key : keys) {
+        // null: not measured (export writes it for a NaN, a run without test points).
+        if (record.contains(key) && !record[key].is_null() &&
+            !(record[key].is_number() && record[key].get<double>() > 0 && record[key].get<double>() <= most)) {
+          std::ostringstream range;
+          range << "(0, " << most << "] " << unit;
+          bad(std::string(" ") + key + ": expected a length in " + range.str() + ", got " + record[key].dump());
+        }
+      }
+    };
+    length({"measured_mae_m", "test_mae_m", "mae_m", "val_mae_m", "measured_p99_m", "test_p99_m", "p99_m"}, 10, "m");
+    length({"measured_mae_mm", "test_mae_mm", "mae_mm", "val_mae_mm", "measured_p99_mm", "test_p99_mm", "p99_mm"}, 10000, "mm");
+  }
   auto shape = [](Eigen::Index r, Eigen::Index c) {
     std::ostringstream os;  // (not string operator+: GCC 12 warns falsely with -Wrestrict there)
     os << "[" << r << ", " << c << "]";

@@ -12,6 +12,7 @@
 #include <limits>
 #include <map>
 #include <set>
+#include <tuple>
 #include <sstream>
 #include <stdexcept>
 
@@ -220,20 +221,18 @@ class Reader {
     }
     // The safetensors format lays tensors end to end; two that share bytes are a damaged or
     // hand-edited file (one tensor's weights read as another's), refused like any other.
-    std::vector<std::pair<uint64_t, uint64_t>> spans;
-    std::map<uint64_t, std::string> names_at;
+    std::vector<std::tuple<uint64_t, uint64_t, std::string>> spans;
     for (const auto& [name, t] : tensors_) {
-      if (t.end > t.begin) {
-        spans.emplace_back(t.begin, t.end);
-        names_at[t.begin] = name;
-      }
+      if (t.end > t.begin) spans.emplace_back(t.begin, t.end, name);
     }
     std::sort(spans.begin(), spans.end());
     for (size_t i = 1; i < spans.size(); ++i) {
-      if (spans[i].first < spans[i - 1].second) {
-        fail("tensors '" + names_at[spans[i - 1].first] + "' and '" + names_at[spans[i].first] + "': data_offsets [" +
-             std::to_string(spans[i - 1].first) + ", " + std::to_string(spans[i - 1].second) + "] and [" +
-             std::to_string(spans[i].first) + ", " + std::to_string(spans[i].second) + "] overlap; expected disjoint tensors");
+      const auto& [a_begin, a_end, a_name] = spans[i - 1];
+      const auto& [b_begin, b_end, b_name] = spans[i];
+      if (b_begin < a_end) {
+        fail("tensors '" + a_name + "' and '" + b_name + "': data_offsets [" + std::to_string(a_begin) + ", " +
+             std::to_string(a_end) + "] and [" + std::to_string(b_begin) + ", " + std::to_string(b_end) +
+             "] overlap; expected disjoint tensors");
       }
     }
   }
@@ -307,23 +306,6 @@ Network Network::load(const std::string& path) {
     r.fail("output_scale " + r.meta("output_scale") + " contradicts output_unit '" + net.info.output_unit + "'");
   }
   net.info.training = r.meta("training");
-  if (!net.info.training.empty()) {
-    // The training record is read for the model's measured error and its p99, which sets the
-    // culling allowance: a record that does not parse, or a figure that is not a length, would
-    // silently fall back to defaults.
-    const auto record = nlohmann::json::parse(net.info.training, nullptr, /*allow_exceptions=*/false);
-    if (!record.is_object()) r.fail("__metadata__ 'training': expected a JSON object, got '" + net.info.training.substr(0, 80) + "'");
-    for (const char* key : {"measured_mae_m", "test_mae_m", "mae_m", "val_mae_m", "measured_p99_m", "test_p99_m", "p99_m"}) {
-      if (record.contains(key) && !(record[key].is_number() && record[key].get<double>() > 0 && record[key].get<double>() <= 10)) {
-        r.fail(std::string("__metadata__ 'training' ") + key + ": expected a length in (0, 10] m, got " + record[key].dump());
-      }
-    }
-    for (const char* key : {"measured_mae_mm", "test_mae_mm", "mae_mm", "val_mae_mm", "measured_p99_mm", "test_p99_mm", "p99_mm"}) {
-      if (record.contains(key) && !(record[key].is_number() && record[key].get<double>() > 0 && record[key].get<double>() <= 10000)) {
-        r.fail(std::string("__metadata__ 'training' ") + key + ": expected a length in (0, 10000] mm, got " + record[key].dump());
-      }
-    }
-  }
 
   const int in = net.inputDim();
   const int n = net.width;

@@ -158,12 +158,12 @@ struct UrdfBuilder {
         } catch (const RobotDescriptionError& e) {
           throw RobotDescriptionError(where("link '" + link + "'") + ": " + e.what());
         }
-        Eigen::AlignedBox3d box;
-        for (const auto& v : mesh->vertices) box.extend(v);
-        if (!(box.sizes().maxCoeff() <= kMaxLength)) {
-          throw RobotDescriptionError(where("link '" + link + "' mesh '" + m.filename + "'") + ": expected a mesh of at most " +
-                                      std::to_string(static_cast<int>(kMaxLength)) + " m across (after its scale), got " +
-                                      std::to_string(box.sizes().maxCoeff()) + " m");
+        double farthest = 0;
+        for (const auto& v : mesh->vertices) farthest = std::max(farthest, v.norm());
+        if (!(farthest <= kMaxLength)) {
+          throw RobotDescriptionError(where("link '" + link + "' mesh '" + m.filename + "'") + ": expected every vertex within " +
+                                      std::to_string(static_cast<int>(kMaxLength)) + " m of the mesh's frame (after its scale), got " +
+                                      std::to_string(farthest) + " m");
         }
         return mesh;
       }
@@ -176,17 +176,23 @@ struct UrdfBuilder {
     {
       std::lock_guard lock(parse_mutex);
       CapturingHandler handler;
+      // The errors must reach the handler whatever log level the embedding process has set.
+      const console_bridge::LogLevel level = console_bridge::getLogLevel();
+      console_bridge::setLogLevel(console_bridge::CONSOLE_BRIDGE_LOG_WARN);
       console_bridge::useOutputHandler(&handler);
       urdf = urdf::parseURDF(xml);
       console_bridge::restorePreviousOutputHandler();
+      console_bridge::setLogLevel(level);
       if (!urdf) {
         throw RobotDescriptionError(origin + ": not a valid URDF (" +
                                     (handler.messages_.empty() ? std::string("urdfdom gave no reason") : handler.messages_) +
                                     ")");
       }
       if (!handler.errors_.empty()) {
-        throw RobotDescriptionError(origin + ": expected a URDF that parses without errors, urdfdom reported: " +
-                                    handler.errors_ + " (a number that is not finite, such as nan or inf, is one cause)");
+        const bool number = handler.errors_.find("double") != std::string::npos ||
+                            handler.errors_.find("float") != std::string::npos;
+        throw RobotDescriptionError(origin + ": expected a URDF that parses without errors, urdfdom reported: " + handler.errors_ +
+                                    (number ? " (a number that is not finite, such as nan or inf, is one cause)" : ""));
       }
     }
     RobotModel model;
@@ -206,6 +212,11 @@ struct UrdfBuilder {
         CollisionElement e;
         e.shape = shapeOf(*c->geometry, l->name);
         e.X_LG = toPose(c->origin);
+        if (!(e.X_LG.translation().norm() <= kMaxLength)) {
+          throw RobotDescriptionError(where("link '" + l->name + "' collision") + ": expected an origin within " +
+                                      std::to_string(static_cast<int>(kMaxLength)) + " m of the link's frame, got " +
+                                      std::to_string(e.X_LG.translation().norm()) + " m");
+        }
         e.name = c->name.empty() ? l->name + "/" + std::to_string(index) : c->name;
         link.collision.push_back(std::move(e));
         ++index;

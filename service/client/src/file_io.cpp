@@ -317,19 +317,26 @@ std::vector<MotionSpec> readMotions(const std::string& path) {
     while (std::getline(in, text)) {
       ++line;
       if (!text.empty() && text.back() == '\r') text.pop_back();
+      // A byte-order mark (spreadsheets write one) before the first line is not text of it.
+      if (line == 1 && text.rfind("\xEF\xBB\xBF", 0) == 0) text.erase(0, 3);
       if (text.empty() || text[0] == '#') continue;
       std::vector<std::string> fields;
       std::stringstream ss(text);
       std::string f;
-      while (std::getline(ss, f, ',')) fields.push_back(f.substr(f.find_first_not_of(' ') == std::string::npos ? 0 : f.find_first_not_of(' ')));
+      while (std::getline(ss, f, ',')) {
+        // Spaces and tabs around a field are not part of it (a "0 " would not read as a number).
+        const size_t first = f.find_first_not_of(" \t"), last = f.find_last_not_of(" \t");
+        fields.push_back(first == std::string::npos ? std::string() : f.substr(first, last - first + 1));
+      }
       // One header line is allowed: the first line that is not a comment, and only when none of
       // its fields reads as a number. Anything else that does not start with a motion type is an
       // error: skipping it would renumber every motion after it, and a reply's "motion 0" would
       // name another motion than the file's first.
       const bool first_line = !seen_line;
       seen_line = true;
-      if (first_line && fields[0] != "linear" && fields[0] != "spline" &&
-          std::none_of(fields.begin(), fields.end(), [](const std::string& field) { return readsAsNumber(field); })) {
+      // A header names its columns: a line with an empty field ("Linear,,,,") is not one.
+      if (first_line && fields[0] != "linear" && fields[0] != "spline" && fields.size() >= 3 &&
+          std::none_of(fields.begin(), fields.end(), [](const std::string& field) { return field.empty() || readsAsNumber(field); })) {
         continue;
       }
       const MotionType type = motionType(fields[0], path, line, false);

@@ -202,7 +202,8 @@ TEST_F(NetworkFileTest, RefusesTruncatedData) {
 
 TEST_F(NetworkFileTest, RefusesOverlappingTensors) {
   // output.bias pointed at the first 4 bytes of another tensor and loaded: weights read twice.
-  expectRefused([](nlohmann::json& h, auto&) { h["output.bias"]["data_offsets"] = {0, 4}; }, "overlap; expected disjoint tensors");
+  expectRefused([](nlohmann::json& h, auto&) { h["output.bias"]["data_offsets"] = {0, 4}; },
+                "tensors 'output.bias' and 'input_offset': data_offsets [0, 4] and [0, 60] overlap; expected disjoint tensors");
 }
 
 TEST_F(NetworkFileTest, RefusesCorruptJson) {
@@ -237,6 +238,15 @@ TEST_F(NetworkFileTest, RefusesATrainingRecordThatIsNotJsonOrHoldsNoLength) {
                 "test_p99_mm: expected a length in (0, 10000] mm, got -5");
   expectRefused([](nlohmann::json& h, auto&) { h["__metadata__"]["training"] = R"({"test_p99_mm": "big"})"; }, "test_p99_mm");
   expectRefused([](nlohmann::json& h, auto&) { h["__metadata__"]["training"] = R"({"test_mae_m": 1e300})"; }, "test_mae_m");
+  // Nor is such a file written: a diverged run's json.dumps writes NaN, which is not JSON.
+  Network net = Network::random(6, 8, 2, 11);
+  net.info.training = R"({"test_mae_mm": NaN})";
+  try {
+    net.save(path("diverged.safetensors"));
+    FAIL() << "save accepted a training record that load refuses";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("does not parse as JSON (NaN and Infinity are not JSON)"), std::string::npos) << e.what();
+  }
 }
 
 TEST_F(NetworkFileTest, RefusesNonIntegerArchitecture) {

@@ -186,7 +186,9 @@ TEST(Urdf, ANumberThatDoesNotParseIsRefusedNotDroppedWithItsLink) {
   expectError([&] { parse(robot(R"(<mesh filename="unit_cube.stl" scale="nan 1 1"/>)" + valid)); }, {"urdfdom reported", "scale"});
   // Lengths past 100 m are mistakes (the convex variant of a 1 km box took minutes and gigabytes).
   expectError([&] { parse(robot(R"(<box size="1e6 1 1"/>)")); }, {"link 'arm'", "box size x", "at most 100 m"});
-  expectError([&] { parse(robot(R"(<mesh filename="unit_cube.stl" scale="1000 1 1"/>)")); }, {"unit_cube.stl", "at most 100 m across"});
+  expectError([&] { parse(robot(R"(<mesh filename="unit_cube.stl" scale="1000 1 1"/>)")); }, {"unit_cube.stl", "every vertex within 100 m"});
+  expectError([&] { parse(robot(R"(<sphere radius="0.1"/></geometry><origin xyz="1e4 0 0"/><geometry>)")); },
+              {"link 'arm' collision", "origin within 100 m"});
   expectError(
       [] {
         parse(robot("<sphere radius='1'/>", R"(<joint name="j1" type="revolute"><parent link="base"/><child link="arm"/>

@@ -121,6 +121,9 @@ TEST(DaemonConfig, RefusesTyposWrongTypesAndRanges) {
   EXPECT_NE(parse("{" + model + R"(, "limits": {"default_timeout_ms": 50000, "max_timeout_ms": 100}})")
                 .find("limits.default_timeout_ms: expected at most limits.max_timeout_ms (100), got 50000"),
             std::string::npos);
+  // Without a default of its own, a lower maximum lowers the default (10 s) with it.
+  EXPECT_EQ(DaemonConfig::fromJsonText("{" + model + R"(, "limits": {"max_timeout_ms": 5000}})", "/", "c.json").limits.default_timeout_ms,
+            5000u);
   EXPECT_NE(parse("{ nope").find("expected JSON"), std::string::npos);
   // The shipped defaults say which model file is missing rather than inventing one.
   EXPECT_NE(errorOf([] { DaemonConfig::shippedDefaults("/nonexistent/assets"); })
@@ -258,6 +261,14 @@ TEST(FileIo, AMistypedFirstMotionIsRefusedNotTakenForAHeader) {
   // Only one header, and only first: a second text line is an error too.
   EXPECT_NE(errorOf([] { readMotions(tempFile("hh.csv", "type,a,b\nq0,a,b\nlinear,0,1\n").string()); }).find("hh.csv:2: motion type"),
             std::string::npos);
+  // Spaces around fields, empty fields and a byte-order mark cannot make a motion look like a header.
+  EXPECT_NE(errorOf([] { readMotions(tempFile("s.csv", "Linear,0 ,0 ,1 ,1 \nlinear,1,1,2,2\n").string()); }).find("s.csv:1: motion type"),
+            std::string::npos);
+  EXPECT_NE(errorOf([] { readMotions(tempFile("e.csv", "Linear,,,,\nlinear,1,1,2,2\n").string()); }).find("e.csv:1: motion type"),
+            std::string::npos);
+  const auto bom = readMotions(tempFile("bom.csv", "\xEF\xBB\xBFlinear,0,1\n").string());
+  ASSERT_EQ(bom.size(), 1u);
+  EXPECT_EQ(bom[0].segments[0].q1, (std::vector<double>{1}));
   // Comments before the header are fine; hexadecimal floats are not joint values.
   EXPECT_EQ(readMotions(tempFile("c.csv", "# motions\ntype,a,b\nlinear,0,1\n").string()).size(), 1u);
   EXPECT_NE(errorOf([] { readMotions(tempFile("x.csv", "linear,0x1p-1,1\n").string()); }).find("x.csv:1: q0: expected a number, got '0x1p-1'"),
