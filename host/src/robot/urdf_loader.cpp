@@ -176,13 +176,22 @@ struct UrdfBuilder {
     {
       std::lock_guard lock(parse_mutex);
       CapturingHandler handler;
-      // The errors must reach the handler whatever log level the embedding process has set.
-      const console_bridge::LogLevel level = console_bridge::getLogLevel();
-      console_bridge::setLogLevel(console_bridge::CONSOLE_BRIDGE_LOG_WARN);
-      console_bridge::useOutputHandler(&handler);
-      urdf = urdf::parseURDF(xml);
-      console_bridge::restorePreviousOutputHandler();
-      console_bridge::setLogLevel(level);
+      {
+        // The errors must reach the handler whatever log level the embedding process has set;
+        // the level and the process's handler come back however the parse ends.
+        struct Capture {
+          console_bridge::LogLevel level = console_bridge::getLogLevel();
+          explicit Capture(CapturingHandler& h) {
+            console_bridge::setLogLevel(console_bridge::CONSOLE_BRIDGE_LOG_WARN);
+            console_bridge::useOutputHandler(&h);
+          }
+          ~Capture() {
+            console_bridge::restorePreviousOutputHandler();
+            console_bridge::setLogLevel(level);
+          }
+        } capture(handler);
+        urdf = urdf::parseURDF(xml);
+      }
       if (!urdf) {
         throw RobotDescriptionError(origin + ": not a valid URDF (" +
                                     (handler.messages_.empty() ? std::string("urdfdom gave no reason") : handler.messages_) +
