@@ -328,13 +328,13 @@ std::vector<MotionSpec> readMotions(const std::string& path) {
         const size_t first = f.find_first_not_of(" \t"), last = f.find_last_not_of(" \t");
         fields.push_back(first == std::string::npos ? std::string() : f.substr(first, last - first + 1));
       }
-      // One header line is allowed: the first line that is not a comment, and only when none of
-      // its fields reads as a number. Anything else that does not start with a motion type is an
-      // error: skipping it would renumber every motion after it, and a reply's "motion 0" would
-      // name another motion than the file's first.
+      // One header line is allowed: the first line that is not a comment, and only when it names
+      // at least three columns, none of them empty or a number ("Linear,,,," or "Linear,0,..." is
+      // a mistyped motion). Anything else that does not start with a motion type is an error:
+      // skipping it would renumber every motion after it, and a reply's "motion 0" would name
+      // another motion than the file's first.
       const bool first_line = !seen_line;
       seen_line = true;
-      // A header names its columns: a line with an empty field ("Linear,,,,") is not one.
       if (first_line && fields[0] != "linear" && fields[0] != "spline" && fields.size() >= 3 &&
           std::none_of(fields.begin(), fields.end(), [](const std::string& field) { return field.empty() || readsAsNumber(field); })) {
         continue;

@@ -16,9 +16,9 @@ std::vector<float> readPointCloud(const std::string& path);
 
 /// Motions, by extension:
 ///  .csv  one motion per line: type,q0[0..n-1],q1[0..n-1] with type linear or spline; '#'
-///        comments; an optional header line: the first line, if none of its fields is a number
-///        (a line such as "Linear,0,0,..." is refused with its line number, never skipped, so the
-///        motions keep the file's numbering).
+///        comments; an optional header line: the first line, if it has at least three fields and
+///        none is empty or a number (a line such as "Linear,0,0,..." is refused with its line
+///        number, never skipped, so the motions keep the file's numbering).
 ///  .json [{"type": "linear"|"spline", "q0": [...], "q1": [...]},
 ///         {"type": "composite", "segments": [{"type": "linear", "q0": [...], "q1": [...]}, ...]}]
 /// Joint counts are not checked here (the daemon checks them against the robot).
