@@ -158,7 +158,7 @@ int main(int argc, char** argv) {
       std::printf("first free motion: %u, exact clearance %.6f m (predicted %.6f m)\n", a.motion_index, a.exact_clearance,
                   a.predicted_clearance);
     } else {
-      std::printf("none free for margin %.4f m\n", margin);
+      std::printf("none free for margin %g m\n", margin);
     }
     std::printf("exact checks %u, motions evaluated %u, network %.3f ms, exact %.3f ms, queue %.3f ms, total %.3f ms\n",
                 a.exact_checks, a.motions_evaluated, a.network_ms, a.exact_ms, a.timings.queue_ms, a.timings.compute_ms);
