@@ -1,6 +1,7 @@
 #include "scene_cache.hpp"
 
 #include "request_errors.hpp"
+#include "swept/error.hpp"
 #include "swept/exact_checker.hpp"
 
 #include <cmath>
@@ -17,13 +18,6 @@ std::string str(double v) {
   return os.str();
 }
 
-// A configured limit, as written in the source (1e-06, 10000).
-std::string limit(double v) {
-  std::ostringstream os;
-  os << v;
-  return os.str();
-}
-
 void requireFinite(double v, const std::string& what) {
   if (!std::isfinite(v)) throw std::invalid_argument(what + ": expected a finite value, got " + str(v));
 }
@@ -32,7 +26,7 @@ void requireFinite(double v, const std::string& what) {
 void requireInExtent(double v, const std::string& what) {
   requireFinite(v, what);
   if (!(std::abs(v) <= ExactLimits::kMaxCoordinate)) {
-    throw std::invalid_argument(what + ": expected a coordinate within +-" + limit(ExactLimits::kMaxCoordinate) + " m, got " +
+    throw std::invalid_argument(what + ": expected a coordinate within +-" + numberText(ExactLimits::kMaxCoordinate) + " m, got " +
                                 str(v));
   }
 }
@@ -81,7 +75,7 @@ std::shared_ptr<ServiceScene> buildScene(const SceneSpec& spec, const Limits& li
       const double s = spec.boxes[b].size[i];
       if (!std::isfinite(s) || !(s >= ExactLimits::kMinBoxSide && s <= ExactLimits::kMaxBoxSide)) {
         throw std::invalid_argument(what + " size[" + std::to_string(i) + "]: expected a finite length of " +
-                                    limit(ExactLimits::kMinBoxSide) + " .. " + limit(ExactLimits::kMaxBoxSide) + " m, got " + str(s));
+                                    numberText(ExactLimits::kMinBoxSide) + " .. " + numberText(ExactLimits::kMaxBoxSide) + " m, got " + str(s));
       }
     }
     bytes += sizeof(SceneBoxSpec);

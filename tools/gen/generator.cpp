@@ -11,7 +11,6 @@
 #include <mutex>
 #include <numbers>
 #include <optional>
-#include <sstream>
 #include <stdexcept>
 
 #include <nlohmann/json.hpp>
@@ -112,22 +111,13 @@ json samplingJson(const SamplingOptions& s, const Eigen::AlignedBox3d& box) {
           {"point_order", "uniform, surface, gaussian, segment (per motion)"}};
 }
 
-// A number as a person writes it (1.2e+14, 0.001), not std::to_string's fixed six decimals.
-static std::string num(double v) {
-  std::ostringstream os;
-  os << v;
-  return os.str();
-}
-
 void validate(const GenOptions& o) {
   auto bad = [](const std::string& what) { throw std::invalid_argument(what); };
   if (o.robot.empty()) bad("--robot: expected a URDF path, got nothing");
   if (o.out.empty()) bad("--out: expected an output folder, got nothing");
   if (o.motions < 0) bad("--motions: expected a count >= 0, got " + std::to_string(o.motions));
   if (o.shard_motions < 1) bad("--shard-motions: expected >= 1, got " + std::to_string(o.shard_motions));
-  if (o.threads < 0 || o.threads > kMaxThreads) {
-    bad("--threads: expected 0 (every core) to " + std::to_string(kMaxThreads) + ", got " + std::to_string(o.threads));
-  }
+  requireThreads(o.threads);
   if (o.shard_motions >= 1 && o.motions / o.shard_motions + 3 > kMaxShards) {
     bad("--motions " + std::to_string(o.motions) + " in shards of --shard-motions " + std::to_string(o.shard_motions) +
         ": expected at most " + std::to_string(kMaxShards) + " shards");
@@ -147,8 +137,8 @@ void validate(const GenOptions& o) {
   if (s.segment_per_surface < 0) bad("--segment-per-surface: expected >= 0, got " + std::to_string(s.segment_per_surface));
   positive(s.surface_cell, "--surface-cell");
   if (s.surface_cell < kMinSurfaceCell) {
-    bad("--surface-cell: expected at least " + num(kMinSurfaceCell) + " m (a finer grid takes hours per motion), got " +
-        num(s.surface_cell));
+    bad("--surface-cell: expected at least " + numberText(kMinSurfaceCell) + " m (a finer grid takes hours per motion), got " +
+        numberText(s.surface_cell));
   }
   positive(s.surface_tolerance, "--surface-tolerance");
   positive(s.sdf_tolerance, "--tolerance");
@@ -156,8 +146,8 @@ void validate(const GenOptions& o) {
   nonnegative(s.spline_goal_span, "--spline-goal-span");
   if (!s.box.isEmpty() && (s.box.sizes().array() <= 0).any()) bad("--box: expected min < max on every axis");
   if (!s.box.isEmpty() && s.box.volume() * 1000.0 * s.box_density > kMaxPointsPerMotion) {
-    bad("--box and --box-density: " + num(s.box.volume() * 1000.0 * s.box_density) +
-        " uniform points per motion, expected at most " + num(kMaxPointsPerMotion));
+    bad("--box and --box-density: " + numberText(s.box.volume() * 1000.0 * s.box_density) +
+        " uniform points per motion, expected at most " + numberText(kMaxPointsPerMotion));
   }
   double sum = 0;
   for (double f : o.splits) {
@@ -215,6 +205,13 @@ void writeShard(const fs::path& dir, const ShardPlan& plan, const std::vector<Mo
 }
 
 }  // namespace
+
+void requireThreads(int threads) {
+  if (threads < 0 || threads > kMaxThreads) {
+    throw std::invalid_argument("--threads: expected 0 (every core) to " + std::to_string(kMaxThreads) + ", got " +
+                                std::to_string(threads));
+  }
+}
 
 std::string formatRate(double rate) {
   char buf[32];
@@ -370,8 +367,8 @@ MotionSample generateMotion(const SweptSdf& sdf, MotionType type, const Sampling
   const Eigen::AlignedBox3d box = s.box;
   // Uniform points in the fixed box: the same count for every motion.
   if (box.volume() * 1000.0 * s.box_density > kMaxPointsPerMotion) {
-    throw std::invalid_argument("--box-density: " + num(box.volume() * 1000.0 * s.box_density) +
-                                " uniform points per motion in the box, expected at most " + num(kMaxPointsPerMotion));
+    throw std::invalid_argument("--box-density: " + numberText(box.volume() * 1000.0 * s.box_density) +
+                                " uniform points per motion in the box, expected at most " + numberText(kMaxPointsPerMotion));
   }
   out.uniform = std::llround(box.volume() * 1000.0 * s.box_density);
   std::vector<Eigen::Vector3d> points;
@@ -385,10 +382,10 @@ MotionSample generateMotion(const SweptSdf& sdf, MotionType type, const Sampling
     out.surface_area = surfaceArea(mesh);
     const double per_surface = 1.0 + s.gaussian_per_surface + s.segment_per_surface;
     if (out.surface_area * 1e4 * s.surface_density * per_surface > kMaxPointsPerMotion) {
-      throw std::invalid_argument("--surface-density: " + num(out.surface_area * 1e4 * s.surface_density * per_surface) +
+      throw std::invalid_argument("--surface-density: " + numberText(out.surface_area * 1e4 * s.surface_density * per_surface) +
                                   " surface, Gaussian and segment points for motion " + std::to_string(index) + " (" +
-                                  num(out.surface_area) + " m^2 of swept surface), expected at most " +
-                                  num(kMaxPointsPerMotion));
+                                  numberText(out.surface_area) + " m^2 of swept surface), expected at most " +
+                                  numberText(kMaxPointsPerMotion));
     }
     out.surface = std::llround(out.surface_area * 1e4 * s.surface_density);
     const auto surface = sampleSurface(mesh, out.surface, [&] { return uniform01(rng); });

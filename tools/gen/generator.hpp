@@ -28,6 +28,8 @@ inline constexpr double kMaxPointsPerMotion = 2e7;
 inline constexpr int64_t kMaxShards = 1000000;
 inline constexpr int kMaxThreads = 1024;
 inline constexpr double kMinSurfaceCell = 1e-3;
+/// Throws std::invalid_argument naming --threads unless 0 (every core) <= threads <= kMaxThreads.
+void requireThreads(int threads);
 
 struct SamplingOptions {
   double box_density = 0.25;       ///< uniform points per dm^3 in the fixed box

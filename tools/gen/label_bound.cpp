@@ -50,11 +50,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "swept-label-bound: error: %s\n", text.c_str());
     return 2;
   }
-  if (threads > gen::kMaxThreads) {
-    std::fprintf(stderr, "swept-label-bound: error: --threads: expected 0 (every core) to %d, got %d\n", gen::kMaxThreads, threads);
-    return 2;
-  }
   try {
+    gen::requireThreads(threads);
     std::optional<tbb::global_control> limit;
     if (threads > 0) limit.emplace(tbb::global_control::max_allowed_parallelism, threads);
     const RobotModel model = gen::loadRobot(robot_path, package_path);

@@ -35,11 +35,8 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads, "worker threads, 0 = every core")->capture_default_str()->check(CLI::NonNegativeNumber);
   app.add_flag("--quiet", quiet, "no progress line");
   CLI11_PARSE(app, argc, argv);
-  if (threads > gen::kMaxThreads) {
-    std::fprintf(stderr, "swept-label-features: error: --threads: expected 0 (every core) to %d, got %d\n", gen::kMaxThreads, threads);
-    return 2;
-  }
   try {
+    gen::requireThreads(threads);
     std::optional<tbb::global_control> limit;
     if (threads > 0) limit.emplace(tbb::global_control::max_allowed_parallelism, threads);
     const RobotModel model = gen::loadRobot(robot_path, package_path);

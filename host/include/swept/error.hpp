@@ -29,6 +29,14 @@ class InfeasibleMotion : public std::runtime_error {
   double s_;
 };
 
+/// A number as an error message writes it (1e-07, 0.001, 1.2e+14, nan), not std::to_string's fixed
+/// six decimals, which print 1e-7 as 0.000000 and 1e300 as 301 digits.
+inline std::string numberText(double v) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%g", v);
+  return buffer;
+}
+
 [[noreturn]] inline void assertionFailed(const char* expr, const char* file, int line) {
   std::fprintf(stderr, "swept: internal invariant broken: %s at %s:%d\n", expr, file, line);
   std::abort();

@@ -1,12 +1,26 @@
 #include <cmath>
 #include <random>
+#include <span>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
 
+#include "swept/error.hpp"
 #include "swept/network.hpp"
 
 namespace swept {
+
+namespace {
+
+// The training record's keys for the measured mean error and p99, in the order they are read:
+// metres first, else millimetres (converted). Network::validate checks every one present.
+using Keys = std::span<const char* const>;
+constexpr const char* kMaeMetres[] = {"measured_mae_m", "test_mae_m", "mae_m", "val_mae_m"};
+constexpr const char* kMaeMillimetres[] = {"measured_mae_mm", "test_mae_mm", "mae_mm", "val_mae_mm"};
+constexpr const char* kP99Metres[] = {"measured_p99_m", "test_p99_m", "p99_m"};
+constexpr const char* kP99Millimetres[] = {"measured_p99_mm", "test_p99_mm", "p99_mm"};
+
+}  // namespace
 
 std::string BoundInput::json() const {
   nlohmann::ordered_json j = {{"sphere_cell", sphere_cell}, {"max_step", max_step}, {"chunk", chunk},
@@ -16,11 +30,7 @@ std::string BoundInput::json() const {
 
 std::string BoundInput::problem() const {
   auto within = [](double v, double lo, double hi) { return std::isfinite(v) && v >= lo && v <= hi; };
-  auto text = [](double v) {
-    std::ostringstream os;
-    os << v;
-    return os.str();
-  };
+  const auto text = numberText;
   if (!within(sphere_cell, 1e-3, 10)) return "sphere_cell: expected 0.001 to 10 m, got " + text(sphere_cell);
   if (!within(max_step, 1e-3, 10)) return "max_step: expected 0.001 to 10 m, got " + text(max_step);
   if (chunk < 1 || chunk > 4096) return "chunk: expected 1 to 4096 sub-steps, got " + std::to_string(chunk);
@@ -48,19 +58,18 @@ void Network::validate() const {
           info.training.substr(0, 80) + "'");
     }
     if (!record.is_object()) bad(": expected a JSON object, got " + record.dump().substr(0, 80));
-    auto length = [&](std::initializer_list<const char*> keys, double most, const char* unit) {
+    auto length = [&](Keys keys, double most, const char* unit) {
       for (const char* key : keys) {
         // null: not measured (export writes it for a NaN, a run without test points).
         if (record.contains(key) && !record[key].is_null() &&
             !(record[key].is_number() && record[key].get<double>() > 0 && record[key].get<double>() <= most)) {
-          std::ostringstream range;
-          range << "(0, " << most << "] " << unit;
-          bad(std::string(" ") + key + ": expected a length in " + range.str() + ", got " + record[key].dump());
+          bad(std::string(" ") + key + ": expected a length in (0, " + numberText(most) + "] " + unit + ", got " +
+              record[key].dump());
         }
       }
     };
-    length({"measured_mae_m", "test_mae_m", "mae_m", "val_mae_m", "measured_p99_m", "test_p99_m", "p99_m"}, 10, "m");
-    length({"measured_mae_mm", "test_mae_mm", "mae_mm", "val_mae_mm", "measured_p99_mm", "test_p99_mm", "p99_mm"}, 10000, "mm");
+    for (const Keys keys : {Keys(kMaeMetres), Keys(kP99Metres)}) length(keys, 10, "m");
+    for (const Keys keys : {Keys(kMaeMillimetres), Keys(kP99Millimetres)}) length(keys, 10000, "mm");
   }
   auto shape = [](Eigen::Index r, Eigen::Index c) {
     std::ostringstream os;  // (not string operator+: GCC 12 warns falsely with -Wrestrict there)
@@ -194,8 +203,7 @@ double evaluateReference(const Network& net, const Eigen::Vector3d& p_WQ, double
 namespace {
 
 // The first of `metres_keys` (else of `mm_keys`, converted) that the training JSON holds, or -1.
-double trainingFigure(const std::string& training_json, std::initializer_list<const char*> metres_keys,
-                      std::initializer_list<const char*> mm_keys) {
+double trainingFigure(const std::string& training_json, Keys metres_keys, Keys mm_keys) {
   if (training_json.empty()) return -1;
   const auto j = nlohmann::json::parse(training_json, nullptr, /*allow_exceptions=*/false);
   if (!j.is_object()) return -1;
@@ -211,13 +219,8 @@ double trainingFigure(const std::string& training_json, std::initializer_list<co
 
 }  // namespace
 
-double measuredMae(const std::string& training_json) {
-  return trainingFigure(training_json, {"measured_mae_m", "test_mae_m", "mae_m", "val_mae_m"},
-                        {"measured_mae_mm", "test_mae_mm", "mae_mm", "val_mae_mm"});
-}
+double measuredMae(const std::string& training_json) { return trainingFigure(training_json, kMaeMetres, kMaeMillimetres); }
 
-double measuredP99(const std::string& training_json) {
-  return trainingFigure(training_json, {"measured_p99_m", "test_p99_m", "p99_m"}, {"measured_p99_mm", "test_p99_mm", "p99_mm"});
-}
+double measuredP99(const std::string& training_json) { return trainingFigure(training_json, kP99Metres, kP99Millimetres); }
 
 }  // namespace swept
