@@ -12,6 +12,7 @@ add_library(swept_core
   src/geometry/swept_surface.cpp
   src/geometry/sphere_model.cpp
   src/geometry/swept_bound.cpp
+  src/geometry/collision_witness.cpp
   src/robot/mesh_loader.cpp
   src/robot/urdf_loader.cpp
   src/robot/robot_model.cpp

@@ -119,5 +119,5 @@ add_dependencies(test_accuracy swept-bench)
 # Issue 11: the sphere cover, the swept bound (against SweptSdf) and culling in the evaluators.
 swept_test(test_bound
   SOURCES unit/geometry/test_sphere_model.cpp unit/geometry/test_swept_bound.cpp unit/net/test_culling.cpp
-          unit/net/test_bound_input.cpp unit/geometry/test_cloud_index.cpp
+          unit/net/test_bound_input.cpp unit/geometry/test_cloud_index.cpp unit/geometry/test_collision_witness.cpp
   LIBS swept_core swept_plan)

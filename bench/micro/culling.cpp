@@ -8,6 +8,7 @@
 #include <benchmark/benchmark.h>
 
 #include "swept/box_world.hpp"
+#include "swept/collision_witness.hpp"
 #include "swept/cpu_evaluator.hpp"
 #include "swept/gcc_nn.hpp"
 #include "swept/motion.hpp"
@@ -187,5 +188,33 @@ void BM_SettledLookAheadCall(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_SettledLookAheadCall)->Args({1, 1})->Args({1, 2})->Args({2, 1})->Args({2, 2})->Args({4, 2})->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+
+namespace {
+
+// The collision witness of one motion (swept/collision_witness.hpp: inner spheres at sampled times
+// against the cloud's occupancy grid, at the 5 mm margin), cycling through the scene's motions; and
+// the grid's build, once per cloud. "witnessed" is the share of motions with a witness. Why it
+// exists: a witness spares GCC-NN's first loop a network call only while it costs much less than one.
+const swept::CollisionWitness& witness() {
+  static const swept::CollisionWitness w = swept::CollisionWitness::build(kr6());
+  return w;
+}
+
+void BM_WitnessFind(benchmark::State& state) {
+  const auto grid = witness().index(world().scene.points);
+  const auto query = witness().query(0.005);
+  swept::CollisionWitness::Workspace ws(kr6());
+  int64_t found = 0;
+  eachMotion(state, [&](const swept::Motion& m) { found += witness().find(m, grid, query, ws) <= 0.005f; });
+  state.counters["witnessed"] = benchmark::Counter(static_cast<double>(found), benchmark::Counter::kAvgIterations);
+}
+BENCHMARK(BM_WitnessFind)->Unit(benchmark::kMicrosecond);
+
+void BM_WitnessGrid(benchmark::State& state) {
+  for (auto _ : state) benchmark::DoNotOptimize(witness().index(world().scene.points));
+}
+BENCHMARK(BM_WitnessGrid)->Unit(benchmark::kMicrosecond);
 
 }  // namespace

@@ -45,6 +45,8 @@ void runBinPick(const BinPickArgs& a) {
   resolveAllowance(cull, predictor);
   const std::unique_ptr<SweptBound> bound = makeBound(robot, cull, &predictor);
   const float cap = static_cast<float>(a.margin + cull.allowance);
+  const CollisionWitness witness = CollisionWitness::build(robot);
+  std::printf("%s\n", witness.summary().c_str());
   // --cloud-truth prunes its ground-truth search with a bound: the culling one, or a default one.
   std::unique_ptr<SweptBound> own_bound;
   if (a.cloud_truth && !bound) own_bound = std::make_unique<SweptBound>(robot, SphereModel::build(robot, {}));
@@ -80,6 +82,7 @@ void runBinPick(const BinPickArgs& a) {
         rec.motions[m].decision_seconds = dr.seconds;
         ++motions;
       }
+      witnessScene(witness, bp.scene.points, set, a.margin, rec);
       predictSceneCulled(predictor, bound.get(), cap, bp.scene.points, set, rec, a.single_calls, a.margin);
       if (a.cloud_truth) cloudTruth(robot, *truth_bound, bp.scene.points, set, rec, a.predictor.threads);
       (direction == 0 ? into : out).push_back(std::move(rec));
@@ -111,6 +114,10 @@ void runBinPick(const BinPickArgs& a) {
     std::printf("\nout of the bin:");
     printCloudTruth(out, a.margin, toString(mode));
   }
+  std::printf("\ninto the bin: ");
+  printWitnessSummary(into, a.margin);
+  std::printf("out of the bin: ");
+  printWitnessSummary(out, a.margin);
 
   const ReplayStats si = replay(into, a.permutations, a.margin, a.seed * 104729 + 1);
   const ReplayStats so = replay(out, a.permutations, a.margin, a.seed * 104729 + 2);

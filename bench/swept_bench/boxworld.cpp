@@ -42,14 +42,16 @@ struct BoxWorldArgs {
 
 // End to end: GccNn::run and Gcc0::run themselves on random orders of a scene's motions, the real
 // exact checker and evaluator, wall clock (the replay's tables compose measured pieces instead).
-// GCC-NN culled and settled as by default, with 1, 2 and 4 motions per settled call.
+// GCC-NN culled and settled as by default, with 1, 2 and 4 motions per settled call, without and
+// with collision witnesses.
 constexpr int kLookaheads[] = {1, 2, 4};
+constexpr int kVariants = 6;  // lookahead kLookaheads[k % 3], witness k >= 3
 struct EndToEnd {
-  std::vector<double> gcc0_ms, nn_ms[3], nn_checks[3], exact[3];
+  std::vector<double> gcc0_ms, nn_ms[kVariants], nn_checks[kVariants], exact[kVariants], witnessed[kVariants];
 };
 
 void endToEnd(const BoxWorldArgs& a, CheckMode mode, ExactChecker& checker, Predictor& predictor, const SweptBound* bound,
-              double allowance, const BoxWorld& w, uint64_t seed, EndToEnd& out) {
+              const CollisionWitness& witness, double allowance, const BoxWorld& w, uint64_t seed, EndToEnd& out) {
   GccOptions o;
   o.margin = a.margin;
   o.mode = mode;
@@ -69,15 +71,17 @@ void endToEnd(const BoxWorldArgs& a, CheckMode mode, ExactChecker& checker, Pred
     Gcc0(checker, o).run(ordered);
     out.gcc0_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count());
     std::vector<int> checked;
-    for (int k = 0; k < 3; ++k) {
-      const int lookahead = kLookaheads[k];
+    for (int k = 0; k < kVariants; ++k) {
+      const int lookahead = kLookaheads[k % 3];
       o.lookahead = lookahead;
+      o.witness = k >= 3 ? &witness : nullptr;
       GccNn gcc(checker, *predictor.evaluator, o);
       t = std::chrono::steady_clock::now();
       const GccOutcome g = gcc.run(ordered, w.scene.points);
       out.nn_ms[k].push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count());
       out.nn_checks[k].push_back(g.network_checks);
       out.exact[k].push_back(g.exact_checks);
+      out.witnessed[k].push_back(g.witnessed);
       if (lookahead == 1) checked = g.checked;
       else if (g.checked != checked)
         throw std::logic_error("end to end: a look-ahead changed GCC-NN's exact checks (it must not)");
@@ -150,6 +154,8 @@ void runBoxWorld(const BoxWorldArgs& a) {
   resolveAllowance(cull, predictor);
   const std::unique_ptr<SweptBound> bound = makeBound(robot, cull, &predictor);
   const float cap = static_cast<float>(a.margin + cull.allowance);
+  const CollisionWitness witness = CollisionWitness::build(robot);
+  std::printf("%s\n", witness.summary().c_str());
   // --cloud-truth prunes its ground-truth search with a bound: the culling one, or a default one.
   std::unique_ptr<SweptBound> own_bound;
   if (a.cloud_truth && !bound) own_bound = std::make_unique<SweptBound>(robot, SphereModel::build(robot, {}));
@@ -182,9 +188,10 @@ void runBoxWorld(const BoxWorldArgs& a) {
       mr.decision_free = dr.free;
       mr.decision_seconds = dr.seconds;
     }
+    witnessScene(witness, w.scene.points, w.motions, a.margin, rec);
     predictSceneCulled(predictor, bound.get(), cap, w.scene.points, w.motions, rec, a.single_calls, a.margin);
     if (a.cloud_truth) cloudTruth(robot, *truth_bound, w.scene.points, w.motions, rec, a.predictor.threads);
-    if (run_e2e) endToEnd(a, mode, checker, predictor, bound.get(), cull.allowance, w, a.seed * 104729 + s, e2e);
+    if (run_e2e) endToEnd(a, mode, checker, predictor, bound.get(), witness, cull.allowance, w, a.seed * 104729 + s, e2e);
     // A false negative (predicted free, not free) is the network's dangerous error: log it in full.
     for (size_t m = 0; m < w.motions.size(); ++m)
       if (rec.motions[m].predicted > a.margin && !rec.motions[m].free && log.is_open()) {
@@ -246,6 +253,8 @@ void runBoxWorld(const BoxWorldArgs& a) {
     std::printf("(%ld false negatives written in full to %s)\n", false_negatives_logged, a.disagreements.c_str());
 
   if (a.cloud_truth) printCloudTruth(scenes, a.margin, toString(mode));
+  std::printf("\n");
+  printWitnessSummary(scenes, a.margin);
 
   const Summary g0 = summarize(st.gcc0_ms), nb = summarize(st.nn_batch_ms), np = summarize(st.nn_per_motion_ms);
   std::printf("\nTable IV over %d permutations of the motion order per scene (%zu samples, %d in scenes with no free "
@@ -273,15 +282,16 @@ void runBoxWorld(const BoxWorldArgs& a) {
     std::printf("\nEnd to end (GccNn::run and Gcc0::run themselves, wall clock; %s exact checks; %d random orders per "
                 "scene, %zu runs each; GCC-NN culled and settled at the margin; %s)\n",
                 toString(mode), a.end_to_end, e2e.gcc0_ms.size(), predictor.evaluator->name().c_str());
-    std::printf("| method | total time (ms) | # exact checks | # NN checks (motions) | speed-up over GCC0 |\n| --- | --- | --- | --- | --- |\n");
-    std::printf("| GCC0 | %s | | | 1.00x |\n", g0.format(1).c_str());
-    for (int k = 0; k < 3; ++k) {
+    std::printf("| method | total time (ms) | # exact checks | # NN checks (motions) | # witnessed (no network) | speed-up over GCC0 |\n| --- | --- | --- | --- | --- | --- |\n");
+    std::printf("| GCC0 | %s | | | | 1.00x |\n", g0.format(1).c_str());
+    for (int k = 0; k < kVariants; ++k) {
       const Summary t = summarize(e2e.nn_ms[k]);
-      const int la = kLookaheads[k];
-      std::printf("| GCC-NN, %d motion%s per settled call (GccOptions::lookahead %d%s) | %s | %s | %s | %.2fx |\n", la,
-                  la == 1 ? "" : "s", la, la == GccOptions{}.lookahead ? ", the default" : "", t.format(1).c_str(),
+      const int la = kLookaheads[k % 3];
+      std::printf("| GCC-NN%s, %d motion%s per settled call (GccOptions::lookahead %d%s) | %s | %s | %s | %s | %.2fx |\n",
+                  k >= 3 ? " with collision witnesses" : "", la, la == 1 ? "" : "s", la,
+                  la == GccOptions{}.lookahead ? ", the default" : "", t.format(1).c_str(),
                   summarize(e2e.exact[k]).format(2).c_str(), summarize(e2e.nn_checks[k]).format(2).c_str(),
-                  g0.mean / std::max(1e-12, t.mean));
+                  summarize(e2e.witnessed[k]).format(2).c_str(), g0.mean / std::max(1e-12, t.mean));
     }
   }
 }

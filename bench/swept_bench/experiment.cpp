@@ -113,6 +113,33 @@ ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, dou
         for (int k = 0; k < sn.network_checks; ++k) t += scene.motions[order[k]].settled_seconds;
         st.nn_settled_ms.push_back((nn_s + run_seconds + t) * 1e3);
         st.nn_full_predictions.push_back(sn.full_predictions);
+        if (scene.witnessed) {
+          const auto witnessed = [&](int i) { return scene.motions[i].witness <= margin; };
+          std::vector<float> settled_w(settled);
+          for (int i = 0; i < n; ++i)
+            if (witnessed(i)) settled_w[i] = scene.motions[i].witness;
+          double tw = scene.witness_grid_seconds;
+          const GccOutcome wn = algorithm1Settled(
+              order, settled_w, margin,
+              [&](int i) {
+                tw += scene.motions[i].culled_seconds;
+                return std::min(predicted[i], scene.motions[i].witness);
+              },
+              free, witnessed);
+          int found = 0;
+          for (int k = 0; k < wn.network_checks; ++k) {
+            const auto& m = scene.motions[order[k]];
+            tw += m.witness_seconds + (witnessed(order[k]) ? 0.0 : m.settled_seconds);
+            found += witnessed(order[k]);
+          }
+          double exact_s = 0;
+          for (int i : wn.checked) exact_s += seconds(i);
+          st.nn_witness_ms.push_back((exact_s + run_seconds + tw) * 1e3);
+          st.nn_witness_exact.push_back(wn.exact_checks);
+          st.nn_witness_visited.push_back(wn.network_checks);
+          st.nn_witness_witnessed.push_back(found);
+          st.nn_witness_full.push_back(wn.full_predictions);
+        }
       }
       st.nn_exact.push_back(nn.exact_checks);
       st.nn_network_checks.push_back(nn.network_checks);
@@ -148,6 +175,13 @@ void printMethodTable(const std::vector<SceneRecord>& scenes, int permutations, 
     row("GCC-NN culled, network per motion settled at the margin", cul.nn_settled_ms, cul.nn_exact,
         summarize(cul.nn_network_checks).format(2) + " + " + summarize(cul.nn_full_predictions).format(2) +
             " full again");
+    if (!cul.nn_witness_ms.empty()) {
+      std::vector<double> network(cul.nn_witness_visited);
+      for (size_t k = 0; k < network.size(); ++k) network[k] -= cul.nn_witness_witnessed[k];
+      row("GCC-NN culled, settled, with collision witnesses (GccNn's default)", cul.nn_witness_ms, cul.nn_witness_exact,
+          summarize(network).format(2) + " + " + summarize(cul.nn_witness_full).format(2) + " full again; " +
+              summarize(cul.nn_witness_witnessed).format(2) + " witnessed");
+    }
     row("GCC-NN culled, one batch call", cul.nn_batch_ms, cul.nn_exact, all);
     const ReplayStats bo = replay(scenes, permutations, margin, seed, Predictions::BoundOnly, mode);
     row("bound only (min LB, no network), per motion", bo.nn_per_motion_ms, bo.nn_exact, summarize(bo.nn_network_checks).format(2));
@@ -516,6 +550,69 @@ void progress(const std::string& what, int done, int total, double elapsed) {
   std::fprintf(stderr, "\r%s %d/%d, %.0f s elapsed, ETA %.0f s   %s", what.c_str(), done, total, elapsed, eta,
                done == total ? "\n" : "");
   std::fflush(stderr);
+}
+
+}  // namespace swept::bench
+
+namespace swept::bench {
+
+void witnessScene(const CollisionWitness& witness, const PointCloud& cloud, const std::vector<Motion>& motions,
+                  double margin, SceneRecord& record) {
+  using Clock = std::chrono::steady_clock;
+  const auto since = [](Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); };
+  const CollisionWitness::Query query = witness.query(margin);
+  auto t = Clock::now();
+  const CollisionWitness::Grid grid = witness.index(cloud);
+  record.witness_grid_seconds = since(t);
+  CollisionWitness::Workspace ws(witness.model());
+  for (size_t m = 0; m < motions.size(); ++m) {
+    // GccNn searches a spline on the path it makes for the bound anyway: made here before the clock.
+    std::vector<std::optional<Path>> paths;
+    for (const Segment& seg : segmentsOf(motions[m]))
+      paths.push_back(std::holds_alternative<LinearMotion>(seg)
+                          ? std::nullopt
+                          : std::visit([&](const auto& g) { return Path::tryMake(witness.model(), Motion(g)); }, seg));
+    t = Clock::now();
+    float w = std::numeric_limits<float>::infinity();
+    size_t k = 0;
+    for (const Segment& seg : segmentsOf(motions[m])) {
+      if (!(w <= query.threshold)) {
+        if (const auto* linear = std::get_if<LinearMotion>(&seg)) w = std::min(w, witness.find(Motion(*linear), grid, query, ws));
+        else if (paths[k]) w = std::min(w, witness.find(*paths[k], grid, query, ws));
+      }
+      ++k;
+    }
+    record.motions[m].witness = w;
+    record.motions[m].witness_seconds = since(t);
+  }
+  record.witnessed = true;
+}
+
+void printWitnessSummary(const std::vector<SceneRecord>& scenes, double margin) {
+  long motions = 0, found = 0, found_free = 0, colliding = 0, cloud_shows = 0, found_of_cloud = 0, network_wrong = 0,
+       fixed = 0;
+  double seconds = 0, grid = 0;
+  bool truth = false;
+  for (const auto& s : scenes) {
+    grid += s.witness_grid_seconds;
+    for (const auto& m : s.motions) {
+      const bool w = m.witness <= margin;
+      ++motions;
+      found += w;
+      found_free += w && m.free;
+      colliding += !m.free;
+      seconds += m.witness_seconds;
+      if (!std::isnan(m.cloud_truth)) truth = true;
+      if (m.cloud_truth <= margin) ++cloud_shows, found_of_cloud += w;
+      if (!m.free && m.predicted_culled > margin) ++network_wrong, fixed += w;
+    }
+  }
+  std::printf("collision witnesses at %.1f mm: %ld of %ld motions in collision (%.1f %%), %ld free (none but for a "
+              "collision between the exact checker's steps); of the network's %ld false negatives %ld have one",
+              margin * 1e3, found, colliding, 100.0 * found / std::max(1L, colliding), found_free, network_wrong, fixed);
+  if (truth) std::printf("; %ld of the %ld motions the cloud shows within the margin", found_of_cloud, cloud_shows);
+  std::printf("; %.1f us per search, %.1f us per grid\n", seconds / std::max(1L, motions) * 1e6,
+              grid / std::max<size_t>(1, scenes.size()) * 1e6);
 }
 
 }  // namespace swept::bench

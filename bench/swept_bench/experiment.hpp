@@ -16,6 +16,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "swept/collision_witness.hpp"
 #include "swept/evaluator.hpp"
 #include "swept/exact_checker.hpp"
 #include "swept/gcc_nn.hpp"
@@ -44,6 +45,10 @@ struct MotionRecord {
   /// Its single-motion culling call in full (bound preparation included); 0 without a bound.
   double culled_seconds = 0;
   float settled_prediction = 0;  ///< what that call predicted (<= margin: only "at most")
+  /// Its collision witness at the margin (swept/collision_witness.hpp): <= margin when found, else
+  /// +infinity; and the search's time.
+  float witness = std::numeric_limits<float>::infinity();
+  double witness_seconds = 0;
 };
 
 struct SceneRecord {
@@ -61,6 +66,9 @@ struct SceneRecord {
   /// The evaluator settles (ClearanceEvaluator::settles()); else GccNn does not settle with it and
   /// the settled row is the culled per-motion one.
   bool settles = false;
+  /// Collision witnesses were searched (witnessScene): MotionRecord::witness is set.
+  bool witnessed = false;
+  double witness_grid_seconds = 0;  ///< building the cloud's occupancy grid (once per run of GCC-NN)
 };
 
 /// Which prediction and which exact-check times a replay uses.
@@ -84,6 +92,10 @@ struct ReplayStats {
   /// calls too.
   std::vector<double> nn_settled_ms;
   std::vector<double> nn_full_predictions;  ///< the settled run's second-loop full predictions
+  /// Predictions::Culled on scenes with witnesses, settling: GccNn with GccOptions::witness (its
+  /// default). A motion the first loop reaches costs its witness search, and its settled call unless
+  /// it has a witness; a full prediction of the second loop its culled call; the grid once per run.
+  std::vector<double> nn_witness_ms, nn_witness_exact, nn_witness_visited, nn_witness_witnessed, nn_witness_full;
   int none_free_samples = 0;  ///< permutations of scenes with no free motion at all
 };
 
@@ -142,6 +154,15 @@ void predictScene(Predictor& predictor, const PointCloud& cloud, const std::vect
 /// on different sides of it.
 void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap, const PointCloud& cloud,
                         const std::vector<Motion>& motions, SceneRecord& record, int single_calls, double margin);
+
+/// Searches every motion's collision witness at the margin (MotionRecord::witness, its time) and
+/// times the cloud's occupancy grid; sets record.witnessed.
+void witnessScene(const CollisionWitness& witness, const PointCloud& cloud, const std::vector<Motion>& motions,
+                  double margin, SceneRecord& record);
+/// One line on the witnesses of `scenes`: how many motions in collision have one, how many free
+/// motions (none, but for collisions between the exact checker's steps), of the network's false
+/// negatives and, with cloud truth, of the motions the cloud shows within the margin; time per search.
+void printWitnessSummary(const std::vector<SceneRecord>& scenes, double margin);
 
 /// Adds --no-cull, --cull-allowance, --sphere-cell and --bound-step to a bench command.
 struct CullOptions {

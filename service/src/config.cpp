@@ -156,9 +156,10 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
   }
   if (j.contains("cull")) {
     const json& cu = j["cull"];
-    r.onlyKeys(cu, "cull", {"enabled", "settle", "lookahead", "cap_m", "allowance_m"});
+    r.onlyKeys(cu, "cull", {"enabled", "settle", "lookahead", "witness", "cap_m", "allowance_m"});
     if (cu.contains("lookahead")) c.cull.lookahead = static_cast<int>(r.unsignedValue(cu["lookahead"], "cull.lookahead", 1, 64));
-    for (const auto& [key, out] : {std::pair<const char*, bool*>{"enabled", &c.cull.enabled}, {"settle", &c.cull.settle}}) {
+    for (const auto& [key, out] : {std::pair<const char*, bool*>{"enabled", &c.cull.enabled}, {"settle", &c.cull.settle},
+                                   {"witness", &c.cull.witness}}) {
       if (!cu.contains(key)) continue;
       const std::string name = std::string("cull.") + key;
       if (!cu[key].is_boolean()) r.fail(name, std::string("expected true or false, got ") + cu[key].dump());

@@ -70,6 +70,10 @@ struct CullConfig {
   /// GccNn in the box world, the daemon measured no gain from it on the 2-core machine
   /// (service/README.md, "Culling").
   int lookahead = 1;
+  /// With settle: collision witnesses (swept/collision_witness.hpp, GccOptions::witness): a motion
+  /// the scene's cloud proves within the margin needs no network call in the first loop and waits at
+  /// the end of the second. The same answers' safety (only the exact checker says free).
+  bool witness = true;
   double cap_m = 0.1;
   /// The shipped LINEAR model's measured p99 error (assets/models/kr6r900_linear.md), the fallback.
   double allowance_m = 0.084;

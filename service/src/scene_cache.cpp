@@ -47,7 +47,7 @@ void validatePose(const WirePose& p, const std::string& what) {
 
 }  // namespace
 
-std::shared_ptr<ServiceScene> buildScene(const SceneSpec& spec, const Limits& limits) {
+std::shared_ptr<ServiceScene> buildScene(const SceneSpec& spec, const Limits& limits, double witness_cell) {
   auto scene = std::make_shared<ServiceScene>();
   const size_t values = spec.points.size();
   if (values == 0) throw std::invalid_argument("scene points: expected at least 1 point, got an empty cloud");
@@ -68,6 +68,13 @@ std::shared_ptr<ServiceScene> buildScene(const SceneSpec& spec, const Limits& li
   scene->index = CloudIndex::build(scene->cloud);
   // Its sorted copy of the points, a cell and an order entry per point, a ball and a start per cell.
   bytes += n * (3 * sizeof(float) + 2 * sizeof(int32_t)) + static_cast<uint64_t>(scene->index.cells()) * (4 * sizeof(float) + sizeof(int32_t));
+  if (witness_cell > 0) {
+    auto grid = CollisionWitness::Grid::build(scene->cloud, witness_cell, int64_t{1} << 24);
+    if (grid.cell() == witness_cell) {
+      bytes += grid.bytes();
+      scene->witness_grid = std::move(grid);
+    }
+  }
   for (size_t b = 0; b < spec.boxes.size(); ++b) {
     const std::string what = "scene box " + std::to_string(b);
     validatePose(spec.boxes[b].X_WG, what);

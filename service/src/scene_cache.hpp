@@ -7,12 +7,14 @@
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <optional>
 #include <mutex>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include "swept/evaluator.hpp"
+#include "swept/collision_witness.hpp"
 #include "swept/swept_bound.hpp"
 #include "config.hpp"
 #include "swept_client/messages.hpp"
@@ -26,6 +28,10 @@ struct ServiceScene {
   /// The cloud's CloudIndex, built once per upload: culling refines each motion's bound only near
   /// the cloud and culls whole cells at once (swept_bound.hpp).
   CloudIndex index;
+  /// The cloud's occupancy grid for collision witnesses (CollisionWitness::Grid at the default
+  /// cell), built once per upload; empty when the cloud is spread so far that the grid would be
+  /// coarser (FindFirstFree then searches no witness).
+  std::optional<CollisionWitness::Grid> witness_grid;
   /// The exact checker's view as uploaded (points left empty: they are `cloud`).
   std::vector<SceneBoxSpec> boxes;
   std::vector<SceneMeshSpec> meshes;
@@ -39,7 +45,9 @@ struct ServiceScene {
 /// Builds the cached form of an uploaded scene; throws std::invalid_argument for empty or
 /// oversize clouds, non-finite values, a point count that is not a multiple of 3, bad boxes or
 /// meshes (naming the element).
-std::shared_ptr<ServiceScene> buildScene(const SceneSpec& spec, const Limits& limits);
+/// With `witness_cell` > 0 the cloud's witness grid is built at that cell too (at most 2^24 cells,
+/// 2 MiB; a cloud spread farther gets none).
+std::shared_ptr<ServiceScene> buildScene(const SceneSpec& spec, const Limits& limits, double witness_cell = 0);
 
 
 class SceneCache {

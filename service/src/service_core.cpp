@@ -103,6 +103,7 @@ ServiceCore::ServiceCore(DaemonConfig config)
   // One bound per robot when culling, and one per robot and bound-input setting for the networks
   // that take the bound as an input.
   std::map<std::string, std::shared_ptr<const SweptBound>> bounds;
+  std::map<std::string, std::shared_ptr<const CollisionWitness>> witnesses;  // one per robot
   for (const ModelConfig& mc : config_.models) {
     auto& robot = robots[mc.robot_urdf];
     if (!robot) robot = std::make_shared<const RobotModel>(RobotModel::fromUrdfFile(mc.robot_urdf));
@@ -141,6 +142,11 @@ ServiceCore::ServiceCore(DaemonConfig config)
     lm.description.measured_mae_m = measuredMae(net.info.training);
     lm.description.training = net.info.training;
     lm.bound = bound;
+    if (config_.cull.enabled && config_.cull.settle && config_.cull.witness) {
+      auto& witness = witnesses[mc.robot_urdf];
+      if (!witness) witness = std::make_shared<const CollisionWitness>(CollisionWitness::build(*robot));
+      lm.witness = witness;
+    }
     lm.bound_input = net.bound_input.has_value();
     const double p99 = measuredP99(net.info.training);
     lm.cull_allowance_m = p99 > 0 ? p99 : config_.cull.allowance_m;
@@ -273,7 +279,10 @@ SceneAnswer ServiceCore::scene(const std::string& client, const SceneCall& call)
   if (call.scene_id.empty()) throw std::invalid_argument("scene id: expected 1..64 characters, got an empty id");
   SceneAnswer a;
   a.status = call.op == SceneOp::Drop ? scenes_.drop(client, call.scene_id) : [&] {
-    auto built = buildScene(call.scene, config_.limits);
+    // The witness grid only where FindFirstFree searches witnesses (cull.witness with settling).
+    auto built = buildScene(call.scene, config_.limits,
+                            config_.cull.enabled && config_.cull.settle && config_.cull.witness
+                                ? CollisionWitnessOptions{}.grid_cell : 0.0);
     std::vector<const RobotModel*> robots;
     for (const auto& m : models_) robots.push_back(m.robot.get());
     built->exact = buildCheckers(*built, robots, config_.exact);
@@ -598,13 +607,42 @@ Answer ServiceCore::finish(Pending& p) {
   // and the next motions not predicted yet with it; a motion so predicted is not asked again.
   const int n_motions = static_cast<int>(resolved.motions.size());
   std::vector<char> predicted_ahead(resolved.motions.size(), 0);
+  // Collision witnesses (cull.witness): the robot's, on the scene's grid, at the settled margin.
+  const CollisionWitness* witness = nullptr;
+  if (p.settle && scene.witness_grid)
+    for (const auto& m : models_)
+      if (m.robot.get() == resolved.robot && m.witness) witness = m.witness.get();
+  std::optional<CollisionWitness::Query> witness_query;
+  std::optional<CollisionWitness::Workspace> witness_ws;
+  std::vector<float> witness_value(resolved.motions.size(), std::numeric_limits<float>::quiet_NaN());
+  if (witness) {
+    witness_query = witness->query(settle_at);
+    witness_ws.emplace(witness->model());
+  }
+  const auto witnessOf = [&](int i) {
+    if (!witness) return std::numeric_limits<float>::infinity();
+    if (std::isnan(witness_value[i]))
+      witness_value[i] = witness->find(resolved.motions[i], *scene.witness_grid, *witness_query, *witness_ws);
+    return witness_value[i];
+  };
+  // A motion with a witness at or below the margin is settled by it: no network call.
+  const auto settledByWitness = [&](int i) {
+    if (!(witnessOf(i) <= settle_at)) return false;
+    predicted[i] = witness_value[i];
+    predicted_ahead[i] = 1;
+    return true;
+  };
   const auto predictMotion = [&](int i, bool settle) {
     if (settle && predicted_ahead[i]) return predicted[i];
     const auto t = Clock::now();
+    if (settle && settledByWitness(i)) {
+      network_ms += std::chrono::duration<double, std::milli>(Clock::now() - t).count();
+      return predicted[i];
+    }
     std::vector<int> which{i};
     if (settle)
       for (int j = i + 1; j < n_motions && static_cast<int>(which.size()) < config_.cull.lookahead; ++j)
-        if (!predicted_ahead[j]) which.push_back(j);
+        if (!predicted_ahead[j] && !settledByWitness(j)) which.push_back(j);
     ResolvedMotions part;
     part.robot = resolved.robot;
     for (size_t w = 0; w < which.size(); ++w) {
@@ -626,6 +664,7 @@ Answer ServiceCore::finish(Pending& p) {
       float& pr = predicted[which[part.row_motion[r]]];
       pr = std::min(pr, job.predictions[r].distance);
     }
+    for (const int j : which) predicted[j] = std::min(predicted[j], witnessOf(j));
     if (settle) {
       rows_evaluated += job.predictions.size();
       for (const int j : which) predicted_ahead[j] = 1;
@@ -655,7 +694,9 @@ Answer ServiceCore::finish(Pending& p) {
   };
   const GccOutcome outcome =
       p.settle ? algorithm1Lazy(order, predicted.size(), [&](int i) { return predictMotion(i, true); }, call.margin,
-                                exact_free, [&](int i) { return predictMotion(i, false); })
+                                exact_free, [&](int i) { return predictMotion(i, false); },
+                                witness ? std::function<bool(int)>([&](int i) { return witnessOf(i) <= settle_at; })
+                                        : std::function<bool(int)>())
                : algorithm1(order, predicted, call.margin, exact_free);
   FindFreeAnswer a;
   a.found = outcome.motion.has_value();

@@ -39,6 +39,7 @@
 #include "swept/evaluator.hpp"
 #include "swept/motion.hpp"
 #include "swept/network.hpp"
+#include "swept/collision_witness.hpp"
 #include "swept/robot_model.hpp"
 #include "swept/swept_bound.hpp"
 #include "swept_client/messages.hpp"
@@ -56,6 +57,8 @@ struct LoadedModel {
   /// (SweptBound's queries are const and hold no scratch); null when culling is off. For a network
   /// with a bound input (bound_input below) it is the network's own bound, culling or not.
   std::shared_ptr<const SweptBound> bound;
+  /// The robot's collision witness (config cull.witness, with settling), shared like the bound.
+  std::shared_ptr<const CollisionWitness> witness;
   bool bound_input = false;  ///< the network takes the bound as an input (issue 12)
   /// cap - margin (m): the file's measured p99 error, or cull.allowance_m when it records none.
   double cull_allowance_m = 0;

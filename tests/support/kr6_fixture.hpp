@@ -1,9 +1,11 @@
 #pragma once
-// What the service tests share: the shipped KR6 (parsed once per process) and a scratch folder per
-// test program and process. Header-only: each test program includes it by relative path.
+// What tests share: the shipped KR6 and KR6 with gripper (parsed once per process), random
+// configurations in a robot's sampling range, and a scratch folder per test program and process.
+// Header-only: each test program includes it by relative path.
 #include <filesystem>
 #include <map>
 #include <mutex>
+#include <random>
 #include <string>
 
 #include <unistd.h>
@@ -17,6 +19,19 @@ inline const std::string kUrdf = std::string(SWEPT_ASSETS_DIR) + "/robots/kr6r90
 inline const RobotModel& kr6() {
   static const RobotModel robot = RobotModel::fromUrdfFile(kUrdf);
   return robot;
+}
+
+inline const RobotModel& kr6Gripper() {
+  static const RobotModel robot = RobotModel::fromUrdfFile(std::string(SWEPT_ASSETS_DIR) + "/robots/kr6r900/kr6r900_gripper.urdf");
+  return robot;
+}
+
+/// A configuration drawn uniformly from the robot's sampling range.
+inline Eigen::VectorXd randomQ(const RobotModel& model, std::mt19937_64& rng) {
+  Eigen::VectorXd q(model.dof());
+  for (int i = 0; i < model.dof(); ++i)
+    q[i] = std::uniform_real_distribution<double>(model.samplingLower()[i], model.samplingUpper()[i])(rng);
+  return q;
 }
 
 /// temp/<prefix>_<pid>, created on first use.

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "swept/collision_witness.hpp"
 #include "swept/evaluator.hpp"
 #include "swept/exact_checker.hpp"
 #include "swept/motion.hpp"
@@ -62,6 +63,13 @@ struct GccOptions {
   /// for nothing, and GccOutcome::network_checks counts them. 1: one motion per call (the paper's).
   /// >= 1.
   int lookahead = 4;
+  /// Witnesses of collision (swept/collision_witness.hpp): a motion's prediction is
+  /// min(network, the witness value the search finds at or below the margin), which can only move it
+  /// toward its true clearance to the cloud; a motion with a witness needs no network call in the
+  /// first loop (it cannot be free at the margin), and if the second loop needs its full prediction,
+  /// the network's is taken and lowered to the witness. Null: predictions are the network's alone.
+  /// The witness must be of the robot the network knows and outlive the GccNn.
+  const CollisionWitness* witness = nullptr;
 };
 
 struct GccOutcome {
@@ -73,14 +81,16 @@ struct GccOutcome {
   int network_calls = 0;         ///< evaluator calls
   bool second_loop = false;      ///< GccNn reached its second loop
   int full_predictions = 0;      ///< settling: motions the second loop predicted again in full
+  int witnessed = 0;             ///< motions a collision witness settled with no network call
   double exact_seconds = 0;
   double network_seconds = 0;    ///< evaluator calls, culling on the device or CPU included
   double bound_seconds = 0;      ///< preparing the motions' bounds on the host (culling or a bound input);
                                  ///< a settled call's refinement on demand counts as network time
+  double witness_seconds = 0;    ///< the cloud's occupancy grid and the witness searches (GccOptions::witness)
   int64_t network_pairs = 0;     ///< (point, row) pairs the network evaluated
   int64_t offered_pairs = 0;     ///< (point, row) pairs it was offered (before culling)
   std::vector<int> checked;      ///< motions exact-checked, in order
-  double totalSeconds() const { return exact_seconds + network_seconds + bound_seconds; }
+  double totalSeconds() const { return exact_seconds + network_seconds + bound_seconds + witness_seconds; }
 };
 
 /// Algorithm 1 on given predictions, the exact side behind `exact_free(i)` (true: motion i was
@@ -94,19 +104,23 @@ GccOutcome algorithm1(std::span<const int> order, std::span<const float> predict
 /// Algorithm 1 as GccNn runs it with GccOptions::settle: `settled[i]` is motion i's first-loop
 /// prediction (settled at the margin, so at or above its full one), `full_prediction(i)` its full
 /// prediction, which the second loop asks for lazily (best first; full_predictions counts the
-/// calls). The same exact checks in the same order as algorithm1 on the full predictions. Throws as
-/// algorithm1.
+/// calls). The same exact checks in the same order as algorithm1 on the full predictions. With
+/// `witnessed` (true: motion i has a collision witness at the margin, GccOptions::witness), the second
+/// loop takes the witnessed motions after all the others. Throws as algorithm1.
 GccOutcome algorithm1Settled(std::span<const int> order, std::span<const float> settled, double margin,
-                             const std::function<float(int)>& full_prediction, const std::function<bool(int)>& exact_free);
+                             const std::function<float(int)>& full_prediction, const std::function<bool(int)>& exact_free,
+                             const std::function<bool(int)>& witnessed = {});
 
 /// Algorithm 1 with the predictions asked for as the loops reach them: `predict(i)` once per motion
 /// in the first loop's order (which stops at the first verified free motion, so the motions after it
 /// are never predicted), and, when given, `full_prediction(i)` as algorithm1Settled asks for it
 /// (`predict` then settles at the margin). What sweptd's FindFirstFree runs on an evaluator that
-/// settles. `motions` is the number of motions `order` permutes. Throws as algorithm1.
+/// settles. `motions` is the number of motions `order` permutes. `witnessed` as algorithm1Settled.
+/// Throws as algorithm1.
 GccOutcome algorithm1Lazy(std::span<const int> order, size_t motions, const std::function<float(int)>& predict,
                           double margin, const std::function<bool(int)>& exact_free,
-                          const std::function<float(int)>& full_prediction = {});
+                          const std::function<float(int)>& full_prediction = {},
+                          const std::function<bool(int)>& witnessed = {});
 
 /// Baseline on the same footing: exact-check in `order` until one is free.
 GccOutcome baselineInOrder(std::span<const int> order, const std::function<bool(int)>& exact_free);
@@ -135,6 +149,8 @@ class GccNn {
   ClearanceEvaluator& network_;
   GccOptions options_;
   std::vector<float> predicted_;
+  std::optional<CollisionWitness::Query> witness_query_;
+  std::optional<CollisionWitness::Workspace> witness_ws_;
 };
 
 class Gcc0 {

@@ -156,6 +156,7 @@ class SweptBound {
 
   const SphereModel& spheres() const { return spheres_; }
   const SweptBoundOptions& options() const { return options_; }
+  const RobotModel& model() const { return *model_; }
 
   /// When prepare() refines the link sub-steps near a cloud: at once, or as the caller asks.
   enum class Refinement { Eager, OnDemand };

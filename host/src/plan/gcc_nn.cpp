@@ -40,9 +40,12 @@ void requirePermutation(std::span<const int> order, size_t n) {
 // an upper bound of the full one, so the motion with the highest value is asked for its full
 // prediction until the highest is a full one, which comes next: the order of sorting every full
 // prediction (ties in the given order), without asking for those the loop never reaches.
+// With `witnessed`, the second loop takes the motions with a collision witness (proven to come within
+// the margin of a cloud point) after all the others, each group in that order.
 GccOutcome algorithm1Core(std::span<const int> order, const std::function<float(int)>& predict, double margin,
                           const std::function<bool(int)>& exact_free,
-                          const std::function<float(int)>& full_prediction = {}) {
+                          const std::function<float(int)>& full_prediction = {},
+                          const std::function<bool(int)>& witnessed = {}) {
   GccOutcome out;
   std::vector<float> predicted(order.size());
   std::vector<char> done(order.size(), 0);
@@ -60,9 +63,9 @@ GccOutcome algorithm1Core(std::span<const int> order, const std::function<float(
     }
   }
   out.second_loop = true;
-  std::vector<int> rest;
+  std::vector<int> rest, proven;
   for (int i : order)
-    if (!done[i]) rest.push_back(i);
+    if (!done[i]) (witnessed && witnessed(i) ? proven : rest).push_back(i);
   const auto check = [&](int i) {
     out.checked.push_back(i);
     ++out.exact_checks;
@@ -85,29 +88,34 @@ GccOutcome algorithm1Core(std::span<const int> order, const std::function<float(
       if (a.full != b.full) return a.full;
       return a.position > b.position;
     };
-    std::vector<Item> heap;
-    for (size_t j = 0; j < rest.size(); ++j) heap.push_back({predicted[rest[j]] + kRounding, false, static_cast<int>(j), rest[j]});
-    std::make_heap(heap.begin(), heap.end(), after);
-    while (!heap.empty()) {
-      std::pop_heap(heap.begin(), heap.end(), after);
-      Item top = heap.back();
-      heap.pop_back();
-      if (!top.full) {
-        top.key = predicted[top.motion] = full_prediction(top.motion);
-        top.full = true;
-        ++out.full_predictions;
-        heap.push_back(top);
-        std::push_heap(heap.begin(), heap.end(), after);
-        continue;
+    for (const auto* group : {&rest, &proven}) {
+      std::vector<Item> heap;
+      for (size_t j = 0; j < group->size(); ++j)
+        heap.push_back({predicted[(*group)[j]] + kRounding, false, static_cast<int>(j), (*group)[j]});
+      std::make_heap(heap.begin(), heap.end(), after);
+      while (!heap.empty()) {
+        std::pop_heap(heap.begin(), heap.end(), after);
+        Item top = heap.back();
+        heap.pop_back();
+        if (!top.full) {
+          top.key = predicted[top.motion] = full_prediction(top.motion);
+          top.full = true;
+          ++out.full_predictions;
+          heap.push_back(top);
+          std::push_heap(heap.begin(), heap.end(), after);
+          continue;
+        }
+        if (check(top.motion)) return out;
       }
-      if (check(top.motion)) return out;
     }
     return out;
   }
-  // Stable: motions with equal predictions keep the given order.
-  std::stable_sort(rest.begin(), rest.end(), [&](int a, int b) { return predicted[a] > predicted[b]; });
-  for (int i : rest)  // second loop
-    if (check(i)) return out;
+  for (auto* group : {&rest, &proven}) {
+    // Stable: motions with equal predictions keep the given order.
+    std::stable_sort(group->begin(), group->end(), [&](int a, int b) { return predicted[a] > predicted[b]; });
+    for (int i : *group)  // second loop
+      if (check(i)) return out;
+  }
   return out;
 }
 
@@ -126,16 +134,17 @@ GccOutcome algorithm1(std::span<const int> order, std::span<const float> predict
 }
 
 GccOutcome algorithm1Settled(std::span<const int> order, std::span<const float> settled, double margin,
-                             const std::function<float(int)>& full_prediction, const std::function<bool(int)>& exact_free) {
+                             const std::function<float(int)>& full_prediction, const std::function<bool(int)>& exact_free,
+                             const std::function<bool(int)>& witnessed) {
   requirePermutation(order, settled.size());
-  return algorithm1Core(order, [&](int i) { return settled[i]; }, margin, exact_free, full_prediction);
+  return algorithm1Core(order, [&](int i) { return settled[i]; }, margin, exact_free, full_prediction, witnessed);
 }
 
 GccOutcome algorithm1Lazy(std::span<const int> order, size_t motions, const std::function<float(int)>& predict,
                           double margin, const std::function<bool(int)>& exact_free,
-                          const std::function<float(int)>& full_prediction) {
+                          const std::function<float(int)>& full_prediction, const std::function<bool(int)>& witnessed) {
   requirePermutation(order, motions);
-  return algorithm1Core(order, predict, margin, exact_free, full_prediction);
+  return algorithm1Core(order, predict, margin, exact_free, full_prediction, witnessed);
 }
 
 GccOutcome baselineInOrder(std::span<const int> order, const std::function<bool(int)>& exact_free) {
@@ -214,6 +223,17 @@ GccNn::GccNn(ExactChecker& exact, ClearanceEvaluator& network, const GccOptions&
     throw std::invalid_argument("GccNn: expected a look-ahead >= 1 motion per settled call, got " + std::to_string(options.lookahead));
   if (options.bound && options.input_bound && options.bound != options.input_bound)
     throw std::invalid_argument("GccNn: culling and the network's bound input must use one bound (the network's), got two");
+  if (options.witness) {
+    const SweptBound* b = options.bound ? options.bound : options.input_bound;
+    if (b && b->spheres().robotHash() != options.witness->robotHash())
+      throw std::invalid_argument("GccNn: the collision witness is of another robot than the bound (URDF hash " +
+                                  options.witness->robotHash() + ", expected " + b->spheres().robotHash() + ")");
+    // Witnesses at or below the largest float at or below the margin (as the settled calls compare).
+    float at = static_cast<float>(options.margin);
+    if (static_cast<double>(at) > options.margin) at = std::nextafter(at, -std::numeric_limits<float>::infinity());
+    witness_query_ = options.witness->query(at);
+    witness_ws_.emplace(options.witness->model());
+  }
 }
 
 GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& cloud) {
@@ -229,6 +249,21 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
 
   GccOutcome timing;  // collects the seconds and the network counters
   std::vector<SweptBoundMotion> bounds;
+  // Each row's path, made once when the bound or the witness first needs it (a spline's is IK at
+  // every step); null for an infeasible one, which gets an empty bound and no witness.
+  std::vector<Segment> row_segment;
+  for (const Motion& m : motions)
+    for (auto& seg : segmentsOf(m)) row_segment.push_back(std::move(seg));
+  std::vector<std::optional<std::optional<Path>>> paths(row_segment.size());
+  const auto pathOf = [&](Eigen::Index r) -> const Path* {
+    auto& p = paths[static_cast<size_t>(r)];
+    if (!p) {
+      const SweptBound* b = options_.bound ? options_.bound : options_.input_bound;
+      const RobotModel& robot = b ? b->model() : options_.witness->model();
+      p = std::visit([&](const auto& seg) { return Path::tryMake(robot, Motion(seg)); }, row_segment[r]);
+    }
+    return *p ? &**p : nullptr;
+  };
   // Culling: the cloud's index, once per run, so that each motion's bound is refined only near the
   // cloud and whole cells are culled at once (swept_bound.hpp).
   std::optional<CloudIndex> index;
@@ -261,8 +296,13 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
       const auto tb = Clock::now();
       // A settled call refines each bound only where the cells it visits reach (a motion in
       // collision settles in its first cells); its answer is the eager one (SweptBound::Refinement).
-      bounds = bound->prepareRows(part, {}, index ? &*index : nullptr, cap,
-                                  settle ? SweptBound::Refinement::OnDemand : SweptBound::Refinement::Eager);
+      bounds.clear();
+      for (Eigen::Index r : picked) {
+        const Path* path = pathOf(r);
+        bounds.push_back(path ? bound->prepare(*path, index ? &*index : nullptr, cap,
+                                               settle ? SweptBound::Refinement::OnDemand : SweptBound::Refinement::Eager)
+                              : SweptBoundMotion{});
+      }
       timing.bound_seconds += since(tb);
       eo.bounds = &bounds;
       eo.cap = cap;
@@ -287,34 +327,80 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
       p = std::min(p, result.motions[r].distance);
     }
   };
-  if (options_.network == NetworkCallMode::Batch) evaluateMotions(order, false);
+  // Collision witnesses (GccOptions::witness): each motion's searched once, when first predicted.
+  std::optional<CollisionWitness::Grid> grid;
+  std::vector<float> witness(n, std::numeric_limits<float>::quiet_NaN());
+  int witnessed = 0;
+  if (options_.witness) {
+    const auto tw = Clock::now();
+    grid = options_.witness->index(cloud);
+    timing.witness_seconds += since(tw);
+  }
+  const auto witnessOf = [&](int i) {
+    if (!grid) return std::numeric_limits<float>::infinity();
+    if (std::isnan(witness[i])) {
+      const auto tw = Clock::now();
+      float w = std::numeric_limits<float>::infinity();
+      for (Eigen::Index r = first_row[i]; r < first_row[i + 1] && !(w <= witness_query_->threshold); ++r) {
+        // A linear segment is searched without its path (q(s) is the interpolation itself).
+        if (std::holds_alternative<LinearMotion>(row_segment[r]))
+          w = std::min(w, options_.witness->find(Motion(std::get<LinearMotion>(row_segment[r])), *grid, *witness_query_,
+                                                 *witness_ws_));
+        else if (const Path* path = pathOf(r))
+          w = std::min(w, options_.witness->find(*path, *grid, *witness_query_, *witness_ws_));
+      }
+      witness[i] = w;
+      timing.witness_seconds += since(tw);
+    }
+    return witness[i];
+  };
+  // The network's predictions of `which`, lowered to their witnesses.
+  const auto evaluateLowered = [&](const std::vector<int>& which, bool settle) {
+    evaluateMotions(which, settle);
+    for (int i : which) predicted_[i] = std::min(predicted_[i], witnessOf(i));
+  };
+  if (options_.network == NetworkCallMode::Batch) evaluateLowered(order, false);
   // Look-ahead (GccOptions::lookahead): a settled first-loop call predicts motion i (the loop asks
   // in order) and the next ones with it; a motion so predicted is not asked again.
   std::vector<char> predicted_ahead(n, 0);
+  // A motion whose witness is at or below the margin is settled by it, with no network call.
+  const auto settledByWitness = [&](int i) {
+    if (!settling || !(witnessOf(i) <= settle_at)) return false;
+    predicted_[i] = witness[i];
+    predicted_ahead[i] = 1;
+    ++witnessed;
+    return true;
+  };
   const auto predict = [&](int i) {
     if (options_.network != NetworkCallMode::PerMotion) return predicted_[i];
     if (settling && predicted_ahead[i]) return predicted_[i];
+    if (settledByWitness(i)) return predicted_[i];
     std::vector<int> which{i};
     if (settling)
       for (int j = i + 1; j < n && static_cast<int>(which.size()) < options_.lookahead; ++j)
-        if (!predicted_ahead[j]) which.push_back(j);
-    evaluateMotions(which, settling);
+        if (!predicted_ahead[j] && !settledByWitness(j)) which.push_back(j);
+    evaluateLowered(which, settling);
     for (int j : which) predicted_ahead[j] = 1;
     return predicted_[i];
   };
   // A settled prediction is only known to be <= the margin: the second loop asks for the full ones
   // it needs, one motion per call (algorithm1Core).
   const auto full = [&](int i) {
-    evaluateMotions({i}, false);
+    evaluateLowered({i}, false);
     return predicted_[i];
   };
   ExactSide side{exact_, motions, options_, &timing};
-  GccOutcome out = settling ? algorithm1Core(order, predict, options_.margin, side, full)
-                            : algorithm1Core(order, predict, options_.margin, side);
+  // A motion with a witness waits in the second loop until every motion without one is checked.
+  std::function<bool(int)> proven;
+  if (grid) proven = [&](int i) { return witnessOf(i) <= settle_at; };
+  GccOutcome out = settling ? algorithm1Core(order, predict, options_.margin, side, full, proven)
+                            : algorithm1Core(order, predict, options_.margin, side, {}, proven);
   out.clearance = out.motion ? timing.clearance : std::nullopt;
   out.exact_seconds = timing.exact_seconds;
   out.network_seconds = timing.network_seconds;
   out.bound_seconds = timing.bound_seconds;
+  out.witness_seconds = timing.witness_seconds;
+  out.witnessed = witnessed;
   out.network_pairs = timing.network_pairs;
   out.offered_pairs = timing.offered_pairs;
   out.network_calls = timing.network_calls;

@@ -423,3 +423,69 @@ TEST(GccNn, SettlingAtTheMarginMakesTheSameExactChecksInTheSameOrder) {
   EXPECT_LT(second_loops, runs);
   EXPECT_LT(settled_pairs, full_pairs);
 }
+
+// Collision witnesses (GccOptions::witness): a motion with one is never free (the cloud samples the
+// boxes' surfaces), so sparing it the network changes no answer's safety: GccNn still returns only
+// motions the exact checker proves free, finds one exactly when Gcc0 does, makes the same checks
+// with every look-ahead, and needs fewer network calls than without the witnesses.
+TEST(GccNn, CollisionWitnessesSpareNetworkCallsAndChangeNoAnswersSafety) {
+  Network net = Network::load(SWEPT_ASSETS_DIR "/models/kr6r900_linear_bound.safetensors");
+  const SweptBound bound = SweptBound::forNetwork(kr6(), *net.bound_input);
+  CpuEvaluator evaluator(std::move(net), CpuEvaluator::Precision::Fp32, 1);
+  const CollisionWitness witness = CollisionWitness::build(kr6());
+  int witnessed = 0, network_with = 0, network_without = 0, second_loops = 0;
+  for (const uint64_t seed : {1, 2, 3, 4}) {
+    BoxWorldOptions world;
+    world.goals = 24;
+    const BoxWorld w = makeBoxWorld(kr6(), seed, world);
+    ExactChecker checker(kr6(), w.scene);
+    for (const double margin : {0.005, 0.1}) {
+      SCOPED_TRACE("box world " + std::to_string(seed) + ", margin " + std::to_string(margin));
+      // Every motion with a witness collides at the margin (the exact checker's verdict).
+      const auto grid = witness.index(w.scene.points);
+      const auto query = witness.query(margin);
+      CollisionWitness::Workspace ws(kr6());
+      for (size_t k = 0; k < w.motions.size(); ++k)
+        if (witness.find(w.motions[k], grid, query, ws) <= margin)
+          EXPECT_FALSE(checker.check(w.motions[k], CheckMode::Discrete, margin).free) << "motion " << k;
+      GccOptions options;
+      options.network = NetworkCallMode::PerMotion;
+      options.margin = margin;
+      options.bound = &bound;
+      options.input_bound = &bound;
+      options.cull_allowance = 0.037;
+      options.lookahead = 1;
+      const GccOutcome plain = GccNn(checker, evaluator, options).run(w.motions, w.scene.points);
+      options.witness = &witness;
+      GccNn with(checker, evaluator, options);
+      const GccOutcome a = with.run(w.motions, w.scene.points);
+      const GccOutcome base = Gcc0(checker, options).run(w.motions);
+      EXPECT_EQ(a.motion.has_value(), base.motion.has_value());
+      if (a.motion) EXPECT_TRUE(checker.check(w.motions[*a.motion], CheckMode::Discrete, margin).free);
+      for (const int lookahead : {2, 3}) {
+        options.lookahead = lookahead;
+        const GccOutcome c = GccNn(checker, evaluator, options).run(w.motions, w.scene.points);
+        EXPECT_EQ(c.checked, a.checked) << "look-ahead " << lookahead;
+        EXPECT_EQ(c.motion, a.motion) << "look-ahead " << lookahead;
+      }
+      witnessed += a.witnessed;
+      network_with += a.network_checks;
+      network_without += plain.network_checks;
+      second_loops += a.second_loop;
+      EXPECT_GT(a.witness_seconds, 0);
+    }
+  }
+  EXPECT_GT(witnessed, 0) << "no motion had a witness: the test does not cover them";
+  EXPECT_LT(network_with, network_without);
+  EXPECT_GT(second_loops, 0) << "no run reached the second loop, where witnessed motions go last";
+  // A witness of another robot is refused.
+  const RobotModel gripper = RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900_gripper.urdf");
+  const CollisionWitness other = CollisionWitness::build(gripper);
+  GccOptions bad;
+  bad.bound = &bound;
+  bad.witness = &other;
+  BoxWorldOptions world;
+  world.goals = 2;
+  ExactChecker checker(kr6(), makeBoxWorld(kr6(), 1, world).scene);
+  EXPECT_THROW(GccNn(checker, evaluator, bad), std::invalid_argument);
+}

@@ -259,6 +259,10 @@ TEST(ServiceCoreAnswers, FindFirstFreeIsTheLibrarysGccNn) {
   ASSERT_TRUE(core().settlesFindFree());
   go.network = NetworkCallMode::PerMotion;
   go.lookahead = DaemonConfig{}.cull.lookahead;  // sweptd's default look-ahead (1), not GccNn's
+  // and its collision witnesses (cull.witness), as GccOptions::witness.
+  ASSERT_TRUE(DaemonConfig{}.cull.witness);
+  const CollisionWitness witness = CollisionWitness::build(kr6());
+  go.witness = &witness;
   GccNn gcc(checker, lin, go);
   const GccOutcome ref = gcc.run(motions, core().scenes().find("me", boxSceneId())->cloud);
   ASSERT_EQ(a.found, ref.motion.has_value());
@@ -514,6 +518,7 @@ TEST(ServiceCoreCulling, FindFirstFreeSettlesWithTheBatchPathsExactChecks) {
   // one (its predictions send many requests to the second loop, where the full ones are asked for).
   for (const bool shipped : {true, false}) {
     DaemonConfig settle_config = shipped ? shippedConfig(true) : config();
+    settle_config.cull.witness = false;  // witnesses spare exact checks too: their own test below
     DaemonConfig batch_config = settle_config;
     batch_config.cull.settle = false;
     DaemonConfig ahead_config = settle_config;  // three motions per settled call (cull.lookahead)
@@ -569,24 +574,64 @@ TEST(ServiceCoreCulling, FindFirstFreeSettlesWithTheBatchPathsExactChecks) {
   }
 }
 
+// FindFirstFree with collision witnesses (cull.witness, on by default with settling) against the
+// same daemon without them: a free motion found exactly when without, always one the exact checker
+// proved free, with fewer network rows where the cloud proves motions in collision.
+TEST(ServiceCoreCulling, FindFirstFreeWithWitnessesFindsAsWithoutForFewerNetworkRows) {
+  DaemonConfig with_config = shippedConfig(true);
+  ASSERT_TRUE(with_config.cull.witness);
+  DaemonConfig without_config = with_config;
+  without_config.cull.witness = false;
+  ServiceCore with(with_config), without(without_config);
+  const SceneSpec world = boxWorld();
+  for (ServiceCore* c : {&with, &without}) ASSERT_TRUE(statusOf(c->handle("me", SceneCall{"w", SceneOp::Upload, world})).ok());
+  uint32_t rows_with = 0, rows_without = 0;
+  int found = 0;
+  for (uint64_t seed : {61, 62, 63, 64, 65, 66}) {
+    for (const double margin : {0.005, 0.05}) {
+      FindFreeCall f;
+      f.scene_id = "w";
+      f.motions = randomLinear(seed, 16);
+      f.margin = margin;
+      f.model = "lin";
+      const auto a = std::get<FindFreeAnswer>(with.handle("me", f));
+      const auto b = std::get<FindFreeAnswer>(without.handle("me", f));
+      ASSERT_TRUE(a.status.ok()) << a.status.message;
+      ASSERT_TRUE(b.status.ok()) << b.status.message;
+      ASSERT_EQ(a.found, b.found) << "seed " << seed << " margin " << margin;
+      rows_with += a.motions_evaluated;
+      rows_without += b.motions_evaluated;
+      EXPECT_LE(a.exact_checks, b.exact_checks + 16u);
+      if (!a.found) continue;
+      ++found;
+      EXPECT_GT(a.exact_clearance, margin);
+    }
+  }
+  EXPECT_GT(found, 0);
+  EXPECT_LT(rows_with, rows_without) << "no motion had a witness: the test does not cover them";
+}
+
 TEST(ServiceCoreConfig, CullKeysAreValidated) {
   const std::string model = R"({"models": [{"file": "a.safetensors", "robot": "r.urdf"}])";
   const auto parsed = DaemonConfig::fromJsonText(
-      model + R"(, "cull": {"enabled": false, "settle": false, "lookahead": 3, "cap_m": 0.05, "allowance_m": 0.02}})", "/x",
+      model + R"(, "cull": {"enabled": false, "settle": false, "lookahead": 3, "witness": false, "cap_m": 0.05, "allowance_m": 0.02}})", "/x",
       "t.json");
   EXPECT_EQ(parsed.cull.lookahead, 3);
   EXPECT_FALSE(parsed.cull.enabled);
   EXPECT_FALSE(parsed.cull.settle);
+  EXPECT_FALSE(parsed.cull.witness);
   EXPECT_DOUBLE_EQ(parsed.cull.cap_m, 0.05);
   EXPECT_DOUBLE_EQ(parsed.cull.allowance_m, 0.02);
   const auto defaults = DaemonConfig::fromJsonText(model + "}", "/x", "t.json");
   EXPECT_TRUE(defaults.cull.enabled);
   EXPECT_TRUE(defaults.cull.settle);
+  EXPECT_TRUE(defaults.cull.witness);
   EXPECT_DOUBLE_EQ(defaults.cull.cap_m, 0.1);
   EXPECT_EQ(defaults.cull.lookahead, 1);
   const std::vector<std::pair<std::string, std::vector<std::string>>> bad = {
       {R"({"enabled": "yes"})", {"cull.enabled", "expected true or false", "\"yes\""}},
       {R"({"settle": 1})", {"cull.settle", "expected true or false", "1"}},
+      {R"({"witness": "on"})", {"cull.witness", "expected true or false", "\"on\""}},
       {R"({"lookahead": 0})", {"cull.lookahead", "0"}},
       {R"({"lookahead": 65})", {"cull.lookahead", "65"}},
       {R"({"lookahead": 1.5})", {"cull.lookahead"}},

@@ -1,0 +1,318 @@
+#include "swept/collision_witness.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+#include <string>
+#include <tuple>
+#include <type_traits>
+
+#include "swept/error.hpp"
+#include "swept/shape_sdf.hpp"
+
+namespace swept {
+
+namespace {
+
+// Query offsets are limited to Grid::kReach cells on every axis (Grid::nearOccupied).
+constexpr int kReach = CollisionWitness::Grid::kReach;
+constexpr int kBlock = CollisionWitness::Grid::kBlock;
+
+void requireRange(bool ok, const char* what, double value, const char* expected) {
+  if (!ok)
+    throw std::invalid_argument(std::string("CollisionWitness: expected ") + what + " " + expected + ", got " +
+                                numberText(value));
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// Inner spheres: candidate centres on a grid inside each element's bounding sphere; a candidate's
+// radius is its depth inside the deepest element (the distance to that element's surface, so its ball
+// lies in that element), less a rounding slack. The largest are kept first, each with its centre
+// outside every sphere kept so far, up to max_spheres_per_link.
+
+CollisionWitness CollisionWitness::build(const RobotModel& model, const CollisionWitnessOptions& options) {
+  requireRange(options.candidate_cell > 0 && std::isfinite(options.candidate_cell), "a candidate cell", options.candidate_cell,
+               "> 0 m");
+  requireRange(options.min_radius > 0 && std::isfinite(options.min_radius), "a minimum radius", options.min_radius, "> 0 m");
+  requireRange(options.max_spheres_per_link >= 1, "at most", options.max_spheres_per_link, "spheres per link, >= 1");
+  requireRange(options.grid_cell >= 1e-3 && options.grid_cell <= 1 && std::isfinite(options.grid_cell), "a grid cell",
+               options.grid_cell, "of 1 mm to 1 m");
+  requireRange(options.step > 0 && std::isfinite(options.step), "a step", options.step, "> 0 m");
+  requireRange(options.max_offsets >= 1, "at most", options.max_offsets, "cell offsets per sphere, >= 1");
+  requireRange(options.max_times >= 2 && options.max_times <= 100000, "at most", options.max_times,
+               "sampled times per segment, 2 to 100000");
+  CollisionWitness w;
+  w.model_ = &model;
+  w.options_ = options;
+  w.robot_hash_ = model.urdfHash();
+  constexpr int kMaxCandidatesPerAxis = 24;
+  for (int li = 0; li < static_cast<int>(model.links().size()); ++li) {
+    const auto& elements = model.collision(li, CollisionVariant::Detailed);
+    if (elements.empty()) continue;
+    struct Posed {
+      ShapeSdf sdf;
+      Pose X_GL;
+    };
+    std::vector<Posed> posed;
+    for (const auto& e : elements) {
+      // An open mesh has no inside: it holds no inner sphere.
+      if (const auto* mesh = std::get_if<MeshPtr>(&e.shape); mesh && !(*mesh)->isClosed()) continue;
+      posed.push_back({ShapeSdf(e.shape), e.X_LG.inverse()});
+    }
+    struct Candidate {
+      double r;
+      Eigen::Vector3d c_L;
+    };
+    std::vector<Candidate> candidates;
+    for (const auto& e : posed) {
+      const double R = e.sdf.boundRadius();
+      const int n = std::clamp(static_cast<int>(std::ceil(2 * R / options.candidate_cell)), 1, kMaxCandidatesPerAxis);
+      const double h = 2 * R / n;
+      const Pose X_LG = e.X_GL.inverse();
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j)
+          for (int k = 0; k < n; ++k) {
+            const Eigen::Vector3d c_G = e.sdf.boundCenter() + Eigen::Vector3d(-R + (i + 0.5) * h, -R + (j + 0.5) * h, -R + (k + 0.5) * h);
+            const Eigen::Vector3d c_L = X_LG * c_G;
+            double depth = 0;
+            for (const auto& f : posed) depth = std::max(depth, -f.sdf.signedDistance(f.X_GL * c_L));
+            const double r = depth - kSlack;
+            if (r >= options.min_radius) candidates.push_back({r, c_L});
+          }
+    }
+    // Largest first; ties by position, so that the choice does not depend on the sort's whims.
+    std::sort(candidates.begin(), candidates.end(), [](const Candidate& a, const Candidate& b) {
+      return std::tie(b.r, a.c_L.x(), a.c_L.y(), a.c_L.z()) < std::tie(a.r, b.c_L.x(), b.c_L.y(), b.c_L.z());
+    });
+    int kept = 0;
+    const size_t first = w.spheres_.size();
+    for (const auto& c : candidates) {
+      if (kept == options.max_spheres_per_link) break;
+      bool inside = false;
+      for (size_t s = first; s < w.spheres_.size() && !inside; ++s)
+        inside = (c.c_L - w.spheres_[s].p_LC).norm() < w.spheres_[s].radius;
+      if (inside) continue;
+      w.spheres_.push_back({li, c.c_L, c.r});
+      ++kept;
+    }
+  }
+  if (w.spheres_.empty())
+    throw std::invalid_argument("CollisionWitness: expected a robot whose collision geometry holds a sphere of at least " +
+                                numberText(options.min_radius) + " m, got none in '" + model.name() + "'");
+  // Which active joints move which spheres: those on the way from the sphere's link to the root.
+  w.moved_by_.assign(static_cast<size_t>(model.dof()), {});
+  for (int s = 0; s < static_cast<int>(w.spheres_.size()); ++s)
+    for (int l = w.spheres_[s].link; model.links()[l].parent_joint >= 0;) {
+      const Joint& j = model.joints()[model.links()[l].parent_joint];
+      if (j.q_index >= 0) w.moved_by_[j.q_index].push_back(s);
+      l = j.parent;
+    }
+  w.is_static_.assign(w.spheres_.size(), 1);
+  for (const auto& moved : w.moved_by_)
+    for (int s : moved) w.is_static_[s] = 0;
+  return w;
+}
+
+std::string CollisionWitness::summary() const {
+  double lo = 1e300, hi = 0;
+  for (const auto& s : spheres_) lo = std::min(lo, s.radius), hi = std::max(hi, s.radius);
+  char line[200];
+  std::snprintf(line, sizeof line, "collision witness: %zu inner spheres (radius %.1f to %.1f mm), grid cell %.1f mm",
+                spheres_.size(), lo * 1e3, hi * 1e3, options_.grid_cell * 1e3);
+  return line;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+CollisionWitness::Grid CollisionWitness::Grid::build(const PointCloud& cloud, double cell, int64_t max_cells) {
+  if (cloud.rows() == 0) throw std::invalid_argument("CollisionWitness::Grid: expected at least one point, got an empty cloud");
+  if (!(cell > 0) || !std::isfinite(cell))
+    throw std::invalid_argument("CollisionWitness::Grid: expected a cell edge > 0 m, got " + numberText(cell));
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+  for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
+    if (!cloud.row(i).allFinite())
+      throw std::invalid_argument("CollisionWitness::Grid: point " + std::to_string(i) + " is not finite");
+    const Eigen::Vector3d p = cloud.row(i).cast<double>().transpose();
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  const double kMaxCells = static_cast<double>(std::clamp<int64_t>(max_cells, 1, int64_t{1} << 27));  // 2^27: 16 MiB of bits
+  const Eigen::Vector3d extent = hi - lo;
+  while (((extent / cell).array().floor() + 1).prod() > kMaxCells) cell *= 2;
+  Grid g;
+  g.lo_ = lo;
+  g.cell_ = cell;
+  g.inverse_cell_ = 1 / cell;
+  for (int a = 0; a < 3; ++a) g.dims_[a] = static_cast<int>(std::floor(extent[a] / cell)) + 1;
+  const uint64_t cells = static_cast<uint64_t>(g.dims_[0]) * g.dims_[1] * g.dims_[2];
+  g.bits_.assign((cells + 63) / 64, 0);
+  // Blocks over the grid padded by kReach cells on every side; cell u lies in block (u + kReach) / kBlock.
+  for (int a = 0; a < 3; ++a) g.bdims_[a] = (g.dims_[a] + 2 * kReach + kBlock - 1) / kBlock;
+  g.blocks_.assign(static_cast<size_t>(g.bdims_[0]) * g.bdims_[1] * g.bdims_[2], 0);
+  for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
+    const Eigen::Vector3i c = g.cellOf(cloud.row(i).cast<double>().transpose()).cwiseMin(
+        Eigen::Vector3i(g.dims_[0] - 1, g.dims_[1] - 1, g.dims_[2] - 1)).cwiseMax(0);
+    const uint64_t k = (static_cast<uint64_t>(c.z()) * g.dims_[1] + c.y()) * g.dims_[0] + c.x();
+    if ((g.bits_[k >> 6] >> (k & 63)) & 1) continue;
+    ++g.occupied_;
+    g.bits_[k >> 6] |= uint64_t{1} << (k & 63);
+    // Every cell within kReach of c: cells c - kReach .. c + kReach, padded c .. c + 2 kReach.
+    for (int bz = c.z() / kBlock; bz <= (c.z() + 2 * kReach) / kBlock; ++bz)
+      for (int by = c.y() / kBlock; by <= (c.y() + 2 * kReach) / kBlock; ++by)
+        for (int bx = c.x() / kBlock; bx <= (c.x() + 2 * kReach) / kBlock; ++bx)
+          g.blocks_[(static_cast<size_t>(bz) * g.bdims_[1] + by) * g.bdims_[0] + bx] = 1;
+  }
+  return g;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+CollisionWitness::Query CollisionWitness::query(double threshold) const {
+  if (!std::isfinite(threshold) || std::abs(threshold) > 1)
+    throw std::invalid_argument("CollisionWitness::query: expected a finite threshold within 1 m, got " + numberText(threshold));
+  Query q;
+  q.threshold = threshold;
+  q.cell = options_.grid_cell;
+  const double h = q.cell;
+  std::vector<std::pair<int, Eigen::Vector3i>> all;  // (|d|^2, d)
+  for (int x = -kReach; x <= kReach; ++x)
+    for (int y = -kReach; y <= kReach; ++y)
+      for (int z = -kReach; z <= kReach; ++z) all.push_back({x * x + y * y + z * z, Eigen::Vector3i(x, y, z)});
+  std::stable_sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  q.begin.push_back(0);
+  for (const auto& s : spheres_) {
+    size_t n = 0;
+    for (const auto& [d2, d] : all) {
+      const double value = std::sqrt(static_cast<double>(d2)) * h + std::sqrt(3.0) * h + kSlack - s.radius;
+      // Rounded up to float, so that the float value still bounds the distance from above.
+      float v = static_cast<float>(value);
+      if (static_cast<double>(v) < value) v = std::nextafter(v, std::numeric_limits<float>::infinity());
+      if (v > threshold) break;  // sorted by |d|: the rest are farther
+      if (n == static_cast<size_t>(options_.max_offsets)) break;  // any subset is as sound
+      q.offsets.push_back(d);
+      q.value.push_back(v);
+      ++n;
+    }
+    q.begin.push_back(static_cast<int>(q.offsets.size()));
+  }
+  return q;
+}
+
+void CollisionWitness::checkQuery(const Grid& grid, const Query& query) const {
+  if (query.begin.size() != spheres_.size() + 1 || query.cell != options_.grid_cell)
+    throw std::invalid_argument("CollisionWitness::find: expected a query made by this witness, got another");
+  // The grid may be coarser than asked for (a cloud spread out too far): its cells then hold points
+  // farther than the offsets assume.
+  if (grid.cell() != options_.grid_cell)
+    throw std::invalid_argument("CollisionWitness::find: expected a grid of " + numberText(options_.grid_cell) +
+                                " m cells, got " + numberText(grid.cell()) + " m");
+}
+
+template <class ConfigAt>
+float CollisionWitness::search(int knots, const Eigen::VectorXd& travel, const ConfigAt& at, const Grid& grid,
+                               const Query& query, Workspace& ws, Found* found) const {
+  const RobotModel& model = *model_;
+  const int dof = model.dof();
+  // Lever arms at the start: per active joint, the farthest inner centre it moves from its axis.
+  at(0.0, ws.q);
+  forwardKinematics(model, ws.fk, ws.q);
+  double length = 0;
+  for (int i = 0; i < dof; ++i) {
+    if (travel[i] == 0) continue;
+    const Joint& j = model.activeJoint(i);
+    double lever = 0;
+    if (j.type == JointType::Prismatic) {
+      lever = 1;
+    } else {
+      const Pose& X_WJ = ws.fk.X_WL[j.child];
+      const Eigen::Vector3d o = X_WJ.translation(), a = X_WJ.linear() * j.axis;
+      for (int s : moved_by_[i]) {
+        const Eigen::Vector3d c = ws.fk.X_WL[spheres_[s].link] * spheres_[s].p_LC - o;
+        lever = std::max(lever, (c - c.dot(a) * a).norm());
+      }
+    }
+    length += travel[i] * lever;
+  }
+  const int times = std::clamp(static_cast<int>(std::ceil(length / options_.step)) + 1, 2, std::max(2, std::min(options_.max_times, knots)));
+  // Coarse to fine: the middle, then the quarters, ... (breadth first over halved intervals), the ends last.
+  std::vector<int> order;
+  order.reserve(static_cast<size_t>(times));
+  std::vector<std::pair<int, int>> intervals{{0, times - 1}};
+  for (size_t k = 0; k < intervals.size(); ++k) {
+    const auto [a, b] = intervals[k];
+    if (b - a < 2) continue;
+    const int m = (a + b) / 2;
+    order.push_back(m);
+    intervals.push_back({a, m});
+    intervals.push_back({m, b});
+  }
+  order.push_back(0);
+  order.push_back(times - 1);
+  bool first = true;
+  for (int k : order) {
+    const double t = static_cast<double>(k) / (times - 1);
+    at(t, ws.q);
+    forwardKinematics(model, ws.fk, ws.q);
+    for (size_t s = 0; s < spheres_.size(); ++s) {
+      if (is_static_[s] && !first) continue;  // a link no joint moves is the same at every time
+      const int b = query.begin[s], e = query.begin[s + 1];
+      if (b == e) continue;
+      const Eigen::Vector3d c = ws.fk.X_WL[spheres_[s].link] * spheres_[s].p_LC;
+      const Eigen::Vector3i u = grid.cellOf(c);
+      if (!grid.nearOccupied(u)) continue;
+      for (int o = b; o < e; ++o) {
+        const Eigen::Vector3i& d = query.offsets[static_cast<size_t>(o)];
+        if (grid.occupied(u.x() + d.x(), u.y() + d.y(), u.z() + d.z())) {
+          if (found) *found = {0, t, static_cast<int>(s), c};
+          return query.value[static_cast<size_t>(o)];
+        }
+      }
+    }
+    first = false;
+  }
+  return std::numeric_limits<float>::infinity();
+}
+
+float CollisionWitness::find(const Path& path, const Grid& grid, const Query& query, Workspace& ws, Found* found) const {
+  checkQuery(grid, query);
+  if (path.dof() != model_->dof())
+    throw std::invalid_argument("CollisionWitness::find: expected a path of " + std::to_string(model_->dof()) +
+                                " joints, got " + std::to_string(path.dof()));
+  const Eigen::MatrixXd& knots = path.knots();
+  ws.travel = Eigen::VectorXd::Zero(path.dof());
+  for (Eigen::Index k = 1; k < knots.cols(); ++k) ws.travel += (knots.col(k) - knots.col(k - 1)).cwiseAbs();
+  return search(static_cast<int>(knots.cols()), ws.travel, [&](double s, Eigen::VectorXd& q) {
+    q.resize(path.dof());
+    path.at(s, q);
+  }, grid, query, ws, found);
+}
+
+float CollisionWitness::find(const Motion& motion, const Grid& grid, const Query& query, Workspace& ws, Found* found) const {
+  checkQuery(grid, query);
+  float best = std::numeric_limits<float>::infinity();
+  int index = -1;
+  forEachSegment(motion, [&](const auto& segment) {
+    ++index;
+    if (best <= query.threshold) return;
+    if (segment.q0.size() != model_->dof() || segment.q1.size() != model_->dof())
+      throw std::invalid_argument("CollisionWitness::find: expected a motion of " + std::to_string(model_->dof()) +
+                                  " joints, got " + std::to_string(segment.q0.size()) + " -> " + std::to_string(segment.q1.size()));
+    using S = std::decay_t<decltype(segment)>;
+    if constexpr (std::is_same_v<S, LinearMotion>) {
+      // q(s) = q0 + s (q1 - q0): no path to build.
+      ws.travel = (segment.q1 - segment.q0).cwiseAbs();
+      best = search(1 << 20, ws.travel, [&](double s, Eigen::VectorXd& q) {
+        q = segment.q0 + s * (segment.q1 - segment.q0);
+      }, grid, query, ws, found);
+    } else {
+      if (auto path = Path::tryMake(*model_, Motion(segment))) best = find(*path, grid, query, ws, found);
+    }
+    if (found && best <= query.threshold) found->segment = index;
+  });
+  return best;
+}
+
+}  // namespace swept
