@@ -6,6 +6,7 @@
 #include <limits>
 #include <memory>
 #include <numeric>
+#include <optional>
 #include <random>
 
 #include "commands.hpp"
@@ -48,6 +49,7 @@ constexpr int kLookaheads[] = {1, 2, 4};
 constexpr int kVariants = 6;  // lookahead kLookaheads[k % 3], witness k >= 3
 struct EndToEnd {
   std::vector<double> gcc0_ms, nn_ms[kVariants], nn_checks[kVariants], exact[kVariants], witnessed[kVariants];
+  long runs = 0, other_motion = 0;  // runs where the witnesses changed the motion returned
 };
 
 void endToEnd(const BoxWorldArgs& a, CheckMode mode, ExactChecker& checker, Predictor& predictor, const SweptBound* bound,
@@ -71,6 +73,7 @@ void endToEnd(const BoxWorldArgs& a, CheckMode mode, ExactChecker& checker, Pred
     Gcc0(checker, o).run(ordered);
     out.gcc0_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count());
     std::vector<int> checked;
+    std::optional<int> plain;  // what GCC-NN without witnesses returned
     for (int k = 0; k < kVariants; ++k) {
       const int lookahead = kLookaheads[k % 3];
       o.lookahead = lookahead;
@@ -85,6 +88,8 @@ void endToEnd(const BoxWorldArgs& a, CheckMode mode, ExactChecker& checker, Pred
       if (lookahead == 1) checked = g.checked;
       else if (g.checked != checked)
         throw std::logic_error("end to end: a look-ahead changed GCC-NN's exact checks (it must not)");
+      if (k == 0) plain = g.motion;
+      if (k == 3) ++out.runs, out.other_motion += g.motion != plain;
     }
   }
 }
@@ -293,6 +298,9 @@ void runBoxWorld(const BoxWorldArgs& a) {
                   summarize(e2e.exact[k]).format(2).c_str(), summarize(e2e.nn_checks[k]).format(2).c_str(),
                   summarize(e2e.witnessed[k]).format(2).c_str(), g0.mean / std::max(1e-12, t.mean));
     }
+    std::printf("With collision witnesses GCC-NN returned another motion than without them in %ld of %ld runs (a "
+                "witnessed motion collides, so only one free at the exact checker's steps and in collision between "
+                "them could be returned without them and not with them).\n", e2e.other_motion, e2e.runs);
   }
 }
 

@@ -178,7 +178,7 @@ void printMethodTable(const std::vector<SceneRecord>& scenes, int permutations, 
     if (!cul.nn_witness_ms.empty()) {
       std::vector<double> network(cul.nn_witness_visited);
       for (size_t k = 0; k < network.size(); ++k) network[k] -= cul.nn_witness_witnessed[k];
-      row("GCC-NN culled, settled, with collision witnesses (GccNn's default)", cul.nn_witness_ms, cul.nn_witness_exact,
+      row("GCC-NN culled, settled, with collision witnesses (sweptd's default)", cul.nn_witness_ms, cul.nn_witness_exact,
           summarize(network).format(2) + " + " + summarize(cul.nn_witness_full).format(2) + " full again; " +
               summarize(cul.nn_witness_witnessed).format(2) + " witnessed");
     }

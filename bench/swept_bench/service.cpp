@@ -187,7 +187,8 @@ RunResult run(const std::string& partition, const RobotModel& robot, const Servi
 // FindFirstFree as a cell controller sends it: the paper's box world (swept/box_world.hpp: solid
 // boxes for the exact checker, their surface points for the network, 100 goals from one start),
 // margin 5 mm, `requests` requests per scene from one client, on an in-process daemon with the
-// network settled at the margin (cull.settle, the CPU default) and with one batch call first.
+// network settled at the margin (cull.settle, the CPU default), with and without collision witnesses
+// (cull.witness), and with one batch call first.
 void runFindFreeBench(const ServiceOptions& o, const std::string& model_file, const std::string& urdf,
                       const RobotModel& robot) {
   std::vector<BoxWorld> worlds;
@@ -203,9 +204,10 @@ void runFindFreeBench(const ServiceOptions& o, const std::string& model_file, co
     std::printf("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
   };
   std::vector<int> reference;  // the motion the first path found per scene (-1: none)
-  // Settled as by default (cull.lookahead 1), settled with 4 motions per call, one batch call.
-  for (const int path : {0, 1, 2}) {
-    const bool settle = path < 2;
+  // Settled as by default (cull.lookahead 1, collision witnesses), settled with 4 motions per call,
+  // settled without witnesses, one batch call.
+  for (const int path : {0, 1, 3, 2}) {
+    const bool settle = path != 2;
     DaemonConfig config;
     config.models = {{"bench", model_file, urdf}};
     config.backend = o.backend;
@@ -218,6 +220,7 @@ void runFindFreeBench(const ServiceOptions& o, const std::string& model_file, co
     config.cull.enabled = !o.no_cull;
     config.cull.settle = settle;
     if (path == 1) config.cull.lookahead = 4;
+    if (path == 3) config.cull.witness = false;
     auto quiet = std::make_shared<spdlog::logger>("sweptd-bench", std::make_shared<spdlog::sinks::null_sink_mt>());
     Daemon daemon(config, quiet);
     ClientOptions co;
@@ -263,7 +266,8 @@ void runFindFreeBench(const ServiceOptions& o, const std::string& model_file, co
         found += a.found;
         const int motion = a.found ? static_cast<int>(a.motion_index) : -1;
         if (r == 0 && path == 0) reference.push_back(motion);
-        // Every path makes the same exact checks in the same order: the same answer.
+        // Every path returns the same motion: the settled and batch paths make the same exact checks,
+        // and witnesses only spare checks of motions that collide (the first free one stays first).
         if (path > 0 && k < reference.size() && motion != reference[k]) {
           if (errors++ == 0) first_error = "scene " + std::to_string(k) + ": path " + std::to_string(path) + " found another motion";
         }
@@ -277,8 +281,9 @@ void runFindFreeBench(const ServiceOptions& o, const std::string& model_file, co
     const double n = static_cast<double>(std::max<size_t>(network.size(), 1));
     printHeader();
     std::printf("| %s | %zu | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.1f | %d | %d%s%s |\n",
-                path == 0 ? "settled at the margin, motion by motion (cull.settle, CPU default)"
+                path == 0 ? "settled at the margin, motion by motion, collision witnesses (the CPU default)"
                 : path == 1 ? "settled at the margin, 4 motions per call (cull.lookahead 4)"
+                : path == 3 ? "settled at the margin, motion by motion, no witnesses (cull.witness false)"
                             : "one batch call first (cull.settle false)",
                 latency.size(), percentile(latency, 0.5), percentile(latency, 0.99), mean(latency), mean(network), mean(exact),
                 checks / n, predicted / n, found, errors, errors ? " " : "", first_error.c_str());

@@ -65,10 +65,15 @@ struct GccOptions {
   int lookahead = 4;
   /// Witnesses of collision (swept/collision_witness.hpp): a motion's prediction is
   /// min(network, the witness value the search finds at or below the margin), which can only move it
-  /// toward its true clearance to the cloud; a motion with a witness needs no network call in the
-  /// first loop (it cannot be free at the margin), and if the second loop needs its full prediction,
-  /// the network's is taken and lowered to the witness. Null: predictions are the network's alone.
-  /// The witness must be of the robot the network knows and outlive the GccNn.
+  /// toward its true clearance to the cloud. With settling, a motion with a witness needs no network
+  /// call in the first loop (its prediction is at or below the margin whatever the network says); the
+  /// second loop checks the witnessed motions after all the others (the cloud proves them within the
+  /// margin of a point), and if it needs one's full prediction, takes the network's lowered to the
+  /// witness. Since the cloud samples the obstacles, a witnessed motion collides: the first loop
+  /// returns the motion it returns without witnesses, and the second loop the first free motion of
+  /// the same order, for fewer exact checks and network calls. Nothing is called free on a witness.
+  /// Null: predictions are the network's alone. The witness must be of the robot the bound knows
+  /// (GccNn checks the URDF hash) and outlive the GccNn.
   const CollisionWitness* witness = nullptr;
 };
 
