@@ -45,8 +45,8 @@ struct ServiceScene {
 /// Builds the cached form of an uploaded scene; throws std::invalid_argument for empty or
 /// oversize clouds, non-finite values, a point count that is not a multiple of 3, bad boxes or
 /// meshes (naming the element).
-/// With `witness_cell` > 0 the cloud's witness grid is built at that cell too (at most 2^24 cells,
-/// 2 MiB; a cloud spread farther gets none).
+/// With `witness_cell` > 0 the cloud's witness grid is built at that cell too (at most 2^24 cells, a
+/// 128 KiB block directory; a cloud spread farther gets none).
 std::shared_ptr<ServiceScene> buildScene(const SceneSpec& spec, const Limits& limits, double witness_cell = 0);
 
 

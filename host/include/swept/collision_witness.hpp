@@ -92,15 +92,18 @@ class CollisionWitness {
     /// gets a coarser cell (cell() says which).
     static Grid build(const PointCloud& cloud, double cell, int64_t max_cells = int64_t{1} << 27);
     /// Memory held (bytes).
-    size_t bytes() const { return bits_.size() * sizeof(uint64_t) + blocks_.size(); }
+    size_t bytes() const { return bits_.size() * sizeof(uint64_t) + directory_.size() * sizeof(int32_t) + blocks_.size(); }
     double cell() const { return cell_; }
     bool occupied(int x, int y, int z) const {
       if (static_cast<unsigned>(x) >= static_cast<unsigned>(dims_[0]) ||
           static_cast<unsigned>(y) >= static_cast<unsigned>(dims_[1]) ||
           static_cast<unsigned>(z) >= static_cast<unsigned>(dims_[2]))
         return false;
-      const uint64_t i = (static_cast<uint64_t>(z) * dims_[1] + y) * dims_[0] + x;
-      return (bits_[i >> 6] >> (i & 63)) & 1;
+      const unsigned ux = static_cast<unsigned>(x), uy = static_cast<unsigned>(y), uz = static_cast<unsigned>(z);
+      const int32_t b = directory_[(static_cast<size_t>(uz / kBlock) * cdims_[1] + uy / kBlock) * cdims_[0] + ux / kBlock];
+      if (b < 0) return false;
+      const unsigned bit = ((uz % kBlock) * kBlock + uy % kBlock) * kBlock + ux % kBlock;
+      return (bits_[static_cast<size_t>(b) * kWordsPerBlock + (bit >> 6)] >> (bit & 63)) & 1;
     }
     /// The cell of a point (may lie outside the grid; clamped far outside it, so that the
     /// conversion stays defined: such a cell is never occupied).
@@ -113,8 +116,11 @@ class CollisionWitness {
     int64_t occupiedCells() const { return occupied_; }
     /// Blocks of kBlock cells a side, each flagged when an occupied cell lies within kReach cells
     /// (on every axis) of one of its cells: false says that no cell within kReach of u is occupied,
-    /// so a sphere whose offsets reach at most kReach cells is skipped with one lookup.
+    /// so a sphere whose offsets reach at most kReach cells is skipped with one lookup. The cells'
+    /// bits are stored per block too, only for the blocks that hold a point (a dense grid of a cell
+    /// box of a few metres at 1 cm is most of a megabyte to clear and fault in for every cloud).
     static constexpr int kBlock = 8, kReach = 4;
+    static constexpr int kWordsPerBlock = kBlock * kBlock * kBlock / 64;
     bool nearOccupied(const Eigen::Vector3i& u) const {
       const int x = u.x() + kReach, y = u.y() + kReach, z = u.z() + kReach;
       if (x < 0 || y < 0 || z < 0) return false;
@@ -125,11 +131,12 @@ class CollisionWitness {
 
    private:
     Eigen::Vector3d lo_ = Eigen::Vector3d::Zero();
-    int dims_[3] = {0, 0, 0}, bdims_[3] = {0, 0, 0};
+    int dims_[3] = {0, 0, 0}, bdims_[3] = {0, 0, 0}, cdims_[3] = {0, 0, 0};
     double cell_ = 0, inverse_cell_ = 0;
     int64_t occupied_ = 0;
-    std::vector<uint64_t> bits_;
-    std::vector<uint8_t> blocks_;
+    std::vector<int32_t> directory_;  ///< per block of cells (cdims_): its bits' block in bits_, -1 if empty
+    std::vector<uint64_t> bits_;      ///< kWordsPerBlock words per stored block
+    std::vector<uint8_t> blocks_;     ///< the dilated flags (bdims_, padded by kReach)
   };
   Grid index(const PointCloud& cloud) const { return Grid::build(cloud, options_.grid_cell); }
 

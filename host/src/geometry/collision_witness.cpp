@@ -139,7 +139,7 @@ CollisionWitness::Grid CollisionWitness::Grid::build(const PointCloud& cloud, do
     lo = lo.cwiseMin(p);
     hi = hi.cwiseMax(p);
   }
-  const double kMaxCells = static_cast<double>(std::clamp<int64_t>(max_cells, 1, int64_t{1} << 27));  // 2^27: 16 MiB of bits
+  const double kMaxCells = static_cast<double>(std::clamp<int64_t>(max_cells, 1, int64_t{1} << 27));  // 2^27: a 1 MiB block directory
   const Eigen::Vector3d extent = hi - lo;
   while (((extent / cell).array().floor() + 1).prod() > kMaxCells) cell *= 2;
   Grid g;
@@ -147,18 +147,24 @@ CollisionWitness::Grid CollisionWitness::Grid::build(const PointCloud& cloud, do
   g.cell_ = cell;
   g.inverse_cell_ = 1 / cell;
   for (int a = 0; a < 3; ++a) g.dims_[a] = static_cast<int>(std::floor(extent[a] / cell)) + 1;
-  const uint64_t cells = static_cast<uint64_t>(g.dims_[0]) * g.dims_[1] * g.dims_[2];
-  g.bits_.assign((cells + 63) / 64, 0);
+  for (int a = 0; a < 3; ++a) g.cdims_[a] = (g.dims_[a] + kBlock - 1) / kBlock;
+  g.directory_.assign(static_cast<size_t>(g.cdims_[0]) * g.cdims_[1] * g.cdims_[2], -1);
   // Blocks over the grid padded by kReach cells on every side; cell u lies in block (u + kReach) / kBlock.
   for (int a = 0; a < 3; ++a) g.bdims_[a] = (g.dims_[a] + 2 * kReach + kBlock - 1) / kBlock;
   g.blocks_.assign(static_cast<size_t>(g.bdims_[0]) * g.bdims_[1] * g.bdims_[2], 0);
   for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
     const Eigen::Vector3i c = g.cellOf(cloud.row(i).cast<double>().transpose()).cwiseMin(
         Eigen::Vector3i(g.dims_[0] - 1, g.dims_[1] - 1, g.dims_[2] - 1)).cwiseMax(0);
-    const uint64_t k = (static_cast<uint64_t>(c.z()) * g.dims_[1] + c.y()) * g.dims_[0] + c.x();
-    if ((g.bits_[k >> 6] >> (k & 63)) & 1) continue;
+    int32_t& b = g.directory_[(static_cast<size_t>(c.z() / kBlock) * g.cdims_[1] + c.y() / kBlock) * g.cdims_[0] + c.x() / kBlock];
+    if (b < 0) {
+      b = static_cast<int32_t>(g.bits_.size() / kWordsPerBlock);
+      g.bits_.resize(g.bits_.size() + kWordsPerBlock, 0);
+    }
+    const int bit = ((c.z() % kBlock) * kBlock + c.y() % kBlock) * kBlock + c.x() % kBlock;
+    uint64_t& word = g.bits_[static_cast<size_t>(b) * kWordsPerBlock + (bit >> 6)];
+    if ((word >> (bit & 63)) & 1) continue;
     ++g.occupied_;
-    g.bits_[k >> 6] |= uint64_t{1} << (k & 63);
+    word |= uint64_t{1} << (bit & 63);
     // Every cell within kReach of c: cells c - kReach .. c + kReach, padded c .. c + 2 kReach.
     for (int bz = c.z() / kBlock; bz <= (c.z() + 2 * kReach) / kBlock; ++bz)
       for (int by = c.y() / kBlock; by <= (c.y() + 2 * kReach) / kBlock; ++by)
