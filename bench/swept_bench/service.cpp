@@ -203,7 +203,9 @@ void runFindFreeBench(const ServiceOptions& o, const std::string& model_file, co
                 "mean exact checks | mean motions predicted | found | errors |\n");
     std::printf("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
   };
-  std::vector<int> reference;  // the motion the first path found per scene (-1: none)
+  // The motion found per scene (-1: none) by the first path with witnesses and the first without:
+  // paths of the same witness setting make the same exact checks in the same order, the same answer.
+  std::vector<int> reference, reference_plain;
   // Settled as by default (cull.lookahead 1, collision witnesses), settled with 4 motions per call,
   // settled without witnesses, one batch call.
   for (const int path : {0, 1, 3, 2}) {
@@ -257,6 +259,7 @@ void runFindFreeBench(const ServiceOptions& o, const std::string& model_file, co
         if (!a.status.ok()) {
           if (errors++ == 0) first_error = std::string(toString(a.status.code)) + ": " + a.status.message;
           if (r == 0 && path == 0) reference.push_back(-2);
+          if (r == 0 && path == 3) reference_plain.push_back(-2);
           continue;
         }
         network.push_back(a.network_ms);
@@ -266,9 +269,9 @@ void runFindFreeBench(const ServiceOptions& o, const std::string& model_file, co
         found += a.found;
         const int motion = a.found ? static_cast<int>(a.motion_index) : -1;
         if (r == 0 && path == 0) reference.push_back(motion);
-        // Every path returns the same motion: the settled and batch paths make the same exact checks,
-        // and witnesses only spare checks of motions that collide (the first free one stays first).
-        if (path > 0 && k < reference.size() && motion != reference[k]) {
+        if (r == 0 && path == 3) reference_plain.push_back(motion);
+        const std::vector<int>& same = path == 1 ? reference : reference_plain;
+        if ((path == 1 || path == 2) && k < same.size() && motion != same[k]) {
           if (errors++ == 0) first_error = "scene " + std::to_string(k) + ": path " + std::to_string(path) + " found another motion";
         }
       }
@@ -290,6 +293,11 @@ void runFindFreeBench(const ServiceOptions& o, const std::string& model_file, co
     std::fflush(stdout);
     if (errors > 0) throw std::runtime_error("FindFirstFree bench: " + std::to_string(errors) + " errors; first: " + first_error);
   }
+  // Witnesses spare only checks of motions the cloud proves in collision: where the cloud samples the
+  // checker's boxes, as here, the first free motion stays the one found.
+  int other = 0;
+  for (size_t k = 0; k < reference.size() && k < reference_plain.size(); ++k) other += reference[k] != reference_plain[k];
+  std::printf("scenes where collision witnesses changed the motion found: %d of %zu\n", other, reference.size());
 }
 
 void runServiceBench(const ServiceOptions& o) {

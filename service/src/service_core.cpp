@@ -103,7 +103,6 @@ ServiceCore::ServiceCore(DaemonConfig config)
   // One bound per robot when culling, and one per robot and bound-input setting for the networks
   // that take the bound as an input.
   std::map<std::string, std::shared_ptr<const SweptBound>> bounds;
-  std::map<std::string, std::shared_ptr<const CollisionWitness>> witnesses;  // one per robot
   for (const ModelConfig& mc : config_.models) {
     auto& robot = robots[mc.robot_urdf];
     if (!robot) robot = std::make_shared<const RobotModel>(RobotModel::fromUrdfFile(mc.robot_urdf));
@@ -142,11 +141,6 @@ ServiceCore::ServiceCore(DaemonConfig config)
     lm.description.measured_mae_m = measuredMae(net.info.training);
     lm.description.training = net.info.training;
     lm.bound = bound;
-    if (config_.cull.enabled && config_.cull.settle && config_.cull.witness) {
-      auto& witness = witnesses[mc.robot_urdf];
-      if (!witness) witness = std::make_shared<const CollisionWitness>(CollisionWitness::build(*robot));
-      lm.witness = witness;
-    }
     lm.bound_input = net.bound_input.has_value();
     const double p99 = measuredP99(net.info.training);
     lm.cull_allowance_m = p99 > 0 ? p99 : config_.cull.allowance_m;
@@ -155,6 +149,26 @@ ServiceCore::ServiceCore(DaemonConfig config)
       evaluators_[w].push_back(makeEvaluator(config_, backend, w + 1 < sets ? net : std::move(net)));
     }
     models_.push_back(std::move(lm));
+  }
+  // Collision witnesses only where FindFirstFree settles (cull.witness): one per robot. A robot whose
+  // geometry holds no inner sphere runs without them (the device line says so) rather than failing.
+  std::string witness_note;
+  if (config_.cull.witness && settlesFindFree()) {
+    std::map<std::string, std::shared_ptr<const CollisionWitness>> witnesses;
+    for (auto& lm : models_) {
+      const std::string& urdf = lm.config.robot_urdf;
+      if (witnesses.count(urdf) == 0) {
+        try {
+          witnesses[urdf] = std::make_shared<const CollisionWitness>(CollisionWitness::build(*lm.robot));
+        } catch (const std::invalid_argument& e) {
+          witnesses[urdf] = nullptr;
+          witness_note += "; collision witnesses off for robot '" + lm.robot->name() + "': " + e.what();
+        }
+      }
+      lm.witness = witnesses[urdf];
+      witnesses_on_ |= lm.witness != nullptr;
+    }
+    if (witnesses_on_) witness_note = "; collision witnesses on (cull.witness)" + witness_note;
   }
   device_ = evaluators_.front().front()->name();
   if (sets > 1) device_ += ", " + std::to_string(sets) + " workers";
@@ -173,6 +187,7 @@ ServiceCore::ServiceCore(DaemonConfig config)
   } else {
     device_ += "; culling off (cull.enabled false: every point evaluated)";
   }
+  device_ += witness_note;
   for (auto& set : evaluators_) idle_.push_back(&set);
 }
 
@@ -280,9 +295,7 @@ SceneAnswer ServiceCore::scene(const std::string& client, const SceneCall& call)
   SceneAnswer a;
   a.status = call.op == SceneOp::Drop ? scenes_.drop(client, call.scene_id) : [&] {
     // The witness grid only where FindFirstFree searches witnesses (cull.witness with settling).
-    auto built = buildScene(call.scene, config_.limits,
-                            config_.cull.enabled && config_.cull.settle && config_.cull.witness
-                                ? CollisionWitnessOptions{}.grid_cell : 0.0);
+    auto built = buildScene(call.scene, config_.limits, witnesses_on_ ? CollisionWitnessOptions{}.grid_cell : 0.0);
     std::vector<const RobotModel*> robots;
     for (const auto& m : models_) robots.push_back(m.robot.get());
     built->exact = buildCheckers(*built, robots, config_.exact);

@@ -134,6 +134,7 @@ class ServiceCore {
   ResolvedMotions resolve(const std::vector<MotionSpec>& motions, const std::string& model) const;
 
  private:
+  bool witnesses_on_ = false;  ///< some robot has a collision witness (cull.witness, settling)
   using EvaluatorSet = std::vector<std::unique_ptr<ClearanceEvaluator>>;  // one per model
   class EvaluatorLease;
   struct NetworkJob;

@@ -9,11 +9,13 @@
 // (point of the cloud, inner sphere, time); its value is an upper bound of |p - c| - r, hence of the
 // motion's clearance to the cloud, min over the cloud of d. So min(network, witness) can only move
 // a prediction toward the truth, and only down: where the cloud proves the motion comes that close.
-// A witness at or below the margin proves the motion collides with the cloud at the margin; GccNn
-// then needs no network call for it in its first loop (GccOptions::witness). Since the cloud samples
-// the obstacles' surfaces, a point within the margin is an obstacle within it: a witness lowers no
-// prediction of a free motion below the margin (no new false positive), and never raises one (no
-// false negative can come of it). Nothing is ever reported free on a witness: it only says collide.
+// A witness at or below the margin proves the motion comes within the margin of the cloud; GccNn
+// then needs no network call for it in its first loop (GccOptions::witness). It never raises a
+// prediction (no false negative can come of it), and nothing is ever reported free on a witness: it
+// only says collide. Where the cloud samples the exact checker's obstacles, a witnessed motion is one
+// the exact checker finds in collision too, but for a collision between its discrete steps (a witness
+// may fall at any time of the motion) or a cloud that shows more than the checker's geometry (a
+// sensor's noise, an object the checker was not given): such a motion is only checked later.
 //
 // Search (sufficient, not complete: a motion without a witness may still collide, and then the
 // network decides, as without the witness). The cloud's points mark the cells of a uniform
@@ -74,7 +76,8 @@ class CollisionWitness {
   };
 
   /// Throws std::invalid_argument for options out of range or a robot without any inner sphere of
-  /// at least min_radius. `model` must outlive this object.
+  /// at least min_radius. `model` must outlive this object. Inner spheres assume closed meshes whose
+  /// triangles face outward (MeshSdf's sign), as SphereModel does.
   static CollisionWitness build(const RobotModel& model, const CollisionWitnessOptions& options = {});
 
   const std::vector<InnerSphere>& spheres() const { return spheres_; }
@@ -92,7 +95,9 @@ class CollisionWitness {
     /// gets a coarser cell (cell() says which).
     static Grid build(const PointCloud& cloud, double cell, int64_t max_cells = int64_t{1} << 27);
     /// Memory held (bytes).
-    size_t bytes() const { return bits_.size() * sizeof(uint64_t) + directory_.size() * sizeof(int32_t) + blocks_.size(); }
+    size_t bytes() const {
+      return bits_.capacity() * sizeof(uint64_t) + directory_.capacity() * sizeof(int32_t) + blocks_.capacity();
+    }
     double cell() const { return cell_; }
     bool occupied(int x, int y, int z) const {
       if (static_cast<unsigned>(x) >= static_cast<unsigned>(dims_[0]) ||
@@ -105,11 +110,13 @@ class CollisionWitness {
       const unsigned bit = ((uz % kBlock) * kBlock + uy % kBlock) * kBlock + ux % kBlock;
       return (bits_[static_cast<size_t>(b) * kWordsPerBlock + (bit >> 6)] >> (bit & 63)) & 1;
     }
-    /// The cell of a point (may lie outside the grid; clamped far outside it, so that the
-    /// conversion stays defined: such a cell is never occupied).
+    /// The cell of a point. One outside the grid is clamped to kReach + 1 cells beyond its side
+    /// (so that the conversion stays defined), where no offset of a query reaches back into the grid:
+    /// such a cell and its offsets are never occupied.
     Eigen::Vector3i cellOf(const Eigen::Vector3d& p) const {
       const auto axis = [&](int a) {
-        return static_cast<int>(std::floor(std::clamp((p[a] - lo_[a]) * inverse_cell_, -1e6, 1e6)));
+        const double u = (p[a] - lo_[a]) * inverse_cell_;
+        return static_cast<int>(std::floor(std::clamp(u, -kReach - 1.0, static_cast<double>(dims_[a]) + kReach)));
       };
       return {axis(0), axis(1), axis(2)};
     }
@@ -141,9 +148,11 @@ class CollisionWitness {
   Grid index(const PointCloud& cloud) const { return Grid::build(cloud, options_.grid_cell); }
 
   /// The cell offsets that make a witness of value <= threshold, per inner sphere, for a grid of
-  /// this witness's cell. Throws std::invalid_argument for a threshold that is not finite or is
-  /// beyond 1 m.
+  /// this witness's cell (offsets reach at most Grid::kReach cells on every axis and number at most
+  /// max_offsets per sphere, so a large threshold finds no more than those). Only for this witness
+  /// object (find() checks). Throws std::invalid_argument for a threshold that is not finite.
   struct Query {
+    const CollisionWitness* owner = nullptr;
     double threshold = 0, cell = 0;
     std::vector<int> begin;                  ///< per sphere: offsets [begin[i], begin[i + 1])
     std::vector<Eigen::Vector3i> offsets;    ///< nearest first

@@ -69,11 +69,14 @@ struct GccOptions {
   /// call in the first loop (its prediction is at or below the margin whatever the network says); the
   /// second loop checks the witnessed motions after all the others (the cloud proves them within the
   /// margin of a point), and if it needs one's full prediction, takes the network's lowered to the
-  /// witness. Since the cloud samples the obstacles, a witnessed motion collides: the first loop
-  /// returns the motion it returns without witnesses, and the second loop the first free motion of
-  /// the same order, for fewer exact checks and network calls. Nothing is called free on a witness.
-  /// Null: predictions are the network's alone. The witness must be of the robot the bound knows
-  /// (GccNn checks the URDF hash) and outlive the GccNn.
+  /// witness. Nothing is called free on a witness, and every motion is still exact-checked before
+  /// the second loop gives up. Where the cloud samples the checker's obstacles a witnessed motion
+  /// collides, and then the first loop returns the motion it returns without witnesses and the second
+  /// loop the first free motion of the same order, for fewer exact checks and network calls; a
+  /// witnessed motion the checker finds free (a collision between its discrete steps, a cloud that
+  /// shows more than the checker's geometry) is only checked later. A cloud too spread out for the
+  /// witness's grid cell runs without witnesses. Null: predictions are the network's alone. The
+  /// witness must be of the robot the bound knows (GccNn checks the URDF hash) and outlive the GccNn.
   const CollisionWitness* witness = nullptr;
 };
 

@@ -69,7 +69,8 @@ CollisionWitness CollisionWitness::build(const RobotModel& model, const Collisio
     std::vector<Candidate> candidates;
     for (const auto& e : posed) {
       const double R = e.sdf.boundRadius();
-      const int n = std::clamp(static_cast<int>(std::ceil(2 * R / options.candidate_cell)), 1, kMaxCandidatesPerAxis);
+      // In double before the cast (a tiny candidate cell would overflow an int).
+      const int n = static_cast<int>(std::clamp(std::ceil(2 * R / options.candidate_cell), 1.0, double{kMaxCandidatesPerAxis}));
       const double h = 2 * R / n;
       const Pose X_LG = e.X_GL.inverse();
       for (int i = 0; i < n; ++i)
@@ -139,7 +140,9 @@ CollisionWitness::Grid CollisionWitness::Grid::build(const PointCloud& cloud, do
     lo = lo.cwiseMin(p);
     hi = hi.cwiseMax(p);
   }
-  const double kMaxCells = static_cast<double>(std::clamp<int64_t>(max_cells, 1, int64_t{1} << 27));  // 2^27: a 1 MiB block directory
+  // 2^27 cells: a block directory of 1 MiB for a compact cloud, up to 128 MiB with the dilated map for
+  // a cloud one cell thick (both are kept per block of 8 cells on each axis, padded to whole blocks).
+  const double kMaxCells = static_cast<double>(std::clamp<int64_t>(max_cells, 1, int64_t{1} << 27));
   const Eigen::Vector3d extent = hi - lo;
   while (((extent / cell).array().floor() + 1).prod() > kMaxCells) cell *= 2;
   Grid g;
@@ -171,15 +174,17 @@ CollisionWitness::Grid CollisionWitness::Grid::build(const PointCloud& cloud, do
         for (int bx = c.x() / kBlock; bx <= (c.x() + 2 * kReach) / kBlock; ++bx)
           g.blocks_[(static_cast<size_t>(bz) * g.bdims_[1] + by) * g.bdims_[0] + bx] = 1;
   }
+  g.bits_.shrink_to_fit();
   return g;
 }
 
 // ---------------------------------------------------------------------------------------------
 
 CollisionWitness::Query CollisionWitness::query(double threshold) const {
-  if (!std::isfinite(threshold) || std::abs(threshold) > 1)
-    throw std::invalid_argument("CollisionWitness::query: expected a finite threshold within 1 m, got " + numberText(threshold));
+  if (!std::isfinite(threshold))
+    throw std::invalid_argument("CollisionWitness::query: expected a finite threshold (m), got " + numberText(threshold));
   Query q;
+  q.owner = this;
   q.threshold = threshold;
   q.cell = options_.grid_cell;
   const double h = q.cell;
@@ -208,7 +213,7 @@ CollisionWitness::Query CollisionWitness::query(double threshold) const {
 }
 
 void CollisionWitness::checkQuery(const Grid& grid, const Query& query) const {
-  if (query.begin.size() != spheres_.size() + 1 || query.cell != options_.grid_cell)
+  if (query.owner != this || query.begin.size() != spheres_.size() + 1 || query.cell != options_.grid_cell)
     throw std::invalid_argument("CollisionWitness::find: expected a query made by this witness, got another");
   // The grid may be coarser than asked for (a cloud spread out too far): its cells then hold points
   // farther than the offsets assume.
@@ -242,7 +247,10 @@ float CollisionWitness::search(int knots, const Eigen::VectorXd& travel, const C
     }
     length += travel[i] * lever;
   }
-  const int times = std::clamp(static_cast<int>(std::ceil(length / options_.step)) + 1, 2, std::max(2, std::min(options_.max_times, knots)));
+  // In double before the cast: a continuous joint's travel may be huge (or inf, and inf x 0 NaN).
+  const double most = std::max(2, std::min(options_.max_times, knots));
+  const double wanted = std::ceil(length / options_.step) + 1;
+  const int times = static_cast<int>(wanted < most ? std::max(2.0, wanted) : most);
   // Coarse to fine: the middle, then the quarters, ... (breadth first over halved intervals), the ends last.
   std::vector<int> order;
   order.reserve(static_cast<size_t>(times));

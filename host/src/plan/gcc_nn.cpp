@@ -334,6 +334,8 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
   if (options_.witness) {
     const auto tw = Clock::now();
     grid = options_.witness->index(cloud);
+    // A cloud spread so far that the grid had to be coarser: no witnesses for this run.
+    if (grid->cell() != options_.witness->options().grid_cell) grid.reset();
     timing.witness_seconds += since(tw);
   }
   const auto witnessOf = [&](int i) {

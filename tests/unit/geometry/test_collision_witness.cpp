@@ -76,10 +76,15 @@ TEST(CollisionWitness, TheGridMarksExactlyThePointsCellsAndItsBlocksMissNone) {
   swept::PointCloud cloud(300, 3);
   for (Eigen::Index i = 0; i < cloud.rows(); ++i) cloud.row(i) << u(rng), u(rng) * 0.5, u(rng) + 1;
   const auto grid = swept::CollisionWitness::Grid::build(cloud, 0.01);
+  // The expected cells without the grid: floor((p - lo) / h), lo the cloud's smallest coordinates.
+  const Vector3d lo_p = cloud.cast<double>().colwise().minCoeff().transpose();
   std::set<std::tuple<int, int, int>> cells;
   for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
-    const Eigen::Vector3i c = grid.cellOf(cloud.row(i).cast<double>().transpose());
-    cells.insert({c.x(), c.y(), c.z()});
+    const Vector3d u = (cloud.row(i).cast<double>().transpose() - lo_p) / 0.01;
+    cells.insert({static_cast<int>(std::floor(u.x())), static_cast<int>(std::floor(u.y())), static_cast<int>(std::floor(u.z()))});
+    EXPECT_EQ(grid.cellOf(cloud.row(i).cast<double>().transpose()), Eigen::Vector3i(static_cast<int>(std::floor(u.x())),
+                                                                                  static_cast<int>(std::floor(u.y())),
+                                                                                  static_cast<int>(std::floor(u.z()))));
   }
   EXPECT_EQ(grid.occupiedCells(), static_cast<int64_t>(cells.size()));
   const Eigen::Vector3i lo = grid.cellOf(Vector3d(-0.3, -0.15, 0.7)), hi = grid.cellOf(Vector3d(0.3, 0.15, 1.3));
@@ -96,6 +101,23 @@ TEST(CollisionWitness, TheGridMarksExactlyThePointsCellsAndItsBlocksMissNone) {
           ASSERT_FALSE(std::abs(cx - x) <= R && std::abs(cy - y) <= R && std::abs(cz - z) <= R) << x << " " << y << " " << z;
       }
   EXPECT_GT(near_checked, 1000);  // the blocks skip something
+  // A cloud 15 km long and one cell thick: 1.5 million cells on one axis, each point in its own cell,
+  // and a centre far beyond the grid lands where no offset reaches back in.
+  swept::PointCloud line(3, 3);
+  line << 0, 0, 0, 15000, 0, 0, 7000.005f, 0, 0;
+  const auto long_grid = swept::CollisionWitness::Grid::build(line, 0.01);
+  ASSERT_EQ(long_grid.cell(), 0.01);
+  EXPECT_EQ(long_grid.occupiedCells(), 3);
+  for (Eigen::Index i = 0; i < line.rows(); ++i) {
+    const Eigen::Vector3i c = long_grid.cellOf(line.row(i).cast<double>().transpose());
+    EXPECT_TRUE(long_grid.occupied(c.x(), c.y(), c.z())) << "point " << i;
+    EXPECT_NEAR(c.x(), line(i, 0) / 0.01, 1.0) << "point " << i;
+  }
+  EXPECT_FALSE(long_grid.occupied(1000000, 0, 0));
+  for (const double far : {1e9, -1e9}) {
+    const Eigen::Vector3i c = long_grid.cellOf(Vector3d(far, 0, 0));
+    for (int d = -R; d <= R; ++d) EXPECT_FALSE(long_grid.occupied(c.x() + d, 0, 0)) << far;
+  }
 }
 
 // Every witness found over random motions and clouds near them: at its time, some cloud point lies
@@ -193,7 +215,6 @@ TEST(CollisionWitness, BadInputGetsClearErrors) {
   expectMessage([&] { swept::CollisionWitness::build(kr6(), o); }, "sampled times");
   const swept::CollisionWitness w = swept::CollisionWitness::build(kr6());
   expectMessage([&] { w.query(std::nan("")); }, "threshold");
-  expectMessage([&] { w.query(2.0); }, "threshold");
   swept::PointCloud cloud(1, 3);
   cloud << 0.5f, 0, 0.5f;
   expectMessage([&] { swept::CollisionWitness::Grid::build(swept::PointCloud(0, 3), 0.01); }, "empty cloud");
@@ -209,6 +230,14 @@ TEST(CollisionWitness, BadInputGetsClearErrors) {
                 "expected a motion of 6 joints");
   const swept::CollisionWitness other = swept::CollisionWitness::build(kr6Gripper());
   expectMessage([&] { w.find(swept::LinearMotion{q, q}, w.index(cloud), other.query(0.005), ws); }, "query made by this witness");
+  // Another witness object with the same spheres but other options: its query is refused too.
+  swept::CollisionWitnessOptions wide;
+  wide.step = 0.2;
+  const swept::CollisionWitness same_spheres = swept::CollisionWitness::build(kr6(), wide);
+  expectMessage([&] { w.find(swept::LinearMotion{q, q}, w.index(cloud), same_spheres.query(0.005), ws); },
+                "query made by this witness");
+  // Any finite threshold: a margin of 2 m finds witnesses within the offsets' reach.
+  EXPECT_NO_THROW(w.query(2.0));
 }
 
 // The search's claim in closed form: a point of the cell at offset d lies within the farthest corner

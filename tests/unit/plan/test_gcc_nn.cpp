@@ -164,6 +164,31 @@ TEST(Algorithm1, SettledPredictionsGiveTheSameChecksAskingOnlyForTheFullOnesNeed
   EXPECT_EQ(b.checked, a.checked);
 }
 
+// Witnessed motions wait at the end of the second loop, but they are still checked: a witnessed
+// motion that is free after all (a cloud that shows more than the checker's geometry) is found, last.
+TEST(Algorithm1, WitnessedMotionsAreCheckedLastButStillChecked) {
+  const std::vector<int> order{0, 1, 2, 3};
+  const std::vector<float> settled{0.001f, 0.004f, -0.02f, 0.003f};  // all at or below the margin
+  const auto only3free = [](int i) { return i == 3; };
+  const auto full = [&](int i) { return settled[i] - 0.001f; };
+  // Motion 3, the only free one, has a witness: every other motion is checked before it.
+  const GccOutcome a = algorithm1Settled(order, settled, 0.005, full, only3free, [](int i) { return i == 3; });
+  ASSERT_TRUE(a.motion.has_value());
+  EXPECT_EQ(*a.motion, 3);
+  EXPECT_EQ(a.checked, (std::vector<int>{1, 0, 2, 3}));
+  // Without witnesses: by descending prediction, 1 (0.003) then 3 (0.002).
+  const GccOutcome b = algorithm1Settled(order, settled, 0.005, full, only3free);
+  EXPECT_EQ(b.checked, (std::vector<int>{1, 3}));
+  // The lazy form, as sweptd runs it, the same.
+  const GccOutcome c = algorithm1Lazy(order, 4, [&](int i) { return settled[i]; }, 0.005, only3free, full,
+                                      [](int i) { return i == 3; });
+  EXPECT_EQ(c.checked, a.checked);
+  // No motion free: every one checked, witnessed or not.
+  const GccOutcome d = algorithm1Settled(order, settled, 0.005, full, [](int) { return false; }, [](int i) { return i < 2; });
+  EXPECT_FALSE(d.motion.has_value());
+  EXPECT_EQ(d.checked, (std::vector<int>{3, 2, 1, 0}));
+}
+
 TEST(GccNn, CompositeMotionsGiveOneNetworkRowPerSegment) {
   std::mt19937_64 rng(3);
   const Eigen::VectorXd a = randomQ(rng), b = randomQ(rng), c = randomQ(rng);
@@ -478,6 +503,29 @@ TEST(GccNn, CollisionWitnessesSpareNetworkCallsAndChangeNoAnswersSafety) {
   EXPECT_GT(witnessed, 0) << "no motion had a witness: the test does not cover them";
   EXPECT_LT(network_with, network_without);
   EXPECT_GT(second_loops, 0) << "no run reached the second loop, where witnessed motions go last";
+  {
+    // A cloud too spread out for the witness's 1 cm grid (coarsened) and a margin above 1 m: GccNn
+    // runs, without witnesses for that cloud.
+    BoxWorldOptions world;
+    world.goals = 6;
+    const BoxWorld w = makeBoxWorld(kr6(), 5, world);
+    ExactChecker checker(kr6(), w.scene);
+    PointCloud spread = w.scene.points;
+    spread(0, 0) += 20.0f;
+    spread(1, 1) -= 20.0f;
+    spread(2, 2) += 20.0f;
+    GccOptions options;
+    options.network = NetworkCallMode::PerMotion;
+    options.bound = &bound;
+    options.input_bound = &bound;
+    options.cull_allowance = 0.037;
+    options.witness = &witness;
+    const GccOutcome g = GccNn(checker, evaluator, options).run(w.motions, spread);
+    EXPECT_EQ(g.witnessed, 0);
+    if (g.motion) EXPECT_TRUE(checker.check(w.motions[*g.motion], CheckMode::Discrete, options.margin).free);
+    options.margin = 1.5;
+    EXPECT_NO_THROW(GccNn(checker, evaluator, options).run(w.motions, w.scene.points));
+  }
   // A witness of another robot is refused.
   const RobotModel gripper = RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900_gripper.urdf");
   const CollisionWitness other = CollisionWitness::build(gripper);

@@ -601,9 +601,12 @@ TEST(ServiceCoreCulling, FindFirstFreeWithWitnessesFindsAsWithoutForFewerNetwork
       ASSERT_EQ(a.found, b.found) << "seed " << seed << " margin " << margin;
       rows_with += a.motions_evaluated;
       rows_without += b.motions_evaluated;
-      EXPECT_LE(a.exact_checks, b.exact_checks + 16u);
+      // The cloud samples the checker's boxes here, so a witnessed motion collides: the same motion
+      // found, with at most as many exact checks.
+      EXPECT_LE(a.exact_checks, b.exact_checks) << "seed " << seed << " margin " << margin;
       if (!a.found) continue;
       ++found;
+      EXPECT_EQ(a.motion_index, b.motion_index) << "seed " << seed << " margin " << margin;
       EXPECT_GT(a.exact_clearance, margin);
     }
   }
