@@ -6,6 +6,7 @@
 #include <limits>
 #include <map>
 #include <numeric>
+#include <type_traits>
 #include <sstream>
 #include <stdexcept>
 
@@ -632,10 +633,19 @@ Answer ServiceCore::finish(Pending& p) {
     witness_query = witness->query(settle_at);
     witness_ws.emplace(witness->model());
   }
+  // Linear segments only: a spline's path is IK at every step (about 0.5 ms), which planRows makes
+  // again for the bound, so searching it here would cost more than the network call it may spare.
   const auto witnessOf = [&](int i) {
     if (!witness) return std::numeric_limits<float>::infinity();
-    if (std::isnan(witness_value[i]))
-      witness_value[i] = witness->find(resolved.motions[i], *scene.witness_grid, *witness_query, *witness_ws);
+    if (std::isnan(witness_value[i])) {
+      float w = std::numeric_limits<float>::infinity();
+      forEachSegment(resolved.motions[i], [&](const auto& segment) {
+        if constexpr (std::is_same_v<std::decay_t<decltype(segment)>, LinearMotion>)
+          if (!(w <= witness_query->threshold))
+            w = std::min(w, witness->find(Motion(segment), *scene.witness_grid, *witness_query, *witness_ws));
+      });
+      witness_value[i] = w;
+    }
     return witness_value[i];
   };
   // A motion with a witness at or below the margin is settled by it: no network call.
