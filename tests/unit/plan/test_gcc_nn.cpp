@@ -78,6 +78,18 @@ class ScriptedEvaluator final : public ClearanceEvaluator {
   std::mt19937_64 rng_;
 };
 
+// GccNn as it runs the shipped bound-input model by default: per motion, culled with the network's
+// own bound at the model's p99 allowance (37 mm), settled at the margin.
+GccOptions settledOptions(const SweptBound& bound, double margin) {
+  GccOptions options;
+  options.network = NetworkCallMode::PerMotion;
+  options.margin = margin;
+  options.bound = &bound;
+  options.input_bound = &bound;
+  options.cull_allowance = 0.037;
+  return options;
+}
+
 }  // namespace
 
 TEST(Algorithm1, FirstLoopInOrderThenTheRestByDescendingPrediction) {
@@ -401,12 +413,7 @@ TEST(GccNn, SettlingAtTheMarginMakesTheSameExactChecksInTheSameOrder) {
                                           {0.1, &w.motions}, {0.005, &composites}}) {
       SCOPED_TRACE("box world " + std::to_string(seed) + ", margin " + std::to_string(margin) +
                    (motions == &composites ? ", composite motions" : ", linear motions"));
-      GccOptions options;
-      options.network = NetworkCallMode::PerMotion;
-      options.margin = margin;
-      options.bound = &bound;
-      options.input_bound = &bound;
-      options.cull_allowance = 0.037;
+      GccOptions options = settledOptions(bound, margin);
       options.settle = false;
       GccNn full(checker, evaluator, options);
       const GccOutcome a = full.run(*motions, w.scene.points);
@@ -473,12 +480,7 @@ TEST(GccNn, CollisionWitnessesSpareNetworkCallsAndChangeNoAnswersSafety) {
       for (size_t k = 0; k < w.motions.size(); ++k)
         if (witness.find(w.motions[k], grid, query, ws) <= margin)
           EXPECT_FALSE(checker.check(w.motions[k], CheckMode::Discrete, margin).free) << "motion " << k;
-      GccOptions options;
-      options.network = NetworkCallMode::PerMotion;
-      options.margin = margin;
-      options.bound = &bound;
-      options.input_bound = &bound;
-      options.cull_allowance = 0.037;
+      GccOptions options = settledOptions(bound, margin);
       options.lookahead = 1;
       const GccOutcome plain = GccNn(checker, evaluator, options).run(w.motions, w.scene.points);
       options.witness = &witness;
@@ -514,11 +516,7 @@ TEST(GccNn, CollisionWitnessesSpareNetworkCallsAndChangeNoAnswersSafety) {
     spread(0, 0) += 20.0f;
     spread(1, 1) -= 20.0f;
     spread(2, 2) += 20.0f;
-    GccOptions options;
-    options.network = NetworkCallMode::PerMotion;
-    options.bound = &bound;
-    options.input_bound = &bound;
-    options.cull_allowance = 0.037;
+    GccOptions options = settledOptions(bound, 0.005);
     options.witness = &witness;
     const GccOutcome g = GccNn(checker, evaluator, options).run(w.motions, spread);
     EXPECT_EQ(g.witnessed, 0);
