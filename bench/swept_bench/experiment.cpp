@@ -574,14 +574,9 @@ void witnessScene(const CollisionWitness& witness, const PointCloud& cloud, cons
                           : std::visit([&](const auto& g) { return Path::tryMake(witness.model(), Motion(g)); }, seg));
     t = Clock::now();
     float w = std::numeric_limits<float>::infinity();
-    size_t k = 0;
-    for (const Segment& seg : segmentsOf(motions[m])) {
-      if (!(w <= query.threshold)) {
-        if (const auto* linear = std::get_if<LinearMotion>(&seg)) w = std::min(w, witness.find(Motion(*linear), grid, query, ws));
-        else if (paths[k]) w = std::min(w, witness.find(*paths[k], grid, query, ws));
-      }
-      ++k;
-    }
+    const std::vector<Segment> segments = segmentsOf(motions[m]);
+    for (size_t k = 0; k < segments.size() && !(w <= query.threshold); ++k)
+      w = std::min(w, witness.find(segments[k], paths[k] ? &*paths[k] : nullptr, grid, query, ws));
     record.motions[m].witness = w;
     record.motions[m].witness_seconds = since(t);
   }

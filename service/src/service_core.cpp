@@ -6,7 +6,6 @@
 #include <limits>
 #include <map>
 #include <numeric>
-#include <type_traits>
 #include <sstream>
 #include <stdexcept>
 
@@ -639,11 +638,9 @@ Answer ServiceCore::finish(Pending& p) {
     if (!witness) return std::numeric_limits<float>::infinity();
     if (std::isnan(witness_value[i])) {
       float w = std::numeric_limits<float>::infinity();
-      forEachSegment(resolved.motions[i], [&](const auto& segment) {
-        if constexpr (std::is_same_v<std::decay_t<decltype(segment)>, LinearMotion>)
-          if (!(w <= witness_query->threshold))
-            w = std::min(w, witness->find(Motion(segment), *scene.witness_grid, *witness_query, *witness_ws));
-      });
+      for (const Segment& segment : segmentsOf(resolved.motions[i]))
+        if (!(w <= witness_query->threshold))
+          w = std::min(w, witness->find(segment, nullptr, *scene.witness_grid, *witness_query, *witness_ws));
       witness_value[i] = w;
     }
     return witness_value[i];

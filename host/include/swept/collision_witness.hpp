@@ -165,7 +165,8 @@ class CollisionWitness {
     explicit Workspace(const RobotModel& model) : fk(model) {}
     FkWorkspace fk;
     Eigen::VectorXd q, travel;
-    std::vector<double> lever;
+    std::vector<int> order;                        ///< the sampled times, coarse to fine
+    std::vector<std::pair<int, int>> intervals;    ///< scratch for `order`
   };
 
   /// Where a witness was found: segment, time s on it, the inner sphere and its centre p_WC then.
@@ -183,6 +184,11 @@ class CollisionWitness {
   float find(const Motion& motion, const Grid& grid, const Query& query, Workspace& ws, Found* found = nullptr) const;
   /// The same for one path (Found::segment 0).
   float find(const Path& path, const Grid& grid, const Query& query, Workspace& ws, Found* found = nullptr) const;
+  /// The same for one segment: a linear one on its interpolation q0 + s (q1 - q0) (no path needed),
+  /// another on `path`, its path made by the caller (null: an infeasible one, or one the caller does
+  /// not want searched: +infinity).
+  float find(const Segment& segment, const Path* path, const Grid& grid, const Query& query, Workspace& ws,
+             Found* found = nullptr) const;
 
  private:
   const RobotModel* model_ = nullptr;

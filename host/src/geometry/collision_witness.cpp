@@ -3,10 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <tuple>
-#include <type_traits>
 
 #include "swept/error.hpp"
 #include "swept/shape_sdf.hpp"
@@ -252,9 +252,10 @@ float CollisionWitness::search(int knots, const Eigen::VectorXd& travel, const C
   const double wanted = std::ceil(length / options_.step) + 1;
   const int times = static_cast<int>(wanted < most ? std::max(2.0, wanted) : most);
   // Coarse to fine: the middle, then the quarters, ... (breadth first over halved intervals), the ends last.
-  std::vector<int> order;
-  order.reserve(static_cast<size_t>(times));
-  std::vector<std::pair<int, int>> intervals{{0, times - 1}};
+  std::vector<int>& order = ws.order;
+  std::vector<std::pair<int, int>>& intervals = ws.intervals;
+  order.clear();
+  intervals.assign(1, {0, times - 1});
   for (size_t k = 0; k < intervals.size(); ++k) {
     const auto [a, b] = intervals[k];
     if (b - a < 2) continue;
@@ -304,28 +305,37 @@ float CollisionWitness::find(const Path& path, const Grid& grid, const Query& qu
   }, grid, query, ws, found);
 }
 
+float CollisionWitness::find(const Segment& segment, const Path* path, const Grid& grid, const Query& query, Workspace& ws,
+                             Found* found) const {
+  checkQuery(grid, query);
+  if (const auto* linear = std::get_if<LinearMotion>(&segment)) {
+    if (linear->q0.size() != model_->dof() || linear->q1.size() != model_->dof())
+      throw std::invalid_argument("CollisionWitness::find: expected a motion of " + std::to_string(model_->dof()) +
+                                  " joints, got " + std::to_string(linear->q0.size()) + " -> " +
+                                  std::to_string(linear->q1.size()));
+    // q(s) = q0 + s (q1 - q0): no path to build.
+    ws.travel = (linear->q1 - linear->q0).cwiseAbs();
+    return search(1 << 20, ws.travel, [&](double s, Eigen::VectorXd& q) { q = linear->q0 + s * (linear->q1 - linear->q0); },
+                  grid, query, ws, found);
+  }
+  return path ? find(*path, grid, query, ws, found) : std::numeric_limits<float>::infinity();
+}
+
 float CollisionWitness::find(const Motion& motion, const Grid& grid, const Query& query, Workspace& ws, Found* found) const {
   checkQuery(grid, query);
   float best = std::numeric_limits<float>::infinity();
-  int index = -1;
-  forEachSegment(motion, [&](const auto& segment) {
-    ++index;
-    if (best <= query.threshold) return;
-    if (segment.q0.size() != model_->dof() || segment.q1.size() != model_->dof())
-      throw std::invalid_argument("CollisionWitness::find: expected a motion of " + std::to_string(model_->dof()) +
-                                  " joints, got " + std::to_string(segment.q0.size()) + " -> " + std::to_string(segment.q1.size()));
-    using S = std::decay_t<decltype(segment)>;
-    if constexpr (std::is_same_v<S, LinearMotion>) {
-      // q(s) = q0 + s (q1 - q0): no path to build.
-      ws.travel = (segment.q1 - segment.q0).cwiseAbs();
-      best = search(1 << 20, ws.travel, [&](double s, Eigen::VectorXd& q) {
-        q = segment.q0 + s * (segment.q1 - segment.q0);
-      }, grid, query, ws, found);
-    } else {
-      if (auto path = Path::tryMake(*model_, Motion(segment))) best = find(*path, grid, query, ws, found);
+  int index = 0;
+  for (const Segment& segment : segmentsOf(motion)) {
+    std::optional<Path> path;
+    if (!std::holds_alternative<LinearMotion>(segment))
+      path = std::visit([&](const auto& s) { return Path::tryMake(*model_, Motion(s)); }, segment);
+    best = std::min(best, find(segment, path ? &*path : nullptr, grid, query, ws, found));
+    if (best <= query.threshold) {
+      if (found) found->segment = index;
+      break;
     }
-    if (found && best <= query.threshold) found->segment = index;
-  });
+    ++index;
+  }
   return best;
 }
 

@@ -344,12 +344,9 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
       const auto tw = Clock::now();
       float w = std::numeric_limits<float>::infinity();
       for (Eigen::Index r = first_row[i]; r < first_row[i + 1] && !(w <= witness_query_->threshold); ++r) {
-        // A linear segment is searched without its path (q(s) is the interpolation itself).
-        if (std::holds_alternative<LinearMotion>(row_segment[r]))
-          w = std::min(w, options_.witness->find(Motion(std::get<LinearMotion>(row_segment[r])), *grid, *witness_query_,
-                                                 *witness_ws_));
-        else if (const Path* path = pathOf(r))
-          w = std::min(w, options_.witness->find(*path, *grid, *witness_query_, *witness_ws_));
+        // A linear segment is searched without its path; another on the one its bound shares.
+        const Path* path = std::holds_alternative<LinearMotion>(row_segment[r]) ? nullptr : pathOf(r);
+        w = std::min(w, options_.witness->find(row_segment[r], path, *grid, *witness_query_, *witness_ws_));
       }
       witness[i] = w;
       timing.witness_seconds += since(tw);
