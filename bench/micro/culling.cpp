@@ -194,7 +194,7 @@ BENCHMARK(BM_SettledLookAheadCall)->Args({1, 1})->Args({1, 2})->Args({2, 1})->Ar
 namespace {
 
 // The collision witness of one motion (swept/collision_witness.hpp: inner spheres at sampled times
-// against the cloud's occupancy grid, at the 5 mm margin), cycling through the scene's motions; and
+// against the cloud's points bucketed in a grid, at the 5 mm margin), cycling through the scene's motions; and
 // the grid's build, once per cloud. "witnessed" is the share of motions with a witness. Why it
 // exists: a witness spares GCC-NN's first loop a network call only while it costs much less than one.
 const swept::CollisionWitness& witness() {

@@ -28,7 +28,7 @@ struct ServiceScene {
   /// The cloud's CloudIndex, built once per upload: culling refines each motion's bound only near
   /// the cloud and culls whole cells at once (swept_bound.hpp).
   CloudIndex index;
-  /// The cloud's occupancy grid for collision witnesses (CollisionWitness::Grid at the default
+  /// The cloud's points bucketed for collision witnesses (CollisionWitness::Grid at the default
   /// cell), built once per upload; empty when the cloud is spread so far that the grid would be
   /// coarser (FindFirstFree then searches no witness).
   std::optional<CollisionWitness::Grid> witness_grid;
@@ -46,7 +46,7 @@ struct ServiceScene {
 /// oversize clouds, non-finite values, a point count that is not a multiple of 3, bad boxes or
 /// meshes (naming the element).
 /// With `witness_cell` > 0 the cloud's witness grid is built at that cell too (at most 2^24 cells, a
-/// 128 KiB block directory; a cloud spread farther gets none).
+/// block directory of at most 1 MiB; a cloud spread farther gets none).
 std::shared_ptr<ServiceScene> buildScene(const SceneSpec& spec, const Limits& limits, double witness_cell = 0);
 
 

@@ -18,18 +18,19 @@
 // sensor's noise, an object the checker was not given): such a motion is only checked later.
 //
 // Search (sufficient, not complete: a motion without a witness may still collide, and then the
-// network decides, as without the witness). The cloud's points mark the cells of a uniform
-// occupancy grid (Grid, edge h). The centre c lies within sqrt(3) h / 2 of its cell's centre and so
-// does any point of another cell, so a point of the cell at offset d (in cells) is within
-// |d| h + sqrt(3) h of c: an occupied cell at such an offset is a witness of value
-// |d| h + sqrt(3) h - r (plus a rounding slack). For a threshold t a Query lists, per inner sphere,
-// the offsets whose value is <= t, nearest first. The motion is sampled at times whose spacing keeps
+// network decides, as without the witness). The cloud's points are bucketed in the cells of a
+// uniform grid (Grid, edge h). For a threshold t a Query gives every inner sphere its reach
+// R = r + t - slack: a cloud point p with |p - c| <= R is a witness of value |p - c| - r + slack <= t,
+// its distance computed exactly (no cell rounding). The search visits the cells that the ball of
+// radius R about c overlaps and tests their points. The motion is sampled at times whose spacing keeps
 // every inner centre's motion within about `step` (from the joints' travel and the centres' lever
 // arms at the start; a density, not a certificate: any sampled time gives a valid witness), visited
 // coarse to fine (s = 1/2, 1/4, 3/4, ...) so that a motion in collision is found early.
 //
 // Write it ourselves: no library of the field (FCL, Eigen) answers "is any point of this cloud
-// within r of c" by occupancy of cells this cheaply; FCL's distance queries are exact and far slower.
+// within R of c" for thousands of (c, R) per motion this cheaply; FCL's distance queries against a
+// cloud (an octree or a BVH of points) answer the nearest point, which is more than is asked and
+// far slower, and Eigen has no spatial index.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -53,20 +54,18 @@ struct CollisionWitnessOptions {
   double min_radius = 0.02;
   /// Most inner spheres per link (the largest first, each centre outside the spheres kept). >= 1.
   int max_spheres_per_link = 5;
-  /// Occupancy grid edge h (m). > 0.
-  double grid_cell = 0.01;
+  /// Edge h (m) of the grid cells the cloud's points are bucketed in. 1 mm to 1 m.
+  double grid_cell = 0.03;
   /// About the largest motion (m) of an inner centre between sampled times. > 0.
   double step = 0.05;
   /// Most sampled times per motion segment. >= 2.
   int max_times = 128;
-  /// Most cell offsets tried per sphere, nearest first (Query). >= 1.
-  int max_offsets = 123;
 };
 
 class CollisionWitness {
  public:
-  /// Rounding slack (m) added to every witness value: covers float points, double centres and the
-  /// cell assignment at cell borders.
+  /// Rounding slack (m) added to every witness value: covers the rounding of the centre (forward
+  /// kinematics in double) and of the distance.
   static constexpr double kSlack = 1e-5;
 
   struct InnerSphere {
@@ -87,7 +86,7 @@ class CollisionWitness {
   /// One line: sphere count, radii, per link counts.
   std::string summary() const;
 
-  /// A cloud's occupancy grid (built once per cloud, shared by every motion's search).
+  /// A cloud's points bucketed by grid cell (built once per cloud, shared by every motion's search).
   class Grid {
    public:
     /// Throws std::invalid_argument for an empty cloud, a non-finite point or a cell that is not a
@@ -96,67 +95,93 @@ class CollisionWitness {
     static Grid build(const PointCloud& cloud, double cell, int64_t max_cells = int64_t{1} << 27);
     /// Memory held (bytes).
     size_t bytes() const {
-      return bits_.capacity() * sizeof(uint64_t) + directory_.capacity() * sizeof(int32_t) + blocks_.capacity();
+      return points_.capacity() * sizeof(Eigen::Vector3f) + rows_.capacity() * sizeof(int32_t) +
+             starts_.capacity() * sizeof(uint32_t) + directory_.capacity() * sizeof(int32_t);
     }
     double cell() const { return cell_; }
-    bool occupied(int x, int y, int z) const {
-      if (static_cast<unsigned>(x) >= static_cast<unsigned>(dims_[0]) ||
-          static_cast<unsigned>(y) >= static_cast<unsigned>(dims_[1]) ||
-          static_cast<unsigned>(z) >= static_cast<unsigned>(dims_[2]))
-        return false;
-      const unsigned ux = static_cast<unsigned>(x), uy = static_cast<unsigned>(y), uz = static_cast<unsigned>(z);
-      const int32_t b = directory_[(static_cast<size_t>(uz / kBlock) * cdims_[1] + uy / kBlock) * cdims_[0] + ux / kBlock];
-      if (b < 0) return false;
-      const unsigned bit = ((uz % kBlock) * kBlock + uy % kBlock) * kBlock + ux % kBlock;
-      return (bits_[static_cast<size_t>(b) * kWordsPerBlock + (bit >> 6)] >> (bit & 63)) & 1;
-    }
-    /// The cell of a point. One outside the grid is clamped to kReach + 1 cells beyond its side
-    /// (so that the conversion stays defined), where no offset of a query reaches back into the grid:
-    /// such a cell and its offsets are never occupied.
+    /// The cell of a point; one outside the grid is clamped to one cell beyond its side (so that the
+    /// conversion stays defined), which holds no point.
     Eigen::Vector3i cellOf(const Eigen::Vector3d& p) const {
       const auto axis = [&](int a) {
         const double u = (p[a] - lo_[a]) * inverse_cell_;
-        return static_cast<int>(std::floor(std::clamp(u, -kReach - 1.0, static_cast<double>(dims_[a]) + kReach)));
+        return static_cast<int>(std::floor(std::clamp(u, -1.0, static_cast<double>(dims_[a]))));
       };
       return {axis(0), axis(1), axis(2)};
     }
-    int64_t occupiedCells() const { return occupied_; }
-    /// Blocks of kBlock cells a side, each flagged when an occupied cell lies within kReach cells
-    /// (on every axis) of one of its cells: false says that no cell within kReach of u is occupied,
-    /// so a sphere whose offsets reach at most kReach cells is skipped with one lookup. The cells'
-    /// bits are stored per block too, only for the blocks that hold a point (a dense grid of a cell
-    /// box of a few metres at 1 cm is most of a megabyte to clear and fault in for every cloud).
-    static constexpr int kBlock = 8, kReach = 4;
-    static constexpr int kWordsPerBlock = kBlock * kBlock * kBlock / 64;
-    bool nearOccupied(const Eigen::Vector3i& u) const {
-      const int x = u.x() + kReach, y = u.y() + kReach, z = u.z() + kReach;
-      if (x < 0 || y < 0 || z < 0) return false;
-      const int bx = x / kBlock, by = y / kBlock, bz = z / kBlock;
-      if (bx >= bdims_[0] || by >= bdims_[1] || bz >= bdims_[2]) return false;
-      return blocks_[(static_cast<size_t>(bz) * bdims_[1] + by) * bdims_[0] + bx] != 0;
+    /// The points of cell (x, y, z), [first, last) of points() (empty for a cell outside the grid).
+    std::pair<uint32_t, uint32_t> cellRange(int x, int y, int z) const {
+      if (static_cast<unsigned>(x) >= static_cast<unsigned>(dims_[0]) ||
+          static_cast<unsigned>(y) >= static_cast<unsigned>(dims_[1]) ||
+          static_cast<unsigned>(z) >= static_cast<unsigned>(dims_[2]))
+        return {0, 0};
+      const int32_t b = directory_[blockIndex(x, y, z)];
+      if (b < 0) return {0, 0};
+      const size_t i = static_cast<size_t>(b) * (kCellsPerBlock + 1) + cellInBlock(x, y, z);
+      return {starts_[i], starts_[i + 1]};
     }
+    /// Calls f(i) for the index i into points() of every point in the cells lo..hi (inclusive, any
+    /// range: cells outside the grid hold nothing), skipping the blocks that hold no point, until f
+    /// returns true; returns whether one did.
+    template <class F>
+    bool visitCells(const Eigen::Vector3i& lo, const Eigen::Vector3i& hi, F&& f) const {
+      int a[3], b[3];
+      for (int k = 0; k < 3; ++k) {
+        a[k] = std::max(lo[k], 0);
+        b[k] = std::min(hi[k], dims_[k] - 1);
+        if (a[k] > b[k]) return false;
+      }
+      for (int bz = a[2] / kBlock; bz <= b[2] / kBlock; ++bz)
+        for (int by = a[1] / kBlock; by <= b[1] / kBlock; ++by)
+          for (int bx = a[0] / kBlock; bx <= b[0] / kBlock; ++bx) {
+            const int32_t block = directory_[(static_cast<size_t>(bz) * cdims_[1] + by) * cdims_[0] + bx];
+            if (block < 0) continue;
+            const uint32_t* starts = starts_.data() + static_cast<size_t>(block) * (kCellsPerBlock + 1);
+            const int z0 = std::max(a[2], bz * kBlock), z1 = std::min(b[2], bz * kBlock + kBlock - 1);
+            const int y0 = std::max(a[1], by * kBlock), y1 = std::min(b[1], by * kBlock + kBlock - 1);
+            const int x0 = std::max(a[0], bx * kBlock), x1 = std::min(b[0], bx * kBlock + kBlock - 1);
+            for (int z = z0; z <= z1; ++z)
+              for (int y = y0; y <= y1; ++y) {
+                const int row = ((z % kBlock) * kBlock + y % kBlock) * kBlock;
+                // The cells x0..x1 of a row are contiguous, and so are their points.
+                for (uint32_t i = starts[row + x0 % kBlock], e = starts[row + x1 % kBlock + 1]; i < e; ++i)
+                  if (f(i)) return true;
+              }
+          }
+      return false;
+    }
+    /// Every point, ordered by cell; rows() gives each one's row in the cloud.
+    const std::vector<Eigen::Vector3f>& points() const { return points_; }
+    const std::vector<int32_t>& rows() const { return rows_; }
+    int64_t occupiedCells() const { return occupied_; }
+    /// The starts are kept per block of kBlock cells a side, only for the blocks that hold a point (a
+    /// dense array over the cloud's box would be mostly empty and cleared for every cloud). Small
+    /// blocks keep the starts of a sparse cloud small too: memory freshly mapped for every cloud costs
+    /// a page fault per 4 KiB, more than the build itself.
+    static constexpr int kBlock = 4, kCellsPerBlock = kBlock * kBlock * kBlock;
 
    private:
+    size_t blockIndex(int x, int y, int z) const {
+      return (static_cast<size_t>(z / kBlock) * cdims_[1] + y / kBlock) * cdims_[0] + x / kBlock;
+    }
+    static int cellInBlock(int x, int y, int z) { return ((z % kBlock) * kBlock + y % kBlock) * kBlock + x % kBlock; }
     Eigen::Vector3d lo_ = Eigen::Vector3d::Zero();
-    int dims_[3] = {0, 0, 0}, bdims_[3] = {0, 0, 0}, cdims_[3] = {0, 0, 0};
+    int dims_[3] = {0, 0, 0}, cdims_[3] = {0, 0, 0};
     double cell_ = 0, inverse_cell_ = 0;
     int64_t occupied_ = 0;
-    std::vector<int32_t> directory_;  ///< per block of cells (cdims_): its bits' block in bits_, -1 if empty
-    std::vector<uint64_t> bits_;      ///< kWordsPerBlock words per stored block
-    std::vector<uint8_t> blocks_;     ///< the dilated flags (bdims_, padded by kReach)
+    std::vector<int32_t> directory_;       ///< per block of cells (cdims_): its index in starts_, -1 if empty
+    std::vector<uint32_t> starts_;         ///< kCellsPerBlock + 1 per stored block: its cells' ranges of points_
+    std::vector<Eigen::Vector3f> points_;  ///< ordered by cell
+    std::vector<int32_t> rows_;            ///< per point of points_: its row in the cloud
   };
   Grid index(const PointCloud& cloud) const { return Grid::build(cloud, options_.grid_cell); }
 
-  /// The cell offsets that make a witness of value <= threshold, per inner sphere, for a grid of
-  /// this witness's cell (offsets reach at most Grid::kReach cells on every axis and number at most
-  /// max_offsets per sphere, so a large threshold finds no more than those). Only for this witness
-  /// object (find() checks). Throws std::invalid_argument for a threshold that is not finite.
+  /// Per inner sphere, the reach R = radius + threshold - kSlack (negative: the sphere cannot make a
+  /// witness at this threshold). Only for this witness object (find() checks). Throws
+  /// std::invalid_argument for a threshold that is not finite.
   struct Query {
     const CollisionWitness* owner = nullptr;
-    double threshold = 0, cell = 0;
-    std::vector<int> begin;                  ///< per sphere: offsets [begin[i], begin[i + 1])
-    std::vector<Eigen::Vector3i> offsets;    ///< nearest first
-    std::vector<float> value;                ///< per offset: the witness value for that sphere
+    double threshold = 0;
+    std::vector<double> reach;
   };
   Query query(double threshold) const;
 
@@ -169,12 +194,14 @@ class CollisionWitness {
     std::vector<std::pair<int, int>> intervals;    ///< scratch for `order`
   };
 
-  /// Where a witness was found: segment, time s on it, the inner sphere and its centre p_WC then.
+  /// Where a witness was found: segment, time s on it, the inner sphere and its centre p_WC then,
+  /// and the cloud's point (its row).
   struct Found {
     int segment = 0;
     double s = 0;
     int sphere = -1;
     Eigen::Vector3d p_WC = Eigen::Vector3d::Zero();
+    int point = -1;
   };
   /// The value of the first witness the search finds for `motion` (over its segments) on `grid`
   /// (built with this witness's cell), at most query.threshold, or +infinity when it finds none

@@ -15,9 +15,15 @@ namespace swept {
 
 namespace {
 
-// Query offsets are limited to Grid::kReach cells on every axis (Grid::nearOccupied).
-constexpr int kReach = CollisionWitness::Grid::kReach;
 constexpr int kBlock = CollisionWitness::Grid::kBlock;
+constexpr int kCellsPerBlock = CollisionWitness::Grid::kCellsPerBlock;
+
+// A distance rounded up to float, so that the float value still bounds it from above.
+float roundedUp(double value) {
+  float v = static_cast<float>(value);
+  if (static_cast<double>(v) < value) v = std::nextafter(v, std::numeric_limits<float>::infinity());
+  return v;
+}
 
 void requireRange(bool ok, const char* what, double value, const char* expected) {
   if (!ok)
@@ -41,7 +47,6 @@ CollisionWitness CollisionWitness::build(const RobotModel& model, const Collisio
   requireRange(options.grid_cell >= 1e-3 && options.grid_cell <= 1 && std::isfinite(options.grid_cell), "a grid cell",
                options.grid_cell, "of 1 mm to 1 m");
   requireRange(options.step > 0 && std::isfinite(options.step), "a step", options.step, "> 0 m");
-  requireRange(options.max_offsets >= 1, "at most", options.max_offsets, "cell offsets per sphere, >= 1");
   requireRange(options.max_times >= 2 && options.max_times <= 100000, "at most", options.max_times,
                "sampled times per segment, 2 to 100000");
   CollisionWitness w;
@@ -132,6 +137,8 @@ CollisionWitness::Grid CollisionWitness::Grid::build(const PointCloud& cloud, do
   if (cloud.rows() == 0) throw std::invalid_argument("CollisionWitness::Grid: expected at least one point, got an empty cloud");
   if (!(cell > 0) || !std::isfinite(cell))
     throw std::invalid_argument("CollisionWitness::Grid: expected a cell edge > 0 m, got " + numberText(cell));
+  if (cloud.rows() > std::numeric_limits<int32_t>::max())
+    throw std::invalid_argument("CollisionWitness::Grid: expected at most 2^31 - 1 points, got " + std::to_string(cloud.rows()));
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
   for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
     if (!cloud.row(i).allFinite())
@@ -140,8 +147,7 @@ CollisionWitness::Grid CollisionWitness::Grid::build(const PointCloud& cloud, do
     lo = lo.cwiseMin(p);
     hi = hi.cwiseMax(p);
   }
-  // 2^27 cells: a block directory of 1 MiB for a compact cloud, up to 128 MiB with the dilated map for
-  // a cloud one cell thick (both are kept per block of 8 cells on each axis, padded to whole blocks).
+  // 2^27 cells: a block directory of at most 8 MiB (4 bytes per block of 64 cells).
   const double kMaxCells = static_cast<double>(std::clamp<int64_t>(max_cells, 1, int64_t{1} << 27));
   const Eigen::Vector3d extent = hi - lo;
   while (((extent / cell).array().floor() + 1).prod() > kMaxCells) cell *= 2;
@@ -152,29 +158,39 @@ CollisionWitness::Grid CollisionWitness::Grid::build(const PointCloud& cloud, do
   for (int a = 0; a < 3; ++a) g.dims_[a] = static_cast<int>(std::floor(extent[a] / cell)) + 1;
   for (int a = 0; a < 3; ++a) g.cdims_[a] = (g.dims_[a] + kBlock - 1) / kBlock;
   g.directory_.assign(static_cast<size_t>(g.cdims_[0]) * g.cdims_[1] * g.cdims_[2], -1);
-  // Blocks over the grid padded by kReach cells on every side; cell u lies in block (u + kReach) / kBlock.
-  for (int a = 0; a < 3; ++a) g.bdims_[a] = (g.dims_[a] + 2 * kReach + kBlock - 1) / kBlock;
-  g.blocks_.assign(static_cast<size_t>(g.bdims_[0]) * g.bdims_[1] * g.bdims_[2], 0);
-  for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
+  // Counting sort by cell: each point's slot (block, cell in block), the counts, their prefix sums.
+  const Eigen::Index n = cloud.rows();
+  std::vector<uint32_t> slot(static_cast<size_t>(n));
+  std::vector<uint32_t> counts;
+  for (Eigen::Index i = 0; i < n; ++i) {
     const Eigen::Vector3i c = g.cellOf(cloud.row(i).cast<double>().transpose()).cwiseMin(
         Eigen::Vector3i(g.dims_[0] - 1, g.dims_[1] - 1, g.dims_[2] - 1)).cwiseMax(0);
-    int32_t& b = g.directory_[(static_cast<size_t>(c.z() / kBlock) * g.cdims_[1] + c.y() / kBlock) * g.cdims_[0] + c.x() / kBlock];
+    int32_t& b = g.directory_[g.blockIndex(c.x(), c.y(), c.z())];
     if (b < 0) {
-      b = static_cast<int32_t>(g.bits_.size() / kWordsPerBlock);
-      g.bits_.resize(g.bits_.size() + kWordsPerBlock, 0);
+      b = static_cast<int32_t>(counts.size() / kCellsPerBlock);
+      counts.resize(counts.size() + kCellsPerBlock, 0);
     }
-    const int bit = ((c.z() % kBlock) * kBlock + c.y() % kBlock) * kBlock + c.x() % kBlock;
-    uint64_t& word = g.bits_[static_cast<size_t>(b) * kWordsPerBlock + (bit >> 6)];
-    if ((word >> (bit & 63)) & 1) continue;
-    ++g.occupied_;
-    word |= uint64_t{1} << (bit & 63);
-    // Every cell within kReach of c: cells c - kReach .. c + kReach, padded c .. c + 2 kReach.
-    for (int bz = c.z() / kBlock; bz <= (c.z() + 2 * kReach) / kBlock; ++bz)
-      for (int by = c.y() / kBlock; by <= (c.y() + 2 * kReach) / kBlock; ++by)
-        for (int bx = c.x() / kBlock; bx <= (c.x() + 2 * kReach) / kBlock; ++bx)
-          g.blocks_[(static_cast<size_t>(bz) * g.bdims_[1] + by) * g.bdims_[0] + bx] = 1;
+    slot[static_cast<size_t>(i)] = static_cast<uint32_t>(b) * kCellsPerBlock + static_cast<uint32_t>(cellInBlock(c.x(), c.y(), c.z()));
+    if (counts[slot[static_cast<size_t>(i)]]++ == 0) ++g.occupied_;
   }
-  g.bits_.shrink_to_fit();
+  const size_t stored = counts.size() / kCellsPerBlock;
+  g.starts_.resize(stored * (kCellsPerBlock + 1));
+  uint32_t running = 0;
+  for (size_t b = 0; b < stored; ++b)
+    for (int c = 0; c <= kCellsPerBlock; ++c) {
+      g.starts_[b * (kCellsPerBlock + 1) + static_cast<size_t>(c)] = running;
+      if (c == kCellsPerBlock) break;
+      uint32_t& count = counts[b * kCellsPerBlock + static_cast<size_t>(c)];
+      running += count;
+      count = running - count;  // from here on the cell's next free place in points_
+    }
+  g.points_.resize(static_cast<size_t>(n));
+  g.rows_.resize(static_cast<size_t>(n));
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const uint32_t at = counts[slot[static_cast<size_t>(i)]]++;
+    g.points_[at] = cloud.row(i).transpose();
+    g.rows_[at] = static_cast<int32_t>(i);
+  }
   return g;
 }
 
@@ -186,37 +202,15 @@ CollisionWitness::Query CollisionWitness::query(double threshold) const {
   Query q;
   q.owner = this;
   q.threshold = threshold;
-  q.cell = options_.grid_cell;
-  const double h = q.cell;
-  std::vector<std::pair<int, Eigen::Vector3i>> all;  // (|d|^2, d)
-  for (int x = -kReach; x <= kReach; ++x)
-    for (int y = -kReach; y <= kReach; ++y)
-      for (int z = -kReach; z <= kReach; ++z) all.push_back({x * x + y * y + z * z, Eigen::Vector3i(x, y, z)});
-  std::stable_sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-  q.begin.push_back(0);
-  for (const auto& s : spheres_) {
-    size_t n = 0;
-    for (const auto& [d2, d] : all) {
-      const double value = std::sqrt(static_cast<double>(d2)) * h + std::sqrt(3.0) * h + kSlack - s.radius;
-      // Rounded up to float, so that the float value still bounds the distance from above.
-      float v = static_cast<float>(value);
-      if (static_cast<double>(v) < value) v = std::nextafter(v, std::numeric_limits<float>::infinity());
-      if (v > threshold) break;  // sorted by |d|: the rest are farther
-      if (n == static_cast<size_t>(options_.max_offsets)) break;  // any subset is as sound
-      q.offsets.push_back(d);
-      q.value.push_back(v);
-      ++n;
-    }
-    q.begin.push_back(static_cast<int>(q.offsets.size()));
-  }
+  for (const auto& s : spheres_) q.reach.push_back(s.radius + threshold - kSlack);
   return q;
 }
 
 void CollisionWitness::checkQuery(const Grid& grid, const Query& query) const {
-  if (query.owner != this || query.begin.size() != spheres_.size() + 1 || query.cell != options_.grid_cell)
+  if (query.owner != this || query.reach.size() != spheres_.size())
     throw std::invalid_argument("CollisionWitness::find: expected a query made by this witness, got another");
-  // The grid may be coarser than asked for (a cloud spread out too far): its cells then hold points
-  // farther than the offsets assume.
+  // The grid may be coarser than asked for (a cloud spread out too far): still sound, since every
+  // distance is exact, but its cells hold more points than the search is tuned for.
   if (grid.cell() != options_.grid_cell)
     throw std::invalid_argument("CollisionWitness::find: expected a grid of " + numberText(options_.grid_cell) +
                                 " m cells, got " + numberText(grid.cell()) + " m");
@@ -273,17 +267,24 @@ float CollisionWitness::search(int knots, const Eigen::VectorXd& travel, const C
     forwardKinematics(model, ws.fk, ws.q);
     for (size_t s = 0; s < spheres_.size(); ++s) {
       if (is_static_[s] && !first) continue;  // a link no joint moves is the same at every time
-      const int b = query.begin[s], e = query.begin[s + 1];
-      if (b == e) continue;
+      const double reach = query.reach[s];
+      if (reach < 0) continue;
       const Eigen::Vector3d c = ws.fk.X_WL[spheres_[s].link] * spheres_[s].p_LC;
-      const Eigen::Vector3i u = grid.cellOf(c);
-      if (!grid.nearOccupied(u)) continue;
-      for (int o = b; o < e; ++o) {
-        const Eigen::Vector3i& d = query.offsets[static_cast<size_t>(o)];
-        if (grid.occupied(u.x() + d.x(), u.y() + d.y(), u.z() + d.z())) {
-          if (found) *found = {0, t, static_cast<int>(s), c};
-          return query.value[static_cast<size_t>(o)];
-        }
+      const Eigen::Vector3i lo = grid.cellOf((c.array() - reach).matrix()), hi = grid.cellOf((c.array() + reach).matrix());
+      const double reach2 = reach * reach;
+      const double radius = spheres_[s].radius;
+      float value = 0;
+      uint32_t hit = 0;
+      const bool witnessed = grid.visitCells(lo, hi, [&](uint32_t i) {
+        const double d2 = (grid.points()[i].cast<double>() - c).squaredNorm();
+        if (d2 > reach2) return false;
+        value = roundedUp(std::sqrt(d2) - radius + kSlack);
+        hit = i;
+        return value <= query.threshold;  // false only at the reach's edge, rounded up past it
+      });
+      if (witnessed) {
+        if (found) *found = {0, t, static_cast<int>(s), c, grid.rows()[hit]};
+        return value;
       }
     }
     first = false;

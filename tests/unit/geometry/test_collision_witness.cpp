@@ -2,12 +2,13 @@
 // robot at some time of the motion. Checked independently of the search: at the time the witness
 // names, forward kinematics and the exact signed distance of the link's detailed geometry (ShapeSdf)
 // must put some cloud point within the value. Also: every inner sphere lies inside its link's
-// geometry (its surface sampled in many directions, every sample inside an element); the occupancy
-// grid marks exactly the cells of the cloud's points, and its blocks never miss an occupied cell; and
-// bad input gets clear errors. Robots: the KR6 (primitives), the KR6 with gripper (a mesh palm) and
+// geometry (its surface sampled in many directions, every sample inside an element); the grid holds
+// every point once, in its cell; at one configuration the search finds a witness exactly when a brute
+// force over every point and sphere finds one; and bad input gets clear errors. Robots: the KR6 (primitives), the KR6 with gripper (a mesh palm) and
 // the mesh-only arm of test_sphere_model.cpp.
 #include <cmath>
 #include <random>
+#include <map>
 #include <set>
 #include <tuple>
 
@@ -70,53 +71,132 @@ TEST(CollisionWitness, InnerSpheresLieInsideTheLinkGeometry) {
   }
 }
 
-TEST(CollisionWitness, TheGridMarksExactlyThePointsCellsAndItsBlocksMissNone) {
+TEST(CollisionWitness, TheGridHoldsEveryPointOnceInItsCell) {
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<double> u(-0.3, 0.3);
   swept::PointCloud cloud(300, 3);
   for (Eigen::Index i = 0; i < cloud.rows(); ++i) cloud.row(i) << u(rng), u(rng) * 0.5, u(rng) + 1;
-  const auto grid = swept::CollisionWitness::Grid::build(cloud, 0.01);
+  cloud.row(7) = cloud.row(3);  // a repeated point is kept twice
+  const double h = 0.03;
+  const auto grid = swept::CollisionWitness::Grid::build(cloud, h);
+  ASSERT_EQ(grid.cell(), h);
   // The expected cells without the grid: floor((p - lo) / h), lo the cloud's smallest coordinates.
   const Vector3d lo_p = cloud.cast<double>().colwise().minCoeff().transpose();
-  std::set<std::tuple<int, int, int>> cells;
+  std::map<std::tuple<int, int, int>, std::multiset<int>> cells;
   for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
-    const Vector3d u = (cloud.row(i).cast<double>().transpose() - lo_p) / 0.01;
-    cells.insert({static_cast<int>(std::floor(u.x())), static_cast<int>(std::floor(u.y())), static_cast<int>(std::floor(u.z()))});
-    EXPECT_EQ(grid.cellOf(cloud.row(i).cast<double>().transpose()), Eigen::Vector3i(static_cast<int>(std::floor(u.x())),
-                                                                                  static_cast<int>(std::floor(u.y())),
-                                                                                  static_cast<int>(std::floor(u.z()))));
+    const Vector3d v = (cloud.row(i).cast<double>().transpose() - lo_p) / h;
+    const Eigen::Vector3i c(static_cast<int>(std::floor(v.x())), static_cast<int>(std::floor(v.y())),
+                            static_cast<int>(std::floor(v.z())));
+    EXPECT_EQ(grid.cellOf(cloud.row(i).cast<double>().transpose()), c);
+    cells[{c.x(), c.y(), c.z()}].insert(static_cast<int>(i));
   }
   EXPECT_EQ(grid.occupiedCells(), static_cast<int64_t>(cells.size()));
+  ASSERT_EQ(grid.points().size(), static_cast<size_t>(cloud.rows()));
   const Eigen::Vector3i lo = grid.cellOf(Vector3d(-0.3, -0.15, 0.7)), hi = grid.cellOf(Vector3d(0.3, 0.15, 1.3));
-  constexpr int R = swept::CollisionWitness::Grid::kReach;
-  long near_checked = 0;
-  for (int x = lo.x() - 8; x <= hi.x() + 8; ++x)
-    for (int y = lo.y() - 8; y <= hi.y() + 8; ++y)
-      for (int z = lo.z() - 8; z <= hi.z() + 8; ++z) {
-        ASSERT_EQ(grid.occupied(x, y, z), cells.count({x, y, z}) == 1) << x << " " << y << " " << z;
-        if (grid.nearOccupied({x, y, z})) continue;
-        // No occupied cell within kReach on every axis.
-        ++near_checked;
-        for (const auto& [cx, cy, cz] : cells)
-          ASSERT_FALSE(std::abs(cx - x) <= R && std::abs(cy - y) <= R && std::abs(cz - z) <= R) << x << " " << y << " " << z;
+  long points = 0;
+  for (int x = lo.x() - 3; x <= hi.x() + 3; ++x)
+    for (int y = lo.y() - 3; y <= hi.y() + 3; ++y)
+      for (int z = lo.z() - 3; z <= hi.z() + 3; ++z) {
+        const auto [first, last] = grid.cellRange(x, y, z);
+        std::multiset<int> held;
+        for (uint32_t i = first; i < last; ++i) {
+          held.insert(grid.rows()[i]);
+          EXPECT_EQ(grid.points()[i], cloud.row(grid.rows()[i]).transpose()) << "point " << grid.rows()[i];
+        }
+        const auto it = cells.find({x, y, z});
+        ASSERT_EQ(held, it == cells.end() ? std::multiset<int>{} : it->second) << x << " " << y << " " << z;
+        points += static_cast<long>(held.size());
+        // visitCells over the one cell: the same points.
+        std::multiset<int> visited;
+        grid.visitCells({x, y, z}, {x, y, z}, [&](uint32_t i) {
+          visited.insert(grid.rows()[i]);
+          return false;
+        });
+        ASSERT_EQ(visited, held) << x << " " << y << " " << z;
       }
-  EXPECT_GT(near_checked, 1000);  // the blocks skip something
-  // A cloud 15 km long and one cell thick: 1.5 million cells on one axis, each point in its own cell,
-  // and a centre far beyond the grid lands where no offset reaches back in.
+  EXPECT_EQ(points, cloud.rows());
+  // visitCells over a range across blocks visits each point in it once, and stops when asked.
+  long all = 0;
+  EXPECT_FALSE(grid.visitCells(lo - Eigen::Vector3i::Constant(5), hi + Eigen::Vector3i::Constant(5), [&](uint32_t) {
+    ++all;
+    return false;
+  }));
+  EXPECT_EQ(all, cloud.rows());
+  long until = 0;
+  EXPECT_TRUE(grid.visitCells(lo, hi, [&](uint32_t) { return ++until == 10; }));
+  EXPECT_EQ(until, 10);
+  // A cloud 15 km long and one cell thick: 500,000 cells on one axis, each point in its own cell,
+  // and a centre far beyond the grid clamps to a cell that holds nothing.
   swept::PointCloud line(3, 3);
   line << 0, 0, 0, 15000, 0, 0, 7000.005f, 0, 0;
-  const auto long_grid = swept::CollisionWitness::Grid::build(line, 0.01);
-  ASSERT_EQ(long_grid.cell(), 0.01);
+  const auto long_grid = swept::CollisionWitness::Grid::build(line, h);
+  ASSERT_EQ(long_grid.cell(), h);
   EXPECT_EQ(long_grid.occupiedCells(), 3);
   for (Eigen::Index i = 0; i < line.rows(); ++i) {
     const Eigen::Vector3i c = long_grid.cellOf(line.row(i).cast<double>().transpose());
-    EXPECT_TRUE(long_grid.occupied(c.x(), c.y(), c.z())) << "point " << i;
-    EXPECT_NEAR(c.x(), line(i, 0) / 0.01, 1.0) << "point " << i;
+    const auto [first, last] = long_grid.cellRange(c.x(), c.y(), c.z());
+    ASSERT_EQ(last - first, 1u) << "point " << i;
+    EXPECT_EQ(long_grid.rows()[first], i);
+    EXPECT_NEAR(c.x(), line(i, 0) / h, 1.0) << "point " << i;
   }
-  EXPECT_FALSE(long_grid.occupied(1000000, 0, 0));
   for (const double far : {1e9, -1e9}) {
     const Eigen::Vector3i c = long_grid.cellOf(Vector3d(far, 0, 0));
-    for (int d = -R; d <= R; ++d) EXPECT_FALSE(long_grid.occupied(c.x() + d, 0, 0)) << far;
+    const auto [first, last] = long_grid.cellRange(c.x(), c.y(), c.z());
+    EXPECT_EQ(first, last) << far;
+  }
+}
+
+// At one configuration (q0 = q1: every sampled time the same) the search is exact: it finds a
+// witness if and only if some cloud point lies within reach of some inner sphere, a brute force over
+// every pair, and its value is that pair's |p - c| - r + slack.
+TEST(CollisionWitness, AtOneConfigurationTheSearchFindsAWitnessExactlyWhenABruteForceDoes) {
+  for (const swept::RobotModel* model : {&kr6(), &kr6Gripper(), &meshArm()}) {
+    SCOPED_TRACE(model->name());
+    const swept::CollisionWitness w = swept::CollisionWitness::build(*model);
+    swept::CollisionWitness::Workspace ws(*model);
+    swept::FkWorkspace fk(*model);
+    std::mt19937_64 rng(5);
+    std::normal_distribution<double> g;
+    int found = 0, trials = 0;
+    for (int trial = 0; trial < 40; ++trial) {
+      const Eigen::VectorXd q = randomQ(*model, rng);
+      swept::forwardKinematics(*model, fk, q);
+      // A few points about the inner spheres' surfaces, 3 cm inside to 6 cm outside: within reach of
+      // one at some thresholds and not at others.
+      swept::PointCloud cloud(4, 3);
+      for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
+        const auto& s = w.spheres()[std::uniform_int_distribution<size_t>(0, w.spheres().size() - 1)(rng)];
+        const double out = s.radius + std::uniform_real_distribution<double>(-0.03, 0.06)(rng);
+        const Vector3d p = fk.X_WL[s.link] * s.p_LC + out * Vector3d(g(rng), g(rng), g(rng)).normalized();
+        cloud.row(i) = p.cast<float>().transpose();
+      }
+      const auto grid = w.index(cloud);
+      for (const double threshold : {0.005, -0.01, 0.03}) {
+        const auto query = w.query(threshold);
+        double best = 1e300;
+        for (const auto& s : w.spheres())
+          for (Eigen::Index i = 0; i < cloud.rows(); ++i)
+            best = std::min(best, (cloud.row(i).cast<double>().transpose() - fk.X_WL[s.link] * s.p_LC).norm() - s.radius);
+        swept::CollisionWitness::Found where;
+        const float value = w.find(swept::LinearMotion{q, q}, grid, query, ws, &where);
+        ++trials;
+        // Pairs within 1e-7 m of the threshold may go either way (rounding): none were drawn so close.
+        const double margin_left = threshold - (best + swept::CollisionWitness::kSlack);
+        if (std::abs(margin_left) < 1e-7) continue;
+        ASSERT_EQ(std::isfinite(value), margin_left > 0) << "best pair " << best << " m, threshold " << threshold;
+        if (!std::isfinite(value)) continue;
+        ++found;
+        EXPECT_LE(value, threshold);
+        // The value is the pair's, of the point and sphere the search names.
+        const auto& s = w.spheres()[static_cast<size_t>(where.sphere)];
+        ASSERT_GE(where.point, 0);
+        const double pair = (cloud.row(where.point).cast<double>().transpose() - where.p_WC).norm() - s.radius;
+        EXPECT_NEAR(value, pair + swept::CollisionWitness::kSlack, 1e-6);
+        EXPECT_GE(static_cast<double>(value), pair);
+      }
+    }
+    EXPECT_GT(found, trials / 5);
+    EXPECT_LT(found, trials);
   }
 }
 
@@ -175,12 +255,12 @@ TEST(CollisionWitness, EveryWitnessIsACloudPointWithinItsValueOfTheRobotAtItsTim
           swept::forwardKinematics(*model, fk, q);
           const auto& sphere = w.spheres()[static_cast<size_t>(where.sphere)];
           EXPECT_LT((fk.X_WL[sphere.link] * sphere.p_LC - where.p_WC).norm(), 1e-9);
-          double nearest = 1e300;
-          for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
-            const Vector3d p = cloud.row(i).cast<double>().transpose();
-            nearest = std::min(nearest, sdfs[sphere.link].at(fk.X_WL[sphere.link].inverse() * p));
-          }
-          EXPECT_LE(nearest, value + 1e-9) << "a witness of value " << value << " m, but no cloud point that near the link";
+          // The point it names lies within its value of the link's geometry.
+          ASSERT_GE(where.point, 0);
+          ASSERT_LT(where.point, cloud.rows());
+          const Vector3d p = cloud.row(where.point).cast<double>().transpose();
+          EXPECT_LE(sdfs[sphere.link].at(fk.X_WL[sphere.link].inverse() * p), value + 1e-9)
+              << "a witness of value " << value << " m, but its point is not that near the link";
         }
         // The same cloud 5 m away: nothing.
         swept::PointCloud far = cloud;
@@ -225,7 +305,7 @@ TEST(CollisionWitness, BadInputGetsClearErrors) {
   const auto query = w.query(0.005);
   const Eigen::VectorXd q = Eigen::VectorXd::Zero(kr6().dof());
   expectMessage([&] { w.find(swept::LinearMotion{q, q}, swept::CollisionWitness::Grid::build(cloud, 0.02), query, ws); },
-                "expected a grid of 0.01 m cells, got 0.02 m");
+                "expected a grid of 0.03 m cells, got 0.02 m");
   expectMessage([&] { w.find(swept::LinearMotion{Eigen::VectorXd::Zero(3), Eigen::VectorXd::Zero(3)}, w.index(cloud), query, ws); },
                 "expected a motion of 6 joints");
   const swept::CollisionWitness other = swept::CollisionWitness::build(kr6Gripper());
@@ -236,35 +316,19 @@ TEST(CollisionWitness, BadInputGetsClearErrors) {
   const swept::CollisionWitness same_spheres = swept::CollisionWitness::build(kr6(), wide);
   expectMessage([&] { w.find(swept::LinearMotion{q, q}, w.index(cloud), same_spheres.query(0.005), ws); },
                 "query made by this witness");
-  // Any finite threshold: a margin of 2 m finds witnesses within the offsets' reach.
+  // Any finite threshold.
   EXPECT_NO_THROW(w.query(2.0));
 }
 
-// The search's claim in closed form: a point of the cell at offset d lies within the farthest corner
-// distance of the two cells, sqrt(sum (|d_i| + 1)^2) h, of the centre, whose cell is the first one.
-// Every offset's value must cover that (minus the sphere's radius) and stay at or below the threshold;
-// offsets are nearest first and at most max_offsets.
-TEST(CollisionWitness, QueryValuesCoverTheFarthestPointsOfTheirCells) {
+// The reach of each sphere: radius + threshold - slack, so that a point at the reach is a witness of
+// value exactly the threshold.
+TEST(CollisionWitness, QueryReachIsRadiusPlusThresholdLessTheSlack) {
   const swept::CollisionWitness w = swept::CollisionWitness::build(kr6());
   for (const double threshold : {0.005, 0.0, -0.02, 0.1}) {
     const auto q = w.query(threshold);
-    ASSERT_EQ(q.begin.size(), w.spheres().size() + 1);
-    long offsets = 0;
-    for (size_t s = 0; s < w.spheres().size(); ++s) {
-      const double r = w.spheres()[s].radius, h = q.cell;
-      ASSERT_LE(q.begin[s + 1] - q.begin[s], w.options().max_offsets);
-      double last = -1e300;
-      for (int o = q.begin[s]; o < q.begin[s + 1]; ++o) {
-        const Eigen::Vector3i d = q.offsets[static_cast<size_t>(o)];
-        const double far = std::sqrt(std::pow(std::abs(d.x()) + 1, 2) + std::pow(std::abs(d.y()) + 1, 2) +
-                                     std::pow(std::abs(d.z()) + 1, 2)) * h;
-        EXPECT_GE(q.value[static_cast<size_t>(o)], far - r) << "sphere " << s << " offset " << d.transpose();
-        EXPECT_LE(q.value[static_cast<size_t>(o)], threshold);
-        EXPECT_GE(q.value[static_cast<size_t>(o)], last);
-        last = q.value[static_cast<size_t>(o)];
-        ++offsets;
-      }
-    }
-    if (threshold >= 0) EXPECT_GT(offsets, 0);
+    ASSERT_EQ(q.reach.size(), w.spheres().size());
+    EXPECT_EQ(q.threshold, threshold);
+    for (size_t s = 0; s < w.spheres().size(); ++s)
+      EXPECT_DOUBLE_EQ(q.reach[s], w.spheres()[s].radius + threshold - swept::CollisionWitness::kSlack);
   }
 }
