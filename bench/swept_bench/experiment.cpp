@@ -115,9 +115,9 @@ ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, dou
         st.nn_full_predictions.push_back(sn.full_predictions);
         if (scene.witnessed) {
           const auto witnessed = [&](int i) { return scene.motions[i].witness <= margin; };
-          std::vector<float> settled_w(settled);
+          std::vector<float> settled_w(n);
           for (int i = 0; i < n; ++i)
-            if (witnessed(i)) settled_w[i] = scene.motions[i].witness;
+            settled_w[i] = witnessed(i) ? scene.motions[i].witness : scene.motions[i].slack_settled_prediction;
           double tw = scene.witness_grid_seconds;
           const GccOutcome wn = algorithm1Settled(
               order, settled_w, margin,
@@ -125,11 +125,11 @@ ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, dou
                 tw += scene.motions[i].culled_seconds;
                 return std::min(predicted[i], scene.motions[i].witness);
               },
-              free, witnessed);
+              free, witnessed, GccOptions{}.first_loop_slack);
           int found = 0;
           for (int k = 0; k < wn.network_checks; ++k) {
             const auto& m = scene.motions[order[k]];
-            tw += m.witness_seconds + (witnessed(order[k]) ? 0.0 : m.settled_seconds);
+            tw += m.witness_seconds + (witnessed(order[k]) ? 0.0 : m.slack_settled_seconds);
             found += witnessed(order[k]);
           }
           double exact_s = 0;
@@ -178,7 +178,7 @@ void printMethodTable(const std::vector<SceneRecord>& scenes, int permutations, 
     if (!cul.nn_witness_ms.empty()) {
       std::vector<double> network(cul.nn_witness_visited);
       for (size_t k = 0; k < network.size(); ++k) network[k] -= cul.nn_witness_witnessed[k];
-      row("GCC-NN culled, settled, with collision witnesses (sweptd's default)", cul.nn_witness_ms, cul.nn_witness_exact,
+      row("GCC-NN culled, settled, with collision witnesses and the first-loop slack (sweptd's default)", cul.nn_witness_ms, cul.nn_witness_exact,
           summarize(network).format(2) + " + " + summarize(cul.nn_witness_full).format(2) + " full again; " +
               summarize(cul.nn_witness_witnessed).format(2) + " witnessed");
     }
@@ -410,7 +410,7 @@ void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap
                         const std::vector<Motion>& motions, SceneRecord& record, int single_calls, double margin) {
   predictScene(predictor, cloud, motions, record, single_calls);
   // Without a bound or a network (the oracle) nothing settles: the full prediction, in no time.
-  for (auto& m : record.motions) m.predicted_culled = m.settled_prediction = m.predicted;
+  for (auto& m : record.motions) m.predicted_culled = m.settled_prediction = m.slack_settled_prediction = m.predicted;
   if (!bound) return;
   std::vector<int> owner;
   const MotionBatch rows = networkRows(motions, owner);
@@ -493,6 +493,18 @@ void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap
       throw std::runtime_error("motion " + std::to_string(k) + ": settled prediction " + std::to_string(p) +
                                " m and full prediction " + std::to_string(record.motions[k].predicted_culled) +
                                " m fall on different sides of the margin");
+  }
+  // And settled at the first loop's threshold with GccNn's default slack.
+  const double check_above = margin - GccOptions{}.first_loop_slack;
+  for (size_t k = 0; k < motions.size(); ++k) {
+    float at = static_cast<float>(check_above);  // the largest float at or below it, as GccNn settles
+    if (static_cast<double>(at) > check_above) at = std::nextafter(at, -std::numeric_limits<float>::infinity());
+    const float p = singleCall(k, at, record.motions[k].slack_settled_seconds);
+    record.motions[k].slack_settled_prediction = p;
+    if ((p <= check_above) != (record.motions[k].predicted_culled <= check_above))
+      throw std::runtime_error("motion " + std::to_string(k) + ": settled prediction " + std::to_string(p) +
+                               " m and full prediction " + std::to_string(record.motions[k].predicted_culled) +
+                               " m fall on different sides of the first loop's threshold");
   }
 }
 

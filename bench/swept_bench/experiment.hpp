@@ -45,6 +45,10 @@ struct MotionRecord {
   /// Its single-motion culling call in full (bound preparation included); 0 without a bound.
   double culled_seconds = 0;
   float settled_prediction = 0;  ///< what that call predicted (<= margin: only "at most")
+  /// The same call settled at margin - GccOptions::first_loop_slack (GccNn's default first loop),
+  /// its prediction and time.
+  float slack_settled_prediction = 0;
+  double slack_settled_seconds = 0;
   /// Its collision witness at the margin (swept/collision_witness.hpp): <= margin when found, else
   /// +infinity; and the search's time.
   float witness = std::numeric_limits<float>::infinity();
@@ -68,7 +72,7 @@ struct SceneRecord {
   bool settles = false;
   /// Collision witnesses were searched (witnessScene): MotionRecord::witness is set.
   bool witnessed = false;
-  double witness_grid_seconds = 0;  ///< building the cloud's occupancy grid (once per run of GCC-NN)
+  double witness_grid_seconds = 0;  ///< building the cloud's witness grid (once per run of GCC-NN)
 };
 
 /// Which prediction and which exact-check times a replay uses.
@@ -92,8 +96,8 @@ struct ReplayStats {
   /// calls too.
   std::vector<double> nn_settled_ms;
   std::vector<double> nn_full_predictions;  ///< the settled run's second-loop full predictions
-  /// Predictions::Culled on scenes with witnesses, settling: GccNn with GccOptions::witness (its
-  /// default). A motion the first loop reaches costs its witness search, and its settled call unless
+  /// Predictions::Culled on scenes with witnesses, settling: GccNn with GccOptions::witness and its
+  /// default GccOptions::first_loop_slack (the first loop settled there). A motion the first loop reaches costs its witness search, and its settled call unless
   /// it has a witness; a full prediction of the second loop its culled call; the grid once per run.
   std::vector<double> nn_witness_ms, nn_witness_exact, nn_witness_visited, nn_witness_witnessed, nn_witness_full;
   int none_free_samples = 0;  ///< permutations of scenes with no free motion at all
@@ -156,7 +160,7 @@ void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap
                         const std::vector<Motion>& motions, SceneRecord& record, int single_calls, double margin);
 
 /// Searches every motion's collision witness at the margin (MotionRecord::witness, its time) and
-/// times the cloud's occupancy grid; sets record.witnessed.
+/// times the cloud's witness grid; sets record.witnessed.
 void witnessScene(const CollisionWitness& witness, const PointCloud& cloud, const std::vector<Motion>& motions,
                   double margin, SceneRecord& record);
 /// One line on the witnesses of `scenes`: how many motions in collision have one, how many free

@@ -156,7 +156,7 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
   }
   if (j.contains("cull")) {
     const json& cu = j["cull"];
-    r.onlyKeys(cu, "cull", {"enabled", "settle", "lookahead", "witness", "cap_m", "allowance_m"});
+    r.onlyKeys(cu, "cull", {"enabled", "settle", "lookahead", "witness", "first_loop_slack_m", "cap_m", "allowance_m"});
     if (cu.contains("lookahead")) c.cull.lookahead = static_cast<int>(r.unsignedValue(cu["lookahead"], "cull.lookahead", 1, 64));
     for (const auto& [key, out] : {std::pair<const char*, bool*>{"enabled", &c.cull.enabled}, {"settle", &c.cull.settle},
                                    {"witness", &c.cull.witness}}) {
@@ -177,6 +177,14 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
     };
     metres("cap_m", c.cull.cap_m);
     metres("allowance_m", c.cull.allowance_m);
+    // 0 is the paper's Algorithm 1 (check above the margin), so it is allowed here.
+    if (cu.contains("first_loop_slack_m")) {
+      const json& v = cu["first_loop_slack_m"];
+      if (!v.is_number()) r.fail("cull.first_loop_slack_m", "expected a number of metres, got " + v.dump());
+      const double slack = v.get<double>();
+      if (!(slack >= 0) || !(slack <= 1)) r.fail("cull.first_loop_slack_m", "expected a value in [0, 1] m, got " + v.dump());
+      c.cull.first_loop_slack_m = slack;
+    }
   }
   if (j.contains("dds")) {
     const json& d = j["dds"];

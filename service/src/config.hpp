@@ -74,6 +74,10 @@ struct CullConfig {
   /// the scene's cloud proves within the margin needs no network call in the first loop and waits at
   /// the end of the second. The same answers' safety (only the exact checker says free).
   bool witness = true;
+  /// FindFirstFree's first loop exact-checks a motion without a witness whose prediction is above
+  /// margin - first_loop_slack_m (swept::GccOptions::first_loop_slack, the same default). 0 to 1 m;
+  /// 0: the paper's Algorithm 1.
+  double first_loop_slack_m = 0.005;
   double cap_m = 0.1;
   /// The shipped LINEAR model's measured p99 error (assets/models/kr6r900_linear.md), the fallback.
   double allowance_m = 0.084;

@@ -86,6 +86,10 @@ ServiceCore::ServiceCore(DaemonConfig config)
       scenes_(config_.limits.scenes, config_.limits.scene_memory_bytes),
       started_(Clock::now()) {
   if (config_.models.empty()) throw std::invalid_argument("sweptd config: expected at least one model, got none");
+  if (!(config_.cull.first_loop_slack_m >= 0) || !(config_.cull.first_loop_slack_m <= 1)) {
+    throw std::invalid_argument("sweptd config cull.first_loop_slack_m: expected a value in [0, 1] m, got " +
+                                numberText(config_.cull.first_loop_slack_m));
+  }
   if (config_.cull.lookahead < 1 || config_.cull.lookahead > 64) {
     throw std::invalid_argument("sweptd config cull.lookahead: expected 1..64 motions per settled call, got " +
                                 std::to_string(config_.cull.lookahead));
@@ -612,10 +616,15 @@ Answer ServiceCore::finish(Pending& p) {
     pr = std::min(pr, rows[r].distance);
   }
   // Settling: motion i's rows alone, planned (bounds) and evaluated as the loops ask for them,
-  // settled at the largest float at or below the margin in the first loop (GccNn's settle).
+  // settled in the first loop at the largest float at or below its threshold, margin -
+  // cull.first_loop_slack_m (GccNn's settle); witnesses at the largest float at or below the margin.
   size_t rows_evaluated = rows.size();
-  float settle_at = static_cast<float>(call.margin);
-  if (static_cast<double>(settle_at) > call.margin) settle_at = std::nextafter(settle_at, -std::numeric_limits<float>::infinity());
+  const double slack = config_.cull.first_loop_slack_m;
+  const auto floatAtOrBelow = [](double v) {
+    float f = static_cast<float>(v);
+    return static_cast<double>(f) > v ? std::nextafter(f, -std::numeric_limits<float>::infinity()) : f;
+  };
+  const float settle_at = floatAtOrBelow(call.margin - slack), witness_at = floatAtOrBelow(call.margin);
   // Look-ahead (cull.lookahead): a settled call predicts motion i (the first loop asks in order)
   // and the next motions not predicted yet with it; a motion so predicted is not asked again.
   const int n_motions = static_cast<int>(resolved.motions.size());
@@ -629,7 +638,7 @@ Answer ServiceCore::finish(Pending& p) {
   std::optional<CollisionWitness::Workspace> witness_ws;
   std::vector<float> witness_value(resolved.motions.size(), std::numeric_limits<float>::quiet_NaN());
   if (witness) {
-    witness_query = witness->query(settle_at);
+    witness_query = witness->query(witness_at);
     witness_ws.emplace(witness->model());
   }
   // Linear segments only: a spline's path is IK at every step (about 0.5 ms), which planRows makes
@@ -647,7 +656,7 @@ Answer ServiceCore::finish(Pending& p) {
   };
   // A motion with a witness at or below the margin is settled by it: no network call.
   const auto settledByWitness = [&](int i) {
-    if (!(witnessOf(i) <= settle_at)) return false;
+    if (!(witnessOf(i) <= witness_at)) return false;
     predicted[i] = witness_value[i];
     predicted_ahead[i] = 1;
     return true;
@@ -715,9 +724,11 @@ Answer ServiceCore::finish(Pending& p) {
   const GccOutcome outcome =
       p.settle ? algorithm1Lazy(order, predicted.size(), [&](int i) { return predictMotion(i, true); }, call.margin,
                                 exact_free, [&](int i) { return predictMotion(i, false); },
-                                witness ? std::function<bool(int)>([&](int i) { return witnessOf(i) <= settle_at; })
-                                        : std::function<bool(int)>())
-               : algorithm1(order, predicted, call.margin, exact_free);
+                                witness ? std::function<bool(int)>([&](int i) { return witnessOf(i) <= witness_at; })
+                                        : std::function<bool(int)>(),
+                                slack)
+               : algorithm1Lazy(order, predicted.size(), [&](int i) { return predicted[i]; }, call.margin, exact_free, {},
+                                {}, slack);
   FindFreeAnswer a;
   a.found = outcome.motion.has_value();
   if (a.found) {

@@ -61,8 +61,10 @@ struct GccOptions {
   /// and their order are those of one motion per call (a motion's settled prediction does not
   /// depend on the others of its call); the motions after the one that ends the loop are predicted
   /// for nothing, and GccOutcome::network_checks counts them. 1: one motion per call (the paper's).
-  /// >= 1.
-  int lookahead = 4;
+  /// >= 1. The default is 1: with collision witnesses and the first-loop slack the first loop ends
+  /// after a few motions, and predicting ahead cost more than it saved (README "First-loop slack":
+  /// 4 motions per call was the slowest in every box-world run).
+  int lookahead = 1;
   /// Witnesses of collision (swept/collision_witness.hpp): a motion's prediction is
   /// min(network, the witness value the search finds at or below the margin), which can only move it
   /// toward its true clearance to the cloud. With settling, a motion with a witness needs no network
@@ -78,6 +80,15 @@ struct GccOptions {
   /// witness's grid cell runs without witnesses. Null: predictions are the network's alone. The
   /// witness must be of the robot the bound knows (GccNn checks the URDF hash) and outlive the GccNn.
   const CollisionWitness* witness = nullptr;
+  /// The first loop exact-checks a motion without a collision witness when its prediction is above
+  /// margin - first_loop_slack (the paper's Algorithm 1: 0, above the margin); settled calls settle
+  /// there. A witnessed motion is never checked in the first loop, whatever its value. Why: in the box
+  /// world about half the motions without a witness that the network puts just below the margin, in
+  /// (0, 5 mm], are free (README "First-loop slack"), and a scene whose free motions all fall there
+  /// sends the first loop through every motion before the second finds one; an exact check of a
+  /// motion in collision costs little beside that. Only which motion is checked when changes: the
+  /// exact checker still decides every answer. >= 0, finite.
+  double first_loop_slack = 0.005;
 };
 
 struct GccOutcome {
@@ -94,7 +105,7 @@ struct GccOutcome {
   double network_seconds = 0;    ///< evaluator calls, culling on the device or CPU included
   double bound_seconds = 0;      ///< preparing the motions' bounds on the host (culling or a bound input);
                                  ///< a settled call's refinement on demand counts as network time
-  double witness_seconds = 0;    ///< the cloud's occupancy grid and the witness searches (GccOptions::witness)
+  double witness_seconds = 0;    ///< the cloud's witness grid and the witness searches (GccOptions::witness)
   int64_t network_pairs = 0;     ///< (point, row) pairs the network evaluated
   int64_t offered_pairs = 0;     ///< (point, row) pairs it was offered (before culling)
   std::vector<int> checked;      ///< motions exact-checked, in order
@@ -114,21 +125,24 @@ GccOutcome algorithm1(std::span<const int> order, std::span<const float> predict
 /// prediction, which the second loop asks for lazily (best first; full_predictions counts the
 /// calls). The same exact checks in the same order as algorithm1 on the full predictions. With
 /// `witnessed` (true: motion i has a collision witness at the margin, GccOptions::witness), the second
-/// loop takes the witnessed motions after all the others. Throws as algorithm1.
+/// loop takes the witnessed motions after all the others, and the first loop checks none of them.
+/// With `first_loop_slack` (GccOptions::first_loop_slack) the first loop checks a motion whose
+/// prediction is above margin - first_loop_slack (`settled` then settled there). Throws as algorithm1,
+/// and std::invalid_argument for a slack that is negative or not finite.
 GccOutcome algorithm1Settled(std::span<const int> order, std::span<const float> settled, double margin,
                              const std::function<float(int)>& full_prediction, const std::function<bool(int)>& exact_free,
-                             const std::function<bool(int)>& witnessed = {});
+                             const std::function<bool(int)>& witnessed = {}, double first_loop_slack = 0);
 
 /// Algorithm 1 with the predictions asked for as the loops reach them: `predict(i)` once per motion
 /// in the first loop's order (which stops at the first verified free motion, so the motions after it
 /// are never predicted), and, when given, `full_prediction(i)` as algorithm1Settled asks for it
 /// (`predict` then settles at the margin). What sweptd's FindFirstFree runs on an evaluator that
-/// settles. `motions` is the number of motions `order` permutes. `witnessed` as algorithm1Settled.
-/// Throws as algorithm1.
+/// settles. `motions` is the number of motions `order` permutes. `witnessed` and `first_loop_slack`
+/// as algorithm1Settled. Throws as algorithm1Settled.
 GccOutcome algorithm1Lazy(std::span<const int> order, size_t motions, const std::function<float(int)>& predict,
                           double margin, const std::function<bool(int)>& exact_free,
                           const std::function<float(int)>& full_prediction = {},
-                          const std::function<bool(int)>& witnessed = {});
+                          const std::function<bool(int)>& witnessed = {}, double first_loop_slack = 0);
 
 /// Baseline on the same footing: exact-check in `order` until one is free.
 GccOutcome baselineInOrder(std::span<const int> order, const std::function<bool(int)>& exact_free);

@@ -41,18 +41,21 @@ void requirePermutation(std::span<const int> order, size_t n) {
 // prediction until the highest is a full one, which comes next: the order of sorting every full
 // prediction (ties in the given order), without asking for those the loop never reaches.
 // With `witnessed`, the second loop takes the motions with a collision witness (proven to come within
-// the margin of a cloud point) after all the others, each group in that order.
+// the margin of a cloud point) after all the others, each group in that order, and the first loop
+// checks none of them. The first loop checks a motion whose prediction is above
+// margin - first_loop_slack (GccOptions::first_loop_slack).
 GccOutcome algorithm1Core(std::span<const int> order, const std::function<float(int)>& predict, double margin,
                           const std::function<bool(int)>& exact_free,
                           const std::function<float(int)>& full_prediction = {},
-                          const std::function<bool(int)>& witnessed = {}) {
+                          const std::function<bool(int)>& witnessed = {}, double first_loop_slack = 0) {
   GccOutcome out;
   std::vector<float> predicted(order.size());
   std::vector<char> done(order.size(), 0);
+  const double check_above = margin - first_loop_slack;
   for (int i : order) {  // first loop
     predicted[i] = predict(i);
     ++out.network_checks;
-    if (predicted[i] > margin) {
+    if (predicted[i] > check_above && !(witnessed && witnessed(i))) {
       out.checked.push_back(i);
       done[i] = 1;
       ++out.exact_checks;
@@ -119,6 +122,11 @@ GccOutcome algorithm1Core(std::span<const int> order, const std::function<float(
   return out;
 }
 
+void checkSlack(double slack) {
+  if (!(slack >= 0) || !std::isfinite(slack))
+    throw std::invalid_argument("GCC: expected a finite first-loop slack >= 0 m, got " + std::to_string(slack));
+}
+
 void appendRow(MotionBatch& rows, Eigen::Index r, const Eigen::VectorXd& q0, const Eigen::VectorXd& q1) {
   const Eigen::Index dof = q0.size();
   rows.row(r).head(dof) = q0.cast<float>().transpose();
@@ -135,16 +143,20 @@ GccOutcome algorithm1(std::span<const int> order, std::span<const float> predict
 
 GccOutcome algorithm1Settled(std::span<const int> order, std::span<const float> settled, double margin,
                              const std::function<float(int)>& full_prediction, const std::function<bool(int)>& exact_free,
-                             const std::function<bool(int)>& witnessed) {
+                             const std::function<bool(int)>& witnessed, double first_loop_slack) {
   requirePermutation(order, settled.size());
-  return algorithm1Core(order, [&](int i) { return settled[i]; }, margin, exact_free, full_prediction, witnessed);
+  checkSlack(first_loop_slack);
+  return algorithm1Core(order, [&](int i) { return settled[i]; }, margin, exact_free, full_prediction, witnessed,
+                        first_loop_slack);
 }
 
 GccOutcome algorithm1Lazy(std::span<const int> order, size_t motions, const std::function<float(int)>& predict,
                           double margin, const std::function<bool(int)>& exact_free,
-                          const std::function<float(int)>& full_prediction, const std::function<bool(int)>& witnessed) {
+                          const std::function<float(int)>& full_prediction, const std::function<bool(int)>& witnessed,
+                          double first_loop_slack) {
   requirePermutation(order, motions);
-  return algorithm1Core(order, predict, margin, exact_free, full_prediction, witnessed);
+  checkSlack(first_loop_slack);
+  return algorithm1Core(order, predict, margin, exact_free, full_prediction, witnessed, first_loop_slack);
 }
 
 GccOutcome baselineInOrder(std::span<const int> order, const std::function<bool(int)>& exact_free) {
@@ -217,6 +229,7 @@ void checkMargin(double margin) {
 GccNn::GccNn(ExactChecker& exact, ClearanceEvaluator& network, const GccOptions& options)
     : exact_(exact), network_(network), options_(options) {
   checkMargin(options.margin);
+  checkSlack(options.first_loop_slack);
   if (options.bound && (!(options.cull_allowance > 0) || !std::isfinite(options.cull_allowance)))
     throw std::invalid_argument("GccNn: expected a finite cull allowance > 0 m, got " + std::to_string(options.cull_allowance));
   if (options.lookahead < 1)
@@ -278,9 +291,14 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
   // prediction is above the margin.
   const bool settling =
       options_.settle && options_.network == NetworkCallMode::PerMotion && options_.bound && network_.settles();
-  // The largest float at or below the margin: a settled value must not exceed the margin itself.
-  float settle_at = static_cast<float>(options_.margin);
-  if (static_cast<double>(settle_at) > options_.margin) settle_at = std::nextafter(settle_at, -std::numeric_limits<float>::infinity());
+  // The largest float at or below the first loop's threshold (margin - first_loop_slack): a settled
+  // value must not exceed the threshold itself.
+  const double check_above = options_.margin - options_.first_loop_slack;
+  float settle_at = static_cast<float>(check_above);
+  if (static_cast<double>(settle_at) > check_above) settle_at = std::nextafter(settle_at, -std::numeric_limits<float>::infinity());
+  // The largest float at or below the margin, which the witnesses are searched at.
+  float witness_at = static_cast<float>(options_.margin);
+  if (static_cast<double>(witness_at) > options_.margin) witness_at = std::nextafter(witness_at, -std::numeric_limits<float>::infinity());
   // The network on the rows of `which` (whole motions, ascending), settled at the margin or not.
   const auto evaluateMotions = [&](const std::vector<int>& which, bool settle) {
     std::vector<Eigen::Index> picked;
@@ -364,7 +382,7 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
   std::vector<char> predicted_ahead(n, 0);
   // A motion whose witness is at or below the margin is settled by it, with no network call.
   const auto settledByWitness = [&](int i) {
-    if (!settling || !(witnessOf(i) <= settle_at)) return false;
+    if (!settling || !(witnessOf(i) <= witness_at)) return false;
     predicted_[i] = witness[i];
     predicted_ahead[i] = 1;
     ++witnessed;
@@ -391,9 +409,9 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
   ExactSide side{exact_, motions, options_, &timing};
   // A motion with a witness waits in the second loop until every motion without one is checked.
   std::function<bool(int)> proven;
-  if (grid) proven = [&](int i) { return witnessOf(i) <= settle_at; };
-  GccOutcome out = settling ? algorithm1Core(order, predict, options_.margin, side, full, proven)
-                            : algorithm1Core(order, predict, options_.margin, side, {}, proven);
+  if (grid) proven = [&](int i) { return witnessOf(i) <= witness_at; };
+  GccOutcome out = settling ? algorithm1Core(order, predict, options_.margin, side, full, proven, options_.first_loop_slack)
+                            : algorithm1Core(order, predict, options_.margin, side, {}, proven, options_.first_loop_slack);
   out.clearance = out.motion ? timing.clearance : std::nullopt;
   out.exact_seconds = timing.exact_seconds;
   out.network_seconds = timing.network_seconds;

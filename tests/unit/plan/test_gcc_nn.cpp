@@ -201,6 +201,43 @@ TEST(Algorithm1, WitnessedMotionsAreCheckedLastButStillChecked) {
   EXPECT_EQ(d.checked, (std::vector<int>{3, 2, 1, 0}));
 }
 
+// GccOptions::first_loop_slack: the first loop checks a motion whose prediction is above
+// margin - slack, unless it has a witness; the second loop is unchanged.
+TEST(Algorithm1, FirstLoopSlackChecksMotionsJustBelowTheMarginButNoWitnessedOne) {
+  const std::vector<int> order{0, 1, 2, 3};
+  const std::vector<float> predicted{-0.01f, 0.003f, 0.002f, 0.004f};  // all at or below the 5 mm margin
+  const auto only2free = [](int i) { return i == 2; };
+  const auto full = [&](int i) { return predicted[i]; };
+  // Slack 0 (the paper's): nothing above the margin, so the second loop by descending prediction.
+  const GccOutcome a = algorithm1Settled(order, predicted, 0.005, full, only2free);
+  EXPECT_TRUE(a.second_loop);
+  EXPECT_EQ(a.checked, (std::vector<int>{3, 1, 2}));
+  // Slack 2.5 mm (threshold 2.5 mm): the first loop checks 1 (3 mm), then 3 (4 mm); 2 (2 mm) is below.
+  const GccOutcome b = algorithm1Settled(order, predicted, 0.005, full, only2free, {}, 0.0025);
+  EXPECT_TRUE(b.second_loop);
+  EXPECT_EQ(b.checked, (std::vector<int>{1, 3, 2}));
+  // Slack 5 mm (threshold 0): the first loop checks 1, then 2, which is free: no second loop.
+  const GccOutcome c = algorithm1Settled(order, predicted, 0.005, full, only2free, {}, 0.005);
+  EXPECT_FALSE(c.second_loop);
+  ASSERT_TRUE(c.motion.has_value());
+  EXPECT_EQ(*c.motion, 2);
+  EXPECT_EQ(c.checked, (std::vector<int>{1, 2}));
+  // A witnessed motion is not checked in the first loop, whatever the slack: 1 is witnessed here.
+  const auto witnessed1 = [](int i) { return i == 1; };
+  const GccOutcome d = algorithm1Settled(order, predicted, 0.005, full, only2free, witnessed1, 0.005);
+  EXPECT_EQ(d.checked, (std::vector<int>{2}));
+  // The lazy form, as sweptd runs it, the same; with no motion free every one is still checked.
+  const GccOutcome e = algorithm1Lazy(order, 4, [&](int i) { return predicted[i]; }, 0.005, only2free, full, witnessed1, 0.005);
+  EXPECT_EQ(e.checked, d.checked);
+  const GccOutcome f = algorithm1Settled(order, predicted, 0.005, full, [](int) { return false; }, witnessed1, 0.005);
+  EXPECT_FALSE(f.motion.has_value());
+  EXPECT_EQ(f.checked, (std::vector<int>{2, 3, 0, 1}));
+  for (const double bad : {-0.001, std::nan(""), std::numeric_limits<double>::infinity()}) {
+    EXPECT_THROW(algorithm1Settled(order, predicted, 0.005, full, only2free, {}, bad), std::invalid_argument) << bad;
+    EXPECT_THROW(algorithm1Lazy(order, 4, full, 0.005, only2free, {}, {}, bad), std::invalid_argument) << bad;
+  }
+}
+
 TEST(GccNn, CompositeMotionsGiveOneNetworkRowPerSegment) {
   std::mt19937_64 rng(3);
   const Eigen::VectorXd a = randomQ(rng), b = randomQ(rng), c = randomQ(rng);
@@ -414,6 +451,7 @@ TEST(GccNn, SettlingAtTheMarginMakesTheSameExactChecksInTheSameOrder) {
       SCOPED_TRACE("box world " + std::to_string(seed) + ", margin " + std::to_string(margin) +
                    (motions == &composites ? ", composite motions" : ", linear motions"));
       GccOptions options = settledOptions(bound, margin);
+      options.first_loop_slack = 0;  // settled at the margin itself
       options.settle = false;
       GccNn full(checker, evaluator, options);
       const GccOutcome a = full.run(*motions, w.scene.points);
@@ -465,7 +503,7 @@ TEST(GccNn, CollisionWitnessesSpareNetworkCallsAndChangeNoAnswersSafety) {
   const SweptBound bound = SweptBound::forNetwork(kr6(), *net.bound_input);
   CpuEvaluator evaluator(std::move(net), CpuEvaluator::Precision::Fp32, 1);
   const CollisionWitness witness = CollisionWitness::build(kr6());
-  int witnessed = 0, network_with = 0, network_without = 0, second_loops = 0;
+  int witnessed = 0, network_with = 0, network_without = 0, second_loops = 0, slack_changed = 0;
   for (const uint64_t seed : {1, 2, 3, 4}) {
     BoxWorldOptions world;
     world.goals = 24;
@@ -495,6 +533,15 @@ TEST(GccNn, CollisionWitnessesSpareNetworkCallsAndChangeNoAnswersSafety) {
         EXPECT_EQ(c.checked, a.checked) << "look-ahead " << lookahead;
         EXPECT_EQ(c.motion, a.motion) << "look-ahead " << lookahead;
       }
+      // The paper's first loop (no slack): as safe, the same found-or-not; the slack changes which
+      // motions are checked when in some runs.
+      options.lookahead = 1;
+      options.first_loop_slack = 0;
+      const GccOutcome paper = GccNn(checker, evaluator, options).run(w.motions, w.scene.points);
+      options.first_loop_slack = GccOptions{}.first_loop_slack;
+      EXPECT_EQ(paper.motion.has_value(), base.motion.has_value());
+      if (paper.motion) EXPECT_TRUE(checker.check(w.motions[*paper.motion], CheckMode::Discrete, margin).free);
+      slack_changed += paper.checked != a.checked;
       witnessed += a.witnessed;
       network_with += a.network_checks;
       network_without += plain.network_checks;
@@ -505,8 +552,9 @@ TEST(GccNn, CollisionWitnessesSpareNetworkCallsAndChangeNoAnswersSafety) {
   EXPECT_GT(witnessed, 0) << "no motion had a witness: the test does not cover them";
   EXPECT_LT(network_with, network_without);
   EXPECT_GT(second_loops, 0) << "no run reached the second loop, where witnessed motions go last";
+  EXPECT_GT(slack_changed, 0) << "the first-loop slack changed no run: the test does not cover it";
   {
-    // A cloud too spread out for the witness's 1 cm grid (coarsened) and a margin above 1 m: GccNn
+    // A cloud too spread out for the witness's 3 cm grid (coarsened) and a margin above 1 m: GccNn
     // runs, without witnesses for that cloud.
     BoxWorldOptions world;
     world.goals = 6;
@@ -534,4 +582,7 @@ TEST(GccNn, CollisionWitnessesSpareNetworkCallsAndChangeNoAnswersSafety) {
   world.goals = 2;
   ExactChecker checker(kr6(), makeBoxWorld(kr6(), 1, world).scene);
   EXPECT_THROW(GccNn(checker, evaluator, bad), std::invalid_argument);
+  GccOptions negative;
+  negative.first_loop_slack = -0.001;
+  EXPECT_THROW(GccNn(checker, evaluator, negative), std::invalid_argument);
 }

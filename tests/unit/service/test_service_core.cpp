@@ -617,7 +617,7 @@ TEST(ServiceCoreCulling, FindFirstFreeWithWitnessesFindsAsWithoutForFewerNetwork
 TEST(ServiceCoreConfig, CullKeysAreValidated) {
   const std::string model = R"({"models": [{"file": "a.safetensors", "robot": "r.urdf"}])";
   const auto parsed = DaemonConfig::fromJsonText(
-      model + R"(, "cull": {"enabled": false, "settle": false, "lookahead": 3, "witness": false, "cap_m": 0.05, "allowance_m": 0.02}})", "/x",
+      model + R"(, "cull": {"enabled": false, "settle": false, "lookahead": 3, "witness": false, "first_loop_slack_m": 0, "cap_m": 0.05, "allowance_m": 0.02}})", "/x",
       "t.json");
   EXPECT_EQ(parsed.cull.lookahead, 3);
   EXPECT_FALSE(parsed.cull.enabled);
@@ -625,12 +625,14 @@ TEST(ServiceCoreConfig, CullKeysAreValidated) {
   EXPECT_FALSE(parsed.cull.witness);
   EXPECT_DOUBLE_EQ(parsed.cull.cap_m, 0.05);
   EXPECT_DOUBLE_EQ(parsed.cull.allowance_m, 0.02);
+  EXPECT_EQ(parsed.cull.first_loop_slack_m, 0.0);
   const auto defaults = DaemonConfig::fromJsonText(model + "}", "/x", "t.json");
   EXPECT_TRUE(defaults.cull.enabled);
   EXPECT_TRUE(defaults.cull.settle);
   EXPECT_TRUE(defaults.cull.witness);
   EXPECT_DOUBLE_EQ(defaults.cull.cap_m, 0.1);
   EXPECT_EQ(defaults.cull.lookahead, 1);
+  EXPECT_DOUBLE_EQ(defaults.cull.first_loop_slack_m, swept::GccOptions{}.first_loop_slack);
   const std::vector<std::pair<std::string, std::vector<std::string>>> bad = {
       {R"({"enabled": "yes"})", {"cull.enabled", "expected true or false", "\"yes\""}},
       {R"({"settle": 1})", {"cull.settle", "expected true or false", "1"}},
@@ -642,6 +644,9 @@ TEST(ServiceCoreConfig, CullKeysAreValidated) {
       {R"({"cap_m": 0})", {"cull.cap_m", "(0, 10]"}},
       {R"({"cap_m": "0.1"})", {"cull.cap_m", "expected a number of metres"}},
       {R"({"allowance_m": 11})", {"cull.allowance_m", "(0, 10]", "11"}},
+      {R"({"first_loop_slack_m": -0.001})", {"cull.first_loop_slack_m", "expected a value in [0, 1] m", "-0.001"}},
+      {R"({"first_loop_slack_m": 2})", {"cull.first_loop_slack_m", "[0, 1]", "2"}},
+      {R"({"first_loop_slack_m": "5 mm"})", {"cull.first_loop_slack_m", "expected a number of metres"}},
       {R"({"cap": 0.1})", {"cull.cap", "unknown key", "cap_m"}},
       {R"(true)", {"cull", "expected an object"}},
   };
@@ -666,6 +671,16 @@ TEST(ServiceCoreConfig, LookaheadOutOfRangeIsRefusedByName) {
     } catch (const std::invalid_argument& e) {
       EXPECT_NE(std::string(e.what()).find("cull.lookahead"), std::string::npos) << e.what();
       EXPECT_NE(std::string(e.what()).find(std::to_string(lookahead)), std::string::npos) << e.what();
+    }
+  }
+  for (const double slack : {-0.001, std::nan(""), 2.0}) {
+    DaemonConfig c = config();
+    c.cull.first_loop_slack_m = slack;
+    try {
+      ServiceCore s(c);
+      ADD_FAILURE() << "cull.first_loop_slack_m " << slack << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("cull.first_loop_slack_m"), std::string::npos) << e.what();
     }
   }
 }
