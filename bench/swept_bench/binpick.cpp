@@ -83,7 +83,8 @@ void runBinPick(const BinPickArgs& a) {
         ++motions;
       }
       witnessScene(witness, bp.scene.points, set, a.margin, rec);
-      predictSceneCulled(predictor, bound.get(), cap, bp.scene.points, set, rec, a.single_calls, a.margin);
+      predictSceneCulled(predictor, bound.get(), cap, bp.scene.points, set, rec, a.single_calls, a.margin,
+                       cull.first_loop_slack);
       if (a.cloud_truth) cloudTruth(robot, *truth_bound, bp.scene.points, set, rec, a.predictor.threads);
       (direction == 0 ? into : out).push_back(std::move(rec));
     }

@@ -61,6 +61,7 @@ void endToEnd(const BoxWorldArgs& a, CheckMode mode, ExactChecker& checker, Pred
   o.bound = predictor.input_bound ? predictor.input_bound.get() : bound;
   o.input_bound = predictor.input_bound.get();
   o.cull_allowance = allowance;
+  o.first_loop_slack = a.cull.first_loop_slack;
   const size_t n = w.motions.size();
   std::vector<int> order(n);
   std::vector<Motion> ordered(n);
@@ -194,7 +195,8 @@ void runBoxWorld(const BoxWorldArgs& a) {
       mr.decision_seconds = dr.seconds;
     }
     witnessScene(witness, w.scene.points, w.motions, a.margin, rec);
-    predictSceneCulled(predictor, bound.get(), cap, w.scene.points, w.motions, rec, a.single_calls, a.margin);
+    predictSceneCulled(predictor, bound.get(), cap, w.scene.points, w.motions, rec, a.single_calls, a.margin,
+                       cull.first_loop_slack);
     if (a.cloud_truth) cloudTruth(robot, *truth_bound, w.scene.points, w.motions, rec, a.predictor.threads);
     if (run_e2e) endToEnd(a, mode, checker, predictor, bound.get(), witness, cull.allowance, w, a.seed * 104729 + s, e2e);
     // A false negative (predicted free, not free) is the network's dangerous error: log it in full.

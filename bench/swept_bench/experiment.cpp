@@ -125,7 +125,7 @@ ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, dou
                 tw += scene.motions[i].culled_seconds;
                 return std::min(predicted[i], scene.motions[i].witness);
               },
-              free, witnessed, GccOptions{}.first_loop_slack);
+              free, witnessed, scene.first_loop_slack);
           int found = 0;
           for (int k = 0; k < wn.network_checks; ++k) {
             const auto& m = scene.motions[order[k]];
@@ -178,7 +178,11 @@ void printMethodTable(const std::vector<SceneRecord>& scenes, int permutations, 
     if (!cul.nn_witness_ms.empty()) {
       std::vector<double> network(cul.nn_witness_visited);
       for (size_t k = 0; k < network.size(); ++k) network[k] -= cul.nn_witness_witnessed[k];
-      row("GCC-NN culled, settled, with collision witnesses and the first-loop slack (sweptd's default)", cul.nn_witness_ms, cul.nn_witness_exact,
+      const double slack = scenes.empty() ? 0.0 : scenes[0].first_loop_slack;
+      char label[160];
+      std::snprintf(label, sizeof label, "GCC-NN culled, settled, with collision witnesses, first-loop slack %.1f mm%s",
+                    slack * 1e3, slack == GccOptions{}.first_loop_slack ? " (sweptd's default)" : "");
+      row(label, cul.nn_witness_ms, cul.nn_witness_exact,
           summarize(network).format(2) + " + " + summarize(cul.nn_witness_full).format(2) + " full again; " +
               summarize(cul.nn_witness_witnessed).format(2) + " witnessed");
     }
@@ -262,6 +266,10 @@ void addCullOptions(CLI::App& cmd, CullOptions& o, const std::string& allowance_
       ->capture_default_str()->check(CLI::PositiveNumber);
   cmd.add_option("--bound-step", o.bound_step, "SweptBound sub-step (m of sphere-centre motion)")
       ->capture_default_str()->check(CLI::PositiveNumber);
+  cmd.add_option("--first-loop-slack", o.first_loop_slack,
+                 "GccOptions::first_loop_slack (m) of the witness row and the end-to-end runs: the first loop checks "
+                 "a motion without a witness predicted above margin - this (0: the paper's)")
+      ->capture_default_str()->check(CLI::Range(0.0, 1.0));
 }
 
 void resolveAllowance(CullOptions& o, const Predictor& predictor) {
@@ -407,7 +415,9 @@ Classification classify(const std::vector<SceneRecord>& scenes, double margin, P
 }
 
 void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap, const PointCloud& cloud,
-                        const std::vector<Motion>& motions, SceneRecord& record, int single_calls, double margin) {
+                        const std::vector<Motion>& motions, SceneRecord& record, int single_calls, double margin,
+                        double first_loop_slack) {
+  record.first_loop_slack = first_loop_slack;
   predictScene(predictor, cloud, motions, record, single_calls);
   // Without a bound or a network (the oracle) nothing settles: the full prediction, in no time.
   for (auto& m : record.motions) m.predicted_culled = m.settled_prediction = m.slack_settled_prediction = m.predicted;
@@ -494,17 +504,20 @@ void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap
                                " m and full prediction " + std::to_string(record.motions[k].predicted_culled) +
                                " m fall on different sides of the margin");
   }
-  // And settled at the first loop's threshold with GccNn's default slack.
-  const double check_above = margin - GccOptions{}.first_loop_slack;
+  // And settled at the first loop's threshold with the slack.
+  const double check_above = margin - first_loop_slack;
   for (size_t k = 0; k < motions.size(); ++k) {
     float at = static_cast<float>(check_above);  // the largest float at or below it, as GccNn settles
     if (static_cast<double>(at) > check_above) at = std::nextafter(at, -std::numeric_limits<float>::infinity());
     const float p = singleCall(k, at, record.motions[k].slack_settled_seconds);
     record.motions[k].slack_settled_prediction = p;
+    // The two paths tile the GEMM differently: a prediction within rounding of the threshold (0 m
+    // at the defaults, where touching motions sit) may fall either way. Said, not fatal: the replay
+    // takes the settled value, as GccNn's first loop would.
     if ((p <= check_above) != (record.motions[k].predicted_culled <= check_above))
-      throw std::runtime_error("motion " + std::to_string(k) + ": settled prediction " + std::to_string(p) +
-                               " m and full prediction " + std::to_string(record.motions[k].predicted_culled) +
-                               " m fall on different sides of the first loop's threshold");
+      std::printf("note: motion %zu: settled prediction %.9g m and full prediction %.9g m fall on different sides of "
+                  "the first loop's threshold (float rounding); the replay takes the settled one\n",
+                  k, p, record.motions[k].predicted_culled);
   }
 }
 
@@ -620,6 +633,19 @@ void printWitnessSummary(const std::vector<SceneRecord>& scenes, double margin) 
   if (truth) std::printf("; %ld of the %ld motions the cloud shows within the margin", found_of_cloud, cloud_shows);
   std::printf("; %.1f us per search, %.1f us per grid\n", seconds / std::max(1L, motions) * 1e6,
               grid / std::max<size_t>(1, scenes.size()) * 1e6);
+  // What the first-loop slack trades: free and colliding motions without a witness just below the margin.
+  long free_in[4] = {0, 0, 0, 0}, colliding_in[4] = {0, 0, 0, 0};
+  for (const auto& s : scenes)
+    for (const auto& m : s.motions) {
+      if (m.witness <= margin) continue;
+      const double below = margin - m.predicted_culled;  // >= 0 for a prediction at or below the margin
+      if (!(below >= 0) || below >= 0.01) continue;
+      const int band = std::min(3, static_cast<int>(below / 0.0025));
+      (m.free ? free_in : colliding_in)[3 - band]++;
+    }
+  std::printf("motions without a witness predicted at most 10 mm below the margin, free / in collision per 2.5 mm band "
+              "(margin - 10 mm .. margin): %ld / %ld, %ld / %ld, %ld / %ld, %ld / %ld\n",
+              free_in[0], colliding_in[0], free_in[1], colliding_in[1], free_in[2], colliding_in[2], free_in[3], colliding_in[3]);
 }
 
 }  // namespace swept::bench

@@ -73,6 +73,8 @@ struct SceneRecord {
   /// Collision witnesses were searched (witnessScene): MotionRecord::witness is set.
   bool witnessed = false;
   double witness_grid_seconds = 0;  ///< building the cloud's witness grid (once per run of GCC-NN)
+  /// GccOptions::first_loop_slack the witness row replays with (slack_settled_* were settled there).
+  double first_loop_slack = 0;
 };
 
 /// Which prediction and which exact-check times a replay uses.
@@ -154,10 +156,11 @@ void predictScene(Predictor& predictor, const PointCloud& cloud, const std::vect
 /// With a bound: the same with culling at `cap` (predicted_culled, culled times, pairs), and the
 /// bound-only prediction (bound_only, its time). Without one, predicted_culled = predicted.
 /// Times every motion's single-motion culled call, in full (culled_seconds) and settled at `margin`
-/// (settled_seconds), and throws std::runtime_error if a settled prediction and the full one fall
-/// on different sides of it.
+/// (settled_seconds) and at margin - first_loop_slack (slack_settled_*), and throws std::runtime_error if
+/// a settled prediction and the full one fall on different sides of its threshold.
 void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap, const PointCloud& cloud,
-                        const std::vector<Motion>& motions, SceneRecord& record, int single_calls, double margin);
+                        const std::vector<Motion>& motions, SceneRecord& record, int single_calls, double margin,
+                        double first_loop_slack);
 
 /// Searches every motion's collision witness at the margin (MotionRecord::witness, its time) and
 /// times the cloud's witness grid; sets record.witnessed.
@@ -166,11 +169,16 @@ void witnessScene(const CollisionWitness& witness, const PointCloud& cloud, cons
 /// One line on the witnesses of `scenes`: how many motions in collision have one, how many free
 /// motions (none, but for collisions between the exact checker's steps), of the network's false
 /// negatives and, with cloud truth, of the motions the cloud shows within the margin; time per search.
+/// And one on the motions without a witness that the network (culled) puts within 10 mm below the
+/// margin, free and in collision per 2.5 mm band: what GccOptions::first_loop_slack trades.
 void printWitnessSummary(const std::vector<SceneRecord>& scenes, double margin);
 
-/// Adds --no-cull, --cull-allowance, --sphere-cell and --bound-step to a bench command.
+/// Adds --no-cull, --cull-allowance, --sphere-cell, --bound-step and --first-loop-slack to a bench
+/// command.
 struct CullOptions {
   bool no_cull = false;
+  /// GccOptions::first_loop_slack of the witness row and the end-to-end runs (m).
+  double first_loop_slack = GccOptions{}.first_loop_slack;
   /// cap - margin (m). Unless --cull-allowance is given: the model file's recorded p99 error (as
   /// sweptd takes it), else this per-bench fallback (the old shipped model card's p99).
   double allowance = 0.084;

@@ -62,11 +62,15 @@ NetworkCallMode networkCall(const std::string& text) {
   throw std::invalid_argument("network_call: expected \"batch\" or \"per_motion\", got \"" + text + "\"");
 }
 
-GccOptions gccOptions(double margin, const std::string& check_mode, const std::string& network_call) {
+GccOptions gccOptions(double margin, const std::string& check_mode, const std::string& network_call,
+                      double first_loop_slack = GccOptions{}.first_loop_slack) {
   if (!std::isfinite(margin) || margin < 0)
     throw std::invalid_argument("margin: expected a finite value >= 0 (m), got " + std::to_string(margin));
+  if (!std::isfinite(first_loop_slack) || first_loop_slack < 0)
+    throw std::invalid_argument("first_loop_slack: expected a finite value >= 0 (m), got " + std::to_string(first_loop_slack));
   GccOptions o;
   o.margin = margin;
+  o.first_loop_slack = first_loop_slack;
   o.mode = mode(check_mode);
   o.network = networkCall(network_call);
   return o;
@@ -267,27 +271,30 @@ ValueError for a bad motion or margin, InfeasibleMotion for a spline the arm can
   py::class_<GccNn>(m, "GccNn", R"doc(GCC-NN, the paper's Algorithm 1: find the first motion of a set whose exact clearance
 exceeds the margin, using the network only to order the exact checks.
 
-GccNn(exact, network, margin=0.005, mode="discrete", network_call="batch")
+GccNn(exact, network, margin=0.005, mode="discrete", network_call="batch", first_loop_slack=0.005)
   exact:   an ExactChecker for the robot and scene (kept alive).
   network: a CpuEvaluator or VkEngine (kept alive).
   margin:  e in metres; free means exact clearance > e.
   mode:    the exact checker's mode, "discrete", "decision" or "certified".
   network_call: "batch" (one evaluator call on every motion before the first loop) or
            "per_motion" (the paper's: one call per motion as the first loop reaches it).
+  first_loop_slack: metres; the first loop checks motions predicted > margin - first_loop_slack
+           (GccOptions::first_loop_slack; 0: the paper's Algorithm 1).
 
 run(motions, cloud) asks the network for every motion's predicted clearance over cloud
-((N, 3) float32), exact-checks in the given order those predicted > margin (the first loop), then
+((N, 3) float32), exact-checks in the given order those predicted > margin - first_loop_slack (the first loop), then
 the rest by descending prediction (the second loop), and returns a GccOutcome: motion (index or
 None), clearance, exact_checks, network_checks, network_calls, second_loop, exact_seconds,
 network_seconds, checked. Only the exact checker can call a motion free. A spline the arm cannot
 follow counts as a check that is not free. predictions holds the last run's predictions (K,).
 The GIL is released during run; not for two threads at once.)doc")
       .def(py::init([](ExactChecker& exact, ClearanceEvaluator& network, double margin, const std::string& check_mode,
-                       const std::string& network_call) {
-             return std::make_unique<GccNn>(exact, network, gccOptions(margin, check_mode, network_call));
+                       const std::string& network_call, double first_loop_slack) {
+             return std::make_unique<GccNn>(exact, network, gccOptions(margin, check_mode, network_call, first_loop_slack));
            }),
            py::arg("exact"), py::arg("network"), py::arg("margin") = 0.005, py::arg("mode") = "discrete",
-           py::arg("network_call") = "batch", py::keep_alive<1, 2>(), py::keep_alive<1, 3>())
+           py::arg("network_call") = "batch", py::arg("first_loop_slack") = GccOptions{}.first_loop_slack,
+           py::keep_alive<1, 2>(), py::keep_alive<1, 3>())
       .def(
           "run",
           [](GccNn& g, const std::vector<Motion>& motions, const py::object& cloud) {

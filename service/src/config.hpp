@@ -59,16 +59,17 @@ struct ExactConfig {
 struct CullConfig {
   bool enabled = true;
   /// FindFirstFree with culling on an evaluator that settles (the CPU backend): the motions are
-  /// predicted one per call as Algorithm 1 reaches them, each settled at the margin, and the second
+  /// predicted one per call as Algorithm 1 reaches them, each settled at the first loop's threshold
+  /// (margin - first_loop_slack_m), and the second
   /// loop asks for the full predictions it needs (swept::algorithm1Lazy, as GccNn's settle): the
   /// same exact checks for less network work. false, or the Vulkan backend: one batch call for
   /// every motion first (batched with other requests).
   bool settle = true;
   /// With settle: each settled call predicts the motion Algorithm 1 asks for and the next
   /// lookahead - 1 of the request's order with it (CpuEvaluator runs them in parallel, one per
-  /// thread; swept::GccOptions::lookahead). The same exact checks. 1 to 64. 1 by default: unlike
-  /// GccNn in the box world, the daemon measured no gain from it on the 2-core machine
-  /// (service/README.md, "Culling").
+  /// thread; swept::GccOptions::lookahead). The same exact checks. 1 to 64. 1 by default, as GccNn's:
+  /// the daemon measured no gain from more on the 2-core machine (service/README.md, "Culling"), and
+  /// with witnesses and the first-loop slack neither did GccNn (README "First-loop slack").
   int lookahead = 1;
   /// With settle: collision witnesses (swept/collision_witness.hpp, GccOptions::witness): a motion
   /// the scene's cloud proves within the margin needs no network call in the first loop and waits at

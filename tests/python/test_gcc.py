@@ -9,16 +9,16 @@ from conftest import KR6_URDF, LINEAR_MODEL, stamped_random_network
 MARGIN = 0.005
 
 
-def algorithm1(predicted, free, margin):
-    """The paper's Algorithm 1: first loop in the given order over motions predicted > margin,
-    then the rest by descending prediction. Returns (motion or None, checked)."""
+def algorithm1(predicted, free, margin, slack=0.0):
+    """The paper's Algorithm 1 (slack 0): first loop in the given order over motions predicted >
+    margin - slack, then the rest by descending prediction. Returns (motion or None, checked)."""
     checked = []
     for i, p in enumerate(predicted):
-        if p > margin:
+        if p > margin - slack:
             checked.append(i)
             if free[i]:
                 return i, checked, False
-    rest = sorted((i for i in range(len(predicted)) if predicted[i] <= margin), key=lambda i: (-predicted[i], i))
+    rest = sorted((i for i in range(len(predicted)) if predicted[i] <= margin - slack), key=lambda i: (-predicted[i], i))
     for i in rest:
         checked.append(i)
         if free[i]:
@@ -31,8 +31,9 @@ def world(kr6):
     return swept.make_box_world(kr6, 11, goals=30)
 
 
+@pytest.mark.parametrize("slack", [0.0, 0.005, 0.05])
 @pytest.mark.parametrize("which", ["shipped", "random"])
-def test_gcc_nn_is_algorithm_1(kr6, world, which):
+def test_gcc_nn_is_algorithm_1(kr6, world, which, slack):
     net = swept.Network.load(str(LINEAR_MODEL)) if which == "shipped" else stamped_random_network(kr6, "linear", 41)
     ev = swept.CpuEvaluator(net)
     exact = swept.ExactChecker(kr6, world.scene)
@@ -42,10 +43,10 @@ def test_gcc_nn_is_algorithm_1(kr6, world, which):
     predicted, _, _ = ev.evaluate(world.scene.points, rows)
     np.testing.assert_array_equal(owner, np.arange(len(world.motions)))
 
-    gcc = swept.GccNn(exact, ev, margin=MARGIN)
+    gcc = swept.GccNn(exact, ev, margin=MARGIN, first_loop_slack=slack)
     out = gcc.run(world.motions, world.scene.points)
     np.testing.assert_array_equal(gcc.predictions, predicted)
-    motion, checked, second = algorithm1(predicted, free, MARGIN)
+    motion, checked, second = algorithm1(predicted, free, MARGIN, slack)
     assert out.motion == motion
     assert out.checked == checked and out.exact_checks == len(checked)
     assert out.second_loop == second
@@ -55,7 +56,8 @@ def test_gcc_nn_is_algorithm_1(kr6, world, which):
         assert out.clearance > MARGIN
     assert out.total_seconds == pytest.approx(out.exact_seconds + out.network_seconds)
 
-    per_motion = swept.GccNn(exact, ev, margin=MARGIN, network_call="per_motion").run(world.motions, world.scene.points)
+    per_motion = swept.GccNn(exact, ev, margin=MARGIN, network_call="per_motion", first_loop_slack=slack).run(
+        world.motions, world.scene.points)
     assert per_motion.motion == motion and per_motion.checked == checked
 
 
@@ -89,6 +91,8 @@ def test_gcc_errors(kr6, world):
         swept.GccNn(exact, ev, margin=-0.1)
     with pytest.raises(ValueError, match="batch"):
         swept.GccNn(exact, ev, network_call="sometimes")
+    with pytest.raises(ValueError, match="first_loop_slack"):
+        swept.GccNn(exact, ev, first_loop_slack=-0.001)
     with pytest.raises(ValueError, match="discrete"):
         swept.Gcc0(exact, mode="quick")
     with pytest.raises(ValueError):

@@ -149,7 +149,7 @@ class CollisionWitness {
           }
       return false;
     }
-    /// Every point, ordered by cell; rows() gives each one's row in the cloud.
+    /// Every point kept, ordered by cell; rows() gives each one's row in the cloud.
     const std::vector<Eigen::Vector3f>& points() const { return points_; }
     const std::vector<int32_t>& rows() const { return rows_; }
     int64_t occupiedCells() const { return occupied_; }
@@ -158,6 +158,10 @@ class CollisionWitness {
     /// blocks keep the starts of a sparse cloud small too: memory freshly mapped for every cloud costs
     /// a page fault per 4 KiB, more than the build itself.
     static constexpr int kBlock = 4, kCellsPerBlock = kBlock * kBlock * kBlock;
+    /// A cell keeps at most this many points, the first in the cloud's order (any subset gives sound
+    /// witnesses; it bounds a search's work on a dense cloud: a depth camera puts hundreds of points
+    /// in a 3 cm cell). Every point of a sparser cell is kept.
+    static constexpr uint32_t kMaxPointsPerCell = 32;
 
    private:
     size_t blockIndex(int x, int y, int z) const {
@@ -206,8 +210,8 @@ class CollisionWitness {
   /// The value of the first witness the search finds for `motion` (over its segments) on `grid`
   /// (built with this witness's cell), at most query.threshold, or +infinity when it finds none
   /// (`found`, when given, then says where). A spline segment is made into its path here (IK); an
-  /// infeasible one is skipped. Throws std::invalid_argument for a motion of the wrong dof or a query
-  /// or grid of another cell.
+  /// infeasible one is skipped. Throws std::invalid_argument for a motion of the wrong dof, a query of
+  /// another witness object or a grid of another cell (Grid::build coarsened it).
   float find(const Motion& motion, const Grid& grid, const Query& query, Workspace& ws, Found* found = nullptr) const;
   /// The same for one path (Found::segment 0).
   float find(const Path& path, const Grid& grid, const Query& query, Workspace& ws, Found* found = nullptr) const;

@@ -48,11 +48,12 @@ struct GccOptions {
   /// outlive the GccNn.
   const SweptBound* input_bound = nullptr;
   /// With culling, NetworkCallMode::PerMotion and an evaluator that settles (CpuEvaluator): the
-  /// first loop's calls settle at the margin (EvaluateOptions::settle_below), since it only asks
-  /// whether a prediction is above it; if the second loop is reached, it predicts again in full,
+  /// first loop's calls settle at its threshold, margin - first_loop_slack
+  /// (EvaluateOptions::settle_below), since it only asks whether a prediction is above it; if the
+  /// second loop is reached, it predicts again in full,
   /// one motion per call, the motions it needs for its order (algorithm1Settled). The same exact
   /// checks in the same order as without it (up to float rounding of a prediction within a few
-  /// ulps of the margin: the settled and full paths tile the GEMM differently), for less network
+  /// ulps of the threshold: the settled and full paths tile the GEMM differently), for less network
   /// and bound work.
   bool settle = true;
   /// With settling: each of the first loop's calls predicts the motion Algorithm 1 asks for and
@@ -121,7 +122,7 @@ GccOutcome algorithm1(std::span<const int> order, std::span<const float> predict
                       const std::function<bool(int)>& exact_free);
 
 /// Algorithm 1 as GccNn runs it with GccOptions::settle: `settled[i]` is motion i's first-loop
-/// prediction (settled at the margin, so at or above its full one), `full_prediction(i)` its full
+/// prediction (settled at the first loop's threshold, so at or above its full one), `full_prediction(i)` its full
 /// prediction, which the second loop asks for lazily (best first; full_predictions counts the
 /// calls). The same exact checks in the same order as algorithm1 on the full predictions. With
 /// `witnessed` (true: motion i has a collision witness at the margin, GccOptions::witness), the second

@@ -17,6 +17,8 @@ namespace {
 
 constexpr int kBlock = CollisionWitness::Grid::kBlock;
 constexpr int kCellsPerBlock = CollisionWitness::Grid::kCellsPerBlock;
+constexpr uint32_t kMaxPointsPerCell = CollisionWitness::Grid::kMaxPointsPerCell;
+constexpr uint32_t kNoSlot = std::numeric_limits<uint32_t>::max();
 
 // A distance rounded up to float, so that the float value still bounds it from above.
 float roundedUp(double value) {
@@ -147,7 +149,8 @@ CollisionWitness::Grid CollisionWitness::Grid::build(const PointCloud& cloud, do
     lo = lo.cwiseMin(p);
     hi = hi.cwiseMax(p);
   }
-  // 2^27 cells: a block directory of at most 8 MiB (4 bytes per block of 64 cells).
+  // 2^27 cells: a block directory of 4 bytes per block of 64 cells, each axis padded to whole blocks
+  // (2 MiB for a compact cloud, up to 128 MiB for one a cell thick on two axes).
   const double kMaxCells = static_cast<double>(std::clamp<int64_t>(max_cells, 1, int64_t{1} << 27));
   const Eigen::Vector3d extent = hi - lo;
   while (((extent / cell).array().floor() + 1).prod() > kMaxCells) cell *= 2;
@@ -170,8 +173,13 @@ CollisionWitness::Grid CollisionWitness::Grid::build(const PointCloud& cloud, do
       b = static_cast<int32_t>(counts.size() / kCellsPerBlock);
       counts.resize(counts.size() + kCellsPerBlock, 0);
     }
-    slot[static_cast<size_t>(i)] = static_cast<uint32_t>(b) * kCellsPerBlock + static_cast<uint32_t>(cellInBlock(c.x(), c.y(), c.z()));
-    if (counts[slot[static_cast<size_t>(i)]]++ == 0) ++g.occupied_;
+    const uint32_t at = static_cast<uint32_t>(b) * kCellsPerBlock + static_cast<uint32_t>(cellInBlock(c.x(), c.y(), c.z()));
+    uint32_t& count = counts[at];
+    if (count == 0) ++g.occupied_;
+    // A cell keeps its first kMaxPointsPerCell points: any subset of the cloud gives sound witnesses,
+    // and a dense cloud must not make every search near it scan thousands of points per cell.
+    slot[static_cast<size_t>(i)] = count < kMaxPointsPerCell ? at : kNoSlot;
+    count += count < kMaxPointsPerCell;
   }
   const size_t stored = counts.size() / kCellsPerBlock;
   g.starts_.resize(stored * (kCellsPerBlock + 1));
@@ -184,9 +192,10 @@ CollisionWitness::Grid CollisionWitness::Grid::build(const PointCloud& cloud, do
       running += count;
       count = running - count;  // from here on the cell's next free place in points_
     }
-  g.points_.resize(static_cast<size_t>(n));
-  g.rows_.resize(static_cast<size_t>(n));
+  g.points_.resize(running);
+  g.rows_.resize(running);
   for (Eigen::Index i = 0; i < n; ++i) {
+    if (slot[static_cast<size_t>(i)] == kNoSlot) continue;
     const uint32_t at = counts[slot[static_cast<size_t>(i)]]++;
     g.points_[at] = cloud.row(i).transpose();
     g.rows_[at] = static_cast<int32_t>(i);
@@ -209,8 +218,9 @@ CollisionWitness::Query CollisionWitness::query(double threshold) const {
 void CollisionWitness::checkQuery(const Grid& grid, const Query& query) const {
   if (query.owner != this || query.reach.size() != spheres_.size())
     throw std::invalid_argument("CollisionWitness::find: expected a query made by this witness, got another");
-  // The grid may be coarser than asked for (a cloud spread out too far): still sound, since every
-  // distance is exact, but its cells hold more points than the search is tuned for.
+  // The grid may be coarser than asked for (a cloud spread out too far). Its witnesses would still be
+  // sound (every distance is exact), but its cells would cover far more than a sphere's reach, so
+  // each search would scan cells of points out of reach: refused, and the callers search none.
   if (grid.cell() != options_.grid_cell)
     throw std::invalid_argument("CollisionWitness::find: expected a grid of " + numberText(options_.grid_cell) +
                                 " m cells, got " + numberText(grid.cell()) + " m");

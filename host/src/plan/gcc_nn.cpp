@@ -34,7 +34,7 @@ void requirePermutation(std::span<const int> order, size_t n) {
 
 // Algorithm 1 with the prediction behind `predict(i)`, which the first loop calls once per motion
 // in order (the paper's one-motion-per-call loop); the second loop reuses those predictions. With
-// `full_prediction`, the first loop's predictions were settled at the margin (each one is >= the
+// `full_prediction`, the first loop's predictions were settled at its threshold (each one is >= the
 // motion's full prediction, up to the evaluator's rounding): the second loop then takes the motions
 // left in descending order of full_prediction(i), asked for lazily, best first. A settled value is
 // an upper bound of the full one, so the motion with the highest value is asked for its full
@@ -288,7 +288,7 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
     timing.bound_seconds += since(ti);
   }
   // Settling (GccOptions::settle): the first loop's per-motion calls only need to know whether a
-  // prediction is above the margin.
+  // prediction is above its threshold.
   const bool settling =
       options_.settle && options_.network == NetworkCallMode::PerMotion && options_.bound && network_.settles();
   // The largest float at or below the first loop's threshold (margin - first_loop_slack): a settled
@@ -299,7 +299,7 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
   // The largest float at or below the margin, which the witnesses are searched at.
   float witness_at = static_cast<float>(options_.margin);
   if (static_cast<double>(witness_at) > options_.margin) witness_at = std::nextafter(witness_at, -std::numeric_limits<float>::infinity());
-  // The network on the rows of `which` (whole motions, ascending), settled at the margin or not.
+  // The network on the rows of `which` (whole motions, ascending), settled at the threshold or not.
   const auto evaluateMotions = [&](const std::vector<int>& which, bool settle) {
     std::vector<Eigen::Index> picked;
     std::vector<Motion> part;
@@ -400,7 +400,7 @@ GccOutcome GccNn::run(const std::vector<Motion>& motions, const PointCloud& clou
     for (int j : which) predicted_ahead[j] = 1;
     return predicted_[i];
   };
-  // A settled prediction is only known to be <= the margin: the second loop asks for the full ones
+  // A settled prediction is only known to be <= the threshold: the second loop asks for the full ones
   // it needs, one motion per call (algorithm1Core).
   const auto full = [&](int i) {
     evaluateLowered({i}, false);

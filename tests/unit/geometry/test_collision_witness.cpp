@@ -146,6 +146,45 @@ TEST(CollisionWitness, TheGridHoldsEveryPointOnceInItsCell) {
   }
 }
 
+// A dense cell keeps its first kMaxPointsPerCell points (in cloud order) and the witnesses they give;
+// the other cells keep all of theirs.
+TEST(CollisionWitness, ADenseCellKeepsItsFirstPointsAndStillGivesWitnesses) {
+  constexpr uint32_t kCap = swept::CollisionWitness::Grid::kMaxPointsPerCell;
+  swept::PointCloud cloud(1000 + 3, 3);
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> u(0.001, 0.009);
+  for (Eigen::Index i = 0; i < 1000; ++i) cloud.row(i) << u(rng), u(rng), u(rng);  // one 3 cm cell
+  cloud.row(1000) << 0.5f, 0.5f, 0.5f;
+  cloud.row(1001) << 0.51f, 0.5f, 0.5f;
+  cloud.row(1002) << 0.5f, 0.52f, 0.5f;
+  const auto grid = swept::CollisionWitness::Grid::build(cloud, 0.03);
+  ASSERT_EQ(grid.points().size(), kCap + 3);
+  const auto [first, last] = grid.cellRange(0, 0, 0);
+  ASSERT_EQ(last - first, kCap);
+  for (uint32_t i = first; i < last; ++i) EXPECT_EQ(grid.rows()[i], static_cast<int>(i - first));  // the first ones
+  long far = 0;
+  grid.visitCells(grid.cellOf({0.49, 0.49, 0.49}), grid.cellOf({0.53, 0.53, 0.53}), [&](uint32_t i) {
+    far += grid.rows()[i] >= 1000;
+    return false;
+  });
+  EXPECT_EQ(far, 3);
+  // A robot at rest whose sphere holds the dense cell: a witness, from one of the points kept.
+  const swept::CollisionWitness w = swept::CollisionWitness::build(kr6());
+  swept::FkWorkspace fk(kr6());
+  const Eigen::VectorXd q = Eigen::VectorXd::Zero(kr6().dof());
+  swept::forwardKinematics(kr6(), fk, q);
+  const auto& s = w.spheres().back();
+  swept::PointCloud moved = cloud;
+  const Vector3d shift = fk.X_WL[s.link] * s.p_LC - Vector3d(0.005, 0.005, 0.005);
+  for (Eigen::Index i = 0; i < moved.rows(); ++i) moved.row(i) += shift.cast<float>().transpose();
+  swept::CollisionWitness::Workspace ws(kr6());
+  swept::CollisionWitness::Found where;
+  const float value = w.find(swept::LinearMotion{q, q}, w.index(moved), w.query(0.005), ws, &where);
+  ASSERT_TRUE(std::isfinite(value));
+  EXPECT_LT(where.point, static_cast<int>(kCap));
+  EXPECT_LE(value, -s.radius + 0.01);
+}
+
 // At one configuration (q0 = q1: every sampled time the same) the search is exact: it finds a
 // witness if and only if some cloud point lies within reach of some inner sphere, a brute force over
 // every pair, and its value is that pair's |p - c| - r + slack.

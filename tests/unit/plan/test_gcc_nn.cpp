@@ -319,7 +319,18 @@ TEST(GccNn, NeverReturnsAMotionTheExactCheckerDidNotProveFreeWhateverTheNetworkS
           EXPECT_LE(out.network_checks, 10);
         }
         if (kind == K::Truth && any_free) {
-          EXPECT_EQ(out.exact_checks, 1) << "a perfect network needs one check";
+          // With the first-loop slack a motion in collision whose clearance lies in (margin -
+          // slack, margin] is checked too: a perfect network needs one check more per such motion
+          // before the first free one, and exactly one without the slack.
+          const int ahead = static_cast<int>(std::count_if(motions.begin(), motions.end(), [&](const Motion& m) {
+            const size_t k = &m - motions.data();
+            return static_cast<long>(k) < first_free - free.begin() && truth[k] > margin - options.first_loop_slack;
+          }));
+          EXPECT_EQ(out.exact_checks, 1 + ahead) << "a perfect network needs one check, and one per motion in the slack";
+          GccOptions paper = options;
+          paper.first_loop_slack = 0;
+          ScriptedEvaluator again(kind, rows, truth, 1000 + scene);
+          EXPECT_EQ(GccNn(checker, again, paper).run(motions, cloud).exact_checks, 1) << "a perfect network needs one check";
         }
       }
     }
@@ -447,11 +458,13 @@ TEST(GccNn, SettlingAtTheMarginMakesTheSameExactChecksInTheSameOrder) {
       composites.push_back(c);
     }
     for (const auto& [margin, motions] : {std::pair<double, const std::vector<Motion>*>{0.005, &w.motions},
-                                          {0.1, &w.motions}, {0.005, &composites}}) {
+                                          {0.1, &w.motions}, {0.005, &composites}})
+    for (const double slack : {0.0, GccOptions{}.first_loop_slack}) {
       SCOPED_TRACE("box world " + std::to_string(seed) + ", margin " + std::to_string(margin) +
-                   (motions == &composites ? ", composite motions" : ", linear motions"));
+                   (motions == &composites ? ", composite motions" : ", linear motions") + ", first-loop slack " +
+                   std::to_string(slack));
       GccOptions options = settledOptions(bound, margin);
-      options.first_loop_slack = 0;  // settled at the margin itself
+      options.first_loop_slack = slack;
       options.settle = false;
       GccNn full(checker, evaluator, options);
       const GccOutcome a = full.run(*motions, w.scene.points);
@@ -481,11 +494,15 @@ TEST(GccNn, SettlingAtTheMarginMakesTheSameExactChecksInTheSameOrder) {
       EXPECT_THROW(GccNn(checker, evaluator, options), std::invalid_argument);
       ++runs;
       second_loops += b.second_loop;
-      settled_pairs += b.network_pairs;
-      full_pairs += a.network_pairs;
-      // A motion predicted above the margin was predicted in full.
+      // Pairs at the margin itself: with the slack the second loop's full predictions of the motions
+      // settled just below the margin can outweigh what settling saved on these small scenes.
+      if (slack == 0) {
+        settled_pairs += b.network_pairs;
+        full_pairs += a.network_pairs;
+      }
+      // A motion predicted above the first loop's threshold was predicted in full.
       for (size_t k = 0; k < motions->size(); ++k)
-        if (settled.predictions()[k] > margin && std::isfinite(settled.predictions()[k]))
+        if (settled.predictions()[k] > margin - slack && std::isfinite(settled.predictions()[k]))
           EXPECT_NEAR(settled.predictions()[k], full.predictions()[k], 1e-5f) << "motion " << k;
     }
   }
@@ -503,7 +520,7 @@ TEST(GccNn, CollisionWitnessesSpareNetworkCallsAndChangeNoAnswersSafety) {
   const SweptBound bound = SweptBound::forNetwork(kr6(), *net.bound_input);
   CpuEvaluator evaluator(std::move(net), CpuEvaluator::Precision::Fp32, 1);
   const CollisionWitness witness = CollisionWitness::build(kr6());
-  int witnessed = 0, network_with = 0, network_without = 0, second_loops = 0, slack_changed = 0;
+  int witnessed = 0, network_with = 0, network_without = 0, second_loops = 0, slack_changed = 0, checked_witnessed = 0;
   for (const uint64_t seed : {1, 2, 3, 4}) {
     BoxWorldOptions world;
     world.goals = 24;
@@ -533,6 +550,23 @@ TEST(GccNn, CollisionWitnessesSpareNetworkCallsAndChangeNoAnswersSafety) {
         EXPECT_EQ(c.checked, a.checked) << "look-ahead " << lookahead;
         EXPECT_EQ(c.motion, a.motion) << "look-ahead " << lookahead;
       }
+      // A motion with a witness at the margin is never checked in the first loop and waits at the end
+      // of the second: in the checks, no motion without one follows a witnessed one. Also with a wide
+      // slack (50 mm), which puts the first loop's threshold below most witnesses' values.
+      for (const double slack : {GccOptions{}.first_loop_slack, 0.05}) {
+        options.first_loop_slack = slack;
+        const GccOutcome o = GccNn(checker, evaluator, options).run(w.motions, w.scene.points);
+        EXPECT_EQ(o.motion.has_value(), base.motion.has_value()) << "slack " << slack;
+        bool seen_witnessed = false;
+        for (const int k : o.checked) {
+          const bool has = witness.find(w.motions[k], grid, query, ws) <= margin;
+          EXPECT_FALSE(seen_witnessed && !has)
+              << "slack " << slack << ": motion " << k << " without a witness checked after a witnessed one";
+          seen_witnessed |= has;
+          checked_witnessed += has;
+        }
+      }
+      options.first_loop_slack = GccOptions{}.first_loop_slack;
       // The paper's first loop (no slack): as safe, the same found-or-not; the slack changes which
       // motions are checked when in some runs.
       options.lookahead = 1;
@@ -553,6 +587,7 @@ TEST(GccNn, CollisionWitnessesSpareNetworkCallsAndChangeNoAnswersSafety) {
   EXPECT_LT(network_with, network_without);
   EXPECT_GT(second_loops, 0) << "no run reached the second loop, where witnessed motions go last";
   EXPECT_GT(slack_changed, 0) << "the first-loop slack changed no run: the test does not cover it";
+  EXPECT_GT(checked_witnessed, 0) << "no witnessed motion was checked: the order test does not cover them";
   {
     // A cloud too spread out for the witness's 3 cm grid (coarsened) and a margin above 1 m: GccNn
     // runs, without witnesses for that cloud.

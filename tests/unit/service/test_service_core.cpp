@@ -235,7 +235,41 @@ TEST(ServiceCoreAnswers, FindFirstFreeIsTheLibrarysGccNn) {
   f.motions = specs;
   f.margin = 0.02;
   f.model = "lin";
-  const auto a = std::get<FindFreeAnswer>(core().handle("me", f));
+  // sweptd at its defaults, and daemons without witnesses (this scene's cloud witnesses every motion,
+  // which leaves the first loop nothing to check) at cull.first_loop_slack_m 0 (the paper's first
+  // loop) and 1 m (every motion checked in order, as Gcc0), each against GccNn with the same options.
+  // A motion in collision goes first, so that the two slacks must differ.
+  std::vector<std::unique_ptr<ServiceCore>> others;
+  for (const double slack : {0.0, 1.0}) {
+    DaemonConfig c = config();
+    c.cull.witness = false;
+    c.cull.first_loop_slack_m = slack;
+    others.push_back(std::make_unique<ServiceCore>(c));
+    ASSERT_TRUE(statusOf(others.back()->handle("me", SceneCall{"boxes", SceneOp::Upload, boxScene()})).ok());
+  }
+  ASSERT_EQ(boxSceneId(), "boxes");
+  std::set<std::vector<uint32_t>> outcomes;  // (found, motion, exact checks) per slack
+  {
+    Scene boxes;
+    for (const auto& b : boxScene().boxes) {
+      BoxObstacle o;
+      o.size = Eigen::Vector3d(b.size[0], b.size[1], b.size[2]);
+      o.X_WB.translation() = Eigen::Vector3d(b.X_WG.position[0], b.X_WG.position[1], b.X_WG.position[2]);
+      boxes.boxes.push_back(o);
+    }
+    ExactCheckerOptions eo;
+    eo.steps = 40;
+    ExactChecker first(kr6(), boxes, eo);
+    size_t c = 0;
+    while (c < motions.size() && first.check(motions[c], CheckMode::Discrete, f.margin).free) ++c;
+    ASSERT_LT(c, motions.size()) << "no motion in collision";
+    std::rotate(motions.begin(), motions.begin() + static_cast<long>(c), motions.end());
+    std::rotate(f.motions.begin(), f.motions.begin() + static_cast<long>(c), f.motions.end());
+  }
+  for (ServiceCore* sc : {&core(), others[0].get(), others[1].get()}) {
+  const double slack = sc->config().cull.first_loop_slack_m;
+  SCOPED_TRACE("cull.first_loop_slack_m " + std::to_string(slack));
+  const auto a = std::get<FindFreeAnswer>(sc->handle("me", f));
   ASSERT_TRUE(a.status.ok()) << a.status.message;
   // The reference: GccNn over its own evaluator and its own checker of the same boxes.
   Scene scene;
@@ -253,18 +287,19 @@ TEST(ServiceCoreAnswers, FindFirstFreeIsTheLibrarysGccNn) {
   go.margin = 0.02;
   const SweptBound kr6_bound(kr6(), SphereModel::build(kr6()));
   go.bound = &kr6_bound;  // the service culls by default, at margin + the model's allowance
-  go.cull_allowance = core().models()[0].cull_allowance_m;
+  go.cull_allowance = sc->models()[0].cull_allowance_m;
+  go.first_loop_slack = slack;
   // On the CPU it settles (cull.settle): motion by motion as Algorithm 1 reaches them, as GccNn's
   // per-motion calls with settle.
-  ASSERT_TRUE(core().settlesFindFree());
+  ASSERT_TRUE(sc->settlesFindFree());
   go.network = NetworkCallMode::PerMotion;
-  go.lookahead = DaemonConfig{}.cull.lookahead;  // sweptd's default look-ahead (1), not GccNn's
+  go.lookahead = DaemonConfig{}.cull.lookahead;  // sweptd's default look-ahead (1, GccNn's too)
   // and its collision witnesses (cull.witness), as GccOptions::witness.
   ASSERT_TRUE(DaemonConfig{}.cull.witness);
   const CollisionWitness witness = CollisionWitness::build(kr6());
-  go.witness = &witness;
+  go.witness = sc->config().cull.witness ? &witness : nullptr;
   GccNn gcc(checker, lin, go);
-  const GccOutcome ref = gcc.run(motions, core().scenes().find("me", boxSceneId())->cloud);
+  const GccOutcome ref = gcc.run(motions, sc->scenes().find("me", boxSceneId())->cloud);
   ASSERT_EQ(a.found, ref.motion.has_value());
   EXPECT_EQ(a.exact_checks, static_cast<uint32_t>(ref.exact_checks));
   // The first loop's motions (one row each); the second loop's full predictions repeat some.
@@ -276,6 +311,9 @@ TEST(ServiceCoreAnswers, FindFirstFreeIsTheLibrarysGccNn) {
     EXPECT_GT(a.exact_clearance, 0.02);
     EXPECT_FLOAT_EQ(a.predicted_clearance, gcc.predictions()[*ref.motion]);
   }
+  if (sc != &core()) outcomes.insert({a.found, a.found ? a.motion_index : 0u, a.exact_checks});
+  }
+  EXPECT_GT(outcomes.size(), 1u) << "the first-loop slack changed nothing: the test does not show it reaches the loop";
 }
 
 TEST(ServiceCoreThreads, FourThreadsAtOnceAnswerAsOneThreadDoes) {
