@@ -249,28 +249,6 @@ TEST(ServiceCoreAnswers, FindFirstFreeIsTheLibrarysGccNn) {
   }
   ASSERT_EQ(boxSceneId(), "boxes");
   std::set<std::vector<uint32_t>> outcomes;  // (found, motion, exact checks) per slack
-  {
-    Scene boxes;
-    for (const auto& b : boxScene().boxes) {
-      BoxObstacle o;
-      o.size = Eigen::Vector3d(b.size[0], b.size[1], b.size[2]);
-      o.X_WB.translation() = Eigen::Vector3d(b.X_WG.position[0], b.X_WG.position[1], b.X_WG.position[2]);
-      boxes.boxes.push_back(o);
-    }
-    ExactCheckerOptions eo;
-    eo.steps = 40;
-    ExactChecker first(kr6(), boxes, eo);
-    size_t c = 0;
-    while (c < motions.size() && first.check(motions[c], CheckMode::Discrete, f.margin).free) ++c;
-    ASSERT_LT(c, motions.size()) << "no motion in collision";
-    std::rotate(motions.begin(), motions.begin() + static_cast<long>(c), motions.end());
-    std::rotate(f.motions.begin(), f.motions.begin() + static_cast<long>(c), f.motions.end());
-  }
-  for (ServiceCore* sc : {&core(), others[0].get(), others[1].get()}) {
-  const double slack = sc->config().cull.first_loop_slack_m;
-  SCOPED_TRACE("cull.first_loop_slack_m " + std::to_string(slack));
-  const auto a = std::get<FindFreeAnswer>(sc->handle("me", f));
-  ASSERT_TRUE(a.status.ok()) << a.status.message;
   // The reference: GccNn over its own evaluator and its own checker of the same boxes.
   Scene scene;
   for (const auto& b : boxScene().boxes) {
@@ -282,36 +260,46 @@ TEST(ServiceCoreAnswers, FindFirstFreeIsTheLibrarysGccNn) {
   ExactCheckerOptions eo;
   eo.steps = 40;
   ExactChecker checker(kr6(), scene, eo);
-  CpuEvaluator lin(randomNetwork("linear", 21), CpuEvaluator::Precision::Fp32, 1);
-  GccOptions go;
-  go.margin = 0.02;
-  const SweptBound kr6_bound(kr6(), SphereModel::build(kr6()));
-  go.bound = &kr6_bound;  // the service culls by default, at margin + the model's allowance
-  go.cull_allowance = sc->models()[0].cull_allowance_m;
-  go.first_loop_slack = slack;
-  // On the CPU it settles (cull.settle): motion by motion as Algorithm 1 reaches them, as GccNn's
-  // per-motion calls with settle.
-  ASSERT_TRUE(sc->settlesFindFree());
-  go.network = NetworkCallMode::PerMotion;
-  go.lookahead = DaemonConfig{}.cull.lookahead;  // sweptd's default look-ahead (1, GccNn's too)
-  // and its collision witnesses (cull.witness), as GccOptions::witness.
-  ASSERT_TRUE(DaemonConfig{}.cull.witness);
-  const CollisionWitness witness = CollisionWitness::build(kr6());
-  go.witness = sc->config().cull.witness ? &witness : nullptr;
-  GccNn gcc(checker, lin, go);
-  const GccOutcome ref = gcc.run(motions, sc->scenes().find("me", boxSceneId())->cloud);
-  ASSERT_EQ(a.found, ref.motion.has_value());
-  EXPECT_EQ(a.exact_checks, static_cast<uint32_t>(ref.exact_checks));
-  // The first loop's motions (one row each); the second loop's full predictions repeat some.
-  EXPECT_EQ(a.motions_evaluated, static_cast<uint32_t>(ref.network_checks - ref.full_predictions));
-  EXPECT_LE(a.motions_evaluated, 12u);
-  if (a.found) {
-    EXPECT_EQ(a.motion_index, static_cast<uint32_t>(*ref.motion));
-    EXPECT_DOUBLE_EQ(a.exact_clearance, *ref.clearance);
-    EXPECT_GT(a.exact_clearance, 0.02);
-    EXPECT_FLOAT_EQ(a.predicted_clearance, gcc.predictions()[*ref.motion]);
-  }
-  if (sc != &core()) outcomes.insert({a.found, a.found ? a.motion_index : 0u, a.exact_checks});
+  size_t c = 0;
+  while (c < motions.size() && checker.check(motions[c], CheckMode::Discrete, f.margin).free) ++c;
+  ASSERT_LT(c, motions.size()) << "no motion in collision";
+  std::rotate(motions.begin(), motions.begin() + static_cast<long>(c), motions.end());
+  std::rotate(f.motions.begin(), f.motions.begin() + static_cast<long>(c), f.motions.end());
+  for (ServiceCore* sc : {&core(), others[0].get(), others[1].get()}) {
+    const double slack = sc->config().cull.first_loop_slack_m;
+    SCOPED_TRACE("cull.first_loop_slack_m " + std::to_string(slack));
+    const auto a = std::get<FindFreeAnswer>(sc->handle("me", f));
+    ASSERT_TRUE(a.status.ok()) << a.status.message;
+    CpuEvaluator lin(randomNetwork("linear", 21), CpuEvaluator::Precision::Fp32, 1);
+    GccOptions go;
+    go.margin = 0.02;
+    const SweptBound kr6_bound(kr6(), SphereModel::build(kr6()));
+    go.bound = &kr6_bound;  // the service culls by default, at margin + the model's allowance
+    go.cull_allowance = sc->models()[0].cull_allowance_m;
+    go.first_loop_slack = slack;
+    // On the CPU it settles (cull.settle): motion by motion as Algorithm 1 reaches them, as GccNn's
+    // per-motion calls with settle.
+    ASSERT_TRUE(sc->settlesFindFree());
+    go.network = NetworkCallMode::PerMotion;
+    go.lookahead = DaemonConfig{}.cull.lookahead;  // sweptd's default look-ahead (1, GccNn's too)
+    // and its collision witnesses (cull.witness), as GccOptions::witness.
+    ASSERT_TRUE(DaemonConfig{}.cull.witness);
+    const CollisionWitness witness = CollisionWitness::build(kr6());
+    go.witness = sc->config().cull.witness ? &witness : nullptr;
+    GccNn gcc(checker, lin, go);
+    const GccOutcome ref = gcc.run(motions, sc->scenes().find("me", boxSceneId())->cloud);
+    ASSERT_EQ(a.found, ref.motion.has_value());
+    EXPECT_EQ(a.exact_checks, static_cast<uint32_t>(ref.exact_checks));
+    // The first loop's motions (one row each); the second loop's full predictions repeat some.
+    EXPECT_EQ(a.motions_evaluated, static_cast<uint32_t>(ref.network_checks - ref.full_predictions));
+    EXPECT_LE(a.motions_evaluated, 12u);
+    if (a.found) {
+      EXPECT_EQ(a.motion_index, static_cast<uint32_t>(*ref.motion));
+      EXPECT_DOUBLE_EQ(a.exact_clearance, *ref.clearance);
+      EXPECT_GT(a.exact_clearance, 0.02);
+      EXPECT_FLOAT_EQ(a.predicted_clearance, gcc.predictions()[*ref.motion]);
+    }
+    if (sc != &core()) outcomes.insert({a.found, a.found ? a.motion_index : 0u, a.exact_checks});
   }
   EXPECT_GT(outcomes.size(), 1u) << "the first-loop slack changed nothing: the test does not show it reaches the loop";
 }
