@@ -287,8 +287,9 @@ void runBoxWorld(const BoxWorldArgs& a) {
   if (run_e2e) {
     const Summary g0 = summarize(e2e.gcc0_ms);
     std::printf("\nEnd to end (GccNn::run and Gcc0::run themselves, wall clock; %s exact checks; %d random orders per "
-                "scene, %zu runs each; GCC-NN culled and settled at the margin; %s)\n",
-                toString(mode), a.end_to_end, e2e.gcc0_ms.size(), predictor.evaluator->name().c_str());
+                "scene, %zu runs each; GCC-NN culled, settled at the first loop's threshold, first-loop slack %.1f mm; %s)\n",
+                toString(mode), a.end_to_end, e2e.gcc0_ms.size(), a.cull.first_loop_slack * 1e3,
+                predictor.evaluator->name().c_str());
     std::printf("| method | total time (ms) | # exact checks | # NN checks (motions) | # witnessed (no network) | speed-up over GCC0 |\n| --- | --- | --- | --- | --- | --- |\n");
     std::printf("| GCC0 | %s | | | | 1.00x |\n", g0.format(1).c_str());
     for (int k = 0; k < kVariants; ++k) {

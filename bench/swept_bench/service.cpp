@@ -187,7 +187,8 @@ RunResult run(const std::string& partition, const RobotModel& robot, const Servi
 // FindFirstFree as a cell controller sends it: the paper's box world (swept/box_world.hpp: solid
 // boxes for the exact checker, their surface points for the network, 100 goals from one start),
 // margin 5 mm, `requests` requests per scene from one client, on an in-process daemon with the
-// network settled at the margin (cull.settle, the CPU default), with and without collision witnesses
+// network settled at the first loop's threshold (cull.settle, the CPU default; margin -
+// cull.first_loop_slack_m), with and without collision witnesses
 // (cull.witness), and with one batch call first.
 void runFindFreeBench(const ServiceOptions& o, const std::string& model_file, const std::string& urdf,
                       const RobotModel& robot) {
@@ -284,9 +285,9 @@ void runFindFreeBench(const ServiceOptions& o, const std::string& model_file, co
     const double n = static_cast<double>(std::max<size_t>(network.size(), 1));
     printHeader();
     std::printf("| %s | %zu | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.1f | %d | %d%s%s |\n",
-                path == 0 ? "settled at the margin, motion by motion, collision witnesses (the CPU default)"
-                : path == 1 ? "settled at the margin, 4 motions per call (cull.lookahead 4)"
-                : path == 3 ? "settled at the margin, motion by motion, no witnesses (cull.witness false)"
+                path == 0 ? "settled, motion by motion, collision witnesses (the CPU default)"
+                : path == 1 ? "settled, 4 motions per call (cull.lookahead 4)"
+                : path == 3 ? "settled, motion by motion, no witnesses (cull.witness false)"
                             : "one batch call first (cull.settle false)",
                 latency.size(), percentile(latency, 0.5), percentile(latency, 0.99), mean(latency), mean(network), mean(exact),
                 checks / n, predicted / n, found, errors, errors ? " " : "", first_error.c_str());
@@ -454,7 +455,7 @@ void addServiceCommand(CLI::App& app) {
   cmd->add_flag("--no-cull", o->no_cull, "sweptd evaluates every point (config cull.enabled false; default: it culls)");
   cmd->add_option("--find-free", o->find_free,
                   "instead of the Evaluate runs: FindFirstFree on this many box-world scenes (margin 5 mm, --requests per scene), "
-                  "settled at the margin and with one batch call, in process")
+                  "settled (at margin - cull.first_loop_slack_m) and with one batch call, in process")
       ->check(CLI::NonNegativeNumber);
   cmd->callback([o] { runServiceBench(*o); });
 }
