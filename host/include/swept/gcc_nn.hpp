@@ -64,7 +64,8 @@ struct GccOptions {
   /// for nothing, and GccOutcome::network_checks counts them. 1: one motion per call (the paper's).
   /// >= 1. The default is 1: with collision witnesses and the first-loop slack the first loop ends
   /// after a few motions, and predicting ahead cost more than it saved (README "First-loop slack":
-  /// 4 motions per call was the slowest in every box-world run).
+  /// 4 motions per call was the slowest in every box-world run with witnesses). Without a witness 2
+  /// was faster than 1 there.
   int lookahead = 1;
   /// Witnesses of collision (swept/collision_witness.hpp): a motion's prediction is
   /// min(network, the witness value the search finds at or below the margin), which can only move it
