@@ -10,6 +10,7 @@
 
 #include "swept/error.hpp"
 #include "swept/shape_sdf.hpp"
+#include "cloud_bounds.hpp"
 
 namespace swept {
 
@@ -141,14 +142,8 @@ CollisionWitness::Grid CollisionWitness::Grid::build(const PointCloud& cloud, do
     throw std::invalid_argument("CollisionWitness::Grid: expected a cell edge > 0 m, got " + numberText(cell));
   if (cloud.rows() > std::numeric_limits<int32_t>::max())
     throw std::invalid_argument("CollisionWitness::Grid: expected at most 2^31 - 1 points, got " + std::to_string(cloud.rows()));
-  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
-  for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
-    if (!cloud.row(i).allFinite())
-      throw std::invalid_argument("CollisionWitness::Grid: point " + std::to_string(i) + " is not finite");
-    const Eigen::Vector3d p = cloud.row(i).cast<double>().transpose();
-    lo = lo.cwiseMin(p);
-    hi = hi.cwiseMax(p);
-  }
+  Eigen::Vector3d lo, hi;
+  detail::finiteCloudBounds(cloud, "CollisionWitness::Grid", lo, hi);
   // 2^27 cells: a block directory of 4 bytes per block of 64 cells, each axis padded to whole blocks
   // (2 MiB for a compact cloud, up to 128 MiB for one a cell thick on two axes).
   const double kMaxCells = static_cast<double>(std::clamp<int64_t>(max_cells, 1, int64_t{1} << 27));

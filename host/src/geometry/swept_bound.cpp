@@ -8,6 +8,7 @@
 #include <string>
 
 #include "swept/kinematics.hpp"
+#include "cloud_bounds.hpp"
 
 namespace swept {
 
@@ -716,14 +717,8 @@ CloudIndex CloudIndex::build(const PointCloud& cloud, double cell) {
     throw std::invalid_argument("CloudIndex::build: at most 2^31-1 points, got " + std::to_string(cloud.rows()));
   if (!(cell > 0) || !std::isfinite(cell))
     throw std::invalid_argument("CloudIndex::build: expected a cell edge > 0 m, got " + std::to_string(cell));
-  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
-  for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
-    if (!cloud.row(i).allFinite())
-      throw std::invalid_argument("CloudIndex::build: point " + std::to_string(i) + " is not finite");
-    const Eigen::Vector3d p = cloud.row(i).cast<double>().transpose();
-    lo = lo.cwiseMin(p);
-    hi = hi.cwiseMax(p);
-  }
+  Eigen::Vector3d lo, hi;
+  detail::finiteCloudBounds(cloud, "CloudIndex::build", lo, hi);
   // A dense grid over the cloud's box (counting sort: no hashing), coarsened if it would be huge.
   constexpr double kMaxCells = 4194304.0;  // 2^22
   const Eigen::Vector3d extent = hi - lo;
