@@ -408,6 +408,16 @@ std::vector<MotionSpec> randomLinear(uint64_t seed, int n) {
   return specs;
 }
 
+// FindFirstFree of 16 random linear motions on scene "w" with the linear model.
+FindFreeCall randomFindFree(uint64_t seed, double margin) {
+  FindFreeCall f;
+  f.scene_id = "w";
+  f.motions = randomLinear(seed, 16);
+  f.margin = margin;
+  f.model = "lin";
+  return f;
+}
+
 Motion toMotion(const MotionSpec& m) {
   const auto& s = m.segments.front();
   return LinearMotion{Eigen::Map<const Eigen::VectorXd>(s.q0.data(), 6), Eigen::Map<const Eigen::VectorXd>(s.q1.data(), 6)};
@@ -558,11 +568,7 @@ TEST(ServiceCoreCulling, FindFirstFreeSettlesWithTheBatchPathsExactChecks) {
     int found = 0, second_loop = 0, second_found = 0, fewer = 0;
     for (uint64_t seed : {61, 62, 63, 64, 65, 66}) {
       for (const double margin : {0.005, 0.05, 0.15, 0.25}) {
-        FindFreeCall f;
-        f.scene_id = "w";
-        f.motions = randomLinear(seed, 16);
-        f.margin = margin;
-        f.model = "lin";
+        const FindFreeCall f = randomFindFree(seed, margin);
         const auto a = std::get<FindFreeAnswer>(settled.handle("me", f));
         const auto b = std::get<FindFreeAnswer>(batch.handle("me", f));
         const auto c = std::get<FindFreeAnswer>(ahead.handle("me", f));
@@ -615,11 +621,7 @@ TEST(ServiceCoreCulling, FindFirstFreeWithWitnessesFindsAsWithoutForFewerNetwork
   int found = 0;
   for (uint64_t seed : {61, 62, 63, 64, 65, 66}) {
     for (const double margin : {0.005, 0.05}) {
-      FindFreeCall f;
-      f.scene_id = "w";
-      f.motions = randomLinear(seed, 16);
-      f.margin = margin;
-      f.model = "lin";
+      const FindFreeCall f = randomFindFree(seed, margin);
       const auto a = std::get<FindFreeAnswer>(with.handle("me", f));
       const auto b = std::get<FindFreeAnswer>(without.handle("me", f));
       ASSERT_TRUE(a.status.ok()) << a.status.message;
