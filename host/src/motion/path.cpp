@@ -3,7 +3,8 @@
 #include <cmath>
 #include <sstream>
 
-#include <Eigen/SVD>
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 
 #include "swept/error.hpp"
 #include "swept/motion.hpp"
@@ -120,6 +121,21 @@ std::string fmt(const Eigen::VectorXd& q) {
   return os.str();
 }
 
+// Whether the smallest singular value of a 6 x n Jacobian (n >= 6) is below `tau`, and if so, in
+// `sigma_min`, its value. sigma_min >= tau exactly when J J^T - tau^2 I is positive semi-definite,
+// which a 6 x 6 Cholesky factorization shows in a few dozen flops; only a failed one (a knot at or
+// near a singularity, rare) pays for the eigenvalues of J J^T, which then decide. This replaced a
+// dynamic-size SVD per knot, two thirds of a spline path's cost. Squaring costs precision only
+// below sqrt(eps) * sigma_max, about 1e-8 here, far under the 1e-3 threshold used.
+bool singularValueBelow(const Eigen::Matrix<double, 6, Eigen::Dynamic>& J, double tau, double& sigma_min) {
+  const Eigen::Matrix<double, 6, 6> JJt = J * J.transpose();
+  const Eigen::LLT<Eigen::Matrix<double, 6, 6>> llt(JJt - tau * tau * Eigen::Matrix<double, 6, 6>::Identity());
+  if (llt.info() == Eigen::Success) return false;
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(JJt, Eigen::EigenvaluesOnly);
+  sigma_min = std::sqrt(std::max(0.0, eig.eigenvalues()(0)));
+  return sigma_min < tau;
+}
+
 Eigen::MatrixXd splineKnots(const RobotModel& model, const Eigen::VectorXd& q0, const Eigen::VectorXd& q1,
                             const PathOptions& options) {
   const int tip = model.flangeLink();
@@ -157,13 +173,14 @@ Eigen::MatrixXd splineKnots(const RobotModel& model, const Eigen::VectorXd& q0, 
                                  std::to_string(options.spline_max_joint_step) + "): a switch of IK branch",
                              s);
     }
-    forwardKinematics(model, ws, ik.q);
-    linkJacobian(model, ws, tip);
-    const double sigma_min = Eigen::JacobiSVD<Eigen::MatrixXd>(ws.jacobian).singularValues().tail(1)[0];
-    if (model.dof() >= 6 && sigma_min < options.spline_min_singular_value) {
-      throw InfeasibleMotion("singularity: smallest singular value of the flange Jacobian is " +
-                                 std::to_string(sigma_min),
-                             s);
+    if (model.dof() >= 6) {
+      linkJacobian(model, ws, tip);  // ws holds ik.q's kinematics (inverseKinematics says so)
+      double sigma_min = 0;
+      if (singularValueBelow(ws.jacobian, options.spline_min_singular_value, sigma_min)) {
+        throw InfeasibleMotion("singularity: smallest singular value of the flange Jacobian is " +
+                                   std::to_string(sigma_min),
+                               s);
+      }
     }
     q = ik.q;
     knots.col(k) = q;

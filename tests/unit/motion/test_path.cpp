@@ -1,11 +1,13 @@
 // Paths: linear discretization, task-space splines (equidistant flange steps, exact endpoints,
 // continuity, honest infeasibility), composites through via points, and input checks.
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <stdexcept>
 #include <variant>
 #include <vector>
 
+#include <Eigen/SVD>
 #include <gtest/gtest.h>
 
 #include "swept/error.hpp"
@@ -94,6 +96,55 @@ TEST(SplinePath, RandomDrawsAreFeasibleOrSayWhyAndWhere) {
     }
   }
   SUCCEED() << feasible << " of 40 random splines feasible";
+}
+
+// The singularity check (smallest singular value of the flange Jacobian at every knot, a Cholesky
+// test with eigenvalues only on failure) against an SVD of every knot's Jacobian: at a raised
+// threshold, a feasible path has no knot below it, and a refusal names the first knot that is
+// (the same draw without the check is the same path, knot for knot).
+TEST(SplinePath, SingularityCheckAgreesWithAnSvdAtEveryKnot) {
+  swept::PathOptions strict;
+  strict.spline_min_singular_value = 0.25;
+  swept::PathOptions unchecked;
+  unchecked.spline_min_singular_value = 0;
+  const int flange = kr6().flangeLink();
+  swept::FkWorkspace ws(kr6());
+  const auto sigmaMin = [&](const Eigen::VectorXd& q) {
+    swept::forwardKinematics(kr6(), ws, q);
+    swept::linkJacobian(kr6(), ws, flange);
+    return Eigen::JacobiSVD<Eigen::MatrixXd>(Eigen::MatrixXd(ws.jacobian)).singularValues().minCoeff();
+  };
+  std::mt19937_64 rng(5);
+  int feasible = 0, singular = 0;
+  for (int trial = 0; trial < 60; ++trial) {
+    Eigen::VectorXd q0(6), q1(6);
+    for (int i = 0; i < 6; ++i) {
+      const double lo = kr6().lowerLimits()[i], hi = kr6().upperLimits()[i];
+      q0[i] = std::uniform_real_distribution<double>(lo, hi)(rng);
+      q1[i] = std::clamp(q0[i] + std::uniform_real_distribution<double>(-0.4, 0.4)(rng), lo, hi);
+    }
+    const swept::SplineMotion motion{q0, q1};
+    const auto reference = swept::Path::tryMake(kr6(), motion, unchecked);
+    if (!reference) continue;  // infeasible for another reason than the check
+    std::string why;
+    double s = -1;
+    const auto path = swept::Path::tryMake(kr6(), motion, strict, &why, &s);
+    if (path) {
+      ++feasible;
+      ASSERT_EQ(path->knots(), reference->knots());
+      // q0 is the caller's, not checked; every later knot is.
+      for (int k = 1; k <= path->steps(); ++k) EXPECT_GE(sigmaMin(path->knots().col(k)), 0.25) << "knot " << k;
+      continue;
+    }
+    ASSERT_NE(why.find("singularity"), std::string::npos) << why;
+    ++singular;
+    const int first = static_cast<int>(std::lround(s * reference->steps()));
+    EXPECT_LT(sigmaMin(reference->knots().col(first)), 0.25) << why;
+    EXPECT_NEAR(std::stod(why.substr(why.rfind(' ') + 1)), sigmaMin(reference->knots().col(first)), 1e-6) << why;
+    for (int k = 1; k < first; ++k) EXPECT_GE(sigmaMin(reference->knots().col(k)), 0.25) << "knot " << k;
+  }
+  EXPECT_GT(feasible, 0);
+  EXPECT_GT(singular, 0);
 }
 
 TEST(SplinePath, UnreachableIntermediatePoseIsInfeasible) {

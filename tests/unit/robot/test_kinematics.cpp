@@ -3,6 +3,7 @@
 #include <cmath>
 #include <numbers>
 #include <random>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -109,7 +110,10 @@ TEST(Kinematics, IkRoundTripReachesThePoseTo1e6) {
     const auto ik = swept::inverseKinematics(kr6(), ws, flange, target, seed);
     if (!ik.converged) continue;  // a seed near a singularity may fail; it must say so
     ++converged;
+    // The workspace holds ik.q's kinematics on return (splineKnots relies on it), bit for bit.
+    const std::vector<swept::Pose> held = ws.X_WL;
     swept::forwardKinematics(kr6(), ws, ik.q);
+    for (size_t l = 0; l < held.size(); ++l) ASSERT_TRUE(held[l].matrix() == ws.X_WL[l].matrix()) << "link " << l;
     EXPECT_LT((ws.X_WL[flange].translation() - target.translation()).norm(), 1e-6);
     EXPECT_LT(Eigen::AngleAxisd(ws.X_WL[flange].linear() * target.linear().transpose()).angle(), 1e-6);
     EXPECT_TRUE((ik.q.array() >= kr6().lowerLimits().array()).all());
