@@ -33,7 +33,9 @@ target_link_libraries(swept_core
 set_target_properties(swept_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # SweptBound::prepare's sphere loop takes square roots of values it has clamped to >= 0; without
 # errno (which nothing here reads) the compiler can vectorize them. Results are unchanged (IEEE sqrt).
-set_source_files_properties(src/geometry/swept_bound.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
+# No contraction into fused multiply-adds: the 16-lane culling query must give the scalar query's
+# values bit for bit, which holds when neither fuses (swept_bound.cpp, query16).
+set_source_files_properties(src/geometry/swept_bound.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-ffp-contract=off")
 
 # swept_exact: the FCL exact checker; FCL and octomap stay private (pImpl in exact_checker.hpp).
 find_package(fcl REQUIRED)

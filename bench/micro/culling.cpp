@@ -7,6 +7,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include "swept/bin_picking.hpp"
 #include "swept/box_world.hpp"
 #include "swept/collision_witness.hpp"
 #include "swept/cpu_evaluator.hpp"
@@ -216,5 +217,54 @@ void BM_WitnessGrid(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(witness().index(world().scene.points));
 }
 BENCHMARK(BM_WitnessGrid)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+
+namespace {
+
+// Bin picking's settled single-motion call (GCC-NN's first loop there): the shipped SPLINE
+// bound-input model of the arm with gripper, one composite motion (two spline rows) into (0) or out
+// of (1) the bin, its bound prepared on demand near the 10,000-point cloud, settled at the first
+// loop's threshold (margin 5 mm - slack 5 mm = 0), the evaluator on 2 threads (one per row). Why it
+// exists: in bin picking GCC-NN calls the network on 2-4 motions per run against GCC0's 2.4 exact
+// checks of 2-3 ms each, so this call must stay well under one. Args 2 and 3 time the bound's
+// preparation alone (mostly the spline path: IK at every 5 mm knot).
+void BM_BinPickSettledCall(benchmark::State& state) {
+  static const swept::RobotModel robot =
+      swept::RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900_gripper.urdf");
+  static swept::Network net = swept::Network::load(SWEPT_ASSETS_DIR "/models/kr6r900_gripper_spline_bound.safetensors");
+  static const swept::SweptBound net_bound = swept::SweptBound::forNetwork(robot, *net.bound_input);
+  static const swept::BinPicking bp = swept::makeBinPicking(robot, 1);
+  const int direction = static_cast<int>(state.range(0) % 2);
+  const bool prepare_only = state.range(0) >= 2;
+  const auto precision =
+      swept::CpuEvaluator::bf16Supported() ? swept::CpuEvaluator::Precision::Bf16 : swept::CpuEvaluator::Precision::Fp32;
+  swept::CpuEvaluator evaluator(net, precision, 2);
+  const swept::PointCloud& cloud = bp.scene.points;
+  const swept::CloudIndex idx = swept::CloudIndex::build(cloud);
+  std::vector<std::vector<swept::Motion>> one;
+  std::vector<swept::MotionBatch> rows;
+  for (const auto& g : bp.grasps) {
+    one.push_back({direction == 0 ? g.into_bin : g.out_of_bin});
+    std::vector<int> owner;
+    rows.push_back(swept::networkRows(one.back(), owner));
+  }
+  const float cap = 0.005f + 0.0476f;  // swept-bench binpick's: margin + the model file's recorded p99
+  size_t k = 0;
+  for (auto _ : state) {
+    const auto b = net_bound.prepareRows(one[k], {}, &idx, cap, swept::SweptBound::Refinement::OnDemand);
+    if (!prepare_only) {
+      swept::EvaluateOptions o;
+      o.bounds = &b;
+      o.cap = cap;
+      o.cloud_index = &idx;
+      o.settle_below = 0.0f;
+      benchmark::DoNotOptimize(evaluator.evaluate(cloud, rows[k], o));
+    }
+    k = (k + 1) % one.size();
+  }
+  state.SetLabel(std::string(direction == 0 ? "into" : "out of") + (prepare_only ? ", prepare only" : ""));
+}
+BENCHMARK(BM_BinPickSettledCall)->Arg(0)->Arg(1)->Arg(2)->Arg(3)->Unit(benchmark::kMicrosecond);
 
 }  // namespace

@@ -7,6 +7,10 @@
 #include <stdexcept>
 #include <string>
 
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
+
 #include "swept/kinematics.hpp"
 #include "cloud_bounds.hpp"
 
@@ -211,6 +215,78 @@ inline float query(const SweptBoundMotion& m, const float* p, float cap, bool fi
     }
   return best;
 }
+
+#if defined(__AVX512F__)
+// The query of 16 points at once, bit for bit the scalar query of each (with a capsule list, no
+// seed, `first` off): the same operations in the same order per lane (IEEE single precision, no
+// contraction: this file is compiled with -ffp-contract=off so that the scalar ones are not fused
+// either), and per lane the same pruning against its own running minimum, so every lane visits what
+// the scalar query of its point visits, in the same order. A capsule is computed for all 16 points
+// when any of them needs it. Why: culling a cell's points was most of a settled single-motion call
+// in bin picking (320,000 capsule distances for 7,000 points, 1 ms a motion; issue 11).
+constexpr int kLanes = 16;
+
+struct Lanes {
+  __m512 x, y, z;
+};
+
+inline __m512 capsuleDistance16(const Lanes& p, const float* c) {
+  // As segmentDistance2: the segment's own terms in scalar (the same for every lane), the rest per lane.
+  const float abx = c[4] - c[0], aby = c[5] - c[1], abz = c[6] - c[2];
+  const float len2 = abx * abx + aby * aby + abz * abz;
+  const __m512 ax = _mm512_set1_ps(abx), ay = _mm512_set1_ps(aby), az = _mm512_set1_ps(abz);
+  const __m512 apx = _mm512_sub_ps(p.x, _mm512_set1_ps(c[0]));
+  const __m512 apy = _mm512_sub_ps(p.y, _mm512_set1_ps(c[1]));
+  const __m512 apz = _mm512_sub_ps(p.z, _mm512_set1_ps(c[2]));
+  __m512 t = _mm512_setzero_ps();
+  if (len2 > 0) {
+    const __m512 dot = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(apx, ax), _mm512_mul_ps(apy, ay)), _mm512_mul_ps(apz, az));
+    t = _mm512_div_ps(dot, _mm512_set1_ps(len2));
+  }
+  // std::clamp(t, 0, 1), up to the sign of a zero t, which only enters squared below.
+  t = _mm512_min_ps(_mm512_max_ps(t, _mm512_setzero_ps()), _mm512_set1_ps(1.0f));
+  const __m512 dx = _mm512_sub_ps(apx, _mm512_mul_ps(t, ax));
+  const __m512 dy = _mm512_sub_ps(apy, _mm512_mul_ps(t, ay));
+  const __m512 dz = _mm512_sub_ps(apz, _mm512_mul_ps(t, az));
+  const __m512 d2 = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(dx, dx), _mm512_mul_ps(dy, dy)), _mm512_mul_ps(dz, dz));
+  return _mm512_sub_ps(_mm512_sqrt_ps(d2), _mm512_set1_ps(c[3]));
+}
+
+// query(m, p_i, cap, false, &capsules) for the 16 points of `p` (for cap <= kSeedAbove: above it the
+// scalar query seeds, this one does not), into `out`. With `any_below`, stops once every lane has a
+// value below cap (then a lane's value is below cap but not necessarily its minimum: what `first`
+// gives, which never seeds).
+inline void query16(const SweptBoundMotion& m, const Lanes& p, float cap, const std::vector<int>& capsules, bool any_below,
+                    float* out) {
+  constexpr int G = SweptBound::kGroup;
+  const int S = m.substeps;
+  const __m512 cap16 = _mm512_set1_ps(cap);
+  __m512 best = cap16;
+  for (int n : capsules) {
+    const int l = n / S, k = n % S;
+    const float* link_cap = &m.link_capsules[static_cast<size_t>(n) * 8];
+    const __mmask16 ml = _mm512_cmp_ps_mask(capsuleDistance16(p, link_cap), best, _CMP_LT_OQ);
+    if (!ml) continue;
+    if (link_cap[7] != 0) {  // not refined: the capsule is the bound
+      best = _mm512_mask_mov_ps(best, ml, capsuleDistance16(p, link_cap));
+    } else {
+      const int groups = m.group_count[l];
+      const float* gk = m.groupCapsules(l, k);
+      const float* sk = m.sphereCapsules(l, k);
+      for (int g = 0; g < groups; ++g) {
+        const __mmask16 mg = ml & _mm512_cmp_ps_mask(capsuleDistance16(p, gk + 8 * g), best, _CMP_LT_OQ);
+        if (!mg) continue;
+        for (int i = g * G; i < (g + 1) * G; ++i) {
+          const __m512 d = capsuleDistance16(p, sk + 8 * i);
+          best = _mm512_mask_mov_ps(best, mg & _mm512_cmp_ps_mask(d, best, _CMP_LT_OQ), d);
+        }
+      }
+    }
+    if (any_below && _mm512_cmp_ps_mask(best, cap16, _CMP_LT_OQ) == 0xFFFF) break;
+  }
+  _mm512_storeu_ps(out, best);
+}
+#endif
 
 // The link capsules a query of any point of the ball (centre, radius) can visit at `cap`: those
 // (in nodes) nearer to the centre than cap + radius, + 1e-5 m against float rounding (more
@@ -631,6 +707,31 @@ void SweptBound::cullCells(const SweptBoundMotion& motion, const PointCloud& clo
   for (int c = cell_begin; c < cell_end; ++c) {
     cellCapsules(motion, index.ball(c), values ? std::max(cap, query_cap) : cap, nodes);
     if (nodes.empty()) continue;  // the whole cell is beyond cap
+#if defined(__AVX512F__)
+    // 16 points at a time, the same values as the scalar loop below (query16). Without values a
+    // point is kept when its query at cap finds a value below cap, which query16 at cap finds too:
+    // both start at cap and prune alike until that value is found.
+    const float at = values ? query_cap : cap;
+    if (!values || at <= kSeedAbove) {
+      alignas(64) float x[kLanes], y[kLanes], z[kLanes], v[kLanes];
+      for (int32_t j0 = index.cellBegin(c); j0 < index.cellBegin(c + 1); j0 += kLanes) {
+        const int lanes = std::min<int>(kLanes, index.cellBegin(c + 1) - j0);
+        for (int i = 0; i < kLanes; ++i) {  // the last point fills the lanes past the cell's end
+          const float* p = &cloud(order[j0 + std::min(i, lanes - 1)], 0);
+          x[i] = p[0];
+          y[i] = p[1];
+          z[i] = p[2];
+        }
+        query16(motion, Lanes{_mm512_load_ps(x), _mm512_load_ps(y), _mm512_load_ps(z)}, at, nodes, !values, v);
+        for (int i = 0; i < lanes; ++i) {
+          if (v[i] >= cap) continue;
+          kept.push_back(order[j0 + i]);
+          if (values) values->push_back(v[i]);
+        }
+      }
+      continue;
+    }
+#endif
     for (int32_t j = index.cellBegin(c); j < index.cellBegin(c + 1); ++j) {
       const float* p = &cloud(order[j], 0);
       if (!values) {

@@ -3,8 +3,9 @@
 // fully refined bound gives point by point, and stay a lower bound everywhere else; the CPU
 // evaluator must answer the same with the index as without it. References: the plain per-point
 // SweptBound::beyond / lowerBound on a bound prepared without a cloud (their own tests hold them
-// against SweptSdf). Inputs: box-world scenes of the KR6 (fixed seeds, their linear motions),
-// points uniform in the workspace (not in the cloud), caps from 5 mm to 0.3 m.
+// against SweptSdf). Inputs: box-world scenes of the KR6 (fixed seeds, their linear motions), a
+// bin-picking scene of the arm with gripper (composite splines), points uniform in the workspace
+// (not in the cloud), caps from 5 mm to 0.3 m.
 #include <cmath>
 #include <cstdio>
 #include <algorithm>
@@ -14,6 +15,7 @@
 
 #include <gtest/gtest.h>
 
+#include "swept/bin_picking.hpp"
 #include "swept/box_world.hpp"
 #include "swept/cpu_evaluator.hpp"
 #include "swept/swept_bound.hpp"
@@ -299,6 +301,48 @@ TEST(CloudIndex, CellByCellCullingIsPointByPoint) {
   EXPECT_EQ(static_cast<Eigen::Index>(kept.size()), cloud.rows());
   EXPECT_THROW(SweptBound::minOverCloud(kr6Bound().prepareRows({w.motions[0]})[0], uniformPoints(10, 6), 0.05f, &index),
                std::invalid_argument);
+}
+
+// The same on bin picking, where culling is most of a settled call: the arm with gripper, composite
+// spline motions into and out of the bin, a dense cloud of parts close to the swept volume, so that
+// cells hold many kept points (the 16-lane query of cullCells where the CPU has AVX-512, with its
+// partial last block of a cell; the scalar loop elsewhere). Reference: the per-point queries of the
+// fully refined bound.
+TEST(CloudIndex, CellByCellCullingIsPointByPointInBinPicking) {
+  static const RobotModel gripper = RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900_gripper.urdf");
+  const SweptBound bound(gripper, SphereModel::build(gripper));
+  BinPickingOptions o;
+  o.grasps = 3;
+  const BinPicking bp = makeBinPicking(gripper, 2, o);
+  const PointCloud& cloud = bp.scene.points;
+  const CloudIndex index = CloudIndex::build(cloud);
+  std::vector<Motion> motions;
+  for (const auto& g : bp.grasps) motions.insert(motions.end(), {g.into_bin, g.out_of_bin});
+  int64_t kept_total = 0, partial_blocks = 0;
+  for (const float cap : {0.02f, 0.0526f, 0.12f}) {
+    const auto near = bound.prepareRows(motions, {}, &index, cap, SweptBound::Refinement::OnDemand);
+    const auto full = bound.prepareRows(motions);
+    ASSERT_EQ(near.size(), full.size());
+    for (size_t r = 0; r < near.size(); ++r) {
+      ASSERT_FALSE(full[r].empty());
+      SweptBound::refineCells(near[r], index, 0, index.cells());
+      std::vector<int32_t> kept, kept_v, expect;
+      std::vector<float> values;
+      SweptBound::cullCells(near[r], cloud, index, 0, index.cells(), cap, kept);
+      SweptBound::cullCells(near[r], cloud, index, 0, index.cells(), cap, kept_v, &values, cap);
+      for (int c = 0; c < index.cells(); ++c)
+        for (int32_t j = index.cellBegin(c); j < index.cellBegin(c + 1); ++j)
+          if (!SweptBound::beyond(full[r], &cloud(index.order()[j], 0), cap)) expect.push_back(index.order()[j]);
+      ASSERT_EQ(kept, expect) << "row " << r << " cap " << cap;
+      ASSERT_EQ(kept_v, expect) << "row " << r << " cap " << cap;
+      for (size_t j = 0; j < kept_v.size(); ++j)
+        ASSERT_EQ(values[j], SweptBound::lowerBound(full[r], &cloud(kept_v[j], 0), cap)) << "point " << kept_v[j];
+      kept_total += static_cast<int64_t>(kept.size());
+    }
+  }
+  for (int c = 0; c < index.cells(); ++c) partial_blocks += (index.cellBegin(c + 1) - index.cellBegin(c)) % 16 != 0;
+  EXPECT_GT(kept_total, 1000);      // many points near the motions, not a vacuous comparison
+  EXPECT_GT(partial_blocks, 0);
 }
 
 // The evaluator with the index answers exactly as without it: every distance, every minimum and
