@@ -129,7 +129,7 @@ ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, dou
           int found = 0;
           for (int k = 0; k < wn.network_checks; ++k) {
             const auto& m = scene.motions[order[k]];
-            tw += m.witness_seconds + (witnessed(order[k]) ? 0.0 : m.slack_settled_seconds);
+            tw += m.witness_seconds + (witnessed(order[k]) ? m.witness_path_seconds : m.slack_settled_seconds);
             found += witnessed(order[k]);
           }
           double exact_s = 0;
@@ -591,19 +591,24 @@ void witnessScene(const CollisionWitness& witness, const PointCloud& cloud, cons
   record.witness_grid_seconds = since(t);
   CollisionWitness::Workspace ws(witness.model());
   for (size_t m = 0; m < motions.size(); ++m) {
-    // GccNn searches a spline on the path it makes for the bound anyway: made here before the clock.
-    std::vector<std::optional<Path>> paths;
-    for (const Segment& seg : segmentsOf(motions[m]))
-      paths.push_back(std::holds_alternative<LinearMotion>(seg)
-                          ? std::nullopt
-                          : std::visit([&](const auto& g) { return Path::tryMake(witness.model(), Motion(g)); }, seg));
-    t = Clock::now();
+    // GccNn searches a spline on the path it makes for the bound too: timed apart
+    // (witness_path_seconds), and only for the segments searched, as GccNn makes them.
     float w = std::numeric_limits<float>::infinity();
     const std::vector<Segment> segments = segmentsOf(motions[m]);
-    for (size_t k = 0; k < segments.size() && !(w <= query.threshold); ++k)
-      w = std::min(w, witness.find(segments[k], paths[k] ? &*paths[k] : nullptr, grid, query, ws));
+    double path_seconds = 0, search_seconds = 0;
+    for (size_t k = 0; k < segments.size() && !(w <= query.threshold); ++k) {
+      t = Clock::now();
+      std::optional<Path> path;
+      if (!std::holds_alternative<LinearMotion>(segments[k]))
+        path = std::visit([&](const auto& g) { return Path::tryMake(witness.model(), Motion(g)); }, segments[k]);
+      path_seconds += since(t);
+      t = Clock::now();
+      w = std::min(w, witness.find(segments[k], path ? &*path : nullptr, grid, query, ws));
+      search_seconds += since(t);
+    }
     record.motions[m].witness = w;
-    record.motions[m].witness_seconds = since(t);
+    record.motions[m].witness_seconds = search_seconds;
+    record.motions[m].witness_path_seconds = path_seconds;
   }
   record.witnessed = true;
 }
@@ -611,7 +616,8 @@ void witnessScene(const CollisionWitness& witness, const PointCloud& cloud, cons
 void printWitnessSummary(const std::vector<SceneRecord>& scenes, double margin) {
   long motions = 0, found = 0, found_free = 0, colliding = 0, cloud_shows = 0, found_of_cloud = 0, network_wrong = 0,
        fixed = 0;
-  double seconds = 0, grid = 0;
+  double seconds = 0, grid = 0, path_seconds = 0;
+  long witnessed_splines = 0;
   bool truth = false;
   for (const auto& s : scenes) {
     grid += s.witness_grid_seconds;
@@ -622,6 +628,7 @@ void printWitnessSummary(const std::vector<SceneRecord>& scenes, double margin) 
       found_free += w && m.free;
       colliding += !m.free;
       seconds += m.witness_seconds;
+      if (w && m.witness_path_seconds > 0) ++witnessed_splines, path_seconds += m.witness_path_seconds;
       if (!std::isnan(m.cloud_truth)) truth = true;
       if (m.cloud_truth <= margin) ++cloud_shows, found_of_cloud += w;
       if (!m.free && m.predicted_culled > margin) ++network_wrong, fixed += w;
@@ -631,8 +638,11 @@ void printWitnessSummary(const std::vector<SceneRecord>& scenes, double margin) 
               "collision between the exact checker's steps); of the network's %ld false negatives %ld have one",
               margin * 1e3, found, colliding, 100.0 * found / std::max(1L, colliding), found_free, network_wrong, fixed);
   if (truth) std::printf("; %ld of the %ld motions the cloud shows within the margin", found_of_cloud, cloud_shows);
-  std::printf("; %.1f us per search, %.1f us per grid\n", seconds / std::max(1L, motions) * 1e6,
+  std::printf("; %.1f us per search, %.1f us per grid", seconds / std::max(1L, motions) * 1e6,
               grid / std::max<size_t>(1, scenes.size()) * 1e6);
+  if (witnessed_splines > 0)  // a witnessed motion's paths are made for its search alone: charged to it
+    std::printf("; %.1f us making the spline paths of a witnessed motion's search", path_seconds / witnessed_splines * 1e6);
+  std::printf("\n");
   // What the first-loop slack trades: free and colliding motions without a witness just below the margin.
   long free_in[4] = {0, 0, 0, 0}, colliding_in[4] = {0, 0, 0, 0};
   for (const auto& s : scenes)

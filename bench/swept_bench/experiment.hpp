@@ -53,6 +53,11 @@ struct MotionRecord {
   /// +infinity; and the search's time.
   float witness = std::numeric_limits<float>::infinity();
   double witness_seconds = 0;
+  /// Making the spline paths of the segments searched (none for a linear one). GccNn makes a path
+  /// once for the witness and the bound, so the replay charges it to the bound's call
+  /// (slack_settled_seconds holds it) and, for a motion settled by its witness, whose bound is never
+  /// prepared, here.
+  double witness_path_seconds = 0;
 };
 
 struct SceneRecord {
