@@ -410,7 +410,8 @@ CullCounters ServiceCore::cullCounters() const {
 }
 
 ServiceCore::NetworkJob ServiceCore::planRows(const ResolvedMotions& resolved, const ServiceScene& scene,
-                                              const std::function<float(int)>& cap_of_model, bool settle) const {
+                                              const std::function<float(int)>& cap_of_model, bool settle,
+                                              const std::vector<const Path*>* row_paths) const {
   const PointCloud& cloud = scene.cloud;
   std::vector<int> row_motion;
   const MotionBatch rows = networkRows(resolved.motions, row_motion);  // the rows GccNn gives a network
@@ -432,10 +433,17 @@ ServiceCore::NetworkJob ServiceCore::planRows(const ResolvedMotions& resolved, c
     for (size_t m = 0; m < models_.size(); ++m)
       if (models_[m].bound == lm.bound) reach = std::max(reach, cap_of_model(static_cast<int>(m)));
     const bool near = config_.cull.enabled && std::isfinite(reach);
-    std::vector<SweptBoundMotion> all =
-        lm.bound->prepareRows(resolved.motions, {}, near ? &scene.index : nullptr,
-                              near ? reach : std::numeric_limits<float>::infinity(),
-                              settle ? SweptBound::Refinement::OnDemand : SweptBound::Refinement::Eager);
+    const CloudIndex* index = near ? &scene.index : nullptr;
+    const float within = near ? reach : std::numeric_limits<float>::infinity();
+    const auto refinement = settle ? SweptBound::Refinement::OnDemand : SweptBound::Refinement::Eager;
+    std::vector<SweptBoundMotion> all;
+    if (row_paths) {  // the caller's paths, as prepareRows would make them
+      SWEPT_ASSERT(row_paths->size() == static_cast<size_t>(rows.rows()));
+      for (const Path* path : *row_paths)
+        all.push_back(path ? lm.bound->prepare(*path, index, within, refinement) : SweptBoundMotion{});
+    } else {
+      all = lm.bound->prepareRows(resolved.motions, {}, index, within, refinement);
+    }
     SWEPT_ASSERT(all.size() == static_cast<size_t>(rows.rows()));
     if (bounds.empty()) bounds.resize(all.size());
     for (size_t m = 0; m < models_.size(); ++m) {
@@ -641,15 +649,29 @@ Answer ServiceCore::finish(Pending& p) {
     witness_query = witness->query(witness_at);
     witness_ws.emplace(witness->model());
   }
-  // Linear segments only: a spline's path is IK at every step (about 0.5 ms), which planRows makes
-  // again for the bound, so searching it here would cost more than the network call it may spare.
+  // Each row's path, made once when the witness or the bound first needs it (a spline's is IK at
+  // every step), as GccNn shares them; null for an infeasible one (no witness, an empty bound).
+  std::vector<std::optional<std::optional<Path>>> paths(resolved.row_motion.size());
+  const auto pathOf = [&](size_t r) -> const Path* {
+    auto& path = paths[r];
+    if (!path) {
+      const Segment segment = segmentsOf(resolved.motions[resolved.row_motion[r]])[resolved.row_segment[r]];
+      path = std::visit([&](const auto& s) { return Path::tryMake(*resolved.robot, Motion(s)); }, segment);
+    }
+    return *path ? &**path : nullptr;
+  };
   const auto witnessOf = [&](int i) {
     if (!witness) return std::numeric_limits<float>::infinity();
     if (std::isnan(witness_value[i])) {
       float w = std::numeric_limits<float>::infinity();
-      for (const Segment& segment : segmentsOf(resolved.motions[i]))
-        if (!(w <= witness_query->threshold))
-          w = std::min(w, witness->find(segment, nullptr, *scene.witness_grid, *witness_query, *witness_ws));
+      const std::vector<Segment> segments = segmentsOf(resolved.motions[i]);
+      for (size_t r = 0; r < resolved.row_motion.size() && !(w <= witness_query->threshold); ++r) {
+        if (resolved.row_motion[r] != i) continue;
+        const Segment& segment = segments[resolved.row_segment[r]];
+        // A linear segment is searched without its path; another on the one its bound shares.
+        const Path* path = std::holds_alternative<LinearMotion>(segment) ? nullptr : pathOf(r);
+        w = std::min(w, witness->find(segment, path, *scene.witness_grid, *witness_query, *witness_ws));
+      }
       witness_value[i] = w;
     }
     return witness_value[i];
@@ -674,6 +696,7 @@ Answer ServiceCore::finish(Pending& p) {
         if (!predicted_ahead[j] && !settledByWitness(j)) which.push_back(j);
     ResolvedMotions part;
     part.robot = resolved.robot;
+    std::vector<const Path*> part_paths;
     for (size_t w = 0; w < which.size(); ++w) {
       part.motions.push_back(resolved.motions[which[w]]);
       for (size_t r = 0; r < resolved.row_motion.size(); ++r) {
@@ -681,10 +704,12 @@ Answer ServiceCore::finish(Pending& p) {
         part.row_motion.push_back(static_cast<int>(w));
         part.row_segment.push_back(resolved.row_segment[r]);
         part.row_model.push_back(resolved.row_model[r]);
+        part_paths.push_back(pathOf(r));
       }
     }
     NetworkJob job = planRows(
-        part, scene, [&](int model) { return static_cast<float>(call.margin + models_[model].cull_allowance_m); }, settle);
+        part, scene, [&](int model) { return static_cast<float>(call.margin + models_[model].cull_allowance_m); }, settle,
+        &part_paths);
     if (settle) job.settle_below = settle_at;
     runJobs({&job});
     if (job.error) std::rethrow_exception(job.error);

@@ -153,9 +153,13 @@ class ServiceCore {
   /// bound keeps) and its point -1 when every point was culled. Bounds are refined only near the
   /// scene's cloud (its CloudIndex) when culling: farther than every cap of the bound's models;
   /// with `settle` (a settled call on evaluators that settle) refined on demand, cell by cell
-  /// (SweptBound::Refinement::OnDemand).
+  /// (SweptBound::Refinement::OnDemand). With `row_paths` (one per row of `resolved`, null for a
+  /// row whose path is infeasible) the bounds are prepared on those paths instead of new ones: the
+  /// paths FindFirstFree made for its collision witnesses, which must be what Path::tryMake makes
+  /// for each row's segment with the default PathOptions (as SweptBound::prepareRows does).
   NetworkJob planRows(const ResolvedMotions& resolved, const ServiceScene& scene,
-                      const std::function<float(int)>& cap_of_model, bool settle = false) const;
+                      const std::function<float(int)>& cap_of_model, bool settle = false,
+                      const std::vector<const Path*>* row_paths = nullptr) const;
   /// The predictions of every job, on one evaluator set: per model one evaluateGroups() call for
   /// all jobs (one evaluate() for a single job). A job's failure is stored in it, not thrown.
   void runJobs(const std::vector<NetworkJob*>& jobs);

@@ -2,6 +2,7 @@
 // answer naming the field, never an exception), and its answers against independent references:
 // Evaluate against the CPU evaluator on networkRows, FindFirstFree against the library's GccNn
 // with its own ExactChecker, and several threads at once against one thread.
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <limits>
@@ -12,6 +13,7 @@
 
 #include "../../support/kr6_fixture.hpp"
 #include "service_core.hpp"
+#include "swept/collision_witness.hpp"
 #include "swept/cpu_evaluator.hpp"
 #include "swept/exact_checker.hpp"
 #include "swept/gcc_nn.hpp"
@@ -302,6 +304,105 @@ TEST(ServiceCoreAnswers, FindFirstFreeIsTheLibrarysGccNn) {
     if (sc != &core()) outcomes.insert({a.found, a.found ? a.motion_index : 0u, a.exact_checks});
   }
   EXPECT_GT(outcomes.size(), 1u) << "the first-loop slack changed nothing: the test does not show it reaches the loop";
+}
+
+// Counts the rows of a wrapped evaluator's settled calls (GCC-NN's first loop).
+class SettledRowCounter : public ClearanceEvaluator {
+ public:
+  explicit SettledRowCounter(ClearanceEvaluator& inner) : inner_(inner) {}
+  EvaluateResult evaluate(const PointCloud& points, const MotionBatch& motions, const EvaluateOptions& o) override {
+    if (o.settle_below > -std::numeric_limits<float>::infinity()) rows += motions.rows();
+    return inner_.evaluate(points, motions, o);
+  }
+  std::string name() const override { return inner_.name(); }
+  bool settles() const override { return inner_.settles(); }
+  int64_t rows = 0;
+
+ private:
+  ClearanceEvaluator& inner_;
+};
+
+// Splines and composites of splines: sweptd searches their collision witnesses on the paths it
+// then prepares their bounds on, as GccNn does, so that it finds the same motion with the same exact
+// checks and the same first-loop network rows (a daemon that skipped spline witnesses would evaluate
+// more). The cloud: the box scene's points with x > 0.1 m, so that some motions have a witness (3 of
+// these 14) and some need the network.
+TEST(ServiceCoreAnswers, FindFirstFreeSearchesSplineWitnessesAsTheLibrarysGccNn) {
+  SceneSpec half = boxScene();
+  std::vector<float> kept;
+  for (size_t p = 0; p + 2 < half.points.size(); p += 3)
+    if (half.points[p] > 0.1f) kept.insert(kept.end(), {half.points[p], half.points[p + 1], half.points[p + 2]});
+  half.points = kept;
+  ASSERT_TRUE(statusOf(core().handle("me", SceneCall{"half", SceneOp::Upload, half})).ok());
+  std::mt19937_64 rng(31);
+  const Eigen::VectorXd lo = kr6().samplingLower(), hi = kr6().samplingUpper();
+  const auto near = [&](const Eigen::VectorXd& q) {
+    Eigen::VectorXd out(6);
+    for (int j = 0; j < 6; ++j) out[j] = std::clamp(q[j] + std::uniform_real_distribution<double>(-0.3, 0.3)(rng), lo[j], hi[j]);
+    return out;
+  };
+  std::vector<Motion> motions;
+  while (motions.size() < 14) {
+    const auto a = randomQ(rng);
+    const Eigen::VectorXd q0 = Eigen::Map<const Eigen::VectorXd>(a.data(), 6), q1 = near(q0);
+    Motion m = SplineMotion{q0, q1};
+    if (motions.size() % 3 == 2) m = CompositeMotion{{SplineMotion{q0, q1}, SplineMotion{q1, near(q1)}}};
+    if (Path::tryMake(kr6(), m)) motions.push_back(m);  // feasible ones, so that each has a witness or a bound
+  }
+  Scene scene;
+  for (const auto& b : half.boxes) {
+    BoxObstacle o;
+    o.size = Eigen::Vector3d(b.size[0], b.size[1], b.size[2]);
+    o.X_WB.translation() = Eigen::Vector3d(b.X_WG.position[0], b.X_WG.position[1], b.X_WG.position[2]);
+    scene.boxes.push_back(o);
+  }
+  ExactCheckerOptions eo;
+  eo.steps = 40;
+  ExactChecker checker(kr6(), scene, eo);
+  CpuEvaluator spl(randomNetwork("spline", 22), CpuEvaluator::Precision::Fp32, 1);
+  const SweptBound kr6_bound(kr6(), SphereModel::build(kr6()));
+  const CollisionWitness witness = CollisionWitness::build(kr6());
+  const PointCloud& cloud = core().scenes().find("me", "half")->cloud;
+  ASSERT_TRUE(core().config().cull.witness && core().settlesFindFree());
+  // Motions in collision first, so that the first loop passes some before it finds a free one; and
+  // the first 4 and 8 alone too (fewer free motions to find).
+  std::stable_partition(motions.begin(), motions.end(),
+                        [&](const Motion& m) { return !checker.check(m, CheckMode::Discrete, 0.02).free; });
+  int witnessed_runs = 0, networked_runs = 0;
+  for (const size_t count : {motions.size(), size_t{4}, size_t{8}}) {
+    SCOPED_TRACE(std::to_string(count) + " motions");
+    const std::vector<Motion> some(motions.begin(), motions.begin() + static_cast<long>(count));
+    FindFreeCall f;
+    f.scene_id = "half";
+    for (const Motion& m : some) f.motions.push_back(MotionSpec::from(m));
+    f.margin = 0.02;
+    f.model = "spl";
+    const auto a = std::get<FindFreeAnswer>(core().handle("me", f));
+    ASSERT_TRUE(a.status.ok()) << a.status.message;
+    GccOptions go;
+    go.margin = f.margin;
+    go.bound = &kr6_bound;
+    go.cull_allowance = core().models()[1].cull_allowance_m;
+    go.first_loop_slack = core().config().cull.first_loop_slack_m;
+    go.network = NetworkCallMode::PerMotion;
+    go.lookahead = core().config().cull.lookahead;
+    go.witness = &witness;
+    SettledRowCounter counter(spl);
+    GccNn gcc(checker, counter, go);
+    const GccOutcome ref = gcc.run(some, cloud);
+    witnessed_runs += ref.witnessed > 0;
+    networked_runs += counter.rows > 0;
+    ASSERT_EQ(a.found, ref.motion.has_value());
+    EXPECT_EQ(a.exact_checks, static_cast<uint32_t>(ref.exact_checks));
+    EXPECT_EQ(a.motions_evaluated, static_cast<uint32_t>(counter.rows));  // the first loop's rows
+    if (a.found) {
+      EXPECT_EQ(a.motion_index, static_cast<uint32_t>(*ref.motion));
+      EXPECT_DOUBLE_EQ(a.exact_clearance, *ref.clearance);
+      EXPECT_FLOAT_EQ(a.predicted_clearance, gcc.predictions()[*ref.motion]);
+    }
+  }
+  EXPECT_GT(witnessed_runs, 0) << "no spline witnessed: the test does not show sweptd searches them";
+  EXPECT_GT(networked_runs, 0) << "every motion witnessed: the test does not show the shared paths reach the bound";
 }
 
 TEST(ServiceCoreThreads, FourThreadsAtOnceAnswerAsOneThreadDoes) {
