@@ -30,6 +30,7 @@ struct BinPickArgs {
   int single_calls = 10;
   bool cloud_truth = false;
   CullOptions cull = {.allowance = 0.196};
+  int end_to_end = 20;
 };
 
 void runBinPick(const BinPickArgs& a) {
@@ -53,6 +54,10 @@ void runBinPick(const BinPickArgs& a) {
   const SweptBound* truth_bound = bound ? bound.get() : own_bound.get();
 
   std::vector<SceneRecord> into, out;
+  // End to end (GccNn::run and Gcc0::run themselves), per direction, with an evaluator that settles.
+  const bool run_e2e = a.end_to_end > 0 && predictor.evaluator && predictor.evaluator->settles() && bound;
+  const EndToEndOptions e2e_options{a.margin, mode, cull.first_loop_slack, cull.allowance, a.end_to_end};
+  EndToEnd e2e[2];
   std::string checker_description;
   long motions = 0, parts = 0, failures = 0;
   std::string first_failure;
@@ -86,6 +91,9 @@ void runBinPick(const BinPickArgs& a) {
       predictSceneCulled(predictor, bound.get(), cap, bp.scene.points, set, rec, a.single_calls, a.margin,
                        cull.first_loop_slack);
       if (a.cloud_truth) cloudTruth(robot, *truth_bound, bp.scene.points, set, rec, a.predictor.threads);
+      if (run_e2e)
+        endToEnd(e2e_options, checker, predictor, bound.get(), witness, set, bp.scene.points,
+                 a.seed * 104729 + 2 * static_cast<uint64_t>(s) + static_cast<uint64_t>(direction), e2e[direction]);
       (direction == 0 ? into : out).push_back(std::move(rec));
     }
     progress("binpick scenes", s + 1, a.scenes, std::chrono::duration<double>(Clock::now() - start).count());
@@ -153,6 +161,10 @@ void runBinPick(const BinPickArgs& a) {
                 "speed-up over GCC0 with the same exact-checker mode\n", direction == 0 ? "into" : "out of", a.permutations);
     printMethodTable(scenes, a.permutations, a.margin, a.seed * 104729 + 1 + direction, bound != nullptr, true);
     if (bound) printCullingSummary(scenes, a.margin, cap);
+    if (run_e2e) {
+      std::printf("\n%s the bin:", direction == 0 ? "Into" : "Out of");
+      printEndToEnd(e2e[direction], e2e_options, predictor.evaluator->name());
+    }
   }
 }
 
@@ -176,6 +188,11 @@ void addBinPickCommand(CLI::App& app) {
                 "what a perfect network of the camera's cloud would decide");
   addPredictorOptions(*cmd, args->predictor);
   addCullOptions(*cmd, args->cull, "195.5 mm, the p99 error of the first SPLINE model (assets/models/kr6r900_gripper_spline.md)");
+  cmd->add_option("--end-to-end", args->end_to_end,
+                  "random orders per scene and direction run through GccNn::run and Gcc0::run themselves (wall "
+                  "clock, 0: none); needs a culled network on an evaluator that settles")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   cmd->callback([args] { runBinPick(*args); });
 }
 

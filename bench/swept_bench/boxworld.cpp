@@ -41,60 +41,6 @@ struct BoxWorldArgs {
   int end_to_end = 20;
 };
 
-// End to end: GccNn::run and Gcc0::run themselves on random orders of a scene's motions, the real
-// exact checker and evaluator, wall clock (the replay's tables compose measured pieces instead).
-// GCC-NN culled and settled as by default, with 1, 2 and 4 motions per settled call, without and
-// with collision witnesses.
-constexpr int kLookaheads[] = {1, 2, 4};
-constexpr int kVariants = 6;  // lookahead kLookaheads[k % 3], witness k >= 3
-struct EndToEnd {
-  std::vector<double> gcc0_ms, nn_ms[kVariants], nn_checks[kVariants], exact[kVariants], witnessed[kVariants];
-  long runs = 0, other_motion = 0;  // runs where the witnesses changed the motion returned
-};
-
-void endToEnd(const BoxWorldArgs& a, CheckMode mode, ExactChecker& checker, Predictor& predictor, const SweptBound* bound,
-              const CollisionWitness& witness, double allowance, const BoxWorld& w, uint64_t seed, EndToEnd& out) {
-  GccOptions o;
-  o.margin = a.margin;
-  o.mode = mode;
-  o.network = NetworkCallMode::PerMotion;
-  o.bound = predictor.input_bound ? predictor.input_bound.get() : bound;
-  o.input_bound = predictor.input_bound.get();
-  o.cull_allowance = allowance;
-  o.first_loop_slack = a.cull.first_loop_slack;
-  const size_t n = w.motions.size();
-  std::vector<int> order(n);
-  std::vector<Motion> ordered(n);
-  std::mt19937_64 rng(seed);
-  for (int r = 0; r < a.end_to_end; ++r) {
-    std::iota(order.begin(), order.end(), 0);
-    std::shuffle(order.begin(), order.end(), rng);
-    for (size_t i = 0; i < n; ++i) ordered[i] = w.motions[order[i]];
-    auto t = std::chrono::steady_clock::now();
-    Gcc0(checker, o).run(ordered);
-    out.gcc0_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count());
-    std::vector<int> checked;
-    std::optional<int> plain;  // what GCC-NN without witnesses returned
-    for (int k = 0; k < kVariants; ++k) {
-      const int lookahead = kLookaheads[k % 3];
-      o.lookahead = lookahead;
-      o.witness = k >= 3 ? &witness : nullptr;
-      GccNn gcc(checker, *predictor.evaluator, o);
-      t = std::chrono::steady_clock::now();
-      const GccOutcome g = gcc.run(ordered, w.scene.points);
-      out.nn_ms[k].push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count());
-      out.nn_checks[k].push_back(g.network_checks);
-      out.exact[k].push_back(g.exact_checks);
-      out.witnessed[k].push_back(g.witnessed);
-      if (lookahead == 1) checked = g.checked;
-      else if (g.checked != checked)
-        throw std::logic_error("end to end: a look-ahead changed GCC-NN's exact checks (it must not)");
-      if (k == 0) plain = g.motion;
-      if (k == 3) ++out.runs, out.other_motion += g.motion != plain;
-    }
-  }
-}
-
 // The three exact-checker modes on the same motions: cost, and whether they agree. A motion the
 // discrete check calls free but the certified check does not collides (or comes within the margin)
 // between the paper's 200 steps.
@@ -171,6 +117,7 @@ void runBoxWorld(const BoxWorldArgs& a) {
   EndToEnd e2e;
   // (Only with an evaluator that settles: GccNn's look-ahead applies to settled calls alone.)
   const bool run_e2e = a.end_to_end > 0 && predictor.evaluator && predictor.evaluator->settles() && bound;
+  const EndToEndOptions e2e_options{a.margin, mode, a.cull.first_loop_slack, cull.allowance, a.end_to_end};
   std::string checker_description;
   long queries = 0, false_negatives_logged = 0, failures = 0;
   std::string first_failure;
@@ -198,7 +145,7 @@ void runBoxWorld(const BoxWorldArgs& a) {
     predictSceneCulled(predictor, bound.get(), cap, w.scene.points, w.motions, rec, a.single_calls, a.margin,
                        cull.first_loop_slack);
     if (a.cloud_truth) cloudTruth(robot, *truth_bound, w.scene.points, w.motions, rec, a.predictor.threads);
-    if (run_e2e) endToEnd(a, mode, checker, predictor, bound.get(), witness, cull.allowance, w, a.seed * 104729 + s, e2e);
+    if (run_e2e) endToEnd(e2e_options, checker, predictor, bound.get(), witness, w.motions, w.scene.points, a.seed * 104729 + s, e2e);
     // A false negative (predicted free, not free) is the network's dangerous error: log it in full.
     for (size_t m = 0; m < w.motions.size(); ++m)
       if (rec.motions[m].predicted > a.margin && !rec.motions[m].free && log.is_open()) {
@@ -284,27 +231,7 @@ void runBoxWorld(const BoxWorldArgs& a) {
               "with the same exact-checker mode%s\n", a.permutations, bound ? "" : " (--no-cull: no culled or bound-only rows)");
   printMethodTable(scenes, a.permutations, a.margin, a.seed * 7919 + 1, bound != nullptr, true);
   if (bound) printCullingSummary(scenes, a.margin, cap);
-  if (run_e2e) {
-    const Summary g0 = summarize(e2e.gcc0_ms);
-    std::printf("\nEnd to end (GccNn::run and Gcc0::run themselves, wall clock; %s exact checks; %d random orders per "
-                "scene, %zu runs each; GCC-NN culled, settled at the first loop's threshold, first-loop slack %.1f mm; %s)\n",
-                toString(mode), a.end_to_end, e2e.gcc0_ms.size(), a.cull.first_loop_slack * 1e3,
-                predictor.evaluator->name().c_str());
-    std::printf("| method | total time (ms) | # exact checks | # NN checks (motions) | # witnessed (no network) | speed-up over GCC0 |\n| --- | --- | --- | --- | --- | --- |\n");
-    std::printf("| GCC0 | %s | | | | 1.00x |\n", g0.format(1).c_str());
-    for (int k = 0; k < kVariants; ++k) {
-      const Summary t = summarize(e2e.nn_ms[k]);
-      const int la = kLookaheads[k % 3];
-      std::printf("| GCC-NN%s, %d motion%s per settled call (GccOptions::lookahead %d%s) | %s | %s | %s | %s | %.2fx |\n",
-                  k >= 3 ? " with collision witnesses" : "", la, la == 1 ? "" : "s", la,
-                  la == GccOptions{}.lookahead ? ", the default" : "", t.format(1).c_str(),
-                  summarize(e2e.exact[k]).format(2).c_str(), summarize(e2e.nn_checks[k]).format(2).c_str(),
-                  summarize(e2e.witnessed[k]).format(2).c_str(), g0.mean / std::max(1e-12, t.mean));
-    }
-    std::printf("With collision witnesses GCC-NN returned another motion than without them in %ld of %ld runs (a "
-                "witnessed motion collides, so only one free at the exact checker's steps and in collision between "
-                "them could be returned without them and not with them).\n", e2e.other_motion, e2e.runs);
-  }
+  if (run_e2e) printEndToEnd(e2e, e2e_options, predictor.evaluator->name());
 }
 
 }  // namespace

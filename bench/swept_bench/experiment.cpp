@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <limits>
 #include <numeric>
+#include <optional>
 #include <random>
 #include <stdexcept>
 
@@ -656,6 +657,71 @@ void printWitnessSummary(const std::vector<SceneRecord>& scenes, double margin) 
   std::printf("motions without a witness predicted at most 10 mm below the margin, free / in collision per 2.5 mm band "
               "(margin - 10 mm .. margin): %ld / %ld, %ld / %ld, %ld / %ld, %ld / %ld\n",
               free_in[0], colliding_in[0], free_in[1], colliding_in[1], free_in[2], colliding_in[2], free_in[3], colliding_in[3]);
+}
+
+void endToEnd(const EndToEndOptions& options, ExactChecker& checker, Predictor& predictor, const SweptBound* bound,
+              const CollisionWitness& witness, const std::vector<Motion>& motions, const PointCloud& cloud,
+              uint64_t seed, EndToEnd& out) {
+  GccOptions o;
+  o.margin = options.margin;
+  o.mode = options.mode;
+  o.network = NetworkCallMode::PerMotion;
+  o.bound = predictor.input_bound ? predictor.input_bound.get() : bound;
+  o.input_bound = predictor.input_bound.get();
+  o.cull_allowance = options.allowance;
+  o.first_loop_slack = options.first_loop_slack;
+  const size_t n = motions.size();
+  std::vector<int> order(n);
+  std::vector<Motion> ordered(n);
+  std::mt19937_64 rng(seed);
+  for (int r = 0; r < options.runs; ++r) {
+    std::iota(order.begin(), order.end(), 0);
+    std::shuffle(order.begin(), order.end(), rng);
+    for (size_t i = 0; i < n; ++i) ordered[i] = motions[order[i]];
+    auto t = std::chrono::steady_clock::now();
+    Gcc0(checker, o).run(ordered);
+    out.gcc0_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count());
+    std::vector<int> checked;
+    std::optional<int> plain;  // what GCC-NN without witnesses returned
+    for (int k = 0; k < kEndToEndVariants; ++k) {
+      const int lookahead = kEndToEndLookaheads[k % 3];
+      o.lookahead = lookahead;
+      o.witness = k >= 3 ? &witness : nullptr;
+      GccNn gcc(checker, *predictor.evaluator, o);
+      t = std::chrono::steady_clock::now();
+      const GccOutcome g = gcc.run(ordered, cloud);
+      out.nn_ms[k].push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count());
+      out.nn_checks[k].push_back(g.network_checks);
+      out.exact[k].push_back(g.exact_checks);
+      out.witnessed[k].push_back(g.witnessed);
+      if (lookahead == 1) checked = g.checked;
+      else if (g.checked != checked)
+        throw std::logic_error("end to end: a look-ahead changed GCC-NN's exact checks (it must not)");
+      if (k == 0) plain = g.motion;
+      if (k == 3) ++out.runs, out.other_motion += g.motion != plain;
+    }
+  }
+}
+
+void printEndToEnd(const EndToEnd& e2e, const EndToEndOptions& options, const std::string& evaluator) {
+  const Summary g0 = summarize(e2e.gcc0_ms);
+  std::printf("\nEnd to end (GccNn::run and Gcc0::run themselves, wall clock; %s exact checks; %d random orders per "
+              "scene, %zu runs each; GCC-NN culled, settled at the first loop's threshold, first-loop slack %.1f mm; %s)\n",
+              toString(options.mode), options.runs, e2e.gcc0_ms.size(), options.first_loop_slack * 1e3, evaluator.c_str());
+  std::printf("| method | total time (ms) | # exact checks | # NN checks (rows) | # witnessed (no network) | speed-up over GCC0 |\n| --- | --- | --- | --- | --- | --- |\n");
+  std::printf("| GCC0 | %s | | | | 1.00x |\n", g0.format(1).c_str());
+  for (int k = 0; k < kEndToEndVariants; ++k) {
+    const Summary t = summarize(e2e.nn_ms[k]);
+    const int la = kEndToEndLookaheads[k % 3];
+    std::printf("| GCC-NN%s, %d motion%s per settled call (GccOptions::lookahead %d%s) | %s | %s | %s | %s | %.2fx |\n",
+                k >= 3 ? " with collision witnesses" : "", la, la == 1 ? "" : "s", la,
+                la == GccOptions{}.lookahead ? ", the default" : "", t.format(1).c_str(),
+                summarize(e2e.exact[k]).format(2).c_str(), summarize(e2e.nn_checks[k]).format(2).c_str(),
+                summarize(e2e.witnessed[k]).format(2).c_str(), g0.mean / std::max(1e-12, t.mean));
+  }
+  std::printf("With collision witnesses GCC-NN returned another motion than without them in %ld of %ld runs (a "
+              "witnessed motion collides, so only one free at the exact checker's steps and in collision between "
+              "them could be returned without them and not with them).\n", e2e.other_motion, e2e.runs);
 }
 
 }  // namespace swept::bench

@@ -223,4 +223,29 @@ void printCloudTruth(const std::vector<SceneRecord>& scenes, double margin, cons
 /// Prints a progress line to stderr with an ETA.
 void progress(const std::string& what, int done, int total, double elapsed_seconds);
 
+/// End to end: GccNn::run and Gcc0::run themselves on random orders of a scene's motions, the real
+/// exact checker and evaluator, wall clock (the replay's tables compose measured pieces instead).
+/// GCC-NN culled and settled as by default, with 1, 2 and 4 motions per settled call, without and
+/// with collision witnesses.
+constexpr int kEndToEndLookaheads[] = {1, 2, 4};
+constexpr int kEndToEndVariants = 6;  // look-ahead kEndToEndLookaheads[k % 3], witnesses for k >= 3
+struct EndToEnd {
+  std::vector<double> gcc0_ms, nn_ms[kEndToEndVariants], nn_checks[kEndToEndVariants], exact[kEndToEndVariants],
+      witnessed[kEndToEndVariants];
+  long runs = 0, other_motion = 0;  // runs where the witnesses changed the motion returned
+};
+struct EndToEndOptions {
+  double margin = 0.005;
+  CheckMode mode = CheckMode::Discrete;
+  double first_loop_slack = 0.005;
+  double allowance = 0;  ///< GccOptions::cull_allowance
+  int runs = 20;         ///< random orders per scene
+};
+/// `runs` random orders of `motions` (seeded), each through Gcc0 and the six GCC-NN variants on
+/// `cloud`, appended to `out`. Throws std::logic_error if a look-ahead changes the exact checks.
+void endToEnd(const EndToEndOptions& options, ExactChecker& checker, Predictor& predictor, const SweptBound* bound,
+              const CollisionWitness& witness, const std::vector<Motion>& motions, const PointCloud& cloud,
+              uint64_t seed, EndToEnd& out);
+void printEndToEnd(const EndToEnd& e2e, const EndToEndOptions& options, const std::string& evaluator);
+
 }  // namespace swept::bench
