@@ -105,8 +105,9 @@ ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, dou
         double t = 0;
         const GccOutcome sn = algorithm1Settled(
             order, settled, margin,
-            [&](int i) {  // a full prediction of the second loop: that motion's own culled call
-              t += scene.motions[i].culled_seconds;
+            [&](int i) {  // a full prediction of the second loop: that motion's own culled call, on
+              // the paths its first-loop call made
+              t += scene.motions[i].culled_seconds - scene.motions[i].path_seconds;
               return predicted[i];
             },
             free);
@@ -123,7 +124,9 @@ ReplayStats replay(const std::vector<SceneRecord>& scenes, int permutations, dou
           const GccOutcome wn = algorithm1Settled(
               order, settled_w, margin,
               [&](int i) {
-                tw += scene.motions[i].culled_seconds;
+                // The paths were made by the first loop: its call's, or for a witnessed motion its search's.
+                const auto& m = scene.motions[i];
+                tw += m.culled_seconds - (witnessed(i) ? m.witness_path_seconds : m.path_seconds);
                 return std::min(predicted[i], scene.motions[i].witness);
               },
               free, witnessed, scene.first_loop_slack);
@@ -490,6 +493,10 @@ void predictSceneCulled(Predictor& predictor, const SweptBound* bound, float cap
   };
   double total = 0;
   for (size_t k = 0; k < motions.size(); ++k) {
+    const auto tp = Clock::now();
+    for (const Segment& seg : segmentsOf(motions[k]))
+      std::visit([&](const auto& g) { (void)Path::tryMake(bound->model(), Motion(g)); }, seg);
+    record.motions[k].path_seconds = since(tp);
     singleCall(k, -std::numeric_limits<float>::infinity(), record.motions[k].culled_seconds);
     total += record.motions[k].culled_seconds;
   }

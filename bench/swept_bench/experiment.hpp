@@ -44,6 +44,9 @@ struct MotionRecord {
   double settled_seconds = 0;
   /// Its single-motion culling call in full (bound preparation included); 0 without a bound.
   double culled_seconds = 0;
+  /// Making its rows' paths, which every call above includes. GccNn makes them once per run, so a
+  /// full prediction of the second loop, after the first loop's call, costs culled - path_seconds.
+  double path_seconds = 0;
   float settled_prediction = 0;  ///< what that call predicted (<= margin: only "at most")
   /// The same call settled at margin - GccOptions::first_loop_slack (GccNn's default first loop),
   /// its prediction and time.
