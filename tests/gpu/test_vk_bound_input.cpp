@@ -6,11 +6,12 @@
 //
 // Allowed error (the characterization table kCases below, per case):
 //   b itself:      |b - b_cpu| <= kBoundAbs = 1e-6 m. The leaf distances are the CPU's float
-//                  expression, but GCC (-march=native) fuses multiply-adds where the device's
-//                  compiler may not: sqrt(...) - radius of operands near 0.1 m then differs by an
-//                  ulp of those operands (about 7e-9 m), which is many ulps of a small b. Most
-//                  pairs agree bit for bit. Read through a network whose output weights are
-//                  zero, so that its distance is exactly b.
+//                  expression; the CPU's are not fused into multiply-adds (swept_bound.cpp is
+//                  built with -ffp-contract=off) and on lavapipe every pair agrees bit for bit,
+//                  but a GPU's compiler may fuse: sqrt(...) - radius of operands near 0.1 m then
+//                  differs by an ulp of those operands (about 7e-9 m), which is many ulps of a
+//                  small b. Read through a network whose output weights are zero, so that its
+//                  distance is exactly b.
 //   culling:       the same kept pairs as the CPU (their count equal, every culled distance exactly
 //                  the cap on both); pairs whose bound lies within 1e-4 m of the cap are left out
 //                  of the cloud, as in test_vk_culling.cpp

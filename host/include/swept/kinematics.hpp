@@ -46,8 +46,8 @@ struct IkResult {
 /// Damped least-squares IK for the pose X_WT of `link`, starting from `seed`. Joint limits are
 /// respected: an iterate that would leave them is clamped, and a solution on a limit that does not
 /// reach the target reports failure "joint limit". Preconditions as forwardKinematics. On a converged
-/// return, ws holds the forward kinematics of the result's q (its last iterate), so a caller need
-/// not compute them again.
+/// return, ws.X_WL holds the forward kinematics of the result's q (its last iterate), so a caller need
+/// not compute them again; ws.jacobian does not (it is an earlier iterate's, if any).
 IkResult inverseKinematics(const RobotModel& model, FkWorkspace& ws, int link, const Pose& X_WT,
                            const Eigen::Ref<const Eigen::VectorXd>& seed, const IkOptions& options = {});
 

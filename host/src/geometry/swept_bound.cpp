@@ -243,7 +243,9 @@ inline __m512 capsuleDistance16(const Lanes& p, const float* c) {
     const __m512 dot = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(apx, ax), _mm512_mul_ps(apy, ay)), _mm512_mul_ps(apz, az));
     t = _mm512_div_ps(dot, _mm512_set1_ps(len2));
   }
-  // std::clamp(t, 0, 1), up to the sign of a zero t, which only enters squared below.
+  // std::clamp(t, 0, 1), up to the sign of a zero t, which only enters squared below. (A NaN t would
+  // differ, but the inputs are finite: CloudIndex refuses non-finite points, and robot coordinates
+  // are metres, far from overflowing a product.)
   t = _mm512_min_ps(_mm512_max_ps(t, _mm512_setzero_ps()), _mm512_set1_ps(1.0f));
   const __m512 dx = _mm512_sub_ps(apx, _mm512_mul_ps(t, ax));
   const __m512 dy = _mm512_sub_ps(apy, _mm512_mul_ps(t, ay));
@@ -265,10 +267,11 @@ inline void query16(const SweptBoundMotion& m, const Lanes& p, float cap, const 
   for (int n : capsules) {
     const int l = n / S, k = n % S;
     const float* link_cap = &m.link_capsules[static_cast<size_t>(n) * 8];
-    const __mmask16 ml = _mm512_cmp_ps_mask(capsuleDistance16(p, link_cap), best, _CMP_LT_OQ);
+    const __m512 dl = capsuleDistance16(p, link_cap);
+    const __mmask16 ml = _mm512_cmp_ps_mask(dl, best, _CMP_LT_OQ);
     if (!ml) continue;
     if (link_cap[7] != 0) {  // not refined: the capsule is the bound
-      best = _mm512_mask_mov_ps(best, ml, capsuleDistance16(p, link_cap));
+      best = _mm512_mask_mov_ps(best, ml, dl);
     } else {
       const int groups = m.group_count[l];
       const float* gk = m.groupCapsules(l, k);

@@ -305,10 +305,17 @@ TEST(CloudIndex, CellByCellCullingIsPointByPoint) {
 
 // The same on bin picking, where culling is most of a settled call: the arm with gripper, composite
 // spline motions into and out of the bin, a dense cloud of parts close to the swept volume, so that
-// cells hold many kept points (the 16-lane query of cullCells where the CPU has AVX-512, with its
-// partial last block of a cell; the scalar loop elsewhere). Reference: the per-point queries of the
+// cells hold many kept points (the 16-lane query of cullCells in a build for AVX-512, with its
+// partial last block of a cell; the scalar loop elsewhere: the test says which it ran). Reference: the per-point queries of the
 // fully refined bound.
 TEST(CloudIndex, CellByCellCullingIsPointByPointInBinPicking) {
+#if defined(__AVX512F__)
+  const char* path = "the 16-lane query (AVX-512 build)";
+#else
+  const char* path = "the scalar loop (a build without AVX-512)";
+#endif
+  std::printf("cullCells runs %s\n", path);
+  RecordProperty("cull_cells_path", path);
   static const RobotModel gripper = RobotModel::fromUrdfFile(SWEPT_ASSETS_DIR "/robots/kr6r900/kr6r900_gripper.urdf");
   const SweptBound bound(gripper, SphereModel::build(gripper));
   BinPickingOptions o;
