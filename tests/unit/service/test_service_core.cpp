@@ -94,6 +94,18 @@ SceneSpec boxScene() {
   return s;
 }
 
+// The boxes of a scene spec as the library's Scene, for a reference checker of the same boxes.
+Scene boxesOf(const SceneSpec& spec) {
+  Scene scene;
+  for (const auto& b : spec.boxes) {
+    BoxObstacle o;
+    o.size = Eigen::Vector3d(b.size[0], b.size[1], b.size[2]);
+    o.X_WB.translation() = Eigen::Vector3d(b.X_WG.position[0], b.X_WG.position[1], b.X_WG.position[2]);
+    scene.boxes.push_back(o);
+  }
+  return scene;
+}
+
 const std::string& boxSceneId() {
   static const std::string id = [] {
     const Status st = std::get<SceneAnswer>(core().handle("me", SceneCall{"boxes", SceneOp::Upload, boxScene()})).status;
@@ -252,13 +264,7 @@ TEST(ServiceCoreAnswers, FindFirstFreeIsTheLibrarysGccNn) {
   ASSERT_EQ(boxSceneId(), "boxes");
   std::set<std::vector<uint32_t>> outcomes;  // (found, motion, exact checks) per slack
   // The reference: GccNn over its own evaluator and its own checker of the same boxes.
-  Scene scene;
-  for (const auto& b : boxScene().boxes) {
-    BoxObstacle o;
-    o.size = Eigen::Vector3d(b.size[0], b.size[1], b.size[2]);
-    o.X_WB.translation() = Eigen::Vector3d(b.X_WG.position[0], b.X_WG.position[1], b.X_WG.position[2]);
-    scene.boxes.push_back(o);
-  }
+  const Scene scene = boxesOf(boxScene());
   ExactCheckerOptions eo;
   eo.steps = 40;
   ExactChecker checker(kr6(), scene, eo);
@@ -349,13 +355,7 @@ TEST(ServiceCoreAnswers, FindFirstFreeSearchesSplineWitnessesAsTheLibrarysGccNn)
     if (motions.size() % 3 == 2) m = CompositeMotion{{SplineMotion{q0, q1}, SplineMotion{q1, near(q1)}}};
     if (Path::tryMake(kr6(), m)) motions.push_back(m);  // feasible ones, so that each has a witness or a bound
   }
-  Scene scene;
-  for (const auto& b : half.boxes) {
-    BoxObstacle o;
-    o.size = Eigen::Vector3d(b.size[0], b.size[1], b.size[2]);
-    o.X_WB.translation() = Eigen::Vector3d(b.X_WG.position[0], b.X_WG.position[1], b.X_WG.position[2]);
-    scene.boxes.push_back(o);
-  }
+  const Scene scene = boxesOf(half);
   ExactCheckerOptions eo;
   eo.steps = 40;
   ExactChecker checker(kr6(), scene, eo);
@@ -594,13 +594,7 @@ TEST(ServiceCoreCulling, FindFirstFreeAnswersAsUnculledAndAsTheLibrarysCulledGcc
   ServiceCore culled(shippedConfig(true)), full(shippedConfig(false));
   const SceneSpec world = boxWorld();
   for (ServiceCore* c : {&culled, &full}) ASSERT_TRUE(statusOf(c->handle("me", SceneCall{"w", SceneOp::Upload, world})).ok());
-  Scene scene;
-  for (const auto& b : world.boxes) {
-    BoxObstacle o;
-    o.size = Eigen::Vector3d(b.size[0], b.size[1], b.size[2]);
-    o.X_WB.translation() = Eigen::Vector3d(b.X_WG.position[0], b.X_WG.position[1], b.X_WG.position[2]);
-    scene.boxes.push_back(o);
-  }
+  const Scene scene = boxesOf(world);
   ExactCheckerOptions eo;
   eo.steps = 40;
   ExactChecker checker(kr6(), scene, eo);
