@@ -5,15 +5,11 @@
 #include <fstream>
 #include <limits>
 #include <memory>
-#include <numeric>
-#include <optional>
-#include <random>
 
 #include "commands.hpp"
 #include "experiment.hpp"
 #include "generator.hpp"
 #include "swept/box_world.hpp"
-#include "swept/gcc_nn.hpp"
 
 namespace swept::bench {
 
