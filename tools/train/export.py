@@ -72,6 +72,33 @@ def folded_forward(tensors: dict, u: np.ndarray, base: bool = False) -> np.ndarr
     return out + (u[:, 3] / OUTPUT_SCALE if base else 0.0)
 
 
+def unfold(path: str) -> SweptNet:
+    """A SweptNet whose eval-mode function is the folded model file's (fold's inverse up to the
+    fold's freedom): each block's weights are the file's, its BatchNorm the identity statistics
+    (mean 0, var 1 - eps) with the block's +-1 scale as gamma and beta 0. Used to fine-tune a
+    shipped file, whose checkpoint is not kept (train.py --init)."""
+    tensors, _, meta = read_safetensors(path)
+    if meta.get("format") != FORMAT:
+        raise ValueError(f"{path}: not a {FORMAT} file (format {meta.get('format')!r})")
+    bound = json.loads(meta["bound_input"]) if "bound_input" in meta else None
+    n_b, n_dim, dof = int(meta["blocks"]), int(meta["width"]), int(meta["dof"])
+    model = SweptNet(dof, n_b, n_dim, tensors["input_offset"], tensors["input_scale"], bound=bound)
+    t = lambda a: torch.from_numpy(np.ascontiguousarray(a)).float()  # noqa: E731
+    with torch.no_grad():
+        model.input.weight.copy_(t(tensors["input.weight"]))
+        model.input.bias.copy_(t(tensors["input.bias"]))
+        for i, block in enumerate(model.blocks):
+            block.linear.weight.copy_(t(tensors[f"blocks.{i}.weight"]))
+            block.linear.bias.copy_(t(tensors[f"blocks.{i}.bias"]))
+            block.bn.running_mean.zero_()
+            block.bn.running_var.fill_(1.0 - block.bn.eps)
+            block.bn.weight.copy_(t(tensors[f"blocks.{i}.scale"]))
+            block.bn.bias.zero_()
+        model.output.weight.copy_(t(tensors["output.weight"]))
+        model.output.bias.copy_(t(tensors["output.bias"]))
+    return model.eval()
+
+
 def _json_safe(value):
     """The training record with NaN and infinities as null (not measured): they are not JSON, and
     the C++ loader refuses a record that does not parse."""
@@ -195,10 +222,18 @@ def main(argv=None):
     ap.add_argument("checkpoint", help="best.pt written by train.py")
     ap.add_argument("--out", required=True, help="output .safetensors path")
     ap.add_argument("--fp16", action="store_true", help="write the 16-bit variant (F16 weights)")
+    ap.add_argument("--first-loop-slack", type=float,
+                    help="metres: record the GccOptions::first_loop_slack this network was tuned for (training "
+                         "record key first_loop_slack_m; sweptd and swept-bench use it unless told another)")
     args = ap.parse_args(argv)
     model, ckpt = load_checkpoint(args.checkpoint)
     ds = ckpt["dataset"]
-    export(model, args.out, ds["robot"], ds["robot_hash"], ds["motion_type"], ckpt.get("training", {}), args.fp16)
+    training = dict(ckpt.get("training", {}))
+    if args.first_loop_slack is not None:
+        if not 0 <= args.first_loop_slack <= 1:
+            raise SystemExit(f"export: --first-loop-slack expected a value in [0, 1] m, got {args.first_loop_slack}")
+        training["first_loop_slack_m"] = args.first_loop_slack
+    export(model, args.out, ds["robot"], ds["robot_hash"], ds["motion_type"], training, args.fp16)
     print(f"export: wrote {args.out} ({'F16' if args.fp16 else 'F32'} weights)")
 
 

@@ -90,6 +90,28 @@ class SafetensorsTest(unittest.TestCase):
                 with open(path, "rb") as f:
                     self.assertEqual((8 + int.from_bytes(f.read(8), "little")) % 8, 0)
 
+    def test_unfold_gives_back_the_files_function(self):
+        # train.py --init fine-tunes a shipped file through unfold: its eval-mode output must be
+        # the file's (the fold of the original model), also after folding it again.
+        model = model_with_nontrivial_batchnorm().float()
+        u = np.random.default_rng(5).uniform(-1, 1, (300, 15))
+        with tempfile.TemporaryDirectory() as d:
+            path = os.path.join(d, "m.safetensors")
+            folded = export.export(model, path, "kr6", "abc123", "linear", {})
+            back = export.unfold(path)
+            with torch.no_grad():
+                out = back.double()(torch.from_numpy(u)).numpy()
+            ref = export.folded_forward(folded, u)
+            self.assertGreater(np.abs(ref).max(), 10.0)
+            self.assertLess(np.abs(out - ref).max(), 1e-3)  # the file's F32 weights
+            self.assertLess(np.abs(export.folded_forward(export.fold(back.float()), u) - ref).max(), 1e-3)
+            with open(path, "r+b") as f:  # a file of another format is refused
+                raw = f.read()
+                f.seek(0)
+                f.write(raw.replace(b'"swept-net"', b'"other-net"'))
+            with self.assertRaisesRegex(ValueError, "not a swept-net file"):
+                export.unfold(path)
+
     def test_writer_refuses_f16_overflow(self):
         with tempfile.TemporaryDirectory() as d:
             with self.assertRaises(ValueError):

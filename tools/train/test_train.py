@@ -137,6 +137,72 @@ class TrainBoundPipelineTest(unittest.TestCase):
             np.testing.assert_allclose(out_m, golden["distance"][k], rtol=1e-5, atol=1e-6)
 
 
+class TrainFineTuneTest(unittest.TestCase):
+    """--init from a model file (BatchNorms folded) and the quantile loss of --over-weight."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.mkdtemp(prefix="swept-train-finetune-test-")
+        cls.data = write_synthetic(os.path.join(cls.tmp, "data"), motions=40, points_per_motion=300, seed=8)
+        add_synthetic_bound(cls.data, clamp=2.0, slack=0.03)
+        cls.base_dir, cls.tuned_dir = os.path.join(cls.tmp, "base"), os.path.join(cls.tmp, "tuned")
+        cls.common = ["--data", cls.data, "--blocks", "2", "--width", "16", "--batch", "256", "--threads", "1",
+                      "--precision", "fp32", "--seed", "3", "--bound"]
+        train.main(cls.common + ["--out", cls.base_dir, "--epochs", "3"])
+        cls.file = os.path.join(cls.base_dir, "model.safetensors")
+        # Over-predictions weigh 9 under-predictions everywhere (--near-band 10 m): the 10 % quantile.
+        cls.results = train.main(cls.common + ["--out", cls.tuned_dir, "--epochs", "4", "--lr", "0.02", "--init", cls.file,
+                                               "--over-weight", "9", "--near-band", "10"])
+        ds = SweptDataset(cls.data, bound=True)
+        cls.test = ds.splits["test"]
+
+    @classmethod
+    def tearDownClass(cls):
+        shutil.rmtree(cls.tmp)
+
+    def errors(self, model):
+        import torch
+        return train.signed_errors(model, self.test, torch.device("cpu"), "fp32", 4096)[0].numpy()
+
+    def test_init_starts_from_the_files_function(self):
+        base, _ = export.load_checkpoint(os.path.join(self.base_dir, "best.pt"))
+        np.testing.assert_allclose(self.errors(export.unfold(self.file)), self.errors(base), atol=1e-3)
+
+    def test_the_quantile_loss_predicts_low(self):
+        base, _ = export.load_checkpoint(os.path.join(self.base_dir, "best.pt"))
+        tuned, _ = export.load_checkpoint(os.path.join(self.tuned_dir, "best.pt"))
+        over_base, over_tuned = np.mean(self.errors(base) > 0), np.mean(self.errors(tuned) > 0)
+        self.assertLess(over_tuned, 0.15, f"share of over-predictions {over_tuned:.2f} (before the fine-tune {over_base:.2f})")
+        self.assertLess(over_tuned, over_base - 0.3)
+        self.assertIn("over-predictions within 10 m weigh 9", self.results["loss"])
+        self.assertEqual(self.results["init"], self.file)
+
+    def test_export_records_the_first_loop_slack(self):
+        out = os.path.join(self.tmp, "slack.safetensors")
+        export.main([os.path.join(self.tuned_dir, "best.pt"), "--out", out, "--first-loop-slack", "0.0075"])
+        record = json.loads(export.read_safetensors(out)[2]["training"])
+        self.assertEqual(record["first_loop_slack_m"], 0.0075)
+        self.assertEqual(record["init"], self.file)
+        for bad in ("2", "-0.001", "nan"):
+            with self.assertRaisesRegex(SystemExit, "--first-loop-slack expected a value in \\[0, 1\\] m"):
+                export.main([os.path.join(self.tuned_dir, "best.pt"), "--out", out, "--first-loop-slack", bad])
+
+    def test_pinball_loss_values(self):
+        import torch
+        error, target = torch.tensor([2.0, -2.0, 2.0]), torch.tensor([1.0, 1.0, 500.0])
+        # near (|t| < 100): 2 * 3 (over, weight 3) and 2; far: 2 at weight 1 whatever its sign.
+        self.assertAlmostEqual(train.weighted_l1(error, target, 1.0, 100.0, 3.0).item(), (6 + 2 + 2) / 3, places=5)
+        self.assertAlmostEqual(train.weighted_l1(error, target, 2.0, 100.0, 3.0).item(), (12 + 4 + 2) / 5, places=5)
+
+    def test_bad_init_and_weights_are_refused(self):
+        with self.assertRaisesRegex(SystemExit, "--init .* must match"):
+            train.main(self.common[:4] + ["--blocks", "2", "--width", "8"] + self.common[8:] +
+                       ["--out", os.path.join(self.tmp, "x"), "--epochs", "1", "--init", self.file])
+        for bad in ("0", "-1", "nan", "inf"):
+            with self.assertRaisesRegex(SystemExit, "--over-weight must be a finite number > 0"):
+                train.main(self.common + ["--out", os.path.join(self.tmp, "y"), "--epochs", "1", "--over-weight", bad])
+
+
 class TrainFeaturesPipelineTest(unittest.TestCase):
     """Per-motion input features (--motion-features) with the bound: they train, score.py scores
     the checkpoint as train.py did, and export refuses them (no engine computes them)."""

@@ -125,19 +125,71 @@ class Distributed:
             os._exit(0)
 
 
-def evaluate(model, split, device, precision, batch, max_points=None):
-    """Absolute errors in mm over a split (or its first max_points points), eval mode."""
+def signed_errors(model, split, device, precision, batch, max_points=None):
+    """(prediction - target, target) in mm over a split (or its first max_points points), eval mode."""
     model.eval()
     n = len(split) if max_points is None else min(len(split), max_points)
-    errors = torch.empty(n, dtype=torch.float32)
+    errors, targets = torch.empty(n, dtype=torch.float32), torch.empty(n, dtype=torch.float32)
     with torch.no_grad(), autocast(device, precision):
         for b in range(0, n, batch):
             index = torch.arange(b, min(b + batch, n), device=split.points.device)
             pred = model(split.inputs(index)).float()
             target = split.distance[index] / OUTPUT_SCALE
-            errors[b:b + len(index)] = (pred - target).abs().cpu()
-    model.train()
-    return errors
+            errors[b:b + len(index)] = (pred - target).cpu()
+            targets[b:b + len(index)] = target.cpu()
+    return errors, targets
+
+
+def evaluate(model, split, device, precision, batch, max_points=None):
+    """Absolute errors in mm over a split (or its first max_points points), eval mode."""
+    return signed_errors(model, split, device, precision, batch, max_points)[0].abs()
+
+
+def weighted_l1(error, target, near_weight, near_band_mm, over_weight):
+    """The training loss (mm): L1, where a point with |target| < near_band_mm weighs near_weight
+    and, among those, a prediction above its target weighs over_weight times one below it.
+
+    over_weight > 1 makes the near-surface part a pinball (quantile) loss: its minimizer is the
+    1 / (1 + over_weight) quantile of the target given the input, not the median, so the network
+    predicts low where it is unsure. A clearance is a minimum over points, and a prediction above
+    the truth near the surface is what turns a collision into a predicted "free" (a false
+    negative); one below it only costs an exact check. The normalization (by the near weights,
+    not by the signed ones) keeps it a proper pinball loss."""
+    near = target.abs() < near_band_mm
+    w = torch.where(near, near_weight, 1.0)
+    over = torch.where(near & (error > 0), over_weight, 1.0)
+    return (error.abs() * w * over).sum() / w.sum()
+
+
+def init_from(model: SweptNet, path: str, robot_hash: str) -> bool:
+    """Loads the weights of `path` (a train.py checkpoint, or a model file it or Network::save
+    wrote) into `model`, whose architecture and inputs must be the file's. Returns whether the
+    BatchNorms must stay frozen: a model file holds them folded (export.py), so they come back as
+    the identity statistics with the +-1 scales of the fold, and batch statistics would change the
+    function that was trained; their scale and shift still learn."""
+    if path.endswith(".pt"):
+        source, ckpt = exporter.load_checkpoint(path)
+        source_hash = ckpt.get("dataset", {}).get("robot_hash")
+        frozen = False
+    else:
+        source = exporter.unfold(path)
+        source_hash = exporter.read_safetensors(path)[2].get("robot_hash")
+        frozen = True
+    if source.architecture() != model.architecture():
+        raise SystemExit(f"train: --init {path} is a {source.architecture()} network; this run builds "
+                         f"{model.architecture()} (--blocks, --width, --bound and the dataset's bound.json must match)")
+    if source_hash != robot_hash:
+        raise SystemExit(f"train: --init {path} was trained for robot hash {source_hash}, the dataset is of {robot_hash}")
+    model.load_state_dict(source.state_dict())
+    return frozen
+
+
+def set_train(net, frozen_bn: bool):
+    net.train()
+    if frozen_bn:
+        for m in net.modules():
+            if isinstance(m, torch.nn.BatchNorm1d):
+                m.eval()
 
 
 def plot(log_rows, path):
@@ -194,7 +246,13 @@ def main(argv=None):
                          "dataset must carry swept-label-features' features.npy; see model.py")
     ap.add_argument("--near-weight", type=float, default=1.0,
                     help="loss weight of points with |d| < --near-band relative to the others (1: plain L1)")
-    ap.add_argument("--near-band", type=float, default=0.1, help="metres; see --near-weight")
+    ap.add_argument("--near-band", type=float, default=0.1, help="metres; see --near-weight and --over-weight")
+    ap.add_argument("--over-weight", type=float, default=1.0,
+                    help="within --near-band, weight of a prediction above its target relative to one below it (1: L1; "
+                         "> 1: a quantile loss that predicts low near the surface, see weighted_l1); the validation "
+                         "loss that selects the checkpoint is then the same loss")
+    ap.add_argument("--init", help="start from these weights (a best.pt or a .safetensors model file of the same "
+                                   "architecture and inputs) instead of random ones: fine-tuning")
     args = ap.parse_args(argv)
     if args.motion_features and not args.no_export:
         raise SystemExit("train: --motion-features needs --no-export: no engine computes motion features, so the "
@@ -225,13 +283,19 @@ def main(argv=None):
     log(f"data: {len(train)} train / {len(val)} val / {len(test)} test points, robot {ds.robot}, "
           f"{ds.motion_type}, loaded in {time.time() - t_load:.1f} s; normalization from {norm_source}", flush=True)
 
-    model = SweptNet(ds.dof, args.blocks, args.width, offset, scale, bound=ds.bound, features=ds.features).to(device)
-    # Start the output at the median training distance (or, correcting the bound, at the median
-    # correction): distances are hundreds of mm, and with Adam's ~lr-sized steps a zero-mean start
-    # spends thousands of steps only learning that offset.
-    with torch.no_grad():
-        start = train.distance - train.bound if model.base else train.distance
-        model.output.bias.fill_(float(start.median()) / OUTPUT_SCALE)
+    model = SweptNet(ds.dof, args.blocks, args.width, offset, scale, bound=ds.bound, features=ds.features)
+    frozen_bn = False
+    if args.init:
+        frozen_bn = init_from(model, args.init, ds.robot_hash)
+        log(f"init: weights of {args.init}{' (BatchNorms frozen: a folded model file)' if frozen_bn else ''}", flush=True)
+    else:
+        # Start the output at the median training distance (or, correcting the bound, at the median
+        # correction): distances are hundreds of mm, and with Adam's ~lr-sized steps a zero-mean
+        # start spends thousands of steps only learning that offset.
+        with torch.no_grad():
+            start = train.distance - train.bound if model.base else train.distance
+            model.output.bias.fill_(float(start.median()) / OUTPUT_SCALE)
+    model = model.to(device)
     # Every rank seeded the same, so every rank starts from the same weights (DDP also broadcasts
     # rank 0's at wrap time); `net` is what trains, `model` the plain module we evaluate and save.
     net = ddp.wrap(model)
@@ -240,14 +304,20 @@ def main(argv=None):
     optimizer = torch.optim.Adam(net.parameters(), lr=args.lr, betas=(0.9, 0.999))
     scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimizer, mode="min", factor=0.1, patience=args.patience)
     scaler = torch.cuda.amp.GradScaler(enabled=(precision == "fp16" and device.type == "cuda"))
-    if args.near_weight <= 0:
-        raise SystemExit("train: --near-weight must be > 0")
+    for name in ("near_weight", "over_weight"):
+        if not getattr(args, name) > 0 or not math.isfinite(getattr(args, name)):
+            raise SystemExit(f"train: --{name.replace('_', '-')} must be a finite number > 0, got {getattr(args, name)}")
 
     def loss_fn(pred, target):
-        if args.near_weight == 1.0:
+        if args.near_weight == 1.0 and args.over_weight == 1.0:
             return (pred - target).abs().mean()
-        w = torch.where(target.abs() < args.near_band / OUTPUT_SCALE, args.near_weight, 1.0)
-        return ((pred - target).abs() * w).sum() / w.sum()
+        return weighted_l1(pred - target, target, args.near_weight, args.near_band / OUTPUT_SCALE, args.over_weight)
+
+    def validation_loss():
+        if args.over_weight == 1.0:  # the MAE, as the paper selects
+            return evaluate(model, val, device, precision, max(batch, 8192), val_points).mean().item()
+        error, target = signed_errors(model, val, device, precision, max(batch, 8192), val_points)
+        return weighted_l1(error, target, args.near_weight, args.near_band / OUTPUT_SCALE, args.over_weight).item()
     log(f"model: {args.blocks}x{args.width}, {sum(p.numel() for p in model.parameters())} parameters, "
         f"{device.type} {precision}, {args.threads} threads, batch {args.batch}"
         f"{f' over {ddp.world} processes' if ddp.world > 1 else ''}", flush=True)
@@ -283,7 +353,7 @@ def main(argv=None):
                 log(f"time budget of {args.max_minutes:g} min reached after {epoch - 1} epochs", flush=True)
                 break
         t_epoch = time.time()
-        net.train()
+        set_train(net, frozen_bn)
         perm = torch.randperm(len(train), generator=generator).to(device)
         loss_sum = torch.zeros((), device=device)
         for step in range(steps):
@@ -307,8 +377,7 @@ def main(argv=None):
             ddp.dist.all_reduce(loss_sum)
             loss_sum /= ddp.world
         train_loss = loss_sum.item() / steps
-        val_loss = ddp.broadcast(evaluate(model, val, device, precision, max(batch, 8192), val_points).mean().item()
-                                 if ddp.main else 0.0)
+        val_loss = ddp.broadcast(validation_loss() if ddp.main else 0.0)
         scheduler.step(val_loss)
         lr = optimizer.param_groups[0]["lr"]
         if not ddp.main:
@@ -345,7 +414,10 @@ def main(argv=None):
                "processes": ddp.world,
                "architecture": f"{args.blocks}x{args.width}", "batch": batch, "steps_per_epoch": steps,
                "loss": "L1 on signed distance in mm" + (
-                   f", weight {args.near_weight:g} within {args.near_band:g} m" if args.near_weight != 1.0 else ""),
+                   f", weight {args.near_weight:g} within {args.near_band:g} m" if args.near_weight != 1.0 else "") + (
+                   f", over-predictions within {args.near_band:g} m weigh {args.over_weight:g}"
+                   if args.over_weight != 1.0 else ""),
+               "init": args.init,
                "bound_input": ds.bound, "motion_features": ds.features, "command": " ".join([sys.executable] + sys.argv),
                "torch": torch.__version__, "dataset": dataset_record}
     with open(os.path.join(args.out, "results.json"), "w") as f:
