@@ -43,7 +43,7 @@ void runBinPick(const BinPickArgs& a) {
   ExactCheckerOptions checker_options;
   checker_options.robot_geometry = a.convex ? CollisionVariant::Convex : CollisionVariant::Detailed;
   CullOptions cull = a.cull;
-  resolveAllowance(cull, predictor);
+  resolveCullOptions(cull, predictor);
   const std::unique_ptr<SweptBound> bound = makeBound(robot, cull, &predictor);
   const float cap = static_cast<float>(a.margin + cull.allowance);
   const CollisionWitness witness = CollisionWitness::build(robot);

@@ -99,7 +99,7 @@ void runBoxWorld(const BoxWorldArgs& a) {
 
   // Issue 11: the sphere cover and the swept bound in front of the network, unless --no-cull.
   CullOptions cull = a.cull;
-  resolveAllowance(cull, predictor);
+  resolveCullOptions(cull, predictor);
   const std::unique_ptr<SweptBound> bound = makeBound(robot, cull, &predictor);
   const float cap = static_cast<float>(a.margin + cull.allowance);
   const CollisionWitness witness = CollisionWitness::build(robot);
@@ -113,7 +113,7 @@ void runBoxWorld(const BoxWorldArgs& a) {
   EndToEnd e2e;
   // (Only with an evaluator that settles: GccNn's look-ahead applies to settled calls alone.)
   const bool run_e2e = a.end_to_end > 0 && predictor.evaluator && predictor.evaluator->settles() && bound;
-  const EndToEndOptions e2e_options{a.margin, mode, a.cull.first_loop_slack, cull.allowance, a.end_to_end};
+  const EndToEndOptions e2e_options{a.margin, mode, cull.first_loop_slack, cull.allowance, a.end_to_end};
   std::string checker_description;
   long queries = 0, false_negatives_logged = 0, failures = 0;
   std::string first_failure;

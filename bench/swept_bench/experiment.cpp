@@ -272,11 +272,22 @@ void addCullOptions(CLI::App& cmd, CullOptions& o, const std::string& allowance_
       ->capture_default_str()->check(CLI::PositiveNumber);
   cmd.add_option("--first-loop-slack", o.first_loop_slack,
                  "GccOptions::first_loop_slack (m) of the witness row and the end-to-end runs: the first loop checks "
-                 "a motion without a witness predicted above margin - this (0: the paper's)")
-      ->capture_default_str()->check(CLI::Range(0.0, 1.0));
+                 "a motion without a witness predicted above margin - this (0: the paper's); default: the model "
+                 "file's recorded slack (as sweptd), else this")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0))
+      ->each([&o](const std::string&) { o.first_loop_slack_given = true; });
 }
 
-void resolveAllowance(CullOptions& o, const Predictor& predictor) {
+void resolveCullOptions(CullOptions& o, const Predictor& predictor) {
+  if (o.first_loop_slack_given) {
+    std::printf("first-loop slack %.1f mm (--first-loop-slack)\n", o.first_loop_slack * 1e3);
+  } else if (predictor.recorded_slack >= 0) {
+    o.first_loop_slack = predictor.recorded_slack;
+    std::printf("first-loop slack %.1f mm (the model file's recorded slack)\n", o.first_loop_slack * 1e3);
+  } else {
+    std::printf("first-loop slack %.1f mm (the default: the model file records none)\n", o.first_loop_slack * 1e3);
+  }
   if (o.no_cull) return;
   if (o.allowance_given) {
     std::printf("cull allowance %.1f mm (--cull-allowance)\n", o.allowance * 1e3);
@@ -342,6 +353,7 @@ Predictor makePredictor(const std::string& model, bool oracle, const RobotModel&
                            (net.bound_input ? ", corrects the bound " + net.bound_input->json() : std::string()) + ")";
   if (net.bound_input) p.input_bound = std::make_unique<SweptBound>(SweptBound::forNetwork(robot, *net.bound_input));
   p.recorded_p99 = measuredP99(net.info.training);
+  p.recorded_slack = recordedFirstLoopSlack(net.info.training);
   BackendOptions b;
   b.reduced_precision = o.bf16 || o.fp16;  // each checked above to be the chosen backend's own
   b.threads = o.threads;

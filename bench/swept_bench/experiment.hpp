@@ -135,6 +135,7 @@ struct Predictor {
   std::unique_ptr<SweptBound> input_bound;
   /// The p99 error (m) the network file's training record gives, -1 when none (or the oracle).
   double recorded_p99 = -1;
+  double recorded_slack = -1;  ///< recordedFirstLoopSlack of the file, -1: none
 };
 
 /// How the benches evaluate a network: the CPU (CpuEvaluator, fp32 or bf16) or Vulkan (VkEngine
@@ -185,8 +186,10 @@ void printWitnessSummary(const std::vector<SceneRecord>& scenes, double margin);
 /// command.
 struct CullOptions {
   bool no_cull = false;
-  /// GccOptions::first_loop_slack of the witness row and the end-to-end runs (m).
+  /// GccOptions::first_loop_slack of the witness row and the end-to-end runs (m). Unless
+  /// --first-loop-slack is given: the one the model file records (as sweptd takes it), else this.
   double first_loop_slack = GccOptions{}.first_loop_slack;
+  bool first_loop_slack_given = false;
   /// cap - margin (m). Unless --cull-allowance is given: the model file's recorded p99 error (as
   /// sweptd takes it), else this per-bench fallback (the old shipped model card's p99).
   double allowance = 0.084;
@@ -196,8 +199,9 @@ struct CullOptions {
 };
 void addCullOptions(CLI::App& cmd, CullOptions& options, const std::string& allowance_why);
 /// Settles options.allowance from the predictor's recorded p99 unless --cull-allowance was given,
-/// and prints where it came from.
-void resolveAllowance(CullOptions& options, const Predictor& predictor);
+/// and options.first_loop_slack from its recorded slack unless --first-loop-slack was given, and
+/// prints where each came from.
+void resolveCullOptions(CullOptions& options, const Predictor& predictor);
 /// The bound the options ask for (null with --no-cull); prints its sphere cover. A network with a
 /// bound input culls with its own bound (the one it was trained with), whatever --sphere-cell and
 /// --bound-step say; the line printed says so.

@@ -184,6 +184,7 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
       const double slack = v.get<double>();
       if (!(slack >= 0) || !(slack <= 1)) r.fail("cull.first_loop_slack_m", "expected a value in [0, 1] m, got " + v.dump());
       c.cull.first_loop_slack_m = slack;
+      c.cull.first_loop_slack_given = true;
     }
   }
   if (j.contains("dds")) {

@@ -149,6 +149,15 @@ ServiceCore::ServiceCore(DaemonConfig config)
     const double p99 = measuredP99(net.info.training);
     lm.cull_allowance_m = p99 > 0 ? p99 : config_.cull.allowance_m;
     lm.allowance_source = p99 > 0 ? "test_p99 of the training record" : "cull.allowance_m, the file records no p99";
+    const double recorded_slack = recordedFirstLoopSlack(net.info.training);
+    if (config_.cull.first_loop_slack_given || recorded_slack < 0) {
+      lm.first_loop_slack_m = config_.cull.first_loop_slack_m;
+      lm.slack_source = config_.cull.first_loop_slack_given ? "cull.first_loop_slack_m"
+                                                            : "the default, the file records none";
+    } else {
+      lm.first_loop_slack_m = recorded_slack;
+      lm.slack_source = "first_loop_slack of the training record";
+    }
     for (int w = 0; w < sets; ++w) {
       evaluators_[w].push_back(makeEvaluator(config_, backend, w + 1 < sets ? net : std::move(net)));
     }
@@ -186,6 +195,8 @@ ServiceCore::ServiceCore(DaemonConfig config)
     cull << "; culling on (Evaluate cap cull.cap_m " << config_.cull.cap_m * 1e3
          << " mm + allowance, FindFirstFree cap margin + allowance; allowance:";
     for (const auto& m : models_) cull << " " << m.config.name << " " << m.cull_allowance_m * 1e3 << " mm (" << m.allowance_source << ")";
+    cull << "; FindFirstFree's first-loop slack:";
+    for (const auto& m : models_) cull << " " << m.config.name << " " << m.first_loop_slack_m * 1e3 << " mm (" << m.slack_source << ")";
     cull << ")";
     device_ += cull.str();
   } else {
@@ -625,9 +636,12 @@ Answer ServiceCore::finish(Pending& p) {
   }
   // Settling: motion i's rows alone, planned (bounds) and evaluated as the loops ask for them,
   // settled in the first loop at the largest float at or below its threshold, margin -
-  // cull.first_loop_slack_m (GccNn's settle); witnesses at the largest float at or below the margin.
+  // the model's first-loop slack (GccNn's settle); witnesses at the largest float at or below the
+  // margin. A request whose rows run on several models (composite motions) takes the largest of
+  // their slacks: the slack orders the exact checks and never decides an answer.
   size_t rows_evaluated = rows.size();
-  const double slack = config_.cull.first_loop_slack_m;
+  double slack = 0;
+  for (const int model : resolved.row_model) slack = std::max(slack, models_[model].first_loop_slack_m);
   const auto floatAtOrBelow = [](double v) {
     float f = static_cast<float>(v);
     return static_cast<double>(f) > v ? std::nextafter(f, -std::numeric_limits<float>::infinity()) : f;

@@ -63,6 +63,10 @@ struct LoadedModel {
   /// cap - margin (m): the file's measured p99 error, or cull.allowance_m when it records none.
   double cull_allowance_m = 0;
   std::string allowance_source;  ///< "test_p99_mm of the training record" or "cull.allowance_m"
+  /// FindFirstFree's first-loop slack (m): cull.first_loop_slack_m when the config names it, else
+  /// the one the file records (recordedFirstLoopSlack), else cull.first_loop_slack_m's default.
+  double first_loop_slack_m = 0;
+  std::string slack_source;
 };
 
 /// What culling saved since start, over every Evaluate and FindFirstFree (network rows x points).

@@ -121,5 +121,11 @@ double measuredMae(const std::string& training_json);
 /// The measured p99 absolute error (m) recorded there, or -1: the allowance sweptd and the benches
 /// cull with (cap = margin + p99).
 double measuredP99(const std::string& training_json);
+/// The first-loop slack (m, GccOptions::first_loop_slack) the record says this network was tuned
+/// for (first_loop_slack_m, else first_loop_slack_mm converted), or -1 when it names none. The
+/// slack belongs to the network: a network that predicts low near the surface puts more free
+/// motions just below the margin, and its first loop must check further below it
+/// (assets/models/kr6r900_linear_bound_q20.md). sweptd and the benches use it unless told a slack.
+double recordedFirstLoopSlack(const std::string& training_json);
 
 }  // namespace swept

@@ -19,6 +19,8 @@ constexpr const char* kMaeMetres[] = {"measured_mae_m", "test_mae_m", "mae_m", "
 constexpr const char* kMaeMillimetres[] = {"measured_mae_mm", "test_mae_mm", "mae_mm", "val_mae_mm"};
 constexpr const char* kP99Metres[] = {"measured_p99_m", "test_p99_m", "p99_m"};
 constexpr const char* kP99Millimetres[] = {"measured_p99_mm", "test_p99_mm", "p99_mm"};
+constexpr const char* kSlackMetres[] = {"first_loop_slack_m"};
+constexpr const char* kSlackMillimetres[] = {"first_loop_slack_mm"};
 
 }  // namespace
 
@@ -70,6 +72,18 @@ void Network::validate() const {
     };
     for (const Keys keys : {Keys(kMaeMetres), Keys(kP99Metres)}) length(keys, 10, "m");
     for (const Keys keys : {Keys(kMaeMillimetres), Keys(kP99Millimetres)}) length(keys, 10000, "mm");
+    // The first-loop slack may be 0 (the paper's Algorithm 1); at most 1 m, as sweptd's config.
+    auto slack = [&](Keys keys, double most, const char* unit) {
+      for (const char* key : keys) {
+        if (record.contains(key) && !record[key].is_null() &&
+            !(record[key].is_number() && record[key].get<double>() >= 0 && record[key].get<double>() <= most)) {
+          bad(std::string(" ") + key + ": expected a slack in [0, " + numberText(most) + "] " + unit + ", got " +
+              record[key].dump());
+        }
+      }
+    };
+    slack(kSlackMetres, 1, "m");
+    slack(kSlackMillimetres, 1000, "mm");
   }
   auto shape = [](Eigen::Index r, Eigen::Index c) {
     std::ostringstream os;  // (not string operator+: GCC 12 warns falsely with -Wrestrict there)
@@ -222,5 +236,9 @@ double trainingFigure(const std::string& training_json, Keys metres_keys, Keys m
 double measuredMae(const std::string& training_json) { return trainingFigure(training_json, kMaeMetres, kMaeMillimetres); }
 
 double measuredP99(const std::string& training_json) { return trainingFigure(training_json, kP99Metres, kP99Millimetres); }
+
+double recordedFirstLoopSlack(const std::string& training_json) {
+  return trainingFigure(training_json, kSlackMetres, kSlackMillimetres);
+}
 
 }  // namespace swept

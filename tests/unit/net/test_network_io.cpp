@@ -249,6 +249,25 @@ TEST_F(NetworkFileTest, RefusesATrainingRecordThatIsNotJsonOrHoldsNoLength) {
   }
 }
 
+TEST_F(NetworkFileTest, ReadsTheFirstLoopSlackItWasTunedForAndRefusesABadOne) {
+  // The slack a file records orders sweptd's and the benches' exact checks (recordedFirstLoopSlack).
+  EXPECT_DOUBLE_EQ(recordedFirstLoopSlack(R"({"first_loop_slack_m": 0.0075})"), 0.0075);
+  EXPECT_DOUBLE_EQ(recordedFirstLoopSlack(R"({"first_loop_slack_mm": 7.5})"), 0.0075);
+  EXPECT_DOUBLE_EQ(recordedFirstLoopSlack(R"({"first_loop_slack_m": 0})"), 0.0);  // the paper's Algorithm 1
+  EXPECT_EQ(recordedFirstLoopSlack(R"({"test_p99_mm": 36})"), -1);
+  EXPECT_EQ(recordedFirstLoopSlack(""), -1);
+  Network net = Network::random(6, 8, 2, 11);
+  net.info.training = R"({"test_p99_mm": 35.5, "first_loop_slack_m": 0.0075})";
+  net.save(path("slack.safetensors"));
+  EXPECT_DOUBLE_EQ(recordedFirstLoopSlack(Network::load(path("slack.safetensors")).info.training), 0.0075);
+  expectRefused([](nlohmann::json& h, auto&) { h["__metadata__"]["training"] = R"({"first_loop_slack_m": -0.001})"; },
+                "first_loop_slack_m: expected a slack in [0, 1] m, got -0.001");
+  expectRefused([](nlohmann::json& h, auto&) { h["__metadata__"]["training"] = R"({"first_loop_slack_m": 2})"; },
+                "first_loop_slack_m: expected a slack in [0, 1] m, got 2");
+  expectRefused([](nlohmann::json& h, auto&) { h["__metadata__"]["training"] = R"({"first_loop_slack_mm": "7.5"})"; },
+                "first_loop_slack_mm: expected a slack in [0, 1000] mm");
+}
+
 TEST_F(NetworkFileTest, RefusesNonIntegerArchitecture) {
   expectRefused([](nlohmann::json& h, auto&) { h["__metadata__"]["width"] = "8.5"; }, "'width'");
 }

@@ -252,15 +252,31 @@ TEST(ServiceCoreAnswers, FindFirstFreeIsTheLibrarysGccNn) {
   // sweptd at its defaults, and daemons without witnesses (this scene's cloud witnesses every motion,
   // which leaves the first loop nothing to check) at cull.first_loop_slack_m 0 (the paper's first
   // loop) and 1 m (every motion checked in order, as Gcc0), each against GccNn with the same options.
-  // A motion in collision goes first, so that the two slacks must differ.
+  // A motion in collision goes first, so that the two slacks must differ. A third daemon names no
+  // slack and serves the same network from a file whose training record says 1 m: the file's slack
+  // is the one it must use (recordedFirstLoopSlack), as the config's 1 m.
+  Network with_slack = randomNetwork("linear", 21);
+  with_slack.info.training = R"({"first_loop_slack_m": 1.0})";
+  const fs::path slack_file = testDir() / "linear21_slack1.safetensors";
+  with_slack.save(slack_file.string());
   std::vector<std::unique_ptr<ServiceCore>> others;
-  for (const double slack : {0.0, 1.0}) {
+  for (const double slack : {0.0, 1.0, -1.0}) {
     DaemonConfig c = config();
     c.cull.witness = false;
-    c.cull.first_loop_slack_m = slack;
+    if (slack >= 0) {
+      c.cull.first_loop_slack_m = slack;
+      c.cull.first_loop_slack_given = true;
+    } else {
+      c.models[0].file = slack_file.string();
+    }
     others.push_back(std::make_unique<ServiceCore>(c));
     ASSERT_TRUE(statusOf(others.back()->handle("me", SceneCall{"boxes", SceneOp::Upload, boxScene()})).ok());
   }
+  EXPECT_EQ(others[2]->models()[0].first_loop_slack_m, 1.0);
+  EXPECT_EQ(others[2]->models()[1].first_loop_slack_m, DaemonConfig{}.cull.first_loop_slack_m);  // records none
+  EXPECT_NE(others[2]->info().device.find("lin 1000 mm (first_loop_slack of the training record)"), std::string::npos)
+      << others[2]->info().device;
+  EXPECT_EQ(core().models()[0].first_loop_slack_m, DaemonConfig{}.cull.first_loop_slack_m);
   ASSERT_EQ(boxSceneId(), "boxes");
   std::set<std::vector<uint32_t>> outcomes;  // (found, motion, exact checks) per slack
   // The reference: GccNn over its own evaluator and its own checker of the same boxes.
@@ -273,9 +289,10 @@ TEST(ServiceCoreAnswers, FindFirstFreeIsTheLibrarysGccNn) {
   ASSERT_LT(c, motions.size()) << "no motion in collision";
   std::rotate(motions.begin(), motions.begin() + static_cast<long>(c), motions.end());
   std::rotate(f.motions.begin(), f.motions.begin() + static_cast<long>(c), f.motions.end());
-  for (ServiceCore* sc : {&core(), others[0].get(), others[1].get()}) {
-    const double slack = sc->config().cull.first_loop_slack_m;
-    SCOPED_TRACE("cull.first_loop_slack_m " + std::to_string(slack));
+  std::vector<std::vector<uint32_t>> outcome_of;  // per daemon, in order
+  for (ServiceCore* sc : {&core(), others[0].get(), others[1].get(), others[2].get()}) {
+    const double slack = sc->models()[0].first_loop_slack_m;
+    SCOPED_TRACE("first-loop slack " + std::to_string(slack));
     const auto a = std::get<FindFreeAnswer>(sc->handle("me", f));
     ASSERT_TRUE(a.status.ok()) << a.status.message;
     CpuEvaluator lin(randomNetwork("linear", 21), CpuEvaluator::Precision::Fp32, 1);
@@ -308,7 +325,9 @@ TEST(ServiceCoreAnswers, FindFirstFreeIsTheLibrarysGccNn) {
       EXPECT_FLOAT_EQ(a.predicted_clearance, gcc.predictions()[*ref.motion]);
     }
     if (sc != &core()) outcomes.insert({a.found, a.found ? a.motion_index : 0u, a.exact_checks});
+    outcome_of.push_back({a.found, a.found ? a.motion_index : 0u, a.exact_checks, a.motions_evaluated});
   }
+  EXPECT_EQ(outcome_of[3], outcome_of[2]) << "the file's 1 m slack did not act as the config's";
   EXPECT_GT(outcomes.size(), 1u) << "the first-loop slack changed nothing: the test does not show it reaches the loop";
 }
 
@@ -749,6 +768,7 @@ TEST(ServiceCoreConfig, CullKeysAreValidated) {
   EXPECT_DOUBLE_EQ(parsed.cull.cap_m, 0.05);
   EXPECT_DOUBLE_EQ(parsed.cull.allowance_m, 0.02);
   EXPECT_EQ(parsed.cull.first_loop_slack_m, 0.0);
+  EXPECT_TRUE(parsed.cull.first_loop_slack_given);  // named: it overrides every model file's own
   const auto defaults = DaemonConfig::fromJsonText(model + "}", "/x", "t.json");
   EXPECT_TRUE(defaults.cull.enabled);
   EXPECT_TRUE(defaults.cull.settle);
@@ -756,6 +776,7 @@ TEST(ServiceCoreConfig, CullKeysAreValidated) {
   EXPECT_DOUBLE_EQ(defaults.cull.cap_m, 0.1);
   EXPECT_EQ(defaults.cull.lookahead, 1);
   EXPECT_DOUBLE_EQ(defaults.cull.first_loop_slack_m, swept::GccOptions{}.first_loop_slack);
+  EXPECT_FALSE(defaults.cull.first_loop_slack_given);  // not named: each model file's own, else this
   const std::vector<std::pair<std::string, std::vector<std::string>>> bad = {
       {R"({"enabled": "yes"})", {"cull.enabled", "expected true or false", "\"yes\""}},
       {R"({"settle": 1})", {"cull.settle", "expected true or false", "1"}},
