@@ -7,6 +7,8 @@
 #include <set>
 #include <sstream>
 #include <thread>
+#include <utility>
+#include <vector>
 #include <stdexcept>
 
 #include <nlohmann/json.hpp>
@@ -245,13 +247,20 @@ DaemonConfig DaemonConfig::shippedDefaults(const std::string& assets_dir) {
   const fs::path models = fs::path(assets_dir) / "models";
   const fs::path robot = fs::path(assets_dir) / "robots" / "kr6r900" / "kr6r900.urdf";
   DaemonConfig c;
-  for (const char* stem : {"kr6r900_linear", "kr6r900_spline"}) {
-    // The LINEAR default is the network that corrects the swept-sphere bound where it is shipped
-    // (assets/models/kr6r900_linear_bound.md says why), under the same model name.
-    const fs::path bound_file = models / (std::string(stem) + "_bound.safetensors");
-    const fs::path file = fs::exists(bound_file) ? bound_file : models / (std::string(stem) + ".safetensors");
-    if (fs::exists(file)) c.models.push_back({stem, file.string(), robot.string()});
-  }
+  // Each model name takes the first of its files that is shipped. The LINEAR default is the
+  // network that corrects the swept-sphere bound, fine-tuned to predict low near the surface
+  // (assets/models/kr6r900_linear_bound_q20.md says why), then the bound network it was tuned
+  // from, then the paper's.
+  const std::pair<const char*, std::vector<const char*>> names[] = {
+      {"kr6r900_linear", {"kr6r900_linear_bound_q20", "kr6r900_linear_bound", "kr6r900_linear"}},
+      {"kr6r900_spline", {"kr6r900_spline_bound", "kr6r900_spline"}}};
+  for (const auto& [name, files] : names)
+    for (const char* stem : files) {
+      const fs::path file = models / (std::string(stem) + ".safetensors");
+      if (!fs::exists(file)) continue;
+      c.models.push_back({name, file.string(), robot.string()});
+      break;
+    }
   if (c.models.empty()) {
     throw std::invalid_argument("no shipped model: expected " + (models / "kr6r900_linear.safetensors").string() +
                                 " (or kr6r900_spline.safetensors) to exist; train one (tools/train) or pass "

@@ -125,6 +125,11 @@ TEST(DaemonConfig, RefusesTyposWrongTypesAndRanges) {
   EXPECT_EQ(DaemonConfig::fromJsonText("{" + model + R"(, "limits": {"max_timeout_ms": 5000}})", "/", "c.json").limits.default_timeout_ms,
             5000u);
   EXPECT_NE(parse("{ nope").find("expected JSON"), std::string::npos);
+  // The shipped LINEAR default is the quantile-tuned bound network (assets/models/kr6r900_linear_bound_q20.md).
+  const DaemonConfig shipped = DaemonConfig::shippedDefaults(SWEPT_ASSETS_DIR);
+  ASSERT_FALSE(shipped.models.empty());
+  EXPECT_EQ(shipped.models[0].name, "kr6r900_linear");
+  EXPECT_EQ(fs::path(shipped.models[0].file).filename(), "kr6r900_linear_bound_q20.safetensors");
   // The shipped defaults say which model file is missing rather than inventing one.
   EXPECT_NE(errorOf([] { DaemonConfig::shippedDefaults("/nonexistent/assets"); })
                 .find("/nonexistent/assets/models/kr6r900_linear.safetensors"),
