@@ -185,7 +185,7 @@ void printMethodTable(const std::vector<SceneRecord>& scenes, int permutations, 
       const double slack = scenes.empty() ? 0.0 : scenes[0].first_loop_slack;
       char label[160];
       std::snprintf(label, sizeof label, "GCC-NN culled, settled, with collision witnesses, first-loop slack %.1f mm%s",
-                    slack * 1e3, slack == GccOptions{}.first_loop_slack ? " (sweptd's default)" : "");
+                    slack * 1e3, slack == GccOptions{}.first_loop_slack ? " (the default where the model file records none)" : "");
       row(label, cul.nn_witness_ms, cul.nn_witness_exact,
           summarize(network).format(2) + " + " + summarize(cul.nn_witness_full).format(2) + " full again; " +
               summarize(cul.nn_witness_witnessed).format(2) + " witnessed");

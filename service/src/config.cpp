@@ -186,7 +186,6 @@ DaemonConfig DaemonConfig::fromJsonText(const std::string& text, const std::stri
       const double slack = v.get<double>();
       if (!(slack >= 0) || !(slack <= 1)) r.fail("cull.first_loop_slack_m", "expected a value in [0, 1] m, got " + v.dump());
       c.cull.first_loop_slack_m = slack;
-      c.cull.first_loop_slack_given = true;
     }
   }
   if (j.contains("dds")) {
@@ -262,9 +261,11 @@ DaemonConfig DaemonConfig::shippedDefaults(const std::string& assets_dir) {
       break;
     }
   if (c.models.empty()) {
-    throw std::invalid_argument("no shipped model: expected " + (models / "kr6r900_linear.safetensors").string() +
-                                " (or kr6r900_spline.safetensors) to exist; train one (tools/train) or pass "
-                                "--config FILE naming a model");
+    std::string expected;
+    for (const auto& [name, files] : names)
+      for (const char* stem : files) expected += (expected.empty() ? "" : ", ") + (models / (std::string(stem) + ".safetensors")).string();
+    throw std::invalid_argument("no shipped model: expected one of " + expected +
+                                " to exist; train one (tools/train) or pass --config FILE naming a model");
   }
   return c;
 }

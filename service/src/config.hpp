@@ -3,6 +3,7 @@
 // that `sweptd` with no flags starts with. Unknown keys are errors, so that a typo never silently
 // runs a cell with default limits.
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -76,12 +77,12 @@ struct CullConfig {
   /// the end of the second. The same answers' safety (only the exact checker says free).
   bool witness = true;
   /// FindFirstFree's first loop exact-checks a motion without a witness whose prediction is above
-  /// margin - slack. 0 to 1 m; 0: the paper's Algorithm 1. The slack is first_loop_slack_m for
-  /// every model when the config names it (first_loop_slack_given); otherwise each model's own, the
-  /// one its file's training record was tuned for (swept::recordedFirstLoopSlack), and this default
-  /// (swept::GccOptions::first_loop_slack's) for a file that records none.
-  double first_loop_slack_m = 0.005;
-  bool first_loop_slack_given = false;
+  /// margin - slack. 0 to 1 m; 0: the paper's Algorithm 1. When set (the config names it), the
+  /// slack of every model; when not, each model's own: the one its file's training record was tuned
+  /// for (swept::recordedFirstLoopSlack), else kDefaultFirstLoopSlackM.
+  std::optional<double> first_loop_slack_m;
+  /// The slack of a model whose file records none (swept::GccOptions::first_loop_slack's default).
+  static constexpr double kDefaultFirstLoopSlackM = 0.005;
   double cap_m = 0.1;
   /// The shipped LINEAR model's measured p99 error (assets/models/kr6r900_linear.md), the fallback.
   double allowance_m = 0.084;

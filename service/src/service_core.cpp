@@ -86,9 +86,9 @@ ServiceCore::ServiceCore(DaemonConfig config)
       scenes_(config_.limits.scenes, config_.limits.scene_memory_bytes),
       started_(Clock::now()) {
   if (config_.models.empty()) throw std::invalid_argument("sweptd config: expected at least one model, got none");
-  if (!(config_.cull.first_loop_slack_m >= 0) || !(config_.cull.first_loop_slack_m <= 1)) {
+  if (const auto& slack = config_.cull.first_loop_slack_m; slack && !(*slack >= 0 && *slack <= 1)) {
     throw std::invalid_argument("sweptd config cull.first_loop_slack_m: expected a value in [0, 1] m, got " +
-                                numberText(config_.cull.first_loop_slack_m));
+                                numberText(*slack));
   }
   if (config_.cull.lookahead < 1 || config_.cull.lookahead > 64) {
     throw std::invalid_argument("sweptd config cull.lookahead: expected 1..64 motions per settled call, got " +
@@ -150,13 +150,15 @@ ServiceCore::ServiceCore(DaemonConfig config)
     lm.cull_allowance_m = p99 > 0 ? p99 : config_.cull.allowance_m;
     lm.allowance_source = p99 > 0 ? "test_p99 of the training record" : "cull.allowance_m, the file records no p99";
     const double recorded_slack = recordedFirstLoopSlack(net.info.training);
-    if (config_.cull.first_loop_slack_given || recorded_slack < 0) {
-      lm.first_loop_slack_m = config_.cull.first_loop_slack_m;
-      lm.slack_source = config_.cull.first_loop_slack_given ? "cull.first_loop_slack_m"
-                                                            : "the default, the file records none";
-    } else {
+    if (config_.cull.first_loop_slack_m) {
+      lm.first_loop_slack_m = *config_.cull.first_loop_slack_m;
+      lm.slack_source = "cull.first_loop_slack_m";
+    } else if (recorded_slack >= 0) {
       lm.first_loop_slack_m = recorded_slack;
       lm.slack_source = "first_loop_slack of the training record";
+    } else {
+      lm.first_loop_slack_m = CullConfig::kDefaultFirstLoopSlackM;
+      lm.slack_source = "the default, the file records none";
     }
     for (int w = 0; w < sets; ++w) {
       evaluators_[w].push_back(makeEvaluator(config_, backend, w + 1 < sets ? net : std::move(net)));
@@ -195,13 +197,17 @@ ServiceCore::ServiceCore(DaemonConfig config)
     cull << "; culling on (Evaluate cap cull.cap_m " << config_.cull.cap_m * 1e3
          << " mm + allowance, FindFirstFree cap margin + allowance; allowance:";
     for (const auto& m : models_) cull << " " << m.config.name << " " << m.cull_allowance_m * 1e3 << " mm (" << m.allowance_source << ")";
-    cull << "; FindFirstFree's first-loop slack:";
-    for (const auto& m : models_) cull << " " << m.config.name << " " << m.first_loop_slack_m * 1e3 << " mm (" << m.slack_source << ")";
     cull << ")";
     device_ += cull.str();
   } else {
     device_ += "; culling off (cull.enabled false: every point evaluated)";
   }
+  // FindFirstFree's first loop uses the slack with culling or without (algorithm1Lazy, or the batch path).
+  std::ostringstream slack;
+  slack.precision(4);
+  slack << "; FindFirstFree's first-loop slack:";
+  for (const auto& m : models_) slack << " " << m.config.name << " " << m.first_loop_slack_m * 1e3 << " mm (" << m.slack_source << ")";
+  device_ += slack.str();
   device_ += witness_note;
   for (auto& set : evaluators_) idle_.push_back(&set);
 }
@@ -638,7 +644,8 @@ Answer ServiceCore::finish(Pending& p) {
   // settled in the first loop at the largest float at or below its threshold, margin -
   // the model's first-loop slack (GccNn's settle); witnesses at the largest float at or below the
   // margin. A request whose rows run on several models (composite motions) takes the largest of
-  // their slacks: the slack orders the exact checks and never decides an answer.
+  // their slacks. The slack orders the exact checks: it can change which free motion is found, never
+  // whether one the exact checker refuses is reported free.
   size_t rows_evaluated = rows.size();
   double slack = 0;
   for (const int model : resolved.row_model) slack = std::max(slack, models_[model].first_loop_slack_m);

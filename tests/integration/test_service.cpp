@@ -461,9 +461,12 @@ TEST(Sweptd, WithoutAShippedModelSaysSoAndExitsNonZero) {
   const Child c = spawnSweptd({}, {"SWEPT_ASSETS_DIR=" + (testDir() / "no-assets").string()});
   EXPECT_EQ(waitExit(c.pid, 30s), 1);
   const std::string log = readAll(c.log);
-  EXPECT_NE(log.find("no shipped model: expected " + (testDir() / "no-assets/models/kr6r900_linear.safetensors").string()),
+  // Every file it would have taken, the default first.
+  EXPECT_NE(log.find("no shipped model: expected one of " +
+                     (testDir() / "no-assets/models/kr6r900_linear_bound_q20.safetensors").string()),
             std::string::npos)
       << log;
+  EXPECT_NE(log.find((testDir() / "no-assets/models/kr6r900_linear.safetensors").string()), std::string::npos) << log;
 }
 
 TEST(Sweptd, SigtermAnswersWorkInFlightAndRefusesQueuedWorkThenExitsCleanly) {

@@ -167,6 +167,28 @@ class TrainFineTuneTest(unittest.TestCase):
     def test_init_starts_from_the_files_function(self):
         base, _ = export.load_checkpoint(os.path.join(self.base_dir, "best.pt"))
         np.testing.assert_allclose(self.errors(export.unfold(self.file)), self.errors(base), atol=1e-3)
+        # What train.py loads: init_from gives the model the file's function, and asks to freeze.
+        import torch
+        from model import SweptNet
+        fresh = SweptNet(6, 2, 16, bound=SweptDataset(self.data, bound=True).bound)
+        self.assertTrue(train.init_from(fresh, self.file, "synthetic-0", "linear"))
+        np.testing.assert_allclose(self.errors(fresh.eval()), self.errors(base), atol=1e-3)
+
+    def test_the_fine_tune_kept_the_frozen_statistics(self):
+        # Its BatchNorms stayed in eval mode: the identity statistics of unfold, not batch ones.
+        tuned, ckpt = export.load_checkpoint(os.path.join(self.tuned_dir, "best.pt"))
+        self.assertTrue(ckpt["frozen_batchnorm"])
+        for block in tuned.blocks:
+            np.testing.assert_array_equal(block.bn.running_mean.numpy(), 0.0)
+            np.testing.assert_allclose(block.bn.running_var.numpy(), 1.0 - block.bn.eps)
+        # A checkpoint of it fine-tunes frozen again; another motion type or robot is refused.
+        from model import SweptNet
+        again = SweptNet(6, 2, 16, bound=SweptDataset(self.data, bound=True).bound)
+        self.assertTrue(train.init_from(again, os.path.join(self.tuned_dir, "best.pt"), "synthetic-0", "linear"))
+        with self.assertRaisesRegex(SystemExit, "trained on linear motions, the dataset holds spline"):
+            train.init_from(again, self.file, "synthetic-0", "spline")
+        with self.assertRaisesRegex(SystemExit, "robot hash synthetic-0, the dataset is of other"):
+            train.init_from(again, self.file, "other", "linear")
 
     def test_the_quantile_loss_predicts_low(self):
         base, _ = export.load_checkpoint(os.path.join(self.base_dir, "best.pt"))
@@ -196,11 +218,13 @@ class TrainFineTuneTest(unittest.TestCase):
 
     def test_bad_init_and_weights_are_refused(self):
         with self.assertRaisesRegex(SystemExit, "--init .* must match"):
-            train.main(self.common[:4] + ["--blocks", "2", "--width", "8"] + self.common[8:] +
+            train.main([a if a != "16" else "8" for a in self.common] +
                        ["--out", os.path.join(self.tmp, "x"), "--epochs", "1", "--init", self.file])
         for bad in ("0", "-1", "nan", "inf"):
             with self.assertRaisesRegex(SystemExit, "--over-weight must be a finite number > 0"):
                 train.main(self.common + ["--out", os.path.join(self.tmp, "y"), "--epochs", "1", "--over-weight", bad])
+            with self.assertRaisesRegex(SystemExit, "--near-band must be a finite number of metres > 0"):
+                train.main(self.common + ["--out", os.path.join(self.tmp, "y"), "--epochs", "1", "--near-band", bad])
 
 
 class TrainFeaturesPipelineTest(unittest.TestCase):

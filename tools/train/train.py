@@ -161,38 +161,45 @@ def weighted_l1(error, target, near_weight, near_band_mm, over_weight):
     return (error.abs() * w * over).sum() / w.sum()
 
 
-def init_from(model: SweptNet, path: str, robot_hash: str) -> bool:
+def init_from(model: SweptNet, path: str, robot_hash: str, motion_type: str) -> bool:
     """Loads the weights of `path` (a train.py checkpoint, or a model file it or Network::save
-    wrote) into `model`, whose architecture and inputs must be the file's. Returns whether the
-    BatchNorms must stay frozen: a model file holds them folded (export.py), so they come back as
-    the identity statistics with the +-1 scales of the fold, and batch statistics would change the
-    function that was trained; their scale and shift still learn."""
+    wrote) into `model`, whose architecture, inputs, robot and motion type must be the file's.
+    Returns whether the BatchNorms must stay frozen: a model file holds them folded (export.py), so
+    they come back as the identity statistics with the +-1 scales of the fold, and batch statistics
+    would change the function that was trained; their scale and shift still learn. A checkpoint of
+    such a fine-tune says so (frozen_batchnorm) and stays frozen too."""
     if path.endswith(".pt"):
         source, ckpt = exporter.load_checkpoint(path)
         source_hash = ckpt.get("dataset", {}).get("robot_hash")
-        frozen = False
+        source_type = ckpt.get("dataset", {}).get("motion_type")
+        frozen = bool(ckpt.get("frozen_batchnorm", False))
     else:
         source = exporter.unfold(path)
-        source_hash = exporter.read_safetensors(path)[2].get("robot_hash")
+        meta = exporter.read_safetensors(path)[2]
+        source_hash, source_type = meta.get("robot_hash"), meta.get("motion_type")
         frozen = True
     if source.architecture() != model.architecture():
         raise SystemExit(f"train: --init {path} is a {source.architecture()} network; this run builds "
                          f"{model.architecture()} (--blocks, --width, --bound and the dataset's bound.json must match)")
     if source_hash != robot_hash:
         raise SystemExit(f"train: --init {path} was trained for robot hash {source_hash}, the dataset is of {robot_hash}")
+    if source_type != motion_type:
+        raise SystemExit(f"train: --init {path} was trained on {source_type} motions, the dataset holds {motion_type}")
     model.load_state_dict(source.state_dict())
     return frozen
 
 
 def set_train(net, frozen_bn: bool):
+    """Training mode, except for frozen BatchNorms (see init_from), which keep their statistics.
+    _BatchNorm covers the SyncBatchNorm that Distributed.wrap makes of them on CUDA."""
     net.train()
     if frozen_bn:
         for m in net.modules():
-            if isinstance(m, torch.nn.BatchNorm1d):
+            if isinstance(m, torch.nn.modules.batchnorm._BatchNorm):
                 m.eval()
 
 
-def plot(log_rows, path):
+def plot(log_rows, path, loss_name="L1"):
     try:
         import matplotlib
     except ImportError:  # the GPU machine's python may lack it; the CSV log has the same data
@@ -202,10 +209,10 @@ def plot(log_rows, path):
     import matplotlib.pyplot as plt
     epochs = [r["epoch"] for r in log_rows]
     fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot(epochs, [r["train_loss_mm"] for r in log_rows], label="train L1 (mm)")
-    ax.plot(epochs, [r["val_loss_mm"] for r in log_rows], label="validation L1 (mm)")
+    ax.plot(epochs, [r["train_loss_mm"] for r in log_rows], label=f"train {loss_name} (mm)")
+    ax.plot(epochs, [r["val_loss_mm"] for r in log_rows], label=f"validation {loss_name} (mm)")
     ax.set_xlabel("epoch")
-    ax.set_ylabel("mean absolute error (mm)")
+    ax.set_ylabel("mean absolute error (mm)" if loss_name == "L1" else "loss (mm)")
     ax.set_yscale("log")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
@@ -234,7 +241,7 @@ def main(argv=None):
                     help="time budget: start no epoch that would end past it (0: none)")
     ap.add_argument("--finish", action="store_true",
                     help="train no more: evaluate, plot and export the best checkpoint and log.csv already in --out "
-                         "(for a run that was stopped)")
+                         "(for a run that was stopped; give the run's own flags, which the record repeats)")
     ap.add_argument("--no-export", action="store_true")
     ap.add_argument("--bound", action="store_true",
                     help="the network takes the swept-sphere bound b as an input and corrects it (issue 12): the "
@@ -286,7 +293,7 @@ def main(argv=None):
     model = SweptNet(ds.dof, args.blocks, args.width, offset, scale, bound=ds.bound, features=ds.features)
     frozen_bn = False
     if args.init:
-        frozen_bn = init_from(model, args.init, ds.robot_hash)
+        frozen_bn = init_from(model, args.init, ds.robot_hash, ds.motion_type)
         log(f"init: weights of {args.init}{' (BatchNorms frozen: a folded model file)' if frozen_bn else ''}", flush=True)
     else:
         # Start the output at the median training distance (or, correcting the bound, at the median
@@ -304,6 +311,8 @@ def main(argv=None):
     optimizer = torch.optim.Adam(net.parameters(), lr=args.lr, betas=(0.9, 0.999))
     scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimizer, mode="min", factor=0.1, patience=args.patience)
     scaler = torch.cuda.amp.GradScaler(enabled=(precision == "fp16" and device.type == "cuda"))
+    if not args.near_band > 0 or not math.isfinite(args.near_band):
+        raise SystemExit(f"train: --near-band must be a finite number of metres > 0, got {args.near_band}")
     for name in ("near_weight", "over_weight"):
         if not getattr(args, name) > 0 or not math.isfinite(getattr(args, name)):
             raise SystemExit(f"train: --{name.replace('_', '-')} must be a finite number > 0, got {getattr(args, name)}")
@@ -385,7 +394,7 @@ def main(argv=None):
         if val_loss < best_val:
             best_val, best_epoch = val_loss, epoch
             torch.save({"model": model.state_dict(), "architecture": model.architecture(), "epoch": epoch,
-                        "val_loss_mm": val_loss, "dataset": dataset_record}, ckpt_path)
+                        "val_loss_mm": val_loss, "dataset": dataset_record, "frozen_batchnorm": frozen_bn}, ckpt_path)
         elapsed = time.time() - t_start
         eta = elapsed / epoch * (args.epochs - epoch)
         log_rows.append({"epoch": epoch, "train_loss_mm": train_loss, "val_loss_mm": val_loss, "lr": lr,
@@ -402,7 +411,8 @@ def main(argv=None):
     if not ddp.main:
         ddp.close()
         return None
-    plot(log_rows, os.path.join(args.out, "loss.png"))
+    plot(log_rows, os.path.join(args.out, "loss.png"),
+         "L1" if args.over_weight == 1.0 else f"pinball loss ({1 / (1 + args.over_weight):.0%} quantile near the surface)")
 
     model, ckpt = exporter.load_checkpoint(ckpt_path)
     model = model.to(device)

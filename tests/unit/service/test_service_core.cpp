@@ -265,7 +265,6 @@ TEST(ServiceCoreAnswers, FindFirstFreeIsTheLibrarysGccNn) {
     c.cull.witness = false;
     if (slack >= 0) {
       c.cull.first_loop_slack_m = slack;
-      c.cull.first_loop_slack_given = true;
     } else {
       c.models[0].file = slack_file.string();
     }
@@ -273,10 +272,20 @@ TEST(ServiceCoreAnswers, FindFirstFreeIsTheLibrarysGccNn) {
     ASSERT_TRUE(statusOf(others.back()->handle("me", SceneCall{"boxes", SceneOp::Upload, boxScene()})).ok());
   }
   EXPECT_EQ(others[2]->models()[0].first_loop_slack_m, 1.0);
-  EXPECT_EQ(others[2]->models()[1].first_loop_slack_m, DaemonConfig{}.cull.first_loop_slack_m);  // records none
+  EXPECT_EQ(others[2]->models()[1].first_loop_slack_m, CullConfig::kDefaultFirstLoopSlackM);  // records none
   EXPECT_NE(others[2]->info().device.find("lin 1000 mm (first_loop_slack of the training record)"), std::string::npos)
       << others[2]->info().device;
-  EXPECT_EQ(core().models()[0].first_loop_slack_m, DaemonConfig{}.cull.first_loop_slack_m);
+  EXPECT_EQ(core().models()[0].first_loop_slack_m, CullConfig::kDefaultFirstLoopSlackM);
+  // A slack the config names is every model's, whatever the file records.
+  {
+    DaemonConfig c = config();
+    c.models[0].file = slack_file.string();
+    c.cull.first_loop_slack_m = 0.0;  // 0 is a slack (the paper's Algorithm 1), not "none"
+    ServiceCore named(c);
+    EXPECT_EQ(named.models()[0].first_loop_slack_m, 0.0);
+    EXPECT_EQ(named.models()[1].first_loop_slack_m, 0.0);
+    EXPECT_NE(named.info().device.find("lin 0 mm (cull.first_loop_slack_m)"), std::string::npos) << named.info().device;
+  }
   ASSERT_EQ(boxSceneId(), "boxes");
   std::set<std::vector<uint32_t>> outcomes;  // (found, motion, exact checks) per slack
   // The reference: GccNn over its own evaluator and its own checker of the same boxes.
@@ -402,7 +411,7 @@ TEST(ServiceCoreAnswers, FindFirstFreeSearchesSplineWitnessesAsTheLibrarysGccNn)
     go.margin = f.margin;
     go.bound = &kr6_bound;
     go.cull_allowance = core().models()[1].cull_allowance_m;
-    go.first_loop_slack = core().config().cull.first_loop_slack_m;
+    go.first_loop_slack = core().models()[1].first_loop_slack_m;
     go.network = NetworkCallMode::PerMotion;
     go.lookahead = core().config().cull.lookahead;
     go.witness = &witness;
@@ -767,16 +776,16 @@ TEST(ServiceCoreConfig, CullKeysAreValidated) {
   EXPECT_FALSE(parsed.cull.witness);
   EXPECT_DOUBLE_EQ(parsed.cull.cap_m, 0.05);
   EXPECT_DOUBLE_EQ(parsed.cull.allowance_m, 0.02);
-  EXPECT_EQ(parsed.cull.first_loop_slack_m, 0.0);
-  EXPECT_TRUE(parsed.cull.first_loop_slack_given);  // named: it overrides every model file's own
+  ASSERT_TRUE(parsed.cull.first_loop_slack_m.has_value());  // named: it overrides every model file's own
+  EXPECT_EQ(*parsed.cull.first_loop_slack_m, 0.0);
   const auto defaults = DaemonConfig::fromJsonText(model + "}", "/x", "t.json");
   EXPECT_TRUE(defaults.cull.enabled);
   EXPECT_TRUE(defaults.cull.settle);
   EXPECT_TRUE(defaults.cull.witness);
   EXPECT_DOUBLE_EQ(defaults.cull.cap_m, 0.1);
   EXPECT_EQ(defaults.cull.lookahead, 1);
-  EXPECT_DOUBLE_EQ(defaults.cull.first_loop_slack_m, swept::GccOptions{}.first_loop_slack);
-  EXPECT_FALSE(defaults.cull.first_loop_slack_given);  // not named: each model file's own, else this
+  EXPECT_FALSE(defaults.cull.first_loop_slack_m.has_value());  // not named: each model file's own, else the default
+  EXPECT_DOUBLE_EQ(CullConfig::kDefaultFirstLoopSlackM, swept::GccOptions{}.first_loop_slack);
   const std::vector<std::pair<std::string, std::vector<std::string>>> bad = {
       {R"({"enabled": "yes"})", {"cull.enabled", "expected true or false", "\"yes\""}},
       {R"({"settle": 1})", {"cull.settle", "expected true or false", "1"}},
