@@ -189,7 +189,7 @@ struct CullOptions {
   /// GccOptions::first_loop_slack of the witness row and the end-to-end runs (m). Unless
   /// --first-loop-slack is given: the one the model file records (as sweptd takes it), else this.
   double first_loop_slack = GccOptions{}.first_loop_slack;
-  bool first_loop_slack_given = false;
+  bool first_loop_slack_given = false;  ///< --first-loop-slack was given: the file's slack does not apply
   /// cap - margin (m). Unless --cull-allowance is given: the model file's recorded p99 error (as
   /// sweptd takes it), else this per-bench fallback (the old shipped model card's p99).
   double allowance = 0.084;

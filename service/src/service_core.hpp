@@ -66,7 +66,7 @@ struct LoadedModel {
   /// FindFirstFree's first-loop slack (m): cull.first_loop_slack_m when the config names it, else
   /// the one the file records (recordedFirstLoopSlack), else cull.first_loop_slack_m's default.
   double first_loop_slack_m = 0;
-  std::string slack_source;
+  std::string slack_source;  ///< where first_loop_slack_m came from, for Info's device line
 };
 
 /// What culling saved since start, over every Evaluate and FindFirstFree (network rows x points).
