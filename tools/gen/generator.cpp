@@ -411,8 +411,10 @@ MotionSample generateMotion(const SweptSdf& sdf, MotionType type, const Sampling
     for (int a = 0; a < 3; ++a) out.points[3 * i + a] = static_cast<float>(points[i][a]);
   }
   // Label in Morton order of 2 cm cells: neighbouring points read the same rows of the sweep's
-  // pose table, which then stay in cache. Each label depends on its point only, so the order
-  // changes no byte.
+  // pose table, which then stay in cache, and each search starts where the previous point had its
+  // minimum (SweptSdf::Sweep::WarmStart), which halves the KR6's labelling time. A label then
+  // depends on the points before it, within the tolerance; the order is a function of the
+  // motion's points alone, so a motion's bytes are the same on any thread count or resume.
   std::vector<std::pair<uint64_t, uint32_t>> order(points.size());
   for (size_t i = 0; i < points.size(); ++i) {
     uint64_t code = 0;
@@ -423,10 +425,11 @@ MotionSample generateMotion(const SweptSdf& sdf, MotionType type, const Sampling
     order[i] = {code, static_cast<uint32_t>(i)};
   }
   std::sort(order.begin(), order.end());
+  SweptSdf::Sweep::WarmStart warm;
   for (const auto& [code, i] : order) {
     // Label the point as stored (float), so that label and point agree exactly.
     const Eigen::Vector3d stored(out.points[3 * i], out.points[3 * i + 1], out.points[3 * i + 2]);
-    out.distance[i] = static_cast<float>(sweep.distance(stored));
+    out.distance[i] = static_cast<float>(sweep.distance(stored, warm));
   }
   return out;
 }
@@ -634,10 +637,11 @@ void writePreview(const GenOptions& options, int64_t index, double cell, double 
   const int w = static_cast<int>(std::ceil((hi.x() - lo.x()) / pixel)), h = static_cast<int>(std::ceil((hi.y() - lo.y()) / pixel));
   std::vector<float> d(static_cast<size_t>(w) * h);
   tbb::parallel_for(0, h, [&](int row) {
+    SweptSdf::Sweep::WarmStart warm;  // per row: the picture does not depend on the thread count
     for (int col = 0; col < w; ++col) {
       // Image rows go down, y goes up.
       const Eigen::Vector3d p(lo.x() + (col + 0.5) * pixel, hi.y() - (row + 0.5) * pixel, z);
-      d[static_cast<size_t>(row) * w + col] = static_cast<float>(sweep.distance(p, 1e-3));
+      d[static_cast<size_t>(row) * w + col] = static_cast<float>(sweep.distance(p, 1e-3, warm));
     }
   });
   std::vector<unsigned char> rgb(static_cast<size_t>(w) * h * 3);

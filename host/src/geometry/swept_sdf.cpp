@@ -25,7 +25,8 @@ double SweptSdf::Sweep::Impl::leafBound(int slot, int c, const Eigen::Vector3d& 
   return segmentDistance(p, cap_a[i], cap_b[i]) - cap_r[i];
 }
 
-double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool refine_sign, double decide_at) const {
+double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool refine_sign, double decide_at,
+                                    WarmStart* warm) const {
   double best = std::numeric_limits<double>::infinity();
   const bool deciding = decide_at < HUGE_VAL;
 #ifdef SWEPT_SDF_STATS
@@ -110,12 +111,18 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
     }
     nodes[at] = entry;
   }
+  // A warm start: the value where a nearby point had its minimum, measured first (a value, never
+  // a bound), so that the search below prunes against it from the start.
+  if (warm && warm->link >= 0 && warm->link < L && warm->sample >= 0 && warm->sample < S1) {
+    eval(warm->link, warm->sample, nullptr, true);
+  }
   // With meshes, a first upper bound before the search: the seed-triangle bounds of each link
   // at the chunk its capsules put nearest. Without it the first links searched (often not the
   // nearest) would be measured exactly down to the bisection's end at any distance. `best` may
   // then be a bound rather than a measured value: it is still a signed distance >= the one at
   // that sample, and the search below still ends only when nothing can be tol lower.
-  if (sdf->has_meshes) {
+  // A warm start's value does the same job, better: then this is skipped.
+  if (sdf->has_meshes && best == HUGE_VAL) {
     for (int slot = 0; slot < L; ++slot) {
       int nearest = 0;
       double nearest_lb = HUGE_VAL;
@@ -240,6 +247,7 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
     }
     best = std::min({best, fc, fd});
   }
+  if (warm && best_slot >= 0) *warm = {best_slot, best_sample};
   return best;
 }
 
@@ -374,6 +382,16 @@ int SweptSdf::Sweep::classify(const Eigen::Vector3d& p_WQ, double radius) const 
 double SweptSdf::Sweep::distance(const Eigen::Vector3d& p_WQ, double tolerance) const {
   if (!impl_) throw std::invalid_argument("SweptSdf::Sweep::distance: expected a prepared sweep, got an empty one");
   return impl_->query(p_WQ, std::max(tolerance, impl_->sdf->tolerance), tolerance <= impl_->sdf->tolerance);
+}
+
+double SweptSdf::Sweep::distance(const Eigen::Vector3d& p_WQ, WarmStart& warm) const {
+  return distance(p_WQ, 0.0, warm);
+}
+
+double SweptSdf::Sweep::distance(const Eigen::Vector3d& p_WQ, double tolerance, WarmStart& warm) const {
+  if (!impl_) throw std::invalid_argument("SweptSdf::Sweep::distance: expected a prepared sweep, got an empty one");
+  return impl_->query(p_WQ, std::max(tolerance, impl_->sdf->tolerance), tolerance <= impl_->sdf->tolerance, HUGE_VAL,
+                      &warm);
 }
 
 }  // namespace swept

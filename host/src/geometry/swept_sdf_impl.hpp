@@ -277,7 +277,9 @@ struct SweptSdf::Sweep::Impl {
   double leafBound(int slot, int c, const Eigen::Vector3d& p) const;
   // With decide_at set, answers only whether f > decide_at: the search prunes at decide_at and
   // stops at the first value <= decide_at, which it returns.
-  double query(const Eigen::Vector3d& p, double tol, bool refine_sign, double decide_at = HUGE_VAL) const;
+  // `warm` (value queries): where to measure first, and where the minimum was found, on return.
+  double query(const Eigen::Vector3d& p, double tol, bool refine_sign, double decide_at = HUGE_VAL,
+               WarmStart* warm = nullptr) const;
 };
 
 }  // namespace swept

@@ -32,7 +32,9 @@ class SweepField {
     const int64_t id = (static_cast<int64_t>(k) * (dims_[1] + 1) + j) * (dims_[0] + 1) + i;
     auto it = values_.find(id);
     if (it != values_.end()) return it->second;
-    const double f = sweep_.distance(origin_ + options_.cell * Eigen::Vector3d(i, j, k), options_.tolerance);
+    // Corners come in octree order, neighbours after neighbours: each search starts where the
+    // previous corner's minimum was (the surface depends on that order only within the tolerance).
+    const double f = sweep_.distance(origin_ + options_.cell * Eigen::Vector3d(i, j, k), options_.tolerance, warm_);
     values_.emplace(id, f);
     return f;
   }
@@ -50,6 +52,7 @@ class SweepField {
   Eigen::Vector3d origin_;
   std::array<int, 3> dims_{};
   std::unordered_map<int64_t, double> values_;
+  SweptSdf::Sweep::WarmStart warm_;
 };
 
 // Every value given: nothing is assumed of the field (a network's output need not be

@@ -5,6 +5,8 @@
 //   ref - step_error <= d <= ref + tolerance   and the sign of d is the sign of ref.
 // Motions: random KR6 linear motions (fixed seeds) plus a short spline; points: uniform in the
 // sweep's bounds and, like the dataset, near the surface of the posed links (3 mm Gaussian).
+// Every point is queried cold and with warm starts (Sweep::WarmStart), poor and good ones.
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -127,9 +129,29 @@ void compare(const swept::Path& path, uint64_t seed, int n_points, Stats& stats,
   const auto sweep = sdf.prepare(path);
   const BruteForce brute(model, path, steps);
   std::mt19937_64 rng(seed);
-  for (const Vector3d& p : testPoints(brute, sweep.bounds(), rng, n_points)) {
-    const double d = sweep.distance(p);
-    const double ref = brute(p);
+  std::vector<Vector3d> points = testPoints(brute, sweep.bounds(), rng, n_points);
+  std::vector<double> refs;
+  for (const Vector3d& p : points) refs.push_back(brute(p));
+  // Each point three ways: a cold query; warm-started from the previous point in the drawn order
+  // (mostly far apart: poor starts); and warm in the order of 2 cm cells, as swept-gen labels
+  // (good starts). The first warm start is the last sample of the first link, any point's.
+  std::vector<size_t> sorted(points.size());
+  for (size_t i = 0; i < sorted.size(); ++i) sorted[i] = i;
+  auto cell = [&](size_t i) { return (points[i] / 0.02).array().floor().eval(); };
+  std::sort(sorted.begin(), sorted.end(), [&](size_t a, size_t b) {
+    const auto ca = cell(a), cb = cell(b);
+    return std::lexicographical_compare(ca.data(), ca.data() + 3, cb.data(), cb.data() + 3);
+  });
+  swept::SweptSdf::Sweep::WarmStart drawn{0, sweep.substeps()}, near;
+  std::vector<std::pair<size_t, int>> queries;  // (point, 0 cold / 1 warm drawn / 2 warm sorted)
+  for (size_t i = 0; i < points.size(); ++i) queries.emplace_back(i, 0);
+  for (size_t i = 0; i < points.size(); ++i) queries.emplace_back(i, 1);
+  for (const size_t i : sorted) queries.emplace_back(i, 2);
+  for (const auto& [i, how] : queries) {
+    const Vector3d& p = points[i];
+    const double d = how == 0 ? sweep.distance(p) : sweep.distance(p, how == 1 ? drawn : near);
+    const double ref = refs[i];
+    SCOPED_TRACE(how == 0 ? "cold" : how == 1 ? "warm, drawn order" : "warm, sorted order");
     ++stats.points;
     stats.inside += ref < 0;
     // 1e-6: the float rounding of SweptSdf's pose table.
@@ -164,7 +186,7 @@ TEST(SweptSdf, LinearMotionsAgainstBruteForce) {
     compare(swept::Path::make(kr6(), motion), 100 + m, 120, stats);
   }
   std::printf("linear: %d points (%d inside), largest d - ref %.3g m\n", stats.points, stats.inside, stats.worst_over);
-  EXPECT_GT(stats.inside, 30);  // the sign was tested on both sides
+  EXPECT_GT(stats.inside, 3 * 30);  // the sign was tested on both sides (each point 3 ways)
 }
 
 TEST(SweptSdf, SplineMotionAgainstBruteForce) {
@@ -174,7 +196,7 @@ TEST(SweptSdf, SplineMotionAgainstBruteForce) {
   q1 << 0.4, -1.0, 1.3, 0.2, 0.8, 0.3;
   Stats stats;
   compare(swept::Path::make(kr6(), swept::SplineMotion{q0, q1}), 7, 150, stats);
-  EXPECT_GT(stats.inside, 20);
+  EXPECT_GT(stats.inside, 3 * 20);
 }
 
 TEST(SweptSdf, MeshRobotAgainstBruteForce) {
@@ -195,7 +217,28 @@ TEST(SweptSdf, MeshRobotAgainstBruteForce) {
   }
   std::printf("mesh robot: %d points (%d inside), largest d - ref %.3g m\n", stats.points, stats.inside,
               stats.worst_over);
-  EXPECT_GT(stats.inside, 45);
+  EXPECT_GT(stats.inside, 3 * 45);
+}
+
+TEST(SweptSdf, AWarmStartThatDoesNotFitIsIgnored) {
+  // Another sweep's start, or none: out of range, so the query runs cold and gives the cold value
+  // to the bit; a start that fits only starts the search elsewhere (the brute-force tests above).
+  std::mt19937_64 rng(5);
+  const swept::SweptSdf sdf(kr6());
+  const auto sweep = sdf.prepare(swept::Path::make(kr6(), swept::LinearMotion{randomQ(kr6(), rng), randomQ(kr6(), rng)}));
+  const std::vector<swept::SweptSdf::Sweep::WarmStart> misfits = {
+      {-1, -1}, {-1, 3}, {0, -1}, {1000, 0}, {0, sweep.substeps() + 1}, {0, 1 << 30}};
+  for (int i = 0; i < 20; ++i) {
+    const Vector3d p = sweep.bounds().min() + sweep.bounds().sizes().cwiseProduct(Vector3d::Random().cwiseAbs());
+    const double cold = sweep.distance(p);
+    for (auto warm : misfits) {
+      EXPECT_EQ(sweep.distance(p, warm), cold) << "start (" << warm.link << ", " << warm.sample << ")";
+      // It is replaced by where this query's minimum was, which fits.
+      EXPECT_GE(warm.link, 0);
+      EXPECT_GE(warm.sample, 0);
+      EXPECT_LE(warm.sample, sweep.substeps());
+    }
+  }
 }
 
 TEST(SweptSdf, StandingStillIsTheRobotItself) {
