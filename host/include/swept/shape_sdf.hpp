@@ -54,6 +54,13 @@ class MeshSdf {
   /// Every triangle bounds the unsigned distance from above, so -u <= signedDistance(p) <= u;
   /// near the mesh that triangle is nearly always p's own nearest, and then -u is exact inside.
   double seedBound(const Eigen::Vector3d& p_GQ) const;
+  /// As seedBound, also giving the triangle that attains it (an opaque index for
+  /// signedDistanceFrom).
+  double seedBound(const Eigen::Vector3d& p_GQ, int* triangle) const;
+  /// signedDistance(p_GQ), the search started from `triangle` (from seedBound at the same point;
+  /// -1 or any index out of range: the grid node's, as signedDistance): the tree then only has to
+  /// confirm a triangle that is nearly always the nearest.
+  double signedDistanceFrom(const Eigen::Vector3d& p_GQ, int triangle) const;
   /// Unsigned distance, stopping early: returns a value >= `upper` as soon as the distance is
   /// known to be at least `upper` (for callers that only need to know "farther than").
   double distance(const Eigen::Vector3d& p_GQ, double upper = 1e300) const;

@@ -486,6 +486,17 @@ double MeshSdf::lowerBound(const Eigen::Vector3d& p_GQ) const {
 double MeshSdf::gridSpacing() const { return impl_->h; }
 
 double MeshSdf::seedBound(const Eigen::Vector3d& p_GQ) const {
+  int triangle;
+  return seedBound(p_GQ, &triangle);
+}
+
+double MeshSdf::signedDistanceFrom(const Eigen::Vector3d& p_GQ, int triangle) const {
+  MESH_STAT(g_mesh_exact);
+  if (triangle < 0 || triangle >= static_cast<int>(impl_->tris.size())) triangle = impl_->seedTriangle(p_GQ);
+  return impl_->exactSigned(p_GQ, triangle);
+}
+
+double MeshSdf::seedBound(const Eigen::Vector3d& p_GQ, int* triangle) const {
   // The nearest triangles of the corners of p's grid cell: one of them is nearly always p's own.
   const Impl& m = *impl_;
   MESH_STAT(g_mesh_seed);
@@ -496,6 +507,7 @@ double MeshSdf::seedBound(const Eigen::Vector3d& p_GQ) const {
   const int k = std::clamp(static_cast<int>(t.z()), 0, m.dims.z() - 2);
   double best_sq = HUGE_VAL;
   int last = -1;
+  *triangle = -1;
   for (int corner = 0; corner < 8; ++corner) {
     const size_t at = (static_cast<size_t>(k + (corner >> 2)) * m.dims.y() + j + ((corner >> 1) & 1)) * m.dims.x() + i + (corner & 1);
     const int tri = m.grid_tri[at];
@@ -503,7 +515,11 @@ double MeshSdf::seedBound(const Eigen::Vector3d& p_GQ) const {
     last = tri;
     MESH_STAT(g_mesh_seed_tris);
     const Impl::Tri& T = m.tris[tri];
-    best_sq = std::min(best_sq, (p_GQ - closestPointOnTriangle(p_GQ, T.a, T.b, T.c)).squaredNorm());
+    const double d_sq = (p_GQ - closestPointOnTriangle(p_GQ, T.a, T.b, T.c)).squaredNorm();
+    if (d_sq < best_sq) {
+      best_sq = d_sq;
+      *triangle = tri;
+    }
   }
   return std::sqrt(best_sq);
 }

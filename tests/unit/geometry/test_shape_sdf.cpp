@@ -219,6 +219,17 @@ static void checkBounds(const swept::MeshPtr& m, double extent, uint64_t seed) {
     const double seed = mesh.seedBound(p);
     ASSERT_GE(seed, std::abs(d) - 1e-12) << p.transpose();
     seed_exact += n % 3 == 0 && seed < std::abs(d) + 1e-12;
+    // The triangle it names attains it, and a search started from it, from none, from a foreign
+    // index or from any other triangle finds the same value.
+    int seed_triangle = -2;
+    ASSERT_EQ(mesh.seedBound(p, &seed_triangle), seed);
+    ASSERT_GE(seed_triangle, 0);
+    for (const int from : {seed_triangle, -1, 0, static_cast<int>(m->triangles.size()) - 1,
+                           static_cast<int>(m->triangles.size()), 1 << 30}) {
+      const double from_value = mesh.signedDistanceFrom(p, from);
+      ASSERT_NEAR(from_value, d, 1e-12) << p.transpose() << " from triangle " << from;
+      if (std::abs(d) > 1e-9) ASSERT_EQ(from_value < 0, d < 0) << p.transpose() << " from triangle " << from;
+    }
     for (const double cutoff : {d - 0.01, d - 1e-4, d + 1e-4, d + 0.01}) {
       bool exact = false;
       const double v = mesh.signedDistance(p, cutoff, &exact);
