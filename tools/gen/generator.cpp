@@ -412,7 +412,7 @@ MotionSample generateMotion(const SweptSdf& sdf, MotionType type, const Sampling
   }
   // Label in Morton order of 2 cm cells: neighbouring points read the same rows of the sweep's
   // pose table, which then stay in cache, and each search starts where the previous point had its
-  // minimum (SweptSdf::Sweep::WarmStart), which halves the KR6's labelling time. A label then
+  // minimum (SweptSdf::Sweep::WarmStart), which nearly halves the KR6's labelling time. A label then
   // depends on the points before it, within the tolerance; the order is a function of the
   // motion's points alone, so a motion's bytes are the same on any thread count or resume.
   std::vector<std::pair<uint64_t, uint32_t>> order(points.size());

@@ -69,8 +69,8 @@ class SweptSdf {
     /// Where a query found its minimum: a geometry link and a sample of the sweep. Handed from one
     /// query to the next of a nearby point, it starts that query's search from the value there
     /// instead of from infinity, and a search that knows a near-minimal value early prunes most of
-    /// what it would otherwise measure (labels in swept-gen's Morton order: about 2x faster on the
-    /// primitive KR6, 1.25x on kr6r900_mesh). The value returned obeys the same bounds as without
+    /// what it would otherwise measure (labels in swept-gen's Morton order: about 1.9x faster on the
+    /// primitive KR6, 1.2x on kr6r900_mesh). The value returned obeys the same bounds as without
     /// one; within them it may differ, so labels then depend on the order of the queries too.
     /// A start that does not fit this sweep (another sweep's, or none) is ignored; a stale one is
     /// only a poorer start.
