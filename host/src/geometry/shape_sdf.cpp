@@ -462,10 +462,7 @@ double MeshSdf::distance(const Eigen::Vector3d& p_GQ, double upper) const {
   return std::sqrt(impl_->closest(p_GQ, upper >= 1e150 ? 1e300 : upper * upper, nullptr, nullptr));
 }
 
-double MeshSdf::signedDistance(const Eigen::Vector3d& p_GQ) const {
-  MESH_STAT(g_mesh_exact);
-  return impl_->exactSigned(p_GQ, impl_->seedTriangle(p_GQ));
-}
+double MeshSdf::signedDistance(const Eigen::Vector3d& p_GQ) const { return signedDistanceFrom(p_GQ, -1); }
 
 double MeshSdf::signedDistance(const Eigen::Vector3d& p_GQ, double cutoff, bool* exact) const {
   MESH_STAT(g_mesh_bounded);
