@@ -7,6 +7,7 @@
 //    on the swept surface, Gaussian around it).
 //  - BM_SweptSdfQueryKind: the labels of BM_SweptSdfQuery split by the kind of point.
 //  - BM_SweptSurface: the surface mesh alone at the generator's default grid.
+//  - BM_MeshSdfQuery: one mesh element's exact distance, grid bound and seed bound alone.
 // Configured with -DCMAKE_CXX_FLAGS=-DSWEPT_SDF_STATS (a build folder of its own), the query and
 // surface benches also report the search's work per label or per surface: link evaluations,
 // mesh grid bounds, exact mesh searches with their tree nodes and triangles, seed bounds.
@@ -17,6 +18,8 @@
 #include <benchmark/benchmark.h>
 
 #include "generator.hpp"
+#include "swept/mesh_io.hpp"
+#include "swept/shape_sdf.hpp"
 #include "swept/swept_surface.hpp"
 
 namespace {
@@ -156,6 +159,38 @@ void BM_SweptSurface(benchmark::State& state) {
   reportStats(state, static_cast<double>(state.iterations()));
 }
 BENCHMARK(BM_SweptSurface)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
+void BM_MeshSdfQuery(benchmark::State& state) {
+  // One mesh element's distance functions alone (kr6r900_mesh's forearm, 2,688 triangles), at
+  // points near its surface (a vertex moved up to 2 cm along a random direction: where SweptSdf
+  // needs exact values) and at points anywhere in a box 10 cm beyond the mesh's. Argument 0:
+  // the exact signed distance; 1: the grid's lower bound; 2: the seed triangle's upper bound.
+  const int what = static_cast<int>(state.range(0));
+  const bool near = state.range(1) == 0;
+  static const swept::MeshSdf mesh(swept::loadMesh(SWEPT_ASSETS_DIR "/robots/kr6r900_mesh/meshes/forearm.stl"));
+  Eigen::AlignedBox3d box;
+  for (const auto& v : mesh.mesh().vertices) box.extend(v);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1, 1), w(0, 1);
+  std::vector<Eigen::Vector3d> points(4096);
+  for (auto& p : points) {
+    if (near) {
+      const auto& vs = mesh.mesh().vertices;
+      p = vs[rng() % vs.size()] + 0.02 * w(rng) * Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
+    } else {
+      p = box.min() - Eigen::Vector3d::Constant(0.1) +
+          (box.sizes() + Eigen::Vector3d::Constant(0.2)).cwiseProduct(Eigen::Vector3d(w(rng), w(rng), w(rng)));
+    }
+  }
+  size_t i = 0;
+  resetStats();
+  for (auto _ : state) {
+    const Eigen::Vector3d& p = points[i++ & 4095];
+    benchmark::DoNotOptimize(what == 0 ? mesh.signedDistance(p) : what == 1 ? mesh.lowerBound(p) : mesh.seedBound(p));
+  }
+  reportStats(state, static_cast<double>(state.iterations()));
+}
+BENCHMARK(BM_MeshSdfQuery)->ArgsProduct({{0, 1, 2}, {0, 1}})->ArgNames({"fn", "far"})->Unit(benchmark::kNanosecond);
 
 void BM_MeshSdfBuild(benchmark::State& state) {
   // What the grid costs: building every mesh's MeshSdf (tree, pseudonormals, lower-bound grid).

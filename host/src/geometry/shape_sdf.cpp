@@ -87,7 +87,8 @@ Eigen::Vector3d closestPointOnTriangle(const Eigen::Vector3d& p, const Eigen::Ve
 }
 
 // ---------------------------------------------------------------------------------------------
-// MeshSdf: an AABB tree over the triangles (median split on the longest axis, leaves of up to 4)
+// MeshSdf: an AABB tree over the triangles (median split on the longest axis, leaves of up to 16,
+// searched 16 at a time)
 // and per-triangle pseudonormals for its 3 vertices, 3 edges and face.
 
 struct MeshSdf::Impl {
@@ -97,7 +98,7 @@ struct MeshSdf::Impl {
     int first = 0, count = 0;   // triangles order[first .. first + count) of a leaf
   };
   // The tree as searched: 32 bytes a node, boxes in float rounded outwards (so they still hold
-  // their triangles), children or (for a leaf, b < 0) triangles a .. a - b. The search is bound
+  // their triangles), children or (for a leaf, b < 0) Leaf a of -b triangles. The search is bound
   // by memory traffic, so the hot data is kept small.
   struct FlatNode {
     float lo[3], hi[3];
@@ -115,8 +116,30 @@ struct MeshSdf::Impl {
   struct Tri {
     Eigen::Vector3d a, b, c;
   };
+  // A leaf's triangles, kLanes of them side by side (structure of arrays), for a squared distance
+  // to all of them at once in float SIMD. The float value only picks candidates: a triangle whose
+  // float distance comes within candidateBelow()'s margin of the best so far is measured in double
+  // (closestPointOnTriangle), and only double values are compared and returned, so the search
+  // gives what a double search gives. Coordinates are relative to the leaf's own centre, which
+  // keeps the float rounding proportional to the leaf's size and the point's distance.
+  // Written by hand (GCC vector extensions) because no packaged library offers a batched
+  // point-triangle distance; it compiles to whatever SIMD width the target has.
+  static constexpr int kLanes = 16;
+  using VecF = float __attribute__((vector_size(4 * kLanes)));
+  struct Leaf {
+    VecF ax, ay, az;        // vertex a, relative to the centre
+    VecF e0x, e0y, e0z;     // b - a
+    VecF e1x, e1y, e1z;     // c - a
+    VecF nx, ny, nz;        // (b - a) x (c - a)
+    VecF inn;               // 1 / |n|^2, 0 for a degenerate triangle (it is then only its edges)
+    VecF il0, il1, il2;     // 1 / |edge|^2 of ab, ac, bc (0 for a zero-length edge)
+    double cx = 0, cy = 0, cz = 0;
+    int32_t tri[kLanes];    // tree-order triangle per lane; unused lanes repeat the last one
+  };
   MeshPtr mesh;
   std::vector<Tri> tris;  // in tree order
+  std::vector<Leaf> leaves;
+  double leaf_radius = 0;  // the largest distance of a leaf's vertex from its centre
   // Pseudonormals per triangle, indexed like closestPointOnTriangle's feature: vertices a, b, c;
   // edges ab, bc, ca; face. Read once per query, for the closest feature's sign.
   std::vector<std::array<Eigen::Vector3d, 7>> pseudo;
@@ -316,14 +339,16 @@ struct MeshSdf::Impl {
     }
     const int index = static_cast<int>(nodes.size());
     nodes.push_back(node);
-    if (count <= 4) {
+    if (count <= kLanes) {
       nodes[index].first = first;
       nodes[index].count = count;
       return index;
     }
     int axis;
     node.box.sizes().maxCoeff(&axis);
-    const int half = count / 2;
+    // Whole leaves on the left, so that every leaf but the last of a run is full.
+    const int blocks = (count + kLanes - 1) / kLanes;
+    const int half = kLanes * ((blocks + 1) / 2) < count ? kLanes * ((blocks + 1) / 2) : kLanes * (blocks / 2);
     std::nth_element(order.begin() + first, order.begin() + first + half, order.begin() + first + count,
                      [&](int x, int y) { return centroids[x][axis] < centroids[y][axis]; });
     const int left = build(order, centroids, first, half);
@@ -333,31 +358,93 @@ struct MeshSdf::Impl {
     return index;
   }
 
+  // Squared distances (float) from p - centre to a leaf's triangles, without branches: inside the
+  // triangle's prism the plane's, else the nearest of its three edges'.
+  static VecF leafDistanceSq(const Leaf& l, float px, float py, float pz) {
+    const VecF zero = {}, one = zero + 1.0f;
+    const VecF apx = px - l.ax, apy = py - l.ay, apz = pz - l.az;
+    const VecF s = apx * l.nx + apy * l.ny + apz * l.nz;
+    const VecF plane = s * s * l.inn;
+    // Barycentric weights of p's projection, times |n|^2: of c, (e0 x ap).n; of b, (ap x e1).n.
+    const VecF wc = (l.e0y * apz - l.e0z * apy) * l.nx + (l.e0z * apx - l.e0x * apz) * l.ny +
+                    (l.e0x * apy - l.e0y * apx) * l.nz;
+    const VecF wb = (apy * l.e1z - apz * l.e1y) * l.nx + (apz * l.e1x - apx * l.e1z) * l.ny +
+                    (apx * l.e1y - apy * l.e1x) * l.nz;
+    auto segment = [&](VecF qx, VecF qy, VecF qz, VecF ex, VecF ey, VecF ez, VecF il) {
+      VecF t = (qx * ex + qy * ey + qz * ez) * il;
+      t = t < zero ? zero : t;
+      t = t > one ? one : t;
+      const VecF rx = qx - t * ex, ry = qy - t * ey, rz = qz - t * ez;
+      return rx * rx + ry * ry + rz * rz;
+    };
+    const VecF s0 = segment(apx, apy, apz, l.e0x, l.e0y, l.e0z, l.il0);
+    const VecF s1 = segment(apx, apy, apz, l.e1x, l.e1y, l.e1z, l.il1);
+    const VecF s2 = segment(apx - l.e0x, apy - l.e0y, apz - l.e0z, l.e1x - l.e0x, l.e1y - l.e0y, l.e1z - l.e0z, l.il2);
+    VecF edges = s0 < s1 ? s0 : s1;
+    edges = s2 < edges ? s2 : edges;
+    const auto inside = (wb >= zero) & (wc >= zero) & ((wb + wc) * l.inn <= one) & (l.inn > zero);
+    return inside ? plane : edges;
+  }
+
+  // The float squared distance below which a triangle must be measured in double, given the best
+  // double squared distance so far (or a float value, for the lanes that can beat a leaf's
+  // nearest). A lane's float distance is within 6e-7 (d + 2 R) of its triangle's distance d, R the
+  // leaf's radius: inputs are rounded once (p - centre, vertices relative to the centre, edges,
+  // normal, inverse lengths; relative 2^-24 each) and about ten roundings reach the value, each
+  // relative to |p - centre| + R <= d + 2 R; near a prism's side the plane's and the edge's
+  // formulas agree to that order, so a misclassified lane errs no more. The margin, 4e-6 (d + R +
+  // 1 cm) with R the largest leaf's, is over six times that sum.
+  float candidateBelow(double best_sq) const {
+    if (!(best_sq < 1e299)) return HUGE_VALF;
+    const double d = std::sqrt(best_sq);
+    const double m = 4e-6 * (d + leaf_radius + 1e-2);
+    return static_cast<float>((d + m) * (d + m) * (1 + 1e-6));
+  }
+
   // Closest point search; returns squared distance, the closest point and its pseudonormal
-  // (left untouched when nothing comes strictly closer than best_sq).
+  // (left untouched when nothing comes strictly closer than best_sq). Nodes are culled in double
+  // against the best so far, leaves' lanes in float against candidateBelow(best), which stays
+  // above it by more than the float error: a triangle that could be closer is always measured.
+  // (A float, branch-free traversal was tried: 15 % slower in swept-gen.)
   double closest(const Eigen::Vector3d& p, double best_sq, Eigen::Vector3d* point, Eigen::Vector3d* normal,
                  int* tri_index = nullptr) const {
     int stack[128];
     int top = 0;
     stack[top++] = 0;
     int best_tri = -1, best_feature = 6;
+    float below = candidateBelow(best_sq);
+    // Measures triangle i in double; keeps it if it is strictly closer than the best.
+    auto measure = [&](int i) {
+      const Tri& t = tris[i];
+      MESH_STAT(g_mesh_tris);
+      int feature;
+      const Eigen::Vector3d c = closestPointOnTriangle(p, t.a, t.b, t.c, &feature);
+      const double d_sq = (p - c).squaredNorm();
+      if (d_sq < best_sq) {
+        best_sq = d_sq;
+        if (point) *point = c;
+        best_tri = i;
+        best_feature = feature;
+        below = candidateBelow(best_sq);
+      }
+    };
     while (top > 0) {
       const FlatNode& node = flat[stack[--top]];
       MESH_STAT(g_mesh_nodes);
       if (node.squaredExteriorDistance(p) >= best_sq) continue;
       if (node.b < 0) {
-        for (int i = node.a; i < node.a - node.b; ++i) {
-          const Tri& t = tris[i];
-          MESH_STAT(g_mesh_tris);
-          int feature;
-          const Eigen::Vector3d c = closestPointOnTriangle(p, t.a, t.b, t.c, &feature);
-          const double d_sq = (p - c).squaredNorm();
-          if (d_sq < best_sq) {
-            best_sq = d_sq;
-            if (point) *point = c;
-            best_tri = i;
-            best_feature = feature;
-          }
+        const Leaf& l = leaves[node.a];
+        const VecF d_sq = leafDistanceSq(l, static_cast<float>(p.x() - l.cx), static_cast<float>(p.y() - l.cy),
+                                         static_cast<float>(p.z() - l.cz));
+        const float lowest = horizontalMin(d_sq);
+        if (!(lowest < below) && below != HUGE_VALF) continue;
+        // Only lanes within the margin of the leaf's nearest can beat it once it is measured.
+        uint32_t mask = lanesBelow(d_sq, std::min(below, candidateBelow(lowest)));
+        // None: float overflowed (a point beyond 1e18 m) with nothing measured yet; all in double.
+        if (mask == 0) mask = (1u << kLanes) - 1;
+        for (; mask != 0; mask &= mask - 1) {
+          const int k = __builtin_ctz(mask);
+          if (k == 0 || l.tri[k] != l.tri[k - 1]) measure(l.tri[k]);
         }
         continue;
       }
@@ -377,6 +464,63 @@ struct MeshSdf::Impl {
       if (tri_index) *tri_index = best_tri;
     }
     return best_sq;
+  }
+
+  static float horizontalMin(VecF v) {
+    float m = v[0];
+    for (int k = 1; k < kLanes; ++k) m = std::min(m, v[k]);
+    return m;
+  }
+  // Bit k set where lane k is below `cut`.
+  static uint32_t lanesBelow(VecF v, float cut) {
+    const auto below = v < cut;
+    uint32_t mask = 0;
+    for (int k = 0; k < kLanes; ++k) mask |= static_cast<uint32_t>(below[k] & 1) << k;
+    return mask;
+  }
+
+  // The leaves' SIMD tables, from the tree-order triangles of each leaf node.
+  void buildLeaves() {
+    for (auto& f : flat) {
+      if (f.b >= 0) continue;
+      const int first = f.a, count = -f.b;
+      Leaf l{};
+      Eigen::AlignedBox3d box;
+      for (int i = first; i < first + count; ++i) box.extend(tris[i].a).extend(tris[i].b).extend(tris[i].c);
+      const Eigen::Vector3d centre = box.center();
+      l.cx = centre.x();
+      l.cy = centre.y();
+      l.cz = centre.z();
+      for (int k = 0; k < kLanes; ++k) {
+        const int i = first + std::min(k, count - 1);
+        const Tri& t = tris[i];
+        const Eigen::Vector3d a = t.a - centre, e0 = t.b - t.a, e1 = t.c - t.a, e2 = t.c - t.b;
+        const Eigen::Vector3d n = e0.cross(e1);
+        for (const auto& v : {t.a, t.b, t.c}) leaf_radius = std::max(leaf_radius, (v - centre).norm());
+        l.ax[k] = static_cast<float>(a.x());
+        l.ay[k] = static_cast<float>(a.y());
+        l.az[k] = static_cast<float>(a.z());
+        l.e0x[k] = static_cast<float>(e0.x());
+        l.e0y[k] = static_cast<float>(e0.y());
+        l.e0z[k] = static_cast<float>(e0.z());
+        l.e1x[k] = static_cast<float>(e1.x());
+        l.e1y[k] = static_cast<float>(e1.y());
+        l.e1z[k] = static_cast<float>(e1.z());
+        l.nx[k] = static_cast<float>(n.x());
+        l.ny[k] = static_cast<float>(n.y());
+        l.nz[k] = static_cast<float>(n.z());
+        const double nn = n.squaredNorm();
+        // A float |n|^2 that underflows counts as degenerate: the edges alone then give its distance.
+        l.inn[k] = nn > 1e-30 ? static_cast<float>(1 / nn) : 0.0f;
+        const double l0 = e0.squaredNorm(), l1 = e1.squaredNorm(), l2 = e2.squaredNorm();
+        l.il0[k] = l0 > 1e-30 ? static_cast<float>(1 / l0) : 0.0f;
+        l.il1[k] = l1 > 1e-30 ? static_cast<float>(1 / l1) : 0.0f;
+        l.il2[k] = l2 > 1e-30 ? static_cast<float>(1 / l2) : 0.0f;
+        l.tri[k] = i;
+      }
+      f.a = static_cast<int32_t>(leaves.size());
+      leaves.push_back(l);
+    }
   }
 };
 
@@ -449,6 +593,7 @@ MeshSdf::MeshSdf(MeshPtr mesh) : impl_(std::make_unique<Impl>()) {
     }
   }
   impl_->nodes = {};
+  impl_->buildLeaves();
   impl_->buildGrid();
 }
 

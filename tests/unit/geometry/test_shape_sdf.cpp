@@ -173,6 +173,57 @@ TEST(MeshSdf, TorusAgainstBruteForceAndWindingNumber) {
   EXPECT_GT(inside, 200);  // the sign test saw both sides
 }
 
+// The tree search measures a leaf's 16 triangles at once in float and only its candidates in
+// double: whatever the scale (a 4 mm torus, a 40 m one), with degenerate triangles in the mesh
+// and points from on the surface to a thousand sizes away, it finds what a double scan of every
+// triangle finds, and the sign agrees with the winding number.
+TEST(MeshSdf, BatchedSearchMatchesBruteForceAtAnyScale) {
+  // A box whose every face's first triangle is split at the midpoint of an edge, with the
+  // zero-area triangle (a, b, m) closing it: still closed, with 6 degenerate triangles.
+  swept::TriangleMesh slivers = swept::boxMesh(Vector3d(0.3, 0.2, 0.1));
+  const size_t faces = slivers.triangles.size();
+  for (size_t f = 0; f < faces; f += 2) {
+    const auto t = slivers.triangles[f];
+    const int m = static_cast<int>(slivers.vertices.size());
+    slivers.vertices.push_back(0.5 * (slivers.vertices[t[0]] + slivers.vertices[t[1]]));
+    slivers.triangles[f] = {t[0], m, t[2]};
+    slivers.triangles.push_back({m, t[1], t[2]});
+    slivers.triangles.push_back({t[0], t[1], m});
+  }
+  slivers.source = "box with degenerate triangles";
+  std::vector<std::pair<swept::TriangleMesh, double>> meshes{{slivers, 0.3}};
+  for (const double scale : {0.01, 100.0}) {
+    swept::TriangleMesh torus = torusMesh(48, 24);
+    for (auto& v : torus.vertices) v *= scale;
+    meshes.emplace_back(torus, 0.28 * scale);
+  }
+  std::mt19937_64 rng(31);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (const auto& [m, size] : meshes) {
+    ASSERT_TRUE(m.isClosed()) << m.source;
+    const auto shared = std::make_shared<swept::TriangleMesh>(m);
+    const swept::MeshSdf mesh(shared);
+    for (int n = 0; n < 600; ++n) {
+      // On a vertex or an edge (exact ties), near the surface, anywhere near the mesh, far away.
+      const auto& t = m.triangles[rng() % m.triangles.size()];
+      const Vector3d v = m.vertices[t[0]], w = m.vertices[t[1]];
+      const double reach[] = {0.0, 0.01 * size, 0.6 * size, 1000 * size};
+      Vector3d p = (n % 8 == 0 ? v : n % 8 == 1 ? Vector3d(0.5 * (v + w)) : v) +
+                   reach[n % 4] * Vector3d(u(rng), u(rng), u(rng));
+      double brute = 1e300;
+      for (const auto& s : m.triangles) {
+        brute = std::min(brute, (swept::closestPointOnTriangle(p, m.vertices[s[0]], m.vertices[s[1]], m.vertices[s[2]]) - p).norm());
+      }
+      const double d = mesh.signedDistance(p);
+      ASSERT_NEAR(std::abs(d), brute, 1e-12 * (1 + brute)) << m.source << " at " << p.transpose();
+      ASSERT_NEAR(mesh.distance(p), brute, 1e-12 * (1 + brute)) << m.source << " at " << p.transpose();
+      if (brute > 1e-9 * size) {
+        ASSERT_EQ(d < 0, windingNumber(m, p) > 0.5) << m.source << " at " << p.transpose();
+      }
+    }
+  }
+}
+
 TEST(MeshSdf, OpenMeshIsRefused) {
   auto open = swept::boxMesh(Vector3d(1, 1, 1));
   open.triangles.pop_back();
