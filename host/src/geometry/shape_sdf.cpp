@@ -8,6 +8,9 @@
 #include <stdexcept>
 
 #include <Eigen/Geometry>
+#ifdef __AVX512F__
+#include <immintrin.h>
+#endif
 
 #include "swept/error.hpp"
 
@@ -18,7 +21,7 @@ namespace swept {
 // and their triangles. Plain globals, so counts are only right in single-threaded runs.
 // Compiled out otherwise.
 #ifdef SWEPT_SDF_STATS
-long g_mesh_exact = 0, g_mesh_bounded = 0, g_mesh_tris = 0, g_mesh_nodes = 0, g_mesh_seed = 0, g_mesh_seed_tris = 0;
+long g_mesh_leaves = 0, g_mesh_exact = 0, g_mesh_bounded = 0, g_mesh_tris = 0, g_mesh_nodes = 0, g_mesh_seed = 0, g_mesh_seed_tris = 0;
 #define MESH_STAT(x) ++(x)
 #else
 #define MESH_STAT(x) (void)0
@@ -106,8 +109,7 @@ struct MeshSdf::Impl {
     double squaredExteriorDistance(const Eigen::Vector3d& p) const {
       double sum = 0;
       for (int k = 0; k < 3; ++k) {
-        const double below = lo[k] - p[k], above = p[k] - hi[k];
-        const double d = below > 0 ? below : (above > 0 ? above : 0.0);
+        const double d = std::max(std::max(lo[k] - p[k], p[k] - hi[k]), 0.0);
         sum += d * d;
       }
       return sum;
@@ -139,6 +141,7 @@ struct MeshSdf::Impl {
   MeshPtr mesh;
   std::vector<Tri> tris;  // in tree order
   std::vector<Leaf> leaves;
+  std::vector<int32_t> tri_leaf;  // the leaf of every tree-order triangle
   double leaf_radius = 0;  // the largest distance of a leaf's vertex from its centre
   // Pseudonormals per triangle, indexed like closestPointOnTriangle's feature: vertices a, b, c;
   // edges ab, bc, ca; face. Read once per query, for the closest feature's sign.
@@ -433,6 +436,7 @@ struct MeshSdf::Impl {
       MESH_STAT(g_mesh_nodes);
       if (node.squaredExteriorDistance(p) >= best_sq) continue;
       if (node.b < 0) {
+        MESH_STAT(g_mesh_leaves);
         const Leaf& l = leaves[node.a];
         const VecF d_sq = leafDistanceSq(l, static_cast<float>(p.x() - l.cx), static_cast<float>(p.y() - l.cy),
                                          static_cast<float>(p.z() - l.cz));
@@ -467,16 +471,24 @@ struct MeshSdf::Impl {
   }
 
   static float horizontalMin(VecF v) {
+#ifdef __AVX512F__
+    return _mm512_reduce_min_ps(reinterpret_cast<__m512>(v));
+#else
     float m = v[0];
     for (int k = 1; k < kLanes; ++k) m = std::min(m, v[k]);
     return m;
+#endif
   }
   // Bit k set where lane k is below `cut`.
   static uint32_t lanesBelow(VecF v, float cut) {
+#ifdef __AVX512F__
+    return _mm512_cmp_ps_mask(reinterpret_cast<__m512>(v), _mm512_set1_ps(cut), _CMP_LT_OQ);
+#else
     const auto below = v < cut;
     uint32_t mask = 0;
     for (int k = 0; k < kLanes; ++k) mask |= static_cast<uint32_t>(below[k] & 1) << k;
     return mask;
+#endif
   }
 
   // The leaves' SIMD tables, from the tree-order triangles of each leaf node.
@@ -519,6 +531,8 @@ struct MeshSdf::Impl {
         l.tri[k] = i;
       }
       f.a = static_cast<int32_t>(leaves.size());
+      tri_leaf.resize(tris.size());
+      for (int i = first; i < first + count; ++i) tri_leaf[i] = f.a;
       leaves.push_back(l);
     }
   }
@@ -639,7 +653,10 @@ double MeshSdf::signedDistanceFrom(const Eigen::Vector3d& p_GQ, int triangle) co
 }
 
 double MeshSdf::seedBound(const Eigen::Vector3d& p_GQ, int* triangle) const {
-  // The nearest triangles of the corners of p's grid cell: one of them is nearly always p's own.
+  // The tree leaves that hold the nearest triangles of the corners of p's grid cell (one of those
+  // is nearly always p's own nearest): 1 to 3 leaves of 16, measured at once in float. The nearest
+  // lane is then measured in double, so the bound is the exact distance to a real triangle, and
+  // never looser than the corners' triangles alone would give (up to float ties).
   const Impl& m = *impl_;
   MESH_STAT(g_mesh_seed);
   const Eigen::Vector3d c = p_GQ.cwiseMax(m.origin).cwiseMin(m.far);
@@ -647,23 +664,29 @@ double MeshSdf::seedBound(const Eigen::Vector3d& p_GQ, int* triangle) const {
   const int i = std::clamp(static_cast<int>(t.x()), 0, m.dims.x() - 2);
   const int j = std::clamp(static_cast<int>(t.y()), 0, m.dims.y() - 2);
   const int k = std::clamp(static_cast<int>(t.z()), 0, m.dims.z() - 2);
-  double best_sq = HUGE_VAL;
-  int last = -1;
-  *triangle = -1;
+  int32_t seen[8];
+  int seen_count = 0;
+  float best_f = HUGE_VALF;
+  int best_tri = -1;
   for (int corner = 0; corner < 8; ++corner) {
     const size_t at = (static_cast<size_t>(k + (corner >> 2)) * m.dims.y() + j + ((corner >> 1) & 1)) * m.dims.x() + i + (corner & 1);
-    const int tri = m.grid_tri[at];
-    if (tri == last) continue;
-    last = tri;
+    const int32_t leaf = m.tri_leaf[m.grid_tri[at]];
+    if (std::find(seen, seen + seen_count, leaf) != seen + seen_count) continue;
+    seen[seen_count++] = leaf;
     MESH_STAT(g_mesh_seed_tris);
-    const Impl::Tri& T = m.tris[tri];
-    const double d_sq = (p_GQ - closestPointOnTriangle(p_GQ, T.a, T.b, T.c)).squaredNorm();
-    if (d_sq < best_sq) {
-      best_sq = d_sq;
-      *triangle = tri;
+    const Impl::Leaf& l = m.leaves[leaf];
+    const Impl::VecF d_sq = Impl::leafDistanceSq(l, static_cast<float>(p_GQ.x() - l.cx),
+                                                 static_cast<float>(p_GQ.y() - l.cy), static_cast<float>(p_GQ.z() - l.cz));
+    const float lowest = Impl::horizontalMin(d_sq);
+    if (best_tri < 0 || lowest < best_f) {
+      const uint32_t at_lowest = Impl::lanesBelow(d_sq, std::nextafter(lowest, HUGE_VALF));
+      best_f = lowest;
+      best_tri = l.tri[at_lowest != 0 ? __builtin_ctz(at_lowest) : 0];
     }
   }
-  return std::sqrt(best_sq);
+  *triangle = best_tri;
+  const Impl::Tri& T = m.tris[best_tri];
+  return (p_GQ - closestPointOnTriangle(p_GQ, T.a, T.b, T.c)).norm();
 }
 
 BoundingSphere boundingSphere(const Shape& shape) {
