@@ -164,6 +164,11 @@ struct MeshSdf::Impl {
   // Any facet bounds the distance from below; the cube map only picks the ones that bound it
   // tightly, so a point far off gets a bound within a hair of the truth for a convex-ish link.
   std::vector<Eigen::Vector4d> planes;  // (n, o)
+  // Per grid node, the facet whose plane is farthest below the node: the plane that bounds most
+  // tightly near it, whichever way the node lies from the centre. The cube map, keyed by the
+  // direction from the centre, misses it for points beside a long link; with it, kr6r900_mesh's
+  // swept-gen makes half the exact searches it made with the cube map alone.
+  std::vector<int32_t> node_facet;
   Eigen::Vector3d hull_center = Eigen::Vector3d::Zero();
   static constexpr int kMap = 8;        // cells per cube-map face side
   static constexpr int kPerCell = 4;
@@ -202,7 +207,8 @@ struct MeshSdf::Impl {
   double lowerBound(const Eigen::Vector3d& p) const {
     const Eigen::Vector3d c = p.cwiseMax(origin).cwiseMin(far);
     double node_dist;
-    const double lb_c = grid[nearestNode(c, &node_dist)] - node_dist - kGridSlack;
+    const size_t node = nearestNode(c, &node_dist);
+    const double lb_c = grid[node] - node_dist - kGridSlack;
     const double out_sq = (p - c).squaredNorm();
     double lb = lb_c;
     if (out_sq > 0) {
@@ -211,7 +217,12 @@ struct MeshSdf::Impl {
       const double m = std::max(lb_c, 0.0);
       lb = std::sqrt(out_sq + m * m);
     }
-    return std::max(lb, hullBound(p) - kGridSlack);
+    double hull = hullBound(p);
+    if (!node_facet.empty()) {
+      const Eigen::Vector4d& pl = planes[node_facet[node]];
+      hull = std::max(hull, pl.head<3>().dot(p) - pl.w());
+    }
+    return std::max(lb, hull - kGridSlack);
   }
 
   // The exact signed distance, the search seeded with the triangle nearest to p's nearest node:
@@ -283,6 +294,44 @@ struct MeshSdf::Impl {
       }
     } catch (const std::invalid_argument&) {
       planes.clear();
+    }
+    if (!planes.empty()) {
+      // Per node, the hull facet whose plane lies farthest below it: near the node, the plane
+      // that bounds the distance most tightly. Chosen in float, 16 planes at a time (the choice
+      // only decides which plane bounds; the bound itself is taken in double).
+      const int n_planes = static_cast<int>(planes.size());
+      const int blocks = (n_planes + kLanes - 1) / kLanes;
+      std::vector<VecF> pn(4 * static_cast<size_t>(blocks));
+      for (int f = 0; f < blocks * kLanes; ++f) {
+        const Eigen::Vector4d& pl = planes[std::min(f, n_planes - 1)];
+        for (int a = 0; a < 4; ++a) pn[4 * (f / kLanes) + a][f % kLanes] = static_cast<float>(pl[a]);
+      }
+      using VecI = int32_t __attribute__((vector_size(4 * kLanes)));
+      VecI lane_index;
+      for (int q = 0; q < kLanes; ++q) lane_index[q] = q;
+      node_facet.resize(grid.size());
+      size_t at = 0;
+      for (int k = 0; k < dims.z(); ++k) {
+        for (int j = 0; j < dims.y(); ++j) {
+          for (int i = 0; i < dims.x(); ++i, ++at) {
+            const Eigen::Vector3d x = origin + h * Eigen::Vector3d(i, j, k);
+            const float px = static_cast<float>(x.x()), py = static_cast<float>(x.y()), pz = static_cast<float>(x.z());
+            VecF best_v = pn[0] * px + pn[1] * py + pn[2] * pz - pn[3];
+            VecI best_f = lane_index;
+            for (int b = 1; b < blocks; ++b) {
+              const VecF* q = &pn[4 * static_cast<size_t>(b)];
+              const VecF v = q[0] * px + q[1] * py + q[2] * pz - q[3];
+              const auto higher = v > best_v;
+              best_v = higher ? v : best_v;
+              best_f = higher ? lane_index + b * kLanes : best_f;
+            }
+            int lane = 0;
+            for (int q = 1; q < kLanes; ++q)
+              if (best_v[q] > best_v[lane]) lane = q;
+            node_facet[at] = std::min(best_f[lane], n_planes - 1);
+          }
+        }
+      }
     }
     if (!planes.empty()) {
       hull_center = box.center();

@@ -239,7 +239,7 @@ TEST(MeshSdf, OpenMeshIsRefused) {
 // of the mesh robot (non-convex: a recessed panel), near the surface and far away: a lower bound
 // is never above the exact value (brute force over every triangle), and a cut-off query is either
 // exact or a bound that lies between the cut-off and the truth.
-static void checkBounds(const swept::MeshPtr& m, double extent, uint64_t seed) {
+static void checkBounds(const swept::MeshPtr& m, double extent, uint64_t seed, int min_tight) {
   const swept::MeshSdf mesh(m);
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> u(-1, 1);
@@ -279,7 +279,9 @@ static void checkBounds(const swept::MeshPtr& m, double extent, uint64_t seed) {
                            static_cast<int>(m->triangles.size()), 1 << 30}) {
       const double from_value = mesh.signedDistanceFrom(p, from);
       ASSERT_NEAR(from_value, d, 1e-12) << p.transpose() << " from triangle " << from;
-      if (std::abs(d) > 1e-9) ASSERT_EQ(from_value < 0, d < 0) << p.transpose() << " from triangle " << from;
+      if (std::abs(d) > 1e-9) {
+        ASSERT_EQ(from_value < 0, d < 0) << p.transpose() << " from triangle " << from;
+      }
     }
     for (const double cutoff : {d - 0.01, d - 1e-4, d + 1e-4, d + 0.01}) {
       bool exact = false;
@@ -295,11 +297,14 @@ static void checkBounds(const swept::MeshPtr& m, double extent, uint64_t seed) {
   }
   EXPECT_GT(bounded, 1000);  // the bound decided often: the test saw both branches
   EXPECT_GT(seed_exact, 100);  // of the 500 points within 5 mm of a vertex
+  // Tightness is what the bound is for: each grid node's own hull facet (over the cube map's
+  // alone) brought these from 732 and 622 to 1030 and 1105.
+  EXPECT_GE(tight, min_tight);
   std::printf("%s: grid spacing %.4f m, bound within 2 mm of the truth at %d of 1500 points, seed "
               "triangle the nearest at %d of 500 near the surface\n", m->source.c_str(), mesh.gridSpacing(), tight, seed_exact);
 }
 
 TEST(MeshSdf, BoundsNeverExceedTheDistance) {
-  checkBounds(std::make_shared<swept::TriangleMesh>(torusMesh(48, 24)), 1.0, 21);
-  checkBounds(swept::loadMesh(SWEPT_ASSETS_DIR "/robots/kr6r900_mesh/meshes/upper_arm.stl"), 1.0, 22);
+  checkBounds(std::make_shared<swept::TriangleMesh>(torusMesh(48, 24)), 1.0, 21, 950);
+  checkBounds(swept::loadMesh(SWEPT_ASSETS_DIR "/robots/kr6r900_mesh/meshes/upper_arm.stl"), 1.0, 22, 950);
 }
