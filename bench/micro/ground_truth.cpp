@@ -83,7 +83,7 @@ BENCHMARK(BM_SweptSdfQuery)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 }  // namespace
 namespace swept {
 extern long g_link_evals, g_leaves, g_s_evals, g_nodes, g_decide_queries, g_decide_evals, g_value_queries;
-extern long g_mesh_leaves, g_mesh_exact, g_mesh_bounded, g_mesh_tris, g_mesh_nodes, g_mesh_seed, g_mesh_seed_tris;
+extern long g_mesh_leaves, g_mesh_exact, g_mesh_bounded, g_mesh_tris, g_mesh_nodes, g_mesh_seed, g_mesh_seed_leaves;
 }  // namespace swept
 namespace {
 #endif
@@ -100,7 +100,7 @@ const StatCounter kStats[] = {
     {"s_evals", &swept::g_s_evals},         {"mesh_exact", &swept::g_mesh_exact},
     {"mesh_bounded", &swept::g_mesh_bounded}, {"mesh_tris", &swept::g_mesh_tris},
     {"mesh_nodes", &swept::g_mesh_nodes},   {"mesh_leaves", &swept::g_mesh_leaves},   {"seed", &swept::g_mesh_seed},
-    {"seed_tris", &swept::g_mesh_seed_tris}, {"decide", &swept::g_decide_queries},
+    {"seed_leaves", &swept::g_mesh_seed_leaves}, {"decide", &swept::g_decide_queries},
     {"decide_evals", &swept::g_decide_evals}, {"values", &swept::g_value_queries},
 };
 #endif

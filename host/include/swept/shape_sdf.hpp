@@ -4,10 +4,13 @@
 //  - Box, Cylinder, Sphere: closed forms, exact to rounding.
 //  - TriangleMesh: MeshSdf, exact point-to-triangle distance found through an AABB tree; the sign
 //    comes from the angle-weighted pseudonormal of the closest feature (Baerentzen & Aanaes 2005),
-//    which is exact for closed, consistently oriented meshes. A coarse grid of exact signed
-//    distances at its nodes (built once) gives a certified lower bound in a few nanoseconds, so
-//    callers that only need "not below c" (SweptSdf's culling) skip the tree search, and the
-//    search itself starts from the grid's upper bound instead of from infinity.
+//    which is exact for closed, consistently oriented meshes. The tree's leaves hold 16
+//    triangles each, measured at once in float SIMD, and the few that may be nearest again in
+//    double, so the value is the double search's. A coarse grid of exact signed distances at its
+//    nodes, with each node's tightest convex-hull facet (built once), gives a certified lower
+//    bound in a few nanoseconds, so callers that only need "not below c" (SweptSdf's culling) skip
+//    the tree search, and the search itself starts from the grid's upper bound instead of from
+//    infinity.
 #include <memory>
 #include <vector>
 
@@ -43,16 +46,20 @@ class MeshSdf {
   /// certified lower bound of it that is >= cutoff (no tree search). *exact is true when the value
   /// returned is the signed distance itself.
   double signedDistance(const Eigen::Vector3d& p_GQ, double cutoff, bool* exact) const;
-  /// A certified lower bound of signedDistance(p_GQ), from the grid: sd(p) >= g(n) - |p - n| at
-  /// the nearest node n (the signed distance is 1-Lipschitz), and beyond the grid's box
-  /// |p - c|^2 + g(c)^2 <= sd(p)^2 through the box point c nearest to p (the mesh lies inside).
-  /// Never more than about 1.8 grid spacings (gridSpacing()) below the truth near the mesh.
+  /// A certified lower bound of signedDistance(p_GQ), the largest of: from the grid,
+  /// sd(p) >= g(n) - |p - n| at the nearest node n (the signed distance is 1-Lipschitz), and
+  /// beyond the grid's box |p - c|^2 + g(c)^2 <= sd(p)^2 through the box point c nearest to p
+  /// (the mesh lies inside); and the planes of convex-hull facets (the mesh lies below each):
+  /// the one recorded at n as farthest below it, and a few picked by p's direction from the
+  /// centre. Never more than about 1.8 grid spacings (gridSpacing()) below the truth near the
+  /// mesh; within a hair of it where the nearest point is on the hull.
   double lowerBound(const Eigen::Vector3d& p_GQ) const;
   /// The node spacing of the lower-bound grid (m).
   double gridSpacing() const;
-  /// The distance from p to the triangle nearest to p's nearest grid node (one triangle test).
-  /// Every triangle bounds the unsigned distance from above, so -u <= signedDistance(p) <= u;
-  /// near the mesh that triangle is nearly always p's own nearest, and then -u is exact inside.
+  /// The distance from p to the nearest triangle of the tree leaves that hold the nearest
+  /// triangles of p's grid cell's corners (1 to 3 leaves of 16, at once). Every triangle bounds
+  /// the unsigned distance from above, so -u <= signedDistance(p) <= u; near the mesh that
+  /// triangle is nearly always p's own nearest, and then -u is exact inside.
   double seedBound(const Eigen::Vector3d& p_GQ) const;
   /// As seedBound, also giving the triangle that attains it (an opaque index for
   /// signedDistanceFrom).

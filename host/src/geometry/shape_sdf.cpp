@@ -17,11 +17,12 @@
 namespace swept {
 
 // Counters for profiling (compile with -DSWEPT_SDF_STATS; bench/micro/ground_truth.cpp reports
-// them): grid lower bounds, exact searches, the tree nodes and triangles they visit, seed bounds
-// and their triangles. Plain globals, so counts are only right in single-threaded runs.
+// them): grid lower bounds, exact searches, the tree nodes and leaves they visit and the
+// triangles they measure in double, seed bounds and their leaves. Plain globals, so counts are
+// only right in single-threaded runs.
 // Compiled out otherwise.
 #ifdef SWEPT_SDF_STATS
-long g_mesh_leaves = 0, g_mesh_exact = 0, g_mesh_bounded = 0, g_mesh_tris = 0, g_mesh_nodes = 0, g_mesh_seed = 0, g_mesh_seed_tris = 0;
+long g_mesh_leaves = 0, g_mesh_exact = 0, g_mesh_bounded = 0, g_mesh_tris = 0, g_mesh_nodes = 0, g_mesh_seed = 0, g_mesh_seed_leaves = 0;
 #define MESH_STAT(x) ++(x)
 #else
 #define MESH_STAT(x) (void)0
@@ -519,6 +520,9 @@ struct MeshSdf::Impl {
     return best_sq;
   }
 
+#ifdef __AVX512F__
+  static_assert(kLanes == 16, "the AVX-512 reductions below take 16 floats");
+#endif
   static float horizontalMin(VecF v) {
 #ifdef __AVX512F__
     return _mm512_reduce_min_ps(reinterpret_cast<__m512>(v));
@@ -542,6 +546,7 @@ struct MeshSdf::Impl {
 
   // The leaves' SIMD tables, from the tree-order triangles of each leaf node.
   void buildLeaves() {
+    tri_leaf.resize(tris.size());
     for (auto& f : flat) {
       if (f.b >= 0) continue;
       const int first = f.a, count = -f.b;
@@ -580,7 +585,6 @@ struct MeshSdf::Impl {
         l.tri[k] = i;
       }
       f.a = static_cast<int32_t>(leaves.size());
-      tri_leaf.resize(tris.size());
       for (int i = first; i < first + count; ++i) tri_leaf[i] = f.a;
       leaves.push_back(l);
     }
@@ -722,7 +726,7 @@ double MeshSdf::seedBound(const Eigen::Vector3d& p_GQ, int* triangle) const {
     const int32_t leaf = m.tri_leaf[m.grid_tri[at]];
     if (std::find(seen, seen + seen_count, leaf) != seen + seen_count) continue;
     seen[seen_count++] = leaf;
-    MESH_STAT(g_mesh_seed_tris);
+    MESH_STAT(g_mesh_seed_leaves);
     const Impl::Leaf& l = m.leaves[leaf];
     const Impl::VecF d_sq = Impl::leafDistanceSq(l, static_cast<float>(p_GQ.x() - l.cx),
                                                  static_cast<float>(p_GQ.y() - l.cy), static_cast<float>(p_GQ.z() - l.cz));
