@@ -297,9 +297,10 @@ struct MeshSdf::Impl {
       planes.clear();
     }
     if (!planes.empty()) {
-      // Per node, the hull facet whose plane lies farthest below it: near the node, the plane
-      // that bounds the distance most tightly. Chosen in float, 16 planes at a time (the choice
-      // only decides which plane bounds; the bound itself is taken in double).
+      // The facet maximising n.x - w o over all of them, 16 planes at a time in float (the choice
+      // only decides which plane bounds; every bound is then taken in double, so a float tie
+      // costs a hair of tightness at most): with w = 1 the plane farthest below the point x, with
+      // w = 0 the normal nearest to the direction x.
       const int n_planes = static_cast<int>(planes.size());
       const int blocks = (n_planes + kLanes - 1) / kLanes;
       std::vector<VecF> pn(4 * static_cast<size_t>(blocks));
@@ -310,31 +311,31 @@ struct MeshSdf::Impl {
       using VecI = int32_t __attribute__((vector_size(4 * kLanes)));
       VecI lane_index;
       for (int q = 0; q < kLanes; ++q) lane_index[q] = q;
+      auto bestPlane = [&](const Eigen::Vector3d& x, float w) {
+        const float px = static_cast<float>(x.x()), py = static_cast<float>(x.y()), pz = static_cast<float>(x.z());
+        VecF best_v = pn[0] * px + pn[1] * py + pn[2] * pz - w * pn[3];
+        VecI best_f = lane_index;
+        for (int b = 1; b < blocks; ++b) {
+          const VecF* q = &pn[4 * static_cast<size_t>(b)];
+          const VecF v = q[0] * px + q[1] * py + q[2] * pz - w * q[3];
+          const auto higher = v > best_v;
+          best_v = higher ? v : best_v;
+          best_f = higher ? lane_index + b * kLanes : best_f;
+        }
+        int lane = 0;
+        for (int q = 1; q < kLanes; ++q)
+          if (best_v[q] > best_v[lane]) lane = q;
+        return std::min(best_f[lane], n_planes - 1);
+      };
+      // Per node, the hull facet whose plane lies farthest below it: near the node, the plane
+      // that bounds the distance most tightly.
       node_facet.resize(grid.size());
       size_t at = 0;
       for (int k = 0; k < dims.z(); ++k) {
         for (int j = 0; j < dims.y(); ++j) {
-          for (int i = 0; i < dims.x(); ++i, ++at) {
-            const Eigen::Vector3d x = origin + h * Eigen::Vector3d(i, j, k);
-            const float px = static_cast<float>(x.x()), py = static_cast<float>(x.y()), pz = static_cast<float>(x.z());
-            VecF best_v = pn[0] * px + pn[1] * py + pn[2] * pz - pn[3];
-            VecI best_f = lane_index;
-            for (int b = 1; b < blocks; ++b) {
-              const VecF* q = &pn[4 * static_cast<size_t>(b)];
-              const VecF v = q[0] * px + q[1] * py + q[2] * pz - q[3];
-              const auto higher = v > best_v;
-              best_v = higher ? v : best_v;
-              best_f = higher ? lane_index + b * kLanes : best_f;
-            }
-            int lane = 0;
-            for (int q = 1; q < kLanes; ++q)
-              if (best_v[q] > best_v[lane]) lane = q;
-            node_facet[at] = std::min(best_f[lane], n_planes - 1);
-          }
+          for (int i = 0; i < dims.x(); ++i, ++at) node_facet[at] = bestPlane(origin + h * Eigen::Vector3d(i, j, k), 1.0f);
         }
       }
-    }
-    if (!planes.empty()) {
       hull_center = box.center();
       cube.resize(6 * kMap * kMap);
       for (int face = 0; face < 6; ++face) {
@@ -353,9 +354,7 @@ struct MeshSdf::Impl {
               u[(axis + 1) % 3] = -1 + 2.0 * (i + pr[0]) / kMap;
               u[(axis + 2) % 3] = -1 + 2.0 * (j + pr[1]) / kMap;
               u.normalize();
-              int best = 0;
-              for (int f = 1; f < static_cast<int>(planes.size()); ++f)
-                if (planes[f].head<3>().dot(u) > planes[best].head<3>().dot(u)) best = f;
+              const int32_t best = bestPlane(u, 0.0f);
               if (std::find(pick.begin(), pick.begin() + n, best) == pick.begin() + n && n < kPerCell) pick[n++] = best;
             }
             for (int r = n; r < kPerCell; ++r) pick[r] = pick[0];
