@@ -412,7 +412,9 @@ struct MeshSdf::Impl {
 
   // Squared distances (float) from p - centre to a leaf's triangles, without branches: inside the
   // triangle's prism the plane's, else the nearest of its three edges'.
-  static VecF leafDistanceSq(const Leaf& l, float px, float py, float pz) {
+  // (Vectors go by reference: by value, a 64-byte vector changes the calling convention where
+  // the target has no AVX-512, and GCC says so.)
+  static void leafDistanceSq(const Leaf& l, float px, float py, float pz, VecF& out) {
     const VecF zero = {}, one = zero + 1.0f;
     const VecF apx = px - l.ax, apy = py - l.ay, apz = pz - l.az;
     const VecF s = apx * l.nx + apy * l.ny + apz * l.nz;
@@ -422,20 +424,24 @@ struct MeshSdf::Impl {
                     (l.e0x * apy - l.e0y * apx) * l.nz;
     const VecF wb = (apy * l.e1z - apz * l.e1y) * l.nx + (apz * l.e1x - apx * l.e1z) * l.ny +
                     (apx * l.e1y - apy * l.e1x) * l.nz;
-    auto segment = [&](VecF qx, VecF qy, VecF qz, VecF ex, VecF ey, VecF ez, VecF il) {
+    auto segment = [&](const VecF& qx, const VecF& qy, const VecF& qz, const VecF& ex, const VecF& ey,
+                       const VecF& ez, const VecF& il, VecF& dist_sq) {
       VecF t = (qx * ex + qy * ey + qz * ez) * il;
       t = t < zero ? zero : t;
       t = t > one ? one : t;
       const VecF rx = qx - t * ex, ry = qy - t * ey, rz = qz - t * ez;
-      return rx * rx + ry * ry + rz * rz;
+      dist_sq = rx * rx + ry * ry + rz * rz;
     };
-    const VecF s0 = segment(apx, apy, apz, l.e0x, l.e0y, l.e0z, l.il0);
-    const VecF s1 = segment(apx, apy, apz, l.e1x, l.e1y, l.e1z, l.il1);
-    const VecF s2 = segment(apx - l.e0x, apy - l.e0y, apz - l.e0z, l.e1x - l.e0x, l.e1y - l.e0y, l.e1z - l.e0z, l.il2);
+    VecF s0, s1, s2;
+    segment(apx, apy, apz, l.e0x, l.e0y, l.e0z, l.il0, s0);
+    segment(apx, apy, apz, l.e1x, l.e1y, l.e1z, l.il1, s1);
+    const VecF bpx = apx - l.e0x, bpy = apy - l.e0y, bpz = apz - l.e0z;
+    const VecF ex = l.e1x - l.e0x, ey = l.e1y - l.e0y, ez = l.e1z - l.e0z;
+    segment(bpx, bpy, bpz, ex, ey, ez, l.il2, s2);
     VecF edges = s0 < s1 ? s0 : s1;
     edges = s2 < edges ? s2 : edges;
     const auto inside = (wb >= zero) & (wc >= zero) & ((wb + wc) * l.inn <= one) & (l.inn > zero);
-    return inside ? plane : edges;
+    out = inside ? plane : edges;
   }
 
   // The float squared distance below which a triangle must be measured in double, given the best
@@ -487,8 +493,9 @@ struct MeshSdf::Impl {
       if (node.b < 0) {
         MESH_STAT(g_mesh_leaves);
         const Leaf& l = leaves[node.a];
-        const VecF d_sq = leafDistanceSq(l, static_cast<float>(p.x() - l.cx), static_cast<float>(p.y() - l.cy),
-                                         static_cast<float>(p.z() - l.cz));
+        VecF d_sq;
+        leafDistanceSq(l, static_cast<float>(p.x() - l.cx), static_cast<float>(p.y() - l.cy),
+                       static_cast<float>(p.z() - l.cz), d_sq);
         const float lowest = horizontalMin(d_sq);
         if (!(lowest < below) && below != HUGE_VALF) continue;
         // Only lanes within the margin of the leaf's nearest can beat it once it is measured.
@@ -522,7 +529,7 @@ struct MeshSdf::Impl {
 #ifdef __AVX512F__
   static_assert(kLanes == 16, "the AVX-512 reductions below take 16 floats");
 #endif
-  static float horizontalMin(VecF v) {
+  static float horizontalMin(const VecF& v) {
 #ifdef __AVX512F__
     return _mm512_reduce_min_ps(reinterpret_cast<__m512>(v));
 #else
@@ -532,7 +539,7 @@ struct MeshSdf::Impl {
 #endif
   }
   // Bit k set where lane k is below `cut`.
-  static uint32_t lanesBelow(VecF v, float cut) {
+  static uint32_t lanesBelow(const VecF& v, float cut) {
 #ifdef __AVX512F__
     return _mm512_cmp_ps_mask(reinterpret_cast<__m512>(v), _mm512_set1_ps(cut), _CMP_LT_OQ);
 #else
@@ -727,8 +734,9 @@ double MeshSdf::seedBound(const Eigen::Vector3d& p_GQ, int* triangle) const {
     seen[seen_count++] = leaf;
     MESH_STAT(g_mesh_seed_leaves);
     const Impl::Leaf& l = m.leaves[leaf];
-    const Impl::VecF d_sq = Impl::leafDistanceSq(l, static_cast<float>(p_GQ.x() - l.cx),
-                                                 static_cast<float>(p_GQ.y() - l.cy), static_cast<float>(p_GQ.z() - l.cz));
+    Impl::VecF d_sq;
+    Impl::leafDistanceSq(l, static_cast<float>(p_GQ.x() - l.cx), static_cast<float>(p_GQ.y() - l.cy),
+                         static_cast<float>(p_GQ.z() - l.cz), d_sq);
     const float lowest = Impl::horizontalMin(d_sq);
     if (best_tri < 0 || lowest < best_f) {
       const uint32_t at_lowest = Impl::lanesBelow(d_sq, std::nextafter(lowest, HUGE_VALF));
