@@ -715,7 +715,7 @@ double MeshSdf::seedBound(const Eigen::Vector3d& p_GQ, int* triangle) const {
   // The tree leaves that hold the nearest triangles of the corners of p's grid cell (one of those
   // is nearly always p's own nearest): 1 to 3 leaves of 16, measured at once in float. The nearest
   // lane is then measured in double, so the bound is the exact distance to a real triangle, and
-  // never looser than the corners' triangles alone would give (up to float ties).
+  // never looser than the corners' triangles alone would give (up to float rounding, below 1 um).
   const Impl& m = *impl_;
   MESH_STAT(g_mesh_seed);
   const Eigen::Vector3d c = p_GQ.cwiseMax(m.origin).cwiseMin(m.far);
