@@ -444,6 +444,12 @@ struct MeshSdf::Impl {
     out = inside ? plane : edges;
   }
 
+  // The same from p itself (the subtraction of the centre in double, then rounded).
+  static void leafDistanceSq(const Leaf& l, const Eigen::Vector3d& p, VecF& out) {
+    leafDistanceSq(l, static_cast<float>(p.x() - l.cx), static_cast<float>(p.y() - l.cy),
+                   static_cast<float>(p.z() - l.cz), out);
+  }
+
   // The float squared distance below which a triangle must be measured in double, given the best
   // double squared distance so far (or a float value, for the lanes that can beat a leaf's
   // nearest). A lane's float distance is within 6e-7 (d + 2 R) of its triangle's distance d, R the
@@ -494,8 +500,7 @@ struct MeshSdf::Impl {
         MESH_STAT(g_mesh_leaves);
         const Leaf& l = leaves[node.a];
         VecF d_sq;
-        leafDistanceSq(l, static_cast<float>(p.x() - l.cx), static_cast<float>(p.y() - l.cy),
-                       static_cast<float>(p.z() - l.cz), d_sq);
+        leafDistanceSq(l, p, d_sq);
         const float lowest = horizontalMin(d_sq);
         if (!(lowest < below) && below != HUGE_VALF) continue;
         // Only lanes within the margin of the leaf's nearest can beat it once it is measured.
@@ -569,18 +574,15 @@ struct MeshSdf::Impl {
         const Eigen::Vector3d a = t.a - centre, e0 = t.b - t.a, e1 = t.c - t.a, e2 = t.c - t.b;
         const Eigen::Vector3d n = e0.cross(e1);
         for (const auto& v : {t.a, t.b, t.c}) leaf_radius = std::max(leaf_radius, (v - centre).norm());
-        l.ax[k] = static_cast<float>(a.x());
-        l.ay[k] = static_cast<float>(a.y());
-        l.az[k] = static_cast<float>(a.z());
-        l.e0x[k] = static_cast<float>(e0.x());
-        l.e0y[k] = static_cast<float>(e0.y());
-        l.e0z[k] = static_cast<float>(e0.z());
-        l.e1x[k] = static_cast<float>(e1.x());
-        l.e1y[k] = static_cast<float>(e1.y());
-        l.e1z[k] = static_cast<float>(e1.z());
-        l.nx[k] = static_cast<float>(n.x());
-        l.ny[k] = static_cast<float>(n.y());
-        l.nz[k] = static_cast<float>(n.z());
+        auto store = [k](VecF& x, VecF& y, VecF& z, const Eigen::Vector3d& v) {
+          x[k] = static_cast<float>(v.x());
+          y[k] = static_cast<float>(v.y());
+          z[k] = static_cast<float>(v.z());
+        };
+        store(l.ax, l.ay, l.az, a);
+        store(l.e0x, l.e0y, l.e0z, e0);
+        store(l.e1x, l.e1y, l.e1z, e1);
+        store(l.nx, l.ny, l.nz, n);
         const double nn = n.squaredNorm();
         // A float |n|^2 that underflows counts as degenerate: the edges alone then give its distance.
         l.inn[k] = nn > 1e-30 ? static_cast<float>(1 / nn) : 0.0f;
@@ -735,8 +737,7 @@ double MeshSdf::seedBound(const Eigen::Vector3d& p_GQ, int* triangle) const {
     MESH_STAT(g_mesh_seed_leaves);
     const Impl::Leaf& l = m.leaves[leaf];
     Impl::VecF d_sq;
-    Impl::leafDistanceSq(l, static_cast<float>(p_GQ.x() - l.cx), static_cast<float>(p_GQ.y() - l.cy),
-                         static_cast<float>(p_GQ.z() - l.cz), d_sq);
+    Impl::leafDistanceSq(l, p_GQ, d_sq);
     const float lowest = Impl::horizontalMin(d_sq);
     if (best_tri < 0 || lowest < best_f) {
       const uint32_t at_lowest = Impl::lanesBelow(d_sq, std::nextafter(lowest, HUGE_VALF));
