@@ -6,11 +6,13 @@
 //    comes from the angle-weighted pseudonormal of the closest feature (Baerentzen & Aanaes 2005),
 //    which is exact for closed, consistently oriented meshes. The tree's leaves hold 16
 //    triangles each, measured at once in float SIMD, and the few that may be nearest again in
-//    double, so the value is the double search's. A coarse grid of exact signed distances at its
+//    double, so the value is the double search's. Up to 1,024 leaves (16,384 triangles, a robot
+//    link's CAD mesh), all leaf boxes are tested at once instead of descending the tree. A coarse grid of exact signed distances at its
 //    nodes, with each node's tightest convex-hull facet (built once), gives a certified lower
 //    bound in a few nanoseconds, so callers that only need "not below c" (SweptSdf's culling) skip
 //    the tree search, and the search itself starts from the grid's upper bound instead of from
 //    infinity.
+#include <cmath>
 #include <memory>
 #include <vector>
 
@@ -49,11 +51,14 @@ class MeshSdf {
   /// A certified lower bound of signedDistance(p_GQ), the largest of: from the grid,
   /// sd(p) >= g(n) - |p - n| at the nearest node n (the signed distance is 1-Lipschitz), and
   /// beyond the grid's box |p - c|^2 + g(c)^2 <= sd(p)^2 through the box point c nearest to p
-  /// (the mesh lies inside); and the planes of convex-hull facets (the mesh lies below each):
-  /// the one recorded at n as farthest below it, and a few picked by p's direction from the
-  /// centre. Never more than about 1.8 grid spacings (gridSpacing()) below the truth near the
-  /// mesh; within a hair of it where the nearest point is on the hull.
-  double lowerBound(const Eigen::Vector3d& p_GQ) const;
+  /// (the mesh lies inside); the plane of the convex-hull facet recorded at n as farthest below
+  /// it (the mesh lies below each); and beyond the box, the far field: a 128-plane polytope
+  /// around the mesh, then a few hull facets picked by p's direction from the centre. Never more
+  /// than about 1.8 grid spacings (gridSpacing()) below the truth near the mesh; within a hair of
+  /// it where the nearest point is on a flat face of the hull. The far field is only taken while
+  /// the bound is below `enough` (a centimetre above it, for the polytope): a caller that only
+  /// asks whether the distance reaches `enough` pays for no more.
+  double lowerBound(const Eigen::Vector3d& p_GQ, double enough = HUGE_VAL) const;
   /// The node spacing of the lower-bound grid (m).
   double gridSpacing() const;
   /// The distance from p to the nearest triangle of the tree leaves that hold the nearest

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <map>
 #include <numeric>
 #include <stdexcept>
@@ -155,21 +156,88 @@ struct MeshSdf::Impl {
   Eigen::Vector3d origin = Eigen::Vector3d::Zero(), far = Eigen::Vector3d::Zero();
   Eigen::Vector3i dims = Eigen::Vector3i::Zero();
   double h = 0, inv_h = 0;
-  std::vector<float> grid;         // the hot part: read by every bound
+  struct GridNode {
+    float g;        // the exact signed distance, rounded
+    int32_t facet;  // the hull facet whose plane lies farthest below the node, or -1
+  };
+  std::vector<GridNode> grid;      // the hot part: read by every bound
   std::vector<int32_t> grid_tri;   // read only to seed a search
   // Slack for the float rounding of grid values (|g| < 10 m: below 1e-6 m).
   static constexpr double kGridSlack = 1e-6;
 
-  // The far field: planes of the convex hull's facets (n.x <= o for every mesh point), and per
-  // cell of a cube map of directions from `hull_center`, the few facets that face that way.
-  // Any facet bounds the distance from below; the cube map only picks the ones that bound it
-  // tightly, so a point far off gets a bound within a hair of the truth for a convex-ish link.
+  // The planes of the convex hull's facets (n.x <= o for every mesh point): any of them bounds
+  // the distance from below. Each grid node records the one farthest below it (GridNode::facet),
+  // the plane that bounds most tightly near it.
   std::vector<Eigen::Vector4d> planes;  // (n, o)
-  // Per grid node, the facet whose plane is farthest below the node: the plane that bounds most
-  // tightly near it, whichever way the node lies from the centre. The cube map, keyed by the
-  // direction from the centre, misses it for points beside a long link; with it, kr6r900_mesh's
-  // swept-gen makes half the exact searches it made with the cube map alone.
-  std::vector<int32_t> node_facet;
+
+  // The far field, for points beyond the grid's box, where the facet of the box node nearest to
+  // p is seldom the one facing p:
+  // - a polytope around the mesh with kDop normals, each plane as far out as the farthest vertex,
+  //   so any of them bounds the distance from below. The normals are the hull's facets' by falling
+  //   area, kept a spread apart (flat faces first, then the rounded edges between them), and
+  //   Fibonacci-sphere directions where the hull has too few. All 128 are tested at once (16 to a
+  //   vector, in float, relative to dop_centre). On upper_arm.stl, points 3-10 cm off: 0.57 mm
+  //   below the truth on average, against 2.45 mm for the node's facet and the cube map.
+  // - then, where that still falls short of what is asked, the cube map: per cell of directions
+  //   from `hull_center`, the few hull facets that face that way (tight for points far off, whose
+  //   direction from the centre is the direction to their nearest point).
+  static constexpr int kDop = 128;
+  std::vector<VecF> dop;  // kDop / 16 blocks of u.x, u.y, u.z, o
+  Eigen::Vector3d dop_centre = Eigen::Vector3d::Zero();
+  double dop_extent = 0;
+  void buildDop(std::vector<std::pair<double, Eigen::Vector3d>> facets) {
+    Eigen::AlignedBox3d box;
+    for (const auto& v : mesh->vertices) box.extend(v);
+    dop_centre = box.center();
+    dop_extent = 0;
+    for (const auto& v : mesh->vertices) dop_extent = std::max(dop_extent, (v - dop_centre).norm());
+    dop.assign(4 * (kDop / kLanes), VecF{});
+    // Normals: the hull's facets by falling area, each at least `spread` from those taken (flat
+    // faces first, then the rounded edges between them), widened until kDop cover them all;
+    // Fibonacci-sphere directions fill what is left.
+    std::sort(facets.begin(), facets.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+    std::vector<Eigen::Vector3d> dirs;
+    for (double spread = 0.02;; spread *= 1.25) {
+      dirs.clear();
+      const double cos_spread = std::cos(spread);
+      for (const auto& f : facets) {
+        bool near = false;
+        for (const auto& d : dirs) near = near || d.dot(f.second) > cos_spread;
+        if (!near) dirs.push_back(f.second);
+        if (static_cast<int>(dirs.size()) > kDop) break;
+      }
+      if (static_cast<int>(dirs.size()) <= kDop) break;
+    }
+    const double golden = M_PI * (3 - std::sqrt(5.0));
+    for (int i = 0; static_cast<int>(dirs.size()) < kDop; ++i) {
+      const double z = 1 - (i + 0.5) * 2.0 / kDop, r = std::sqrt(1 - z * z);
+      dirs.emplace_back(r * std::cos(golden * i), r * std::sin(golden * i), z);
+    }
+    for (int i = 0; i < kDop; ++i) {
+      const Eigen::Vector3f uf = dirs[i].cast<float>();
+      double o = -HUGE_VAL;
+      // The offset is taken with the float normal, so that the plane used is exactly this one.
+      for (const auto& v : mesh->vertices) o = std::max(o, uf.cast<double>().dot(v - dop_centre));
+      for (int a = 0; a < 3; ++a) dop[4 * (i / kLanes) + a][i % kLanes] = uf[a];
+      dop[4 * (i / kLanes) + 3][i % kLanes] = std::nextafter(static_cast<float>(o), HUGE_VALF);
+    }
+  }
+  double dopBound(const Eigen::Vector3d& p) const {
+    const Eigen::Vector3d q = p - dop_centre;
+    const float px = static_cast<float>(q.x()), py = static_cast<float>(q.y()), pz = static_cast<float>(q.z());
+    const VecF* b = dop.data();
+    VecF best = b[0] * px + b[1] * py + b[2] * pz - b[3];
+    for (int k = 1; k < kDop / kLanes; ++k) {
+      b += 4;
+      const VecF v = b[0] * px + b[1] * py + b[2] * pz - b[3];
+      best = v > best ? v : best;
+    }
+    // Float error: q rounded once (2^-24 |q|_1), |u| within 1e-7 of 1, about six roundings of
+    // terms below |q|_1 + extent: under 5e-7 (|q|_1 + extent), which the margin doubles.
+    const double margin = 1e-6 * (q.lpNorm<1>() + dop_extent) + 1e-9;
+    return static_cast<double>(-horizontalMin(-best)) - margin;
+  }
+  // The cube map.
   Eigen::Vector3d hull_center = Eigen::Vector3d::Zero();
   static constexpr int kMap = 8;        // cells per cube-map face side
   static constexpr int kPerCell = 4;
@@ -205,11 +273,18 @@ struct MeshSdf::Impl {
     return (static_cast<size_t>(k) * dims.y() + j) * dims.x() + i;
   }
 
-  double lowerBound(const Eigen::Vector3d& p) const {
+  // Tightened in stages, cheapest first, until it reaches `enough`: the grid and the node's
+  // facet; beyond the grid's box, the far-field polytope unless the bound is already a centimetre
+  // above `enough`, then the cube map's facets unless it is above `enough`. (A bound above the
+  // cut-off still shapes SweptSdf's bisection, which bounds a span from its ends: stopping at
+  // `enough` itself made kr6r900_mesh's swept-gen 6.6 -> 7.0 s, and skipping the node's facet
+  // once the grid alone reached it, 6.7 -> 8.3 s.)
+  double lowerBound(const Eigen::Vector3d& p, double enough = HUGE_VAL) const {
     const Eigen::Vector3d c = p.cwiseMax(origin).cwiseMin(far);
     double node_dist;
     const size_t node = nearestNode(c, &node_dist);
-    const double lb_c = grid[node] - node_dist - kGridSlack;
+    const GridNode gn = grid[node];
+    const double lb_c = gn.g - node_dist - kGridSlack;
     const double out_sq = (p - c).squaredNorm();
     double lb = lb_c;
     if (out_sq > 0) {
@@ -218,12 +293,14 @@ struct MeshSdf::Impl {
       const double m = std::max(lb_c, 0.0);
       lb = std::sqrt(out_sq + m * m);
     }
-    double hull = hullBound(p);
-    if (!node_facet.empty()) {
-      const Eigen::Vector4d& pl = planes[node_facet[node]];
-      hull = std::max(hull, pl.head<3>().dot(p) - pl.w());
+    if (gn.facet >= 0) {
+      const Eigen::Vector4d& pl = planes[gn.facet];
+      lb = std::max(lb, pl.head<3>().dot(p) - pl.w() - kGridSlack);
     }
-    return std::max(lb, hull - kGridSlack);
+    if (out_sq == 0 || lb >= enough + 0.01) return lb;
+    lb = std::max(lb, dopBound(p));
+    if (lb >= enough) return lb;
+    return std::max(lb, hullBound(p) - kGridSlack);
   }
 
   // The exact signed distance, the search seeded with the triangle nearest to p's nearest node:
@@ -275,12 +352,13 @@ struct MeshSdf::Impl {
           // The previous node's triangle seeds the search (neighbours share nearest triangles).
           const int seed = at > 0 ? grid_tri[at - 1] : -1;
           int tri = -1;
-          grid[at] = static_cast<float>(exactSignedTri(x, seed, &tri));
+          grid[at] = {static_cast<float>(exactSignedTri(x, seed, &tri)), -1};
           grid_tri[at++] = tri;
         }
       }
     }
-    // The hull's planes and the cube map (qhull; a mesh too flat for a hull gets no far bound).
+    // The hull's planes (qhull; a mesh too flat for a hull gets no hull bound).
+    std::vector<std::pair<double, Eigen::Vector3d>> facets;  // (area, unit normal)
     try {
       const TriangleMesh hull = convexHull(mesh->vertices, "hull");
       for (const auto& t : hull.triangles) {
@@ -288,6 +366,7 @@ struct MeshSdf::Impl {
         const Eigen::Vector3d n = (b - a).cross(c - a);
         if (!(n.norm() > 0)) continue;
         const Eigen::Vector3d u = n.normalized();
+        facets.emplace_back(0.5 * n.norm(), u);
         // o: the largest u.x over the mesh's vertices, so rounding in qhull cannot cut a vertex off.
         double o = -HUGE_VAL;
         for (const auto& v : mesh->vertices) o = std::max(o, u.dot(v));
@@ -295,12 +374,12 @@ struct MeshSdf::Impl {
       }
     } catch (const std::invalid_argument&) {
       planes.clear();
+      facets.clear();
     }
     if (!planes.empty()) {
-      // The facet maximising n.x - w o over all of them, 16 planes at a time in float (the choice
-      // only decides which plane bounds; every bound is then taken in double, so a float tie
-      // costs a hair of tightness at most): with w = 1 the plane farthest below the point x, with
-      // w = 0 the normal nearest to the direction x.
+      // Per node, the facet maximising n.x - o over all of them, 16 planes at a time in float
+      // (the choice only decides which plane bounds; every bound is then taken in double, so a
+      // float tie costs a hair of tightness at most).
       const int n_planes = static_cast<int>(planes.size());
       const int blocks = (n_planes + kLanes - 1) / kLanes;
       std::vector<VecF> pn(4 * static_cast<size_t>(blocks));
@@ -311,6 +390,8 @@ struct MeshSdf::Impl {
       using VecI = int32_t __attribute__((vector_size(4 * kLanes)));
       VecI lane_index;
       for (int q = 0; q < kLanes; ++q) lane_index[q] = q;
+      // With w = 1 the plane farthest below the point x, with w = 0 the normal nearest to the
+      // direction x.
       auto bestPlane = [&](const Eigen::Vector3d& x, float w) {
         const float px = static_cast<float>(x.x()), py = static_cast<float>(x.y()), pz = static_cast<float>(x.z());
         VecF best_v = pn[0] * px + pn[1] * py + pn[2] * pz - w * pn[3];
@@ -327,13 +408,10 @@ struct MeshSdf::Impl {
           if (best_v[q] > best_v[lane]) lane = q;
         return std::min(best_f[lane], n_planes - 1);
       };
-      // Per node, the hull facet whose plane lies farthest below it: near the node, the plane
-      // that bounds the distance most tightly.
-      node_facet.resize(grid.size());
       size_t at = 0;
       for (int k = 0; k < dims.z(); ++k) {
         for (int j = 0; j < dims.y(); ++j) {
-          for (int i = 0; i < dims.x(); ++i, ++at) node_facet[at] = bestPlane(origin + h * Eigen::Vector3d(i, j, k), 1.0f);
+          for (int i = 0; i < dims.x(); ++i, ++at) grid[at].facet = bestPlane(origin + h * Eigen::Vector3d(i, j, k), 1.0f);
         }
       }
       hull_center = box.center();
@@ -363,6 +441,7 @@ struct MeshSdf::Impl {
         }
       }
     }
+    buildDop(std::move(facets));
   }
 
   double exactSignedTri(const Eigen::Vector3d& p, int seed_tri, int* tri_out) const {
@@ -465,70 +544,137 @@ struct MeshSdf::Impl {
     return static_cast<float>((d + m) * (d + m) * (1 + 1e-6));
   }
 
-  // Closest point search; returns squared distance, the closest point and its pseudonormal
-  // (left untouched when nothing comes strictly closer than best_sq). Nodes are culled in double
-  // against the best so far, leaves' lanes in float against candidateBelow(best), which stays
-  // above it by more than the float error: a triangle that could be closer is always measured.
-  // (A float, branch-free traversal was tried: 15 % slower in swept-gen.)
-  double closest(const Eigen::Vector3d& p, double best_sq, Eigen::Vector3d* point, Eigen::Vector3d* normal,
-                 int* tri_index = nullptr) const {
-    int stack[128];
-    int top = 0;
-    stack[top++] = 0;
-    int best_tri = -1, best_feature = 6;
-    float below = candidateBelow(best_sq);
-    // Measures triangle i in double; keeps it if it is strictly closer than the best.
-    auto measure = [&](int i) {
+  // The best triangle of a search so far: squared distance (double), triangle, feature, point,
+  // and the float cut below which a leaf's lane must be measured in double.
+  struct Nearest {
+    double sq;
+    float below;
+    int tri = -1, feature = 6;
+    Eigen::Vector3d point = Eigen::Vector3d::Zero();
+  };
+
+  // Measures a leaf's 16 triangles at once in float, and in double those within the margin of
+  // the best (a triangle that could be closer is always measured; only double values count).
+  void measureLeaf(const Leaf& l, const Eigen::Vector3d& p, Nearest& best) const {
+    MESH_STAT(g_mesh_leaves);
+    VecF d_sq;
+    leafDistanceSq(l, p, d_sq);
+    const float lowest = horizontalMin(d_sq);
+    if (!(lowest < best.below) && best.below != HUGE_VALF) return;
+    // Only lanes within the margin of the leaf's nearest can beat it once it is measured.
+    uint32_t mask = lanesBelow(d_sq, std::min(best.below, candidateBelow(lowest)));
+    // None: float overflowed (a point beyond 1e18 m) with nothing measured yet; all in double.
+    if (mask == 0) mask = (1u << kLanes) - 1;
+    for (; mask != 0; mask &= mask - 1) {
+      const int k = __builtin_ctz(mask);
+      if (k != 0 && l.tri[k] == l.tri[k - 1]) continue;
+      const int i = l.tri[k];
       const Tri& t = tris[i];
       MESH_STAT(g_mesh_tris);
       int feature;
       const Eigen::Vector3d c = closestPointOnTriangle(p, t.a, t.b, t.c, &feature);
-      const double d_sq = (p - c).squaredNorm();
-      if (d_sq < best_sq) {
-        best_sq = d_sq;
-        if (point) *point = c;
-        best_tri = i;
-        best_feature = feature;
-        below = candidateBelow(best_sq);
+      const double d_sq_i = (p - c).squaredNorm();
+      if (d_sq_i < best.sq) {
+        best.sq = d_sq_i;
+        best.point = c;
+        best.tri = i;
+        best.feature = feature;
+        best.below = candidateBelow(best.sq);
       }
-    };
-    while (top > 0) {
-      const FlatNode& node = flat[stack[--top]];
-      MESH_STAT(g_mesh_nodes);
-      if (node.squaredExteriorDistance(p) >= best_sq) continue;
-      if (node.b < 0) {
-        MESH_STAT(g_mesh_leaves);
-        const Leaf& l = leaves[node.a];
-        VecF d_sq;
-        leafDistanceSq(l, p, d_sq);
-        const float lowest = horizontalMin(d_sq);
-        if (!(lowest < below) && below != HUGE_VALF) continue;
-        // Only lanes within the margin of the leaf's nearest can beat it once it is measured.
-        uint32_t mask = lanesBelow(d_sq, std::min(below, candidateBelow(lowest)));
-        // None: float overflowed (a point beyond 1e18 m) with nothing measured yet; all in double.
-        if (mask == 0) mask = (1u << kLanes) - 1;
-        for (; mask != 0; mask &= mask - 1) {
-          const int k = __builtin_ctz(mask);
-          if (k == 0 || l.tri[k] != l.tri[k - 1]) measure(l.tri[k]);
+    }
+  }
+
+  // Every leaf's box, 16 at a time (lo x, y, z, hi x, y, z; float, rounded outwards, relative to
+  // box_centre; unused lanes empty), for meshes of up to kFlatLeaves leaves (16,384 triangles):
+  // there one pass over all boxes replaces the tree's descent (kr6r900_mesh's swept-gen: 8.2 ->
+  // 7.5 s). Larger meshes are searched down the tree.
+  static constexpr int kFlatLeaves = 1024;
+  std::vector<VecF> leaf_boxes;
+  Eigen::Vector3d box_centre = Eigen::Vector3d::Zero();
+  double box_extent = 0;  // no vertex is farther than this from box_centre
+  // The float cut of the box test, for a best squared distance d^2: a box within d is never cut.
+  // The float box distance errs by under 2e-7 (d + 2 extent) (p - centre rounded once, about
+  // five roundings relative to |p - centre| + extent <= d + 2 extent); the margin is five times that.
+  float boxBelow(double best_sq) const {
+    if (!(best_sq < 1e299)) return HUGE_VALF;
+    const double d = std::sqrt(best_sq);
+    const double e = 1e-6 * (d + 2 * box_extent) + 1e-12;
+    return static_cast<float>((d + e) * (d + e) * (1 + 1e-5));
+  }
+
+  // Closest point search; returns squared distance, the closest point and its pseudonormal
+  // (left untouched when nothing comes strictly closer than best_sq). Boxes are culled against
+  // the best so far (the flat pass in float with boxBelow's margin, the tree's nodes in double),
+  // leaves' lanes in float against candidateBelow(best), which stays above it by more than the
+  // float error: a triangle that could be closer is always measured.
+  // (A float, branch-free traversal of the tree was tried: 15 % slower in swept-gen.)
+  double closest(const Eigen::Vector3d& p, double best_sq, Eigen::Vector3d* point, Eigen::Vector3d* normal,
+                 int* tri_index = nullptr) const {
+    Nearest best{best_sq, candidateBelow(best_sq)};
+    if (!leaf_boxes.empty()) {
+      const int blocks = static_cast<int>(leaf_boxes.size() / 6);
+      alignas(64) float box_sq[kFlatLeaves];
+      uint32_t masks[kFlatLeaves / kLanes];
+      const Eigen::Vector3d q = p - box_centre;
+      const float px = static_cast<float>(q.x()), py = static_cast<float>(q.y()), pz = static_cast<float>(q.z());
+      const VecF zero = {};
+      float box_cut = boxBelow(best.sq);
+      // How far x lies outside [lo, hi] per lane (out by reference, as leafDistanceSq's).
+      auto outside = [&](const VecF& lo, const VecF& hi, float x, VecF& out) {
+        const VecF a = lo - x, b = x - hi;
+        const VecF m = a > b ? a : b;
+        out = m > zero ? m : zero;
+      };
+      for (int b = 0; b < blocks; ++b) {
+        const VecF* v = &leaf_boxes[6 * static_cast<size_t>(b)];
+        VecF dx, dy, dz;
+        outside(v[0], v[3], px, dx);
+        outside(v[1], v[4], py, dy);
+        outside(v[2], v[5], pz, dz);
+        const VecF sq = dx * dx + dy * dy + dz * dz;
+        std::memcpy(&box_sq[b * kLanes], &sq, sizeof sq);
+        masks[b] = lanesBelow(sq, box_cut);
+      }
+      // In tree order, each leaf checked again against the best so far (the first ones measured,
+      // the seed's neighbours, nearly always hold it).
+      for (int b = 0; b < blocks; ++b) {
+        for (uint32_t mask = masks[b]; mask != 0; mask &= mask - 1) {
+          const int leaf = b * kLanes + __builtin_ctz(mask);
+          if (!(box_sq[leaf] < box_cut)) continue;
+          measureLeaf(leaves[leaf], p, best);
+          box_cut = boxBelow(best.sq);
         }
-        continue;
       }
-      const double dl = flat[node.a].squaredExteriorDistance(p);
-      const double dr = flat[node.b].squaredExteriorDistance(p);
-      SWEPT_ASSERT(top + 2 <= 128);  // a median-split tree is log2(n) + 1 deep
-      if (dl < dr) {
-        if (dr < best_sq) stack[top++] = node.b;
-        stack[top++] = node.a;
-      } else {
-        if (dl < best_sq) stack[top++] = node.a;
-        stack[top++] = node.b;
+    } else {
+      int stack[128];
+      int top = 0;
+      stack[top++] = 0;
+      while (top > 0) {
+        const FlatNode& node = flat[stack[--top]];
+        MESH_STAT(g_mesh_nodes);
+        if (node.squaredExteriorDistance(p) >= best.sq) continue;
+        if (node.b < 0) {
+          measureLeaf(leaves[node.a], p, best);
+          continue;
+        }
+        const double dl = flat[node.a].squaredExteriorDistance(p);
+        const double dr = flat[node.b].squaredExteriorDistance(p);
+        SWEPT_ASSERT(top + 2 <= 128);  // a median-split tree is log2(n) + 1 deep
+        if (dl < dr) {
+          if (dr < best.sq) stack[top++] = node.b;
+          stack[top++] = node.a;
+        } else {
+          if (dl < best.sq) stack[top++] = node.a;
+          stack[top++] = node.b;
+        }
       }
     }
-    if (best_tri >= 0) {
-      if (normal) *normal = pseudo[best_tri][best_feature];
-      if (tri_index) *tri_index = best_tri;
+    if (best.tri >= 0) {
+      if (point) *point = best.point;
+      if (normal) *normal = pseudo[best.tri][best.feature];
+      if (tri_index) *tri_index = best.tri;
     }
-    return best_sq;
+    return best.sq;
   }
 
 #ifdef __AVX512F__
@@ -536,7 +682,12 @@ struct MeshSdf::Impl {
 #endif
   static float horizontalMin(const VecF& v) {
 #ifdef __AVX512F__
+    // GCC 12's header fills a half it then discards from _mm256_undefined_pd(), and
+    // -Wuninitialized reports that wherever the reduction is inlined: a false positive.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
     return _mm512_reduce_min_ps(reinterpret_cast<__m512>(v));
+#pragma GCC diagnostic pop
 #else
     float m = v[0];
     for (int k = 1; k < kLanes; ++k) m = std::min(m, v[k]);
@@ -558,6 +709,7 @@ struct MeshSdf::Impl {
   // The leaves' SIMD tables, from the tree-order triangles of each leaf node.
   void buildLeaves() {
     tri_leaf.resize(tris.size());
+    std::vector<Eigen::AlignedBox3d> leaf_box_list;
     for (auto& f : flat) {
       if (f.b >= 0) continue;
       const int first = f.a, count = -f.b;
@@ -595,6 +747,24 @@ struct MeshSdf::Impl {
       f.a = static_cast<int32_t>(leaves.size());
       for (int i = first; i < first + count; ++i) tri_leaf[i] = f.a;
       leaves.push_back(l);
+      leaf_box_list.push_back(box);
+    }
+    if (leaves.size() <= static_cast<size_t>(kFlatLeaves)) {
+      Eigen::AlignedBox3d all;
+      for (const auto& b : leaf_box_list) all.extend(b);
+      box_centre = all.center();
+      box_extent = 0.5 * all.sizes().norm();  // every leaf box, so every vertex, lies within
+      const int blocks = static_cast<int>((leaves.size() + kLanes - 1) / kLanes);
+      leaf_boxes.assign(6 * static_cast<size_t>(blocks), VecF{} + HUGE_VALF);
+      for (int b = 0; b < blocks; ++b)
+        for (int a = 3; a < 6; ++a) leaf_boxes[6 * b + a] = VecF{} - HUGE_VALF;
+      for (size_t i = 0; i < leaf_box_list.size(); ++i) {
+        const Eigen::Vector3d lo = leaf_box_list[i].min() - box_centre, hi = leaf_box_list[i].max() - box_centre;
+        for (int a = 0; a < 3; ++a) {
+          leaf_boxes[6 * (i / kLanes) + a][i % kLanes] = std::nextafter(static_cast<float>(lo[a]), -HUGE_VALF);
+          leaf_boxes[6 * (i / kLanes) + 3 + a][i % kLanes] = std::nextafter(static_cast<float>(hi[a]), HUGE_VALF);
+        }
+      }
     }
   }
 };
@@ -686,7 +856,7 @@ double MeshSdf::signedDistance(const Eigen::Vector3d& p_GQ) const { return signe
 
 double MeshSdf::signedDistance(const Eigen::Vector3d& p_GQ, double cutoff, bool* exact) const {
   MESH_STAT(g_mesh_bounded);
-  const double lb = impl_->lowerBound(p_GQ);
+  const double lb = impl_->lowerBound(p_GQ, cutoff);
   if (lb >= cutoff) {
     if (exact) *exact = false;
     return lb;
@@ -696,9 +866,9 @@ double MeshSdf::signedDistance(const Eigen::Vector3d& p_GQ, double cutoff, bool*
   return impl_->exactSigned(p_GQ, impl_->seedTriangle(p_GQ));
 }
 
-double MeshSdf::lowerBound(const Eigen::Vector3d& p_GQ) const {
+double MeshSdf::lowerBound(const Eigen::Vector3d& p_GQ, double enough) const {
   MESH_STAT(g_mesh_bounded);
-  return impl_->lowerBound(p_GQ);
+  return impl_->lowerBound(p_GQ, enough);
 }
 double MeshSdf::gridSpacing() const { return impl_->h; }
 

@@ -172,20 +172,12 @@ struct SweptSdf::Sweep::Impl {
     const float x = static_cast<float>(p.x()), y = static_cast<float>(p.y()), z = static_cast<float>(p.z());
     const Eigen::Vector3d p_L(X.r[0] * x + X.r[1] * y + X.r[2] * z + X.t[0], X.r[3] * x + X.r[4] * y + X.r[5] * z + X.t[1],
                               X.r[6] * x + X.r[7] * y + X.r[8] * z + X.t[2]);
-    if (gl.meshes) {
-      // A link with meshes: its capsule (exact geometry, a few flops) rejects a far sample before
-      // any mesh grid is read.
-      const Eigen::Vector3d ab = gl.b_L - gl.a_L;
-      const double len_sq = ab.squaredNorm();
-      const double t = len_sq > 0 ? std::clamp((p_L - gl.a_L).dot(ab) / len_sq, 0.0, 1.0) : 0.0;
-      const double capsule = (p_L - gl.a_L - t * ab).norm() - gl.rho;
-      if (capsule >= cutoff) {
-        *exact = false;
-        return capsule;
-      }
-    }
     // Primitives first (exact and cheap), then meshes in the order of their grid bounds, each
     // searched only while its bound is below the cutoff and below the link's best so far.
+    // (The link's capsule used to answer first where it alone reached the cutoff: it is cheaper
+    // than the meshes' bounds but centimetres looser, and the bisection bounds its spans from the
+    // values it is given, so it then measured more samples: 57.5 M link samples and 6.8 M exact
+    // searches for kr6r900_mesh's 8 motions, against 45.5 M and 6.1 M without it; 8.6 -> 8.2 s.)
     constexpr int kMaxMeshes = 16;
     int mesh_count = 0;
     std::array<double, kMaxMeshes> mesh_lb;
@@ -197,7 +189,7 @@ struct SweptSdf::Sweep::Impl {
       if (el.kind != Kind::Mesh) {
         best = std::min(best, elementDistance(el, p_G));
       } else if (mesh_count < kMaxMeshes) {
-        mesh_lb[mesh_count] = el.mesh->lowerBound(p_G);
+        mesh_lb[mesh_count] = el.mesh->lowerBound(p_G, cutoff);
         mesh_element[mesh_count] = e;
         mesh_p[mesh_count++] = p_G;
       } else {

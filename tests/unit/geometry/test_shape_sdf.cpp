@@ -173,10 +173,12 @@ TEST(MeshSdf, TorusAgainstBruteForceAndWindingNumber) {
   EXPECT_GT(inside, 200);  // the sign test saw both sides
 }
 
-// The tree search measures a leaf's 16 triangles at once in float and only its candidates in
-// double: whatever the scale (a 4 mm torus, a 40 m one), with degenerate triangles in the mesh
-// and points from on the surface to a thousand sizes away, it finds what a double scan of every
-// triangle finds, and the sign agrees with the winding number.
+// The search measures a leaf's 16 triangles at once in float and only its candidates in double,
+// and culls leaves by their float boxes (all at once up to 1,024 leaves, down the tree beyond):
+// whatever the scale (a 4 mm torus, a 40 m one), with degenerate triangles in the mesh, on a mesh
+// large enough for the tree (36,864 triangles), and at points from on the surface to a thousand
+// sizes away, it finds what a double scan of every triangle finds, and the sign agrees with the
+// winding number.
 TEST(MeshSdf, BatchedSearchMatchesBruteForceAtAnyScale) {
   // A box whose every face's first triangle is split at the midpoint of an edge, with the
   // zero-area triangle (a, b, m) closing it: still closed, with 6 degenerate triangles.
@@ -191,19 +193,27 @@ TEST(MeshSdf, BatchedSearchMatchesBruteForceAtAnyScale) {
     slivers.triangles.push_back({t[0], t[1], m});
   }
   slivers.source = "box with degenerate triangles";
-  std::vector<std::pair<swept::TriangleMesh, double>> meshes{{slivers, 0.3}};
+  struct Case {
+    swept::TriangleMesh mesh;
+    double size;
+    int points;
+  };
+  std::vector<Case> meshes{{slivers, 0.3, 600}};
   for (const double scale : {0.01, 100.0}) {
     swept::TriangleMesh torus = torusMesh(48, 24);
     for (auto& v : torus.vertices) v *= scale;
-    meshes.emplace_back(torus, 0.28 * scale);
+    meshes.push_back({torus, 0.28 * scale, 600});
   }
+  swept::TriangleMesh fine = torusMesh(256, 72);
+  ASSERT_GT(fine.triangles.size(), 16u * 1024u);  // searched down the tree
+  meshes.push_back({fine, 0.28, 160});
   std::mt19937_64 rng(31);
   std::uniform_real_distribution<double> u(-1, 1);
-  for (const auto& [m, size] : meshes) {
+  for (const auto& [m, size, points] : meshes) {
     ASSERT_TRUE(m.isClosed()) << m.source;
     const auto shared = std::make_shared<swept::TriangleMesh>(m);
     const swept::MeshSdf mesh(shared);
-    for (int n = 0; n < 600; ++n) {
+    for (int n = 0; n < points; ++n) {
       // On a vertex or an edge (exact ties), near the surface, anywhere near the mesh, far away.
       const auto& t = m.triangles[rng() % m.triangles.size()];
       const Vector3d v = m.vertices[t[0]], w = m.vertices[t[1]];
@@ -266,6 +276,14 @@ static void checkBounds(const swept::MeshPtr& m, double extent, uint64_t seed, i
     const double lb = mesh.lowerBound(p);
     ASSERT_LE(lb, d + 1e-12) << p.transpose();
     tight += lb > d - 0.002;
+    // Tightened only until it is enough: never above the whole bound, and either at least
+    // `enough` or the whole bound.
+    for (const double enough : {d - 0.01, d - 1e-4, d + 0.01, 1e300}) {
+      const double staged = mesh.lowerBound(p, enough);
+      ASSERT_LE(staged, lb) << p.transpose() << " enough " << enough;
+      ASSERT_TRUE(staged >= enough || staged == lb) << p.transpose() << " enough " << enough << ": " << staged
+                                                     << " against " << lb;
+    }
     // The seed triangle bounds |d| from above, and near the mesh is nearly always the nearest.
     const double seed = mesh.seedBound(p);
     ASSERT_GE(seed, std::abs(d) - 1e-12) << p.transpose();
@@ -295,10 +313,24 @@ static void checkBounds(const swept::MeshPtr& m, double extent, uint64_t seed, i
       }
     }
   }
+  // Far off (10 m to 1 km, where the far field's float rounding is largest): still below the
+  // truth, and within a percent of it (the far field's planes face a few degrees apart).
+  for (int n = 0; n < 90; ++n) {
+    const Vector3d dir = Vector3d(u(rng), u(rng), u(rng)).normalized();
+    const Vector3d p = box.center() + std::pow(10.0, 1 + n % 3) * dir;
+    double brute = 1e300;
+    for (const auto& t : m->triangles) {
+      brute = std::min(brute, (swept::closestPointOnTriangle(p, m->vertices[t[0]], m->vertices[t[1]], m->vertices[t[2]]) - p).norm());
+    }
+    const double lb = mesh.lowerBound(p);
+    ASSERT_LE(lb, brute) << p.transpose();
+    EXPECT_GT(lb, 0.99 * brute) << p.transpose();
+  }
   EXPECT_GT(bounded, 1000);  // the bound decided often: the test saw both branches
   EXPECT_GT(seed_exact, 100);  // of the 500 points within 5 mm of a vertex
   // Tightness is what the bound is for: each grid node's own hull facet (over the cube map's
-  // alone) brought these from 732 and 622 to 1030 and 1105.
+  // alone) brought these from 732 and 622 to 1032 and 1110, the far-field polytope to 1053 and
+  // 1163.
   EXPECT_GE(tight, min_tight);
   std::printf("%s: grid spacing %.4f m, bound within 2 mm of the truth at %d of 1500 points, seed "
               "triangle the nearest at %d of 500 near the surface\n", m->source.c_str(), mesh.gridSpacing(), tight, seed_exact);
