@@ -279,6 +279,7 @@ struct MeshSdf::Impl {
   // cut-off still shapes SweptSdf's bisection, which bounds a span from its ends: stopping at
   // `enough` itself made kr6r900_mesh's swept-gen 6.6 -> 7.0 s, and skipping the node's facet
   // once the grid alone reached it, 6.7 -> 8.3 s.)
+  static constexpr double kFarAbove = 0.01;  // m
   double lowerBound(const Eigen::Vector3d& p, double enough = HUGE_VAL) const {
     const Eigen::Vector3d c = p.cwiseMax(origin).cwiseMin(far);
     double node_dist;
@@ -297,7 +298,7 @@ struct MeshSdf::Impl {
       const Eigen::Vector4d& pl = planes[gn.facet];
       lb = std::max(lb, pl.head<3>().dot(p) - pl.w() - kGridSlack);
     }
-    if (out_sq == 0 || lb >= enough + 0.01) return lb;
+    if (out_sq == 0 || lb >= enough + kFarAbove) return lb;
     lb = std::max(lb, dopBound(p));
     if (lb >= enough) return lb;
     return std::max(lb, hullBound(p) - kGridSlack);
@@ -377,9 +378,10 @@ struct MeshSdf::Impl {
       facets.clear();
     }
     if (!planes.empty()) {
-      // Per node, the facet maximising n.x - o over all of them, 16 planes at a time in float
-      // (the choice only decides which plane bounds; every bound is then taken in double, so a
-      // float tie costs a hair of tightness at most).
+      // The facet maximising n.x - w o over all of them, 16 planes at a time in float (the choice
+      // only decides which plane bounds; every bound is then taken in double, so a float tie
+      // costs a hair of tightness at most): with w = 1 the plane farthest below the point x, with
+      // w = 0 the normal nearest to the direction x.
       const int n_planes = static_cast<int>(planes.size());
       const int blocks = (n_planes + kLanes - 1) / kLanes;
       std::vector<VecF> pn(4 * static_cast<size_t>(blocks));
@@ -390,8 +392,6 @@ struct MeshSdf::Impl {
       using VecI = int32_t __attribute__((vector_size(4 * kLanes)));
       VecI lane_index;
       for (int q = 0; q < kLanes; ++q) lane_index[q] = q;
-      // With w = 1 the plane farthest below the point x, with w = 0 the normal nearest to the
-      // direction x.
       auto bestPlane = [&](const Eigen::Vector3d& x, float w) {
         const float px = static_cast<float>(x.x()), py = static_cast<float>(x.y()), pz = static_cast<float>(x.z());
         VecF best_v = pn[0] * px + pn[1] * py + pn[2] * pz - w * pn[3];
@@ -592,13 +592,14 @@ struct MeshSdf::Impl {
   std::vector<VecF> leaf_boxes;
   Eigen::Vector3d box_centre = Eigen::Vector3d::Zero();
   double box_extent = 0;  // no vertex is farther than this from box_centre
-  // The float cut of the box test, for a best squared distance d^2: a box within d is never cut.
-  // The float box distance errs by under 2e-7 (d + 2 extent) (p - centre rounded once, about
-  // five roundings relative to |p - centre| + extent <= d + 2 extent); the margin is five times that.
-  float boxBelow(double best_sq) const {
+  // The float cut of the box test, for a best squared distance d^2 and a point `r` from
+  // box_centre: a box within d is never cut. The float box distance errs by under
+  // 3e-7 (r + extent) (p - centre rounded once, then a few roundings of terms below r + extent);
+  // the margin is three times that, and the square is rounded up.
+  float boxBelow(double best_sq, double r) const {
     if (!(best_sq < 1e299)) return HUGE_VALF;
     const double d = std::sqrt(best_sq);
-    const double e = 1e-6 * (d + 2 * box_extent) + 1e-12;
+    const double e = 1e-6 * (r + box_extent) + 1e-12;
     return static_cast<float>((d + e) * (d + e) * (1 + 1e-5));
   }
 
@@ -618,7 +619,8 @@ struct MeshSdf::Impl {
       const Eigen::Vector3d q = p - box_centre;
       const float px = static_cast<float>(q.x()), py = static_cast<float>(q.y()), pz = static_cast<float>(q.z());
       const VecF zero = {};
-      float box_cut = boxBelow(best.sq);
+      const double r = q.norm();
+      float box_cut = boxBelow(best.sq, r);
       // How far x lies outside [lo, hi] per lane (out by reference, as leafDistanceSq's).
       auto outside = [&](const VecF& lo, const VecF& hi, float x, VecF& out) {
         const VecF a = lo - x, b = x - hi;
@@ -635,14 +637,14 @@ struct MeshSdf::Impl {
         std::memcpy(&box_sq[b * kLanes], &sq, sizeof sq);
         masks[b] = lanesBelow(sq, box_cut);
       }
-      // In tree order, each leaf checked again against the best so far (the first ones measured,
-      // the seed's neighbours, nearly always hold it).
+      // In tree order, each leaf checked again against the best so far. Callers start from a seed
+      // triangle that is nearly always the nearest, so few leaves pass.
       for (int b = 0; b < blocks; ++b) {
         for (uint32_t mask = masks[b]; mask != 0; mask &= mask - 1) {
           const int leaf = b * kLanes + __builtin_ctz(mask);
           if (!(box_sq[leaf] < box_cut)) continue;
           measureLeaf(leaves[leaf], p, best);
-          box_cut = boxBelow(best.sq);
+          box_cut = boxBelow(best.sq, r);
         }
       }
     } else {
