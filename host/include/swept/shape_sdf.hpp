@@ -7,11 +7,11 @@
 //    which is exact for closed, consistently oriented meshes. The tree's leaves hold 16
 //    triangles each, measured at once in float SIMD, and the few that may be nearest again in
 //    double, so the value is the double search's. Up to 1,024 leaves (16,384 triangles, a robot
-//    link's CAD mesh), all leaf boxes are tested at once instead of descending the tree. A coarse grid of exact signed distances at its
-//    nodes, with each node's tightest convex-hull facet (built once), gives a certified lower
-//    bound in a few nanoseconds, so callers that only need "not below c" (SweptSdf's culling) skip
-//    the tree search, and the search itself starts from the grid's upper bound instead of from
-//    infinity.
+//    link's CAD mesh), all leaf boxes are tested at once instead of descending the tree. A coarse
+//    grid of exact signed distances at its nodes, with each node's tightest convex-hull facet
+//    (built once), gives a certified lower bound in a few nanoseconds, so callers that only need
+//    "not below c" (SweptSdf's culling) skip the search, and the search itself starts from the
+//    grid's upper bound instead of from infinity.
 #include <cmath>
 #include <memory>
 #include <vector>
