@@ -277,8 +277,8 @@ struct MeshSdf::Impl {
   // facet; beyond the grid's box, the far-field polytope unless the bound is already a centimetre
   // above `enough`, then the cube map's facets unless it is above `enough`. (A bound above the
   // cut-off still shapes SweptSdf's bisection, which bounds a span from its ends: stopping at
-  // `enough` itself made kr6r900_mesh's swept-gen 6.6 -> 7.0 s, and skipping the node's facet
-  // once the grid alone reached it, 6.7 -> 8.3 s.)
+  // `enough` itself made kr6r900_mesh's swept-gen 6.6-6.9 -> 6.7-7.1 s, and skipping the node's
+  // facet once the grid alone reached it, 6.7 -> 8.3 s.)
   static constexpr double kFarAbove = 0.01;  // m
   double lowerBound(const Eigen::Vector3d& p, double enough = HUGE_VAL) const {
     const Eigen::Vector3d c = p.cwiseMax(origin).cwiseMin(far);
