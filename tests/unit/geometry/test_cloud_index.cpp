@@ -83,7 +83,9 @@ TEST(CloudIndex, EveryPointLiesInItsCellsBall) {
       ASSERT_LT(index.cellBegin(c), index.cellBegin(c + 1)) << "an occupied cell holds a point";
       for (int32_t j = index.cellBegin(c); j < index.cellBegin(c + 1); ++j) {
         const int32_t i = index.order()[j];
-        if (j > index.cellBegin(c)) EXPECT_LT(index.order()[j - 1], i) << "ascending within a cell";
+        if (j > index.cellBegin(c)) {
+          EXPECT_LT(index.order()[j - 1], i) << "ascending within a cell";
+        }
         ++seen[i];
         EXPECT_EQ(index.cellOf(i), c);
         const float* b = index.ball(c);
@@ -144,7 +146,9 @@ TEST(CloudIndex, NearPreparationIsExactOnTheCloudAndALowerBoundElsewhere) {
         const auto sweep = sdf.prepare(path);
         for (Eigen::Index i = 0; i < elsewhere.rows(); ++i) {
           const float lb = SweptBound::lowerBound(near[k], &elsewhere(i, 0), HUGE_VALF);
-          if (lb > 0) EXPECT_LE(lb, sweep.distance(elsewhere.row(i).cast<double>().transpose()) + 1e-6) << "point " << i;
+          if (lb > 0) {
+            EXPECT_LE(lb, sweep.distance(elsewhere.row(i).cast<double>().transpose()) + 1e-6) << "point " << i;
+          }
         }
       }
     }

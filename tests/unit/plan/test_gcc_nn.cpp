@@ -378,8 +378,9 @@ TEST(GccNn, CullingSkipsFarPairsAndStillReturnsOnlyProvenFreeMotions) {
     // A culled prediction is min(cap, the network over the kept points): never above the cap
     // (motions the per-motion loop never reached keep +infinity).
     for (size_t k = 0; k < motions.size(); ++k)
-      if (std::isfinite(culled.predictions()[k]))
+      if (std::isfinite(culled.predictions()[k])) {
         EXPECT_LE(culled.predictions()[k], options.margin + options.cull_allowance + 1e-6f);
+      }
   }
   GccOptions bad;
   bad.bound = &bound;
@@ -487,8 +488,9 @@ TEST(GccNn, SettlingAtTheMarginMakesTheSameExactChecksInTheSameOrder) {
         EXPECT_GE(c.network_checks, b.network_checks) << "look-ahead " << lookahead;
         EXPECT_LE(c.network_calls, b.network_calls) << "look-ahead " << lookahead;
         for (size_t k = 0; k < motions->size(); ++k)
-          if (std::isfinite(settled.predictions()[k]))
+          if (std::isfinite(settled.predictions()[k])) {
             EXPECT_EQ(ahead.predictions()[k], settled.predictions()[k]) << "look-ahead " << lookahead << " motion " << k;
+          }
       }
       options.lookahead = 0;
       EXPECT_THROW(GccNn(checker, evaluator, options), std::invalid_argument);
@@ -502,8 +504,9 @@ TEST(GccNn, SettlingAtTheMarginMakesTheSameExactChecksInTheSameOrder) {
       }
       // A motion predicted above the first loop's threshold was predicted in full.
       for (size_t k = 0; k < motions->size(); ++k)
-        if (settled.predictions()[k] > margin - slack && std::isfinite(settled.predictions()[k]))
+        if (settled.predictions()[k] > margin - slack && std::isfinite(settled.predictions()[k])) {
           EXPECT_NEAR(settled.predictions()[k], full.predictions()[k], 1e-5f) << "motion " << k;
+        }
     }
   }
   EXPECT_GT(second_loops, 0) << "no run reached the second loop: the test does not cover it";
@@ -533,8 +536,9 @@ TEST(GccNn, CollisionWitnessesSpareNetworkCallsAndChangeNoAnswersSafety) {
       const auto query = witness.query(margin);
       CollisionWitness::Workspace ws(kr6());
       for (size_t k = 0; k < w.motions.size(); ++k)
-        if (witness.find(w.motions[k], grid, query, ws) <= margin)
+        if (witness.find(w.motions[k], grid, query, ws) <= margin) {
           EXPECT_FALSE(checker.check(w.motions[k], CheckMode::Discrete, margin).free) << "motion " << k;
+        }
       GccOptions options = settledOptions(bound, margin);
       options.lookahead = 1;
       const GccOutcome plain = GccNn(checker, evaluator, options).run(w.motions, w.scene.points);
@@ -543,7 +547,9 @@ TEST(GccNn, CollisionWitnessesSpareNetworkCallsAndChangeNoAnswersSafety) {
       const GccOutcome a = with.run(w.motions, w.scene.points);
       const GccOutcome base = Gcc0(checker, options).run(w.motions);
       EXPECT_EQ(a.motion.has_value(), base.motion.has_value());
-      if (a.motion) EXPECT_TRUE(checker.check(w.motions[*a.motion], CheckMode::Discrete, margin).free);
+      if (a.motion) {
+        EXPECT_TRUE(checker.check(w.motions[*a.motion], CheckMode::Discrete, margin).free);
+      }
       for (const int lookahead : {2, 3}) {
         options.lookahead = lookahead;
         const GccOutcome c = GccNn(checker, evaluator, options).run(w.motions, w.scene.points);
@@ -574,7 +580,9 @@ TEST(GccNn, CollisionWitnessesSpareNetworkCallsAndChangeNoAnswersSafety) {
       const GccOutcome paper = GccNn(checker, evaluator, options).run(w.motions, w.scene.points);
       options.first_loop_slack = GccOptions{}.first_loop_slack;
       EXPECT_EQ(paper.motion.has_value(), base.motion.has_value());
-      if (paper.motion) EXPECT_TRUE(checker.check(w.motions[*paper.motion], CheckMode::Discrete, margin).free);
+      if (paper.motion) {
+        EXPECT_TRUE(checker.check(w.motions[*paper.motion], CheckMode::Discrete, margin).free);
+      }
       slack_changed += paper.checked != a.checked;
       witnessed += a.witnessed;
       network_with += a.network_checks;
@@ -603,7 +611,9 @@ TEST(GccNn, CollisionWitnessesSpareNetworkCallsAndChangeNoAnswersSafety) {
     options.witness = &witness;
     const GccOutcome g = GccNn(checker, evaluator, options).run(w.motions, spread);
     EXPECT_EQ(g.witnessed, 0);
-    if (g.motion) EXPECT_TRUE(checker.check(w.motions[*g.motion], CheckMode::Discrete, options.margin).free);
+    if (g.motion) {
+      EXPECT_TRUE(checker.check(w.motions[*g.motion], CheckMode::Discrete, options.margin).free);
+    }
     options.margin = 1.5;
     EXPECT_NO_THROW(GccNn(checker, evaluator, options).run(w.motions, w.scene.points));
   }

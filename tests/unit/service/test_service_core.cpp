@@ -704,7 +704,9 @@ TEST(ServiceCoreCulling, FindFirstFreeSettlesWithTheBatchPathsExactChecks) {
         ASSERT_EQ(c.found, a.found) << "seed " << seed;
         EXPECT_EQ(c.exact_checks, a.exact_checks) << "seed " << seed << " margin " << margin;
         EXPECT_GE(c.motions_evaluated, a.motions_evaluated);
-        if (a.found) EXPECT_EQ(c.motion_index, a.motion_index) << "seed " << seed << " margin " << margin;
+        if (a.found) {
+          EXPECT_EQ(c.motion_index, a.motion_index) << "seed " << seed << " margin " << margin;
+        }
         EXPECT_EQ(b.motions_evaluated, 16u);
         EXPECT_LE(a.motions_evaluated, b.motions_evaluated);
         fewer += a.motions_evaluated < b.motions_evaluated;
@@ -724,7 +726,9 @@ TEST(ServiceCoreCulling, FindFirstFreeSettlesWithTheBatchPathsExactChecks) {
     EXPECT_GT(found, 0);
     EXPECT_GT(fewer, 0);
     EXPECT_GT(second_loop, 0);
-    if (!shipped) EXPECT_GT(second_found, 0);
+    if (!shipped) {
+      EXPECT_GT(second_found, 0);
+    }
     EXPECT_LT(settled.cullCounters().network_pairs, batch.cullCounters().network_pairs);
   }
 }

@@ -207,7 +207,9 @@ SceneSpec sceneFor(Gen& g, const std::optional<Eigen::Vector3d>& plant) {
 
 void expectAnswered(const Status& st, const std::string& what) {
   EXPECT_NE(st.code, StatusCode::Internal) << what << ": " << st.message;
-  if (!st.ok()) EXPECT_FALSE(st.message.empty()) << what << ": refused (" << toString(st.code) << ") without a message";
+  if (!st.ok()) {
+    EXPECT_FALSE(st.message.empty()) << what << ": refused (" << toString(st.code) << ") without a message";
+  }
 }
 
 }  // namespace
@@ -248,7 +250,9 @@ TEST(ServiceFuzz, ExtremeScenesAndMotionsGetAClearErrorOrACorrectAnswer) {
     }
     if (ff.found) {
       EXPECT_LT(ff.motion_index, motions.size()) << what;
-      if (!std::isnan(ff.exact_clearance)) EXPECT_GT(ff.exact_clearance, f.margin) << what;
+      if (!std::isnan(ff.exact_clearance)) {
+        EXPECT_GT(ff.exact_clearance, f.margin) << what;
+      }
     }
   }
   // The generator must reach the interesting part, not only refusals.
