@@ -141,6 +141,11 @@ struct MeshSdf::Impl {
     int32_t tri[kLanes];    // tree-order triangle per lane; unused lanes repeat the last one
   };
   MeshPtr mesh;
+  // The centre of the vertices' box, and its half diagonal: no vertex, and no coordinate of a
+  // leaf's box, is farther from the centre. The float tables (leaf boxes, far-field planes) are
+  // relative to it, and their rounding margins scale with it.
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  double extent = 0;
   std::vector<Tri> tris;  // in tree order
   std::vector<Leaf> leaves;
   std::vector<int32_t> tri_leaf;  // the leaf of every tree-order triangle
@@ -176,21 +181,14 @@ struct MeshSdf::Impl {
   //   so any of them bounds the distance from below. The normals are the hull's facets' by falling
   //   area, kept a spread apart (flat faces first, then the rounded edges between them), and
   //   Fibonacci-sphere directions where the hull has too few. All 128 are tested at once (16 to a
-  //   vector, in float, relative to dop_centre). On upper_arm.stl, points 3-10 cm off: 0.57 mm
+  //   vector, in float, relative to `centre`). On upper_arm.stl, points 3-10 cm off: 0.57 mm
   //   below the truth on average, against 2.45 mm for the node's facet and the cube map.
   // - then, where that still falls short of what is asked, the cube map: per cell of directions
-  //   from `hull_center`, the few hull facets that face that way (tight for points far off, whose
+  //   from `centre`, the few hull facets that face that way (tight for points far off, whose
   //   direction from the centre is the direction to their nearest point).
   static constexpr int kDop = 128;
-  std::vector<VecF> dop;  // kDop / 16 blocks of u.x, u.y, u.z, o
-  Eigen::Vector3d dop_centre = Eigen::Vector3d::Zero();
-  double dop_extent = 0;
+  std::vector<VecF> dop;  // kDop / 16 blocks of u.x, u.y, u.z, o (relative to `centre`)
   void buildDop(std::vector<std::pair<double, Eigen::Vector3d>> facets) {
-    Eigen::AlignedBox3d box;
-    for (const auto& v : mesh->vertices) box.extend(v);
-    dop_centre = box.center();
-    dop_extent = 0;
-    for (const auto& v : mesh->vertices) dop_extent = std::max(dop_extent, (v - dop_centre).norm());
     dop.assign(4 * (kDop / kLanes), VecF{});
     // Normals: the hull's facets by falling area, each at least `spread` from those taken (flat
     // faces first, then the rounded edges between them), widened until kDop cover them all;
@@ -217,13 +215,13 @@ struct MeshSdf::Impl {
       const Eigen::Vector3f uf = dirs[i].cast<float>();
       double o = -HUGE_VAL;
       // The offset is taken with the float normal, so that the plane used is exactly this one.
-      for (const auto& v : mesh->vertices) o = std::max(o, uf.cast<double>().dot(v - dop_centre));
+      for (const auto& v : mesh->vertices) o = std::max(o, uf.cast<double>().dot(v - centre));
       for (int a = 0; a < 3; ++a) dop[4 * (i / kLanes) + a][i % kLanes] = uf[a];
       dop[4 * (i / kLanes) + 3][i % kLanes] = std::nextafter(static_cast<float>(o), HUGE_VALF);
     }
   }
   double dopBound(const Eigen::Vector3d& p) const {
-    const Eigen::Vector3d q = p - dop_centre;
+    const Eigen::Vector3d q = p - centre;
     const float px = static_cast<float>(q.x()), py = static_cast<float>(q.y()), pz = static_cast<float>(q.z());
     const VecF* b = dop.data();
     VecF best = b[0] * px + b[1] * py + b[2] * pz - b[3];
@@ -234,11 +232,10 @@ struct MeshSdf::Impl {
     }
     // Float error: q rounded once (2^-24 |q|_1), |u| within 1e-7 of 1, about six roundings of
     // terms below |q|_1 + extent: under 5e-7 (|q|_1 + extent), which the margin doubles.
-    const double margin = 1e-6 * (q.lpNorm<1>() + dop_extent) + 1e-9;
+    const double margin = 1e-6 * (q.lpNorm<1>() + extent) + 1e-9;
     return static_cast<double>(-horizontalMin(-best)) - margin;
   }
   // The cube map.
-  Eigen::Vector3d hull_center = Eigen::Vector3d::Zero();
   static constexpr int kMap = 8;        // cells per cube-map face side
   static constexpr int kPerCell = 4;
   std::vector<std::array<int32_t, kPerCell>> cube;  // 6 * kMap * kMap
@@ -257,7 +254,7 @@ struct MeshSdf::Impl {
   double hullBound(const Eigen::Vector3d& p) const {
     if (cube.empty()) return -HUGE_VAL;
     double lb = -HUGE_VAL;
-    for (const int32_t f : cube[cubeCell(p - hull_center)]) {
+    for (const int32_t f : cube[cubeCell(p - centre)]) {
       const Eigen::Vector4d& pl = planes[f];
       lb = std::max(lb, pl.head<3>().dot(p) - pl.w());
     }
@@ -414,7 +411,6 @@ struct MeshSdf::Impl {
           for (int i = 0; i < dims.x(); ++i, ++at) grid[at].facet = bestPlane(origin + h * Eigen::Vector3d(i, j, k), 1.0f);
         }
       }
-      hull_center = box.center();
       cube.resize(6 * kMap * kMap);
       for (int face = 0; face < 6; ++face) {
         const int axis = face / 2;
@@ -585,21 +581,19 @@ struct MeshSdf::Impl {
   }
 
   // Every leaf's box, 16 at a time (lo x, y, z, hi x, y, z; float, rounded outwards, relative to
-  // box_centre; unused lanes empty), for meshes of up to kFlatLeaves leaves (16,384 triangles):
+  // `centre`; unused lanes empty), for meshes of up to kFlatLeaves leaves (16,384 triangles):
   // there one pass over all boxes replaces the tree's descent (kr6r900_mesh's swept-gen: 8.2 ->
   // 7.5 s). Larger meshes are searched down the tree.
   static constexpr int kFlatLeaves = 1024;
   std::vector<VecF> leaf_boxes;
-  Eigen::Vector3d box_centre = Eigen::Vector3d::Zero();
-  double box_extent = 0;  // no vertex is farther than this from box_centre
   // The float cut of the box test, for a best squared distance d^2 and a point `r` from
-  // box_centre: a box within d is never cut. The float box distance errs by under
+  // `centre`: a box within d is never cut. The float box distance errs by under
   // 3e-7 (r + extent) (p - centre rounded once, then a few roundings of terms below r + extent);
   // the margin is three times that, and the square is rounded up.
   float boxBelow(double best_sq, double r) const {
     if (!(best_sq < 1e299)) return HUGE_VALF;
     const double d = std::sqrt(best_sq);
-    const double e = 1e-6 * (r + box_extent) + 1e-12;
+    const double e = 1e-6 * (r + extent) + 1e-12;
     return static_cast<float>((d + e) * (d + e) * (1 + 1e-5));
   }
 
@@ -616,7 +610,7 @@ struct MeshSdf::Impl {
       const int blocks = static_cast<int>(leaf_boxes.size() / 6);
       alignas(64) float box_sq[kFlatLeaves];
       uint32_t masks[kFlatLeaves / kLanes];
-      const Eigen::Vector3d q = p - box_centre;
+      const Eigen::Vector3d q = p - centre;
       const float px = static_cast<float>(q.x()), py = static_cast<float>(q.y()), pz = static_cast<float>(q.z());
       const VecF zero = {};
       const double r = q.norm();
@@ -752,16 +746,12 @@ struct MeshSdf::Impl {
       leaf_box_list.push_back(box);
     }
     if (leaves.size() <= static_cast<size_t>(kFlatLeaves)) {
-      Eigen::AlignedBox3d all;
-      for (const auto& b : leaf_box_list) all.extend(b);
-      box_centre = all.center();
-      box_extent = 0.5 * all.sizes().norm();  // every leaf box, so every vertex, lies within
       const int blocks = static_cast<int>((leaves.size() + kLanes - 1) / kLanes);
       leaf_boxes.assign(6 * static_cast<size_t>(blocks), VecF{} + HUGE_VALF);
       for (int b = 0; b < blocks; ++b)
         for (int a = 3; a < 6; ++a) leaf_boxes[6 * b + a] = VecF{} - HUGE_VALF;
       for (size_t i = 0; i < leaf_box_list.size(); ++i) {
-        const Eigen::Vector3d lo = leaf_box_list[i].min() - box_centre, hi = leaf_box_list[i].max() - box_centre;
+        const Eigen::Vector3d lo = leaf_box_list[i].min() - centre, hi = leaf_box_list[i].max() - centre;
         for (int a = 0; a < 3; ++a) {
           leaf_boxes[6 * (i / kLanes) + a][i % kLanes] = std::nextafter(static_cast<float>(lo[a]), -HUGE_VALF);
           leaf_boxes[6 * (i / kLanes) + 3 + a][i % kLanes] = std::nextafter(static_cast<float>(hi[a]), HUGE_VALF);
@@ -840,6 +830,10 @@ MeshSdf::MeshSdf(MeshPtr mesh) : impl_(std::make_unique<Impl>()) {
     }
   }
   impl_->nodes = {};
+  Eigen::AlignedBox3d box;
+  for (const auto& v : impl_->mesh->vertices) box.extend(v);
+  impl_->centre = box.center();
+  impl_->extent = 0.5 * box.sizes().norm();
   impl_->buildLeaves();
   impl_->buildGrid();
 }

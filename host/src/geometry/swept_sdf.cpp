@@ -284,7 +284,6 @@ SweptSdf::SweptSdf(const RobotModel& model, CollisionVariant variant, double tol
       } else {
         e.kind = Kind::Mesh;
         impl_->has_meshes = true;
-        gl.meshes = true;
         try {
           e.mesh = std::make_shared<MeshSdf>(std::get<MeshPtr>(ce.shape));
         } catch (const std::invalid_argument& error) {

@@ -63,7 +63,6 @@ struct GeoLink {
   // capsule culls far better than a sphere.
   Eigen::Vector3d a_L = Eigen::Vector3d::Zero(), b_L = Eigen::Vector3d::Zero();
   double rho = 0;
-  bool meshes = false;  // some element is a mesh
   std::vector<std::pair<int, double>> levers;  // (configuration index, lever arm R_lj in m, 1 for prismatic)
   struct Axis {
     int q_index;
