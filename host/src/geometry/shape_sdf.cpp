@@ -314,7 +314,7 @@ struct MeshSdf::Impl {
       normal = pseudo[seed_tri][feature];
       d_sq = (p - c).squaredNorm();
     }
-    d_sq = closest(p, d_sq, &c, &normal);
+    d_sq = closest(p, d_sq, &c, &normal, nullptr, seed_tri);
     const double d = std::sqrt(d_sq);
     return (p - c).dot(normal) >= 0 ? d : -d;
   }
@@ -452,7 +452,7 @@ struct MeshSdf::Impl {
       d_sq = (p - c).squaredNorm();
       tri = seed_tri;
     }
-    d_sq = closest(p, d_sq, &c, &normal, &tri);
+    d_sq = closest(p, d_sq, &c, &normal, &tri, seed_tri);
     *tri_out = tri;
     const double d = std::sqrt(d_sq);
     return (p - c).dot(normal) >= 0 ? d : -d;
@@ -547,6 +547,7 @@ struct MeshSdf::Impl {
     float below;
     int tri = -1, feature = 6;
     Eigen::Vector3d point = Eigen::Vector3d::Zero();
+    int skip = -1;  // a triangle whose distance is best_sq's already (the caller's seed)
   };
 
   // Measures a leaf's 16 triangles at once in float, and in double those within the margin of
@@ -565,6 +566,7 @@ struct MeshSdf::Impl {
       const int k = __builtin_ctz(mask);
       if (k != 0 && l.tri[k] == l.tri[k - 1]) continue;
       const int i = l.tri[k];
+      if (i == best.skip) continue;  // the seed, measured in double already
       const Tri& t = tris[i];
       MESH_STAT(g_mesh_tris);
       int feature;
@@ -604,8 +606,9 @@ struct MeshSdf::Impl {
   // float error: a triangle that could be closer is always measured.
   // (A float, branch-free traversal of the tree was tried: 15 % slower in swept-gen.)
   double closest(const Eigen::Vector3d& p, double best_sq, Eigen::Vector3d* point, Eigen::Vector3d* normal,
-                 int* tri_index = nullptr) const {
+                 int* tri_index = nullptr, int seed_tri = -1) const {
     Nearest best{best_sq, candidateBelow(best_sq)};
+    best.skip = seed_tri;
     if (!leaf_boxes.empty()) {
       const int blocks = static_cast<int>(leaf_boxes.size() / 6);
       alignas(64) float box_sq[kFlatLeaves];
