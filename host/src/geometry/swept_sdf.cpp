@@ -285,7 +285,21 @@ SweptSdf::SweptSdf(const RobotModel& model, CollisionVariant variant, double tol
         e.kind = Kind::Mesh;
         impl_->has_meshes = true;
         try {
-          e.mesh = std::make_shared<MeshSdf>(std::get<MeshPtr>(ce.shape));
+          const MeshPtr& mesh = std::get<MeshPtr>(ce.shape);
+          // A mesh turned by quarter turns in its link (what URDFs' rpy in multiples of pi/2 give,
+          // nearly always) is stored in the link frame, its box as tight as in its own: each link
+          // sample then skips one transform per mesh.
+          const Eigen::Matrix3d R = ce.X_LG.linear();
+          if ((R.cwiseAbs().array() - R.cwiseAbs().array().round()).abs().maxCoeff() < 1e-6) {
+            auto moved = std::make_shared<TriangleMesh>(*mesh);
+            for (auto& v : moved->vertices) v = ce.X_LG * v;
+            e.mesh = std::make_shared<MeshSdf>(std::move(moved));
+            e.X_LG = Pose::Identity();
+            e.X_GL = inverseOf(e.X_LG);
+            e.in_link_frame = true;
+          } else {
+            e.mesh = std::make_shared<MeshSdf>(mesh);
+          }
         } catch (const std::invalid_argument& error) {
           throw std::invalid_argument("SweptSdf: link '" + links[li].name + "' element '" + ce.name + "': " +
                                       error.what());

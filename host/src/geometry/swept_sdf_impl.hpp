@@ -43,6 +43,7 @@ struct Element {
   Pose X_LG = Pose::Identity();
   Eigen::Matrix<double, 3, 4> X_GL = Eigen::Matrix<double, 3, 4>::Zero();  // link frame -> element frame
   int link = -1;
+  bool in_link_frame = false;  // G is L (X_LG the identity): no transform per sample
 };
 
 // World -> link frame at one sample, in float and padded to one cache line: the pose table is
@@ -184,7 +185,7 @@ struct SweptSdf::Sweep::Impl {
     std::array<Eigen::Vector3d, kMaxMeshes> mesh_p;
     for (int e = gl.first_element; e < gl.first_element + gl.element_count; ++e) {
       const Element& el = sdf->elements[e];
-      const Eigen::Vector3d p_G = el.X_GL.leftCols<3>() * p_L + el.X_GL.col(3);
+      const Eigen::Vector3d p_G = el.in_link_frame ? p_L : Eigen::Vector3d(el.X_GL.leftCols<3>() * p_L + el.X_GL.col(3));
       if (el.kind != Kind::Mesh) {
         best = std::min(best, elementDistance(el, p_G));
       } else if (mesh_count < kMaxMeshes) {

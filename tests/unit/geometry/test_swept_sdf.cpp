@@ -220,6 +220,39 @@ TEST(SweptSdf, MeshRobotAgainstBruteForce) {
   EXPECT_GT(stats.inside, 3 * 45);
 }
 
+TEST(SweptSdf, MeshesTurnedAnyWayAgainstBruteForce) {
+  // A mesh turned in its link by quarter turns only is kept in the link's frame (no transform per
+  // sample); one turned any other way keeps its own. An arm with both kinds (kr6r900_mesh's
+  // meshes: rpy 0, multiples of pi/2, and arbitrary angles), against the brute force, which poses
+  // every mesh in its own frame.
+  static const auto model = [] {
+    const std::string xml = R"(<?xml version="1.0"?>
+<robot name="turned_meshes">
+  <link name="base"><collision><origin xyz="0 0 0.04"/><geometry><mesh filename="meshes/base_plate.stl"/></geometry></collision></link>
+  <link name="arm">
+    <collision><origin xyz="0.2275 0 0" rpy="0.3 0.2 0.1"/><geometry><mesh filename="meshes/upper_arm.stl"/></geometry></collision>
+    <collision><origin xyz="0 0 0" rpy="1.5707963268 0 3.1415926536"/><geometry><mesh filename="meshes/a2_hub.stl"/></geometry></collision>
+  </link>
+  <link name="tip"><collision><origin xyz="0.12 0 0" rpy="0.5 1.5707963268 0.9"/><geometry><mesh filename="meshes/forearm.stl"/></geometry></collision></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="arm"/><origin xyz="0 0 0.3"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="arm"/><child link="tip"/><origin xyz="0.455 0 0"/>
+    <axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+</robot>)";
+    return swept::RobotModel::fromUrdfString(xml, SWEPT_ASSETS_DIR "/robots/kr6r900_mesh", "turned_meshes.urdf");
+  }();
+  std::mt19937_64 rng(5);
+  Stats stats;
+  for (int m = 0; m < 3; ++m) {
+    const Eigen::VectorXd q0 = randomQ(model, rng);
+    Eigen::VectorXd q1 = q0;
+    for (int i = 0; i < q1.size(); ++i) q1[i] += 0.4 * std::uniform_real_distribution<double>(-1, 1)(rng);
+    SCOPED_TRACE("motion " + std::to_string(m));
+    compare(swept::Path::make(model, swept::LinearMotion{q0, q1}), 40 + m, 200, stats, model, 1500);
+  }
+  EXPECT_GT(stats.inside, 3 * 30);
+}
+
 TEST(SweptSdf, AWarmStartThatDoesNotFitIsIgnored) {
   // Another sweep's start, or none: out of range, so the query runs cold and gives the cold value
   // to the bit; a start that fits only starts the search elsewhere (the brute-force tests above).
