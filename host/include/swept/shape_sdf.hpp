@@ -73,6 +73,13 @@ class MeshSdf {
   /// -1 or any index out of range: the grid node's, as signedDistance): the tree then only has to
   /// confirm a triangle that is nearly always the nearest.
   double signedDistanceFrom(const Eigen::Vector3d& p_GQ, int triangle) const;
+  /// As above, the search also started from *hint where that triangle is nearer (the one found
+  /// for a nearby point: beyond the grid's box, where the box node's triangle is seldom p's
+  /// nearest, that is what keeps the search short); *hint is then set to the triangle found
+  /// nearest (an opaque index, -1 for none). The value is the same from any start.
+  double signedDistanceFrom(const Eigen::Vector3d& p_GQ, int triangle, int* hint) const;
+  /// The distance from p to one triangle, by the opaque index of the calls above (for tests).
+  double triangleDistance(const Eigen::Vector3d& p_GQ, int triangle) const;
   /// Unsigned distance, stopping early: returns a value >= `upper` as soon as the distance is
   /// known to be at least `upper` (for callers that only need to know "farther than").
   double distance(const Eigen::Vector3d& p_GQ, double upper = 1e300) const;

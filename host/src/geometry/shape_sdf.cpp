@@ -7,6 +7,7 @@
 #include <map>
 #include <numeric>
 #include <stdexcept>
+#include <string>
 
 #include <Eigen/Geometry>
 #ifdef __AVX512F__
@@ -304,17 +305,28 @@ struct MeshSdf::Impl {
   // The exact signed distance, the search seeded with the triangle nearest to p's nearest node:
   // nearly always (within a fraction of a millimetre) the nearest to p as well, so the tree
   // search only has to confirm it.
-  double exactSigned(const Eigen::Vector3d& p, int seed_tri) const {
+  // With a hint (the triangle found nearest to a nearby point, or -1), the search starts from
+  // whichever of the two is nearer, and *hint is set to the nearest triangle found.
+  double exactSigned(const Eigen::Vector3d& p, int seed_tri, int* hint = nullptr) const {
     Eigen::Vector3d c = p, normal = Eigen::Vector3d::UnitZ();
     double d_sq = 1e300;
-    if (seed_tri >= 0) {
-      const Tri& t = tris[seed_tri];
+    int tri = -1;
+    auto start = [&](int i) {
+      const Tri& t = tris[i];
       int feature;
-      c = closestPointOnTriangle(p, t.a, t.b, t.c, &feature);
-      normal = pseudo[seed_tri][feature];
-      d_sq = (p - c).squaredNorm();
-    }
-    d_sq = closest(p, d_sq, &c, &normal, nullptr, seed_tri);
+      const Eigen::Vector3d ci = closestPointOnTriangle(p, t.a, t.b, t.c, &feature);
+      const double di = (p - ci).squaredNorm();
+      if (di < d_sq) {
+        d_sq = di;
+        c = ci;
+        normal = pseudo[i][feature];
+        tri = i;
+      }
+    };
+    if (seed_tri >= 0) start(seed_tri);
+    if (hint && *hint >= 0 && *hint < static_cast<int>(tris.size()) && *hint != seed_tri) start(*hint);
+    d_sq = closest(p, d_sq, &c, &normal, &tri, tri);
+    if (hint) *hint = tri;
     const double d = std::sqrt(d_sq);
     return (p - c).dot(normal) >= 0 ? d : -d;
   }
@@ -877,9 +889,22 @@ double MeshSdf::seedBound(const Eigen::Vector3d& p_GQ) const {
 }
 
 double MeshSdf::signedDistanceFrom(const Eigen::Vector3d& p_GQ, int triangle) const {
+  return signedDistanceFrom(p_GQ, triangle, nullptr);
+}
+
+double MeshSdf::triangleDistance(const Eigen::Vector3d& p_GQ, int triangle) const {
+  if (triangle < 0 || triangle >= static_cast<int>(impl_->tris.size())) {
+    throw std::invalid_argument("MeshSdf::triangleDistance: expected a triangle index below " +
+                                std::to_string(impl_->tris.size()) + ", got " + std::to_string(triangle));
+  }
+  const Impl::Tri& t = impl_->tris[triangle];
+  return (p_GQ - closestPointOnTriangle(p_GQ, t.a, t.b, t.c)).norm();
+}
+
+double MeshSdf::signedDistanceFrom(const Eigen::Vector3d& p_GQ, int triangle, int* hint) const {
   MESH_STAT(g_mesh_exact);
   if (triangle < 0 || triangle >= static_cast<int>(impl_->tris.size())) triangle = impl_->seedTriangle(p_GQ);
-  return impl_->exactSigned(p_GQ, triangle);
+  return impl_->exactSigned(p_GQ, triangle, hint);
 }
 
 double MeshSdf::seedBound(const Eigen::Vector3d& p_GQ, int* triangle) const {

@@ -58,6 +58,14 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
   // A value may be a lower bound only (not measured, >= the threshold when it was computed): the
   // threshold never rises during a query, so a cached bound stays above it, and only measured
   // values become `best` (d stays a distance attained at some s).
+  // Per mesh element, the triangle its last search found nearest: the next search of it in this
+  // query (a nearby sample, the point moved a few millimetres in the link's frame) starts there.
+  // Beyond a mesh's grid box, the box node's triangle was p's nearest in 16 % of the searches, and
+  // a search measured 7.3 leaves against 3.2 inside it (kr6r900_mesh, 8 motions).
+  constexpr int kHints = 64;
+  int hint_store[kHints];
+  int* const hints = E <= kHints ? hint_store : nullptr;
+  if (hints) std::fill(hints, hints + E, -1);
   constexpr int kCache = 64;
   int64_t cache_key[kCache];
   double cache_value[kCache];
@@ -74,7 +82,7 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
       f = cache_value[at];
       exact = cache_exact[at];
     } else {
-      f = linkAt(slot, sample, p, force ? HUGE_VAL : threshold(best, tol), &exact);
+      f = linkAt(slot, sample, p, force ? HUGE_VAL : threshold(best, tol), &exact, hints);
       cache_key[at] = key;
       cache_value[at] = f;
       cache_exact[at] = exact;

@@ -164,7 +164,9 @@ struct SweptSdf::Sweep::Impl {
   // false, a lower bound of it that is >= cutoff: mesh elements answer from their grid bound
   // without a tree search when that bound cannot go below the cutoff (or below an element
   // already measured), which is what keeps mesh robots near primitive speed.
-  double linkAt(int slot, int sample, const Eigen::Vector3d& p, double cutoff, bool* exact) const {
+  // `hints` (the query's, one per element, or null): the triangle each mesh last found nearest in
+  // this query, where its next search starts (MeshSdf::signedDistanceFrom).
+  double linkAt(int slot, int sample, const Eigen::Vector3d& p, double cutoff, bool* exact, int* hints) const {
     STAT(g_link_evals);
     const GeoLink& gl = sdf->links[slot];
     double best = std::numeric_limits<double>::infinity(), bound = best;
@@ -225,7 +227,8 @@ struct SweptSdf::Sweep::Impl {
           continue;
         }
       }
-      best = std::min(best, mesh.signedDistanceFrom(mesh_p[done], seed_triangle));
+      best = std::min(best, mesh.signedDistanceFrom(mesh_p[done], seed_triangle,
+                                                    hints ? &hints[mesh_element[done]] : nullptr));
     }
     *exact = best <= bound;
     return std::min(best, bound);

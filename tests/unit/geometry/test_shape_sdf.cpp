@@ -4,6 +4,7 @@
 #include <cmath>
 #include <numbers>
 #include <random>
+#include <stdexcept>
 
 #include <gtest/gtest.h>
 
@@ -297,6 +298,18 @@ static void checkBounds(const swept::MeshPtr& m, double extent, uint64_t seed, i
                            static_cast<int>(m->triangles.size()), 1 << 30}) {
       const double from_value = mesh.signedDistanceFrom(p, from);
       ASSERT_NEAR(from_value, d, 1e-12) << p.transpose() << " from triangle " << from;
+      // With a hint as well (none, a foreign index, any triangle, the seed's): the same value, and
+      // the hint it gives back names a nearest triangle.
+      for (int hint : {-1, 1 << 30, from, seed_triangle, static_cast<int>(n * 7919 % m->triangles.size())}) {
+        ASSERT_NEAR(mesh.signedDistanceFrom(p, from, &hint), d, 1e-12) << p.transpose() << " from " << from;
+        ASSERT_GE(hint, 0);
+        ASSERT_LT(hint, static_cast<int>(m->triangles.size()));
+        ASSERT_NEAR(mesh.triangleDistance(p, hint), std::abs(d), 1e-12) << p.transpose();
+        if (n == 0) {
+          EXPECT_THROW(mesh.triangleDistance(p, -1), std::invalid_argument);
+          EXPECT_THROW(mesh.triangleDistance(p, static_cast<int>(m->triangles.size())), std::invalid_argument);
+        }
+      }
       if (std::abs(d) > 1e-9) {
         ASSERT_EQ(from_value < 0, d < 0) << p.transpose() << " from triangle " << from;
       }
