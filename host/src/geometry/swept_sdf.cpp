@@ -64,7 +64,7 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
   // a search measured 7.3 leaves against 3.2 inside it (kr6r900_mesh, 8 motions).
   constexpr int kHints = 64;
   int hint_store[kHints];
-  int* const hints = E <= kHints ? hint_store : nullptr;
+  int* const hints = sdf->has_meshes && E <= kHints ? hint_store : nullptr;
   if (hints) std::fill(hints, hints + E, -1);
   constexpr int kCache = 64;
   int64_t cache_key[kCache];
@@ -320,6 +320,8 @@ SweptSdf::SweptSdf(const RobotModel& model, CollisionVariant variant, double tol
       bounds.push_back(s);
       impl_->elements.push_back(std::move(e));
     }
+    gl.meshes_in_link_frame = std::all_of(impl_->elements.begin() + gl.first_element, impl_->elements.end(),
+                                          [](const Element& e) { return e.kind == Kind::Mesh && e.in_link_frame; });
     Eigen::Vector4d all(0, 0, 0, -1);
     for (const auto& s : bounds) all = enclose(all, s);
     gl.center_L = all.head<3>();

@@ -43,7 +43,7 @@ struct Element {
   Pose X_LG = Pose::Identity();
   Eigen::Matrix<double, 3, 4> X_GL = Eigen::Matrix<double, 3, 4>::Zero();  // link frame -> element frame
   int link = -1;
-  bool in_link_frame = false;  // G is L (X_LG the identity): no transform per sample
+  bool in_link_frame = false;  // a mesh kept in its link's frame (X_LG the identity)
 };
 
 // World -> link frame at one sample, in float and padded to one cache line: the pose table is
@@ -64,6 +64,7 @@ struct GeoLink {
   // capsule culls far better than a sphere.
   Eigen::Vector3d a_L = Eigen::Vector3d::Zero(), b_L = Eigen::Vector3d::Zero();
   double rho = 0;
+  bool meshes_in_link_frame = false;  // every element a mesh kept in the link's frame
   std::vector<std::pair<int, double>> levers;  // (configuration index, lever arm R_lj in m, 1 for prismatic)
   struct Axis {
     int q_index;
@@ -167,6 +168,13 @@ struct SweptSdf::Sweep::Impl {
   // `hints` (the query's, one per element, or null): the triangle each mesh last found nearest in
   // this query, where its next search starts (MeshSdf::signedDistanceFrom).
   double linkAt(int slot, int sample, const Eigen::Vector3d& p, double cutoff, bool* exact, int* hints) const {
+    return sdf->links[slot].meshes_in_link_frame ? linkAtIn<true>(slot, sample, p, cutoff, exact, hints)
+                                                 : linkAtIn<false>(slot, sample, p, cutoff, exact, hints);
+  }
+  // kLinkFrame: every element of the link is a mesh kept in the link's frame, so none is
+  // transformed. (A test per element instead made the primitive KR6's swept-gen 6 % slower.)
+  template <bool kLinkFrame>
+  double linkAtIn(int slot, int sample, const Eigen::Vector3d& p, double cutoff, bool* exact, int* hints) const {
     STAT(g_link_evals);
     const GeoLink& gl = sdf->links[slot];
     double best = std::numeric_limits<double>::infinity(), bound = best;
@@ -187,7 +195,12 @@ struct SweptSdf::Sweep::Impl {
     std::array<Eigen::Vector3d, kMaxMeshes> mesh_p;
     for (int e = gl.first_element; e < gl.first_element + gl.element_count; ++e) {
       const Element& el = sdf->elements[e];
-      const Eigen::Vector3d p_G = el.in_link_frame ? p_L : Eigen::Vector3d(el.X_GL.leftCols<3>() * p_L + el.X_GL.col(3));
+      Eigen::Vector3d p_G;
+      if constexpr (kLinkFrame) {
+        p_G = p_L;
+      } else {
+        p_G = el.X_GL.leftCols<3>() * p_L + el.X_GL.col(3);
+      }
       if (el.kind != Kind::Mesh) {
         best = std::min(best, elementDistance(el, p_G));
       } else if (mesh_count < kMaxMeshes) {
