@@ -297,6 +297,12 @@ struct MeshSdf::Impl {
       lb = std::max(lb, pl.head<3>().dot(p) - pl.w() - kGridSlack);
     }
     if (out_sq == 0 || lb >= enough + kFarAbove) return lb;
+    return farBound(p, lb, enough);
+  }
+  // The far field's stages, given the grid's bound lb: out of line, so that the grid's path,
+  // taken by most bounds, stays a small function (no registers saved for the far field's
+  // vectors): kr6r900_mesh's swept-gen 5.86-5.88 -> 5.81-5.84 s, three runs each.
+  [[gnu::noinline]] double farBound(const Eigen::Vector3d& p, double lb, double enough) const {
     lb = std::max(lb, dopBound(p));
     if (lb >= enough) return lb;
     return std::max(lb, hullBound(p) - kGridSlack);
