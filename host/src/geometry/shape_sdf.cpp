@@ -377,6 +377,10 @@ struct MeshSdf::Impl {
     std::vector<std::pair<double, Eigen::Vector3d>> facets;  // (area, unit normal)
     try {
       const TriangleMesh hull = convexHull(mesh->vertices, "hull");
+      // The vertices as one 3 x n matrix, so that each facet's offset below is one vectorised
+      // product (a scalar loop per facet was 18 % of the build: facets times vertices).
+      Eigen::Matrix3Xd vertices(3, mesh->vertices.size());
+      for (size_t i = 0; i < mesh->vertices.size(); ++i) vertices.col(static_cast<Eigen::Index>(i)) = mesh->vertices[i];
       for (const auto& t : hull.triangles) {
         const Eigen::Vector3d a = hull.vertices[t[0]], b = hull.vertices[t[1]], c = hull.vertices[t[2]];
         const Eigen::Vector3d n = (b - a).cross(c - a);
@@ -384,8 +388,7 @@ struct MeshSdf::Impl {
         const Eigen::Vector3d u = n.normalized();
         facets.emplace_back(0.5 * n.norm(), u);
         // o: the largest u.x over the mesh's vertices, so rounding in qhull cannot cut a vertex off.
-        double o = -HUGE_VAL;
-        for (const auto& v : mesh->vertices) o = std::max(o, u.dot(v));
+        const double o = (u.transpose() * vertices).maxCoeff();
         planes.emplace_back(u.x(), u.y(), u.z(), o);
       }
     } catch (const std::invalid_argument&) {
