@@ -53,11 +53,6 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
     return refine_sign && b > 0 ? std::max(b - t, 0.5 * b) : b - t;
   };
   int best_slot = -1, best_sample = -1;
-  // Knot values are shared by neighbouring intervals: a small direct-mapped cache avoids
-  // evaluating them twice.
-  // A value may be a lower bound only (not measured, >= the threshold when it was computed): the
-  // threshold never rises during a query, so a cached bound stays above it, and only measured
-  // values become `best` (d stays a distance attained at some s).
   // Per mesh element, the triangle its last search found nearest: the next search of it in this
   // query (a nearby sample, the point moved a few millimetres in the link's frame) starts there.
   // Beyond a mesh's grid box, the box node's triangle was p's nearest in 16 % of the searches, and
@@ -66,7 +61,17 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
   int hint_store[kHints];
   int* const hints = sdf->has_meshes && E <= kHints ? hint_store : nullptr;
   if (hints) std::fill(hints, hints + E, -1);
-  constexpr int kCache = 64;
+  // Samples are shared by neighbouring spans and asked for again (a bound, later its value): a
+  // small direct-mapped cache avoids evaluating them twice.
+  // A value may be a lower bound only (not measured, >= the threshold when it was computed): the
+  // threshold never rises during a query, so a cached bound stays above it, and only measured
+  // values become `best` (d stays a distance attained at some s).
+  // Keyed by a multiplicative (Fibonacci) hash of (link, sample): the bisection's samples are
+  // multiples of powers of two, and with the key's low bits alone every chunk end of a link met
+  // in one entry. 8 motions, swept-gen: 64 entries by the low bits, 5.80-5.85 s for kr6r900_mesh
+  // and 2.18-2.20 s for the KR6; 256 by the low bits 5.45 / 2.02 s; 1,024 by the low bits 5.40 /
+  // 2.02 s; 64 hashed 5.43 / 2.04 s; 256 hashed 5.34-5.36 / 2.00 s.
+  constexpr int kCacheBits = 8, kCache = 1 << kCacheBits;
   int64_t cache_key[kCache];
   double cache_value[kCache];
   bool cache_exact[kCache];
@@ -75,7 +80,7 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
   // `force`: the value itself, never a bound (cutoff +inf).
   auto eval = [&](int slot, int sample, bool* exact_out = nullptr, bool force = false) {
     const int64_t key = slot * samples + sample;
-    const int at = static_cast<int>(key & (kCache - 1));
+    const int at = static_cast<int>((static_cast<uint64_t>(key) * 0x9E3779B97F4A7C15ull) >> (64 - kCacheBits));
     double f;
     bool exact;
     if (cache_key[at] == key && (cache_exact[at] || !force)) {
