@@ -217,10 +217,10 @@ struct SweptSdf::Sweep::Impl {
     // A mesh whose bound comes within half the tolerance above the cut-off is measured all the
     // same: the bisection would nearly always ask for that sample's value again (at a span of one
     // step, or once the best has come down), and a second visit repeats every bound of the link.
-    // kr6r900_mesh's swept-gen (8 motions, three runs each, interleaved): 6.20-6.27 s measuring
-    // only below the cut-off, 5.91-5.97 s from 0.25 mm above it, 5.91-5.94 s from 0.35 mm,
-    // 6.12-6.23 s from 0.5 mm, 6.61-6.67 s from 1 mm; half the query's own tolerance instead (1 mm
-    // for the surface's 2 mm) 6.01 s.
+    // kr6r900_mesh's swept-gen (8 motions; batches of three or four runs, each interleaved with
+    // the build measuring only below the cut-off, 6.2-6.3 s): 5.91-5.97 s from 0.25 mm above it,
+    // 5.91-5.94 s from 0.35 mm, 6.12-6.23 s from 0.5 mm, 6.61-6.67 s from 1 mm; half the query's
+    // own tolerance instead (1 mm for the surface's 2 mm) 6.01 s.
     const double eager = 0.5 * sdf->tolerance;
     for (int done = 0; done < mesh_count; ++done) {
       int next = done;
