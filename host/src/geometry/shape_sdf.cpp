@@ -142,9 +142,10 @@ struct MeshSdf::Impl {
     int32_t tri[kLanes];    // tree-order triangle per lane; unused lanes repeat the last one
   };
   MeshPtr mesh;
-  // The centre of the vertices' box, and its half diagonal: no vertex, and no coordinate of a
+  // The vertices' box, its centre and its half diagonal: no vertex, and no coordinate of a
   // leaf's box, is farther from the centre. The float tables (leaf boxes, far-field planes) are
   // relative to it, and their rounding margins scale with it.
+  Eigen::AlignedBox3d vertex_box;
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
   double extent = 0;
   std::vector<Tri> tris;  // in tree order
@@ -343,8 +344,7 @@ struct MeshSdf::Impl {
   }
 
   void buildGrid() {
-    Eigen::AlignedBox3d box;
-    for (const auto& v : mesh->vertices) box.extend(v);
+    const Eigen::AlignedBox3d& box = vertex_box;
     // About 20,000 nodes (80 KB of values): small enough to stay in cache next to the pose tables, fine
     // enough (a few mm on a robot link) that the bound culls most of what SweptSdf asks.
     const Eigen::Vector3d size = box.sizes();
@@ -367,8 +367,8 @@ struct MeshSdf::Impl {
           const Eigen::Vector3d x = origin + h * Eigen::Vector3d(i, j, k);
           // The previous node's triangle seeds the search (neighbours share nearest triangles).
           const int seed = at > 0 ? grid_tri[at - 1] : -1;
-          int tri = -1;
-          grid[at] = {static_cast<float>(exactSignedTri(x, seed, &tri)), -1};
+          int tri = -1;  // in: no hint; out: the node's nearest triangle
+          grid[at] = {static_cast<float>(exactSigned(x, seed, &tri)), -1};
           grid_tri[at++] = tri;
         }
       }
@@ -459,24 +459,6 @@ struct MeshSdf::Impl {
       }
     }
     buildDop(std::move(facets));
-  }
-
-  double exactSignedTri(const Eigen::Vector3d& p, int seed_tri, int* tri_out) const {
-    Eigen::Vector3d c = p, normal = Eigen::Vector3d::UnitZ();
-    double d_sq = 1e300;
-    int tri = -1;
-    if (seed_tri >= 0) {
-      const Tri& t = tris[seed_tri];
-      int feature;
-      c = closestPointOnTriangle(p, t.a, t.b, t.c, &feature);
-      normal = pseudo[seed_tri][feature];
-      d_sq = (p - c).squaredNorm();
-      tri = seed_tri;
-    }
-    d_sq = closest(p, d_sq, &c, &normal, &tri, seed_tri);
-    *tri_out = tri;
-    const double d = std::sqrt(d_sq);
-    return (p - c).dot(normal) >= 0 ? d : -d;
   }
 
   int build(std::vector<int>& order, std::vector<Eigen::Vector3d>& centroids, int first, int count) {
@@ -854,10 +836,9 @@ MeshSdf::MeshSdf(MeshPtr mesh) : impl_(std::make_unique<Impl>()) {
     }
   }
   impl_->nodes = {};
-  Eigen::AlignedBox3d box;
-  for (const auto& v : impl_->mesh->vertices) box.extend(v);
-  impl_->centre = box.center();
-  impl_->extent = 0.5 * box.sizes().norm();
+  for (const auto& v : impl_->mesh->vertices) impl_->vertex_box.extend(v);
+  impl_->centre = impl_->vertex_box.center();
+  impl_->extent = 0.5 * impl_->vertex_box.sizes().norm();
   impl_->buildLeaves();
   impl_->buildGrid();
 }
