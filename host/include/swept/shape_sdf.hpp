@@ -86,8 +86,38 @@ class MeshSdf {
   const TriangleMesh& mesh() const;
 
  private:
+  friend class MeshSdfGroup;
   struct Impl;
   std::unique_ptr<Impl> impl_;
+};
+
+/// The lower bounds of up to kMax meshes given in one frame, at one point, taken side by side (the
+/// grid part in vectors, a lane a mesh): what SweptSdf asks of a link made of meshes at every
+/// sample. (kr6r900_mesh's swept-gen, 8 motions: 5.32-5.34 s one call a mesh, 5.23-5.27 s so.)
+/// Keeps pointers to the meshes, which must outlive it.
+class MeshSdfGroup {
+ public:
+  static constexpr int kMax = 4;
+  MeshSdfGroup() = default;
+  /// Throws std::invalid_argument for no mesh, more than kMax, or a null pointer.
+  explicit MeshSdfGroup(const std::vector<const MeshSdf*>& meshes);
+  int size() const { return n_; }
+  /// out[i] = the i-th mesh's lowerBound(p_GQ, enough), for i < size(): the same stages and the
+  /// same certificate (it may differ from the single call by rounding, below 1e-12 m).
+  /// `vertices` (size() of them, or null): per mesh, the hull vertex its far field's support
+  /// bound starts from (-1: the nearest group's) and, on return, where it ended; a caller asking
+  /// again for a nearby point (SweptSdf's query, at the next sample) passes them back.
+  void lowerBounds(const Eigen::Vector3d& p_GQ, double enough, double* out, int* vertices = nullptr) const;
+
+ private:
+  int n_ = 0;
+  const MeshSdf* meshes_[kMax] = {};
+  // Per lane (unused lanes repeat the last mesh): the grid's origin and far corner, spacing, last
+  // node index per axis and node strides.
+  alignas(32) double origin_[3][kMax] = {}, far_[3][kMax] = {};
+  alignas(32) double h_[kMax] = {}, inv_h_[kMax] = {};
+  alignas(32) double last_[3][kMax] = {};  // dims - 1 per axis
+  alignas(32) double stride_y_[kMax] = {}, stride_z_[kMax] = {};
 };
 
 /// A sphere (centre in G, radius) holding the whole shape; cheap (no MeshSdf is built).

@@ -4,13 +4,14 @@
 #include <array>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <map>
 #include <numeric>
 #include <stdexcept>
 #include <string>
 
 #include <Eigen/Geometry>
-#ifdef __AVX512F__
+#ifdef __AVX__
 #include <immintrin.h>
 #endif
 
@@ -237,6 +238,150 @@ struct MeshSdf::Impl {
     const double margin = 1e-6 * (q.lpNorm<1>() + extent) + 1e-9;
     return static_cast<double>(-horizontalMin(-best)) - margin;
   }
+  // The support bound: for any unit u, every mesh point x has u.x <= h(u), the largest u.v over
+  // the hull's vertices, so |p - x| >= u.p - h(u). With u the direction to p from a hull vertex v,
+  // and v the highest vertex along u, the bound is u.(p - v) = |p - v|, the distance to the hull:
+  // that is where p's nearest hull point is v itself, which far off is the common case on a
+  // rounded corner or edge (the polytope's fixed normals fall short there by |p - x| (1 - cos a),
+  // a the angle to the nearest normal: millimetres at 30 cm). v: the caller's (the vertex a bound
+  // of a nearby point ended at) or the nearest vertex of the group of kLanes hull vertices whose
+  // centre is nearest; then a climb along the hull's edges, at most kClimb, each to the neighbour
+  // proven highest along u, until no neighbour may be higher: a convex polytope lies in the cone
+  // of its edges at any vertex, so that vertex is the highest of all. Where the climb does not
+  // end so (a face or edge region, or a flat neighbour) there is no bound. Taken only beyond
+  // kSupportBeyond of the grid's box: nearer, the nearest hull point is seldom a vertex, and the
+  // climbs cost what they saved (kr6r900_mesh's swept-gen, 8 motions: from beyond 5 cm
+  // 5.15-5.21 s, 10 cm 5.12-5.14, 20 cm 5.09-5.11, 30 cm 5.08-5.09; without it 5.32-5.36).
+  struct SupportGroups {
+    std::vector<VecF> centre;  // blocks of kLanes groups: centre x, y, z (unused lanes at infinity)
+    std::vector<VecF> points;  // per group: x, y, z of its kLanes vertices (unused lanes repeat one)
+    std::vector<std::array<int32_t, kLanes>> index;  // per group: each lane's hull vertex
+  } support;
+  std::vector<Eigen::Vector3d> hull_v;         // the hull's vertices, relative to `centre`
+  std::vector<int32_t> hull_adj_at, hull_adj;  // vertex i's neighbours: hull_adj[at[i] .. at[i + 1])
+  double hull_slack = 0;  // how far a mesh vertex may lie beyond the hull of qhull's vertices (m)
+  static constexpr int kClimb = 3;
+  static constexpr double kSupportBeyond = 0.2;  // m beyond the grid's box
+
+  // `vertex` (or null): where the climb starts (-1 or out of range: anywhere) and, on return,
+  // where it ended.
+  double supportBound(const Eigen::Vector3d& p, int* vertex) const {
+    if (hull_v.empty()) return -HUGE_VAL;
+    const Eigen::Vector3d q = p - centre;
+    if (vertex && *vertex >= 0 && *vertex < static_cast<int>(hull_v.size())) return supportFrom(q, *vertex, vertex);
+    using VecI = int32_t __attribute__((vector_size(4 * kLanes)));
+    VecI lane_index;
+    for (int k = 0; k < kLanes; ++k) lane_index[k] = k;
+    const float px = static_cast<float>(q.x()), py = static_cast<float>(q.y()), pz = static_cast<float>(q.z());
+    const int blocks = static_cast<int>(support.centre.size() / 3);
+    VecF near_d = VecF{} + HUGE_VALF;
+    VecI near_g = lane_index;
+    for (int b = 0; b < blocks; ++b) {
+      const VecF* g = &support.centre[3 * static_cast<size_t>(b)];
+      const VecF dx = px - g[0], dy = py - g[1], dz = pz - g[2];
+      const VecF d = dx * dx + dy * dy + dz * dz;
+      const auto nearer = d < near_d;
+      near_d = nearer ? d : near_d;
+      near_g = nearer ? lane_index + b * kLanes : near_g;
+    }
+    // Float picks only the start; the bound is proven in double below.
+    auto lowestLane = [](const VecF& v) {
+      return __builtin_ctz(lanesBelow(v, std::nextafter(horizontalMin(v), HUGE_VALF)) | (1u << (kLanes - 1)));
+    };
+    const int group = near_g[lowestLane(near_d)];
+    const VecF* w = &support.points[3 * static_cast<size_t>(group)];
+    const VecF dx = px - w[0], dy = py - w[1], dz = pz - w[2];
+    return supportFrom(q, support.index[static_cast<size_t>(group)][lowestLane(dx * dx + dy * dy + dz * dz)], vertex);
+  }
+
+  // The support bound from hull vertex `at`, q = p - centre.
+  double supportFrom(const Eigen::Vector3d& q, int at, int* vertex) const {
+    const Eigen::Vector3d dir = q - hull_v[static_cast<size_t>(at)];
+    if (!(dir.squaredNorm() > 0)) return -HUGE_VAL;
+    const Eigen::Vector3d u = dir.normalized();
+    // A neighbour w is proven lower where u.w - u.v comes out below -2e-15 extent, proven higher
+    // where above +2e-15 extent: the rounding of the two products is under that (|w|, |v| <= extent).
+    const double proof = 2e-15 * extent;
+    double h = u.dot(hull_v[static_cast<size_t>(at)]);
+    bool highest = false;
+    for (int step = 0; step < kClimb && !highest; ++step) {
+      int higher = -1;
+      double top = h;
+      highest = true;
+      for (int32_t k = hull_adj_at[static_cast<size_t>(at)]; k < hull_adj_at[static_cast<size_t>(at) + 1]; ++k) {
+        const int32_t n = hull_adj[static_cast<size_t>(k)];
+        const double v = u.dot(hull_v[static_cast<size_t>(n)]);
+        if (v - h >= -proof) highest = false;
+        if (v - h > proof && v > top) {
+          top = v;
+          higher = n;
+        }
+      }
+      if (highest || higher < 0) break;  // (none proven higher: a flat neighbour)
+      at = higher;
+      h = top;
+    }
+    if (vertex) *vertex = at;
+    if (!highest) return -HUGE_VAL;
+    // h's own rounding, and the mesh's vertices beyond qhull's hull.
+    return u.dot(q) - h - 1e-14 * extent - 1e-12 - hull_slack;
+  }
+
+  // The hull's vertices and edges for the support bound, and its groups of nearby vertices.
+  void buildSupport(const TriangleMesh& hull) {
+    const int n = static_cast<int>(hull.vertices.size());
+    if (n == 0) return;
+    hull_v.resize(static_cast<size_t>(n));
+    for (int i = 0; i < n; ++i) hull_v[static_cast<size_t>(i)] = hull.vertices[static_cast<size_t>(i)] - centre;
+    std::vector<std::vector<int32_t>> adj(static_cast<size_t>(n));
+    for (const auto& t : hull.triangles) {
+      for (int k = 0; k < 3; ++k) {
+        adj[static_cast<size_t>(t[k])].push_back(t[(k + 1) % 3]);
+        adj[static_cast<size_t>(t[k])].push_back(t[(k + 2) % 3]);
+      }
+    }
+    hull_adj_at.assign(1, 0);
+    for (auto& a : adj) {
+      std::sort(a.begin(), a.end());
+      a.erase(std::unique(a.begin(), a.end()), a.end());
+      hull_adj.insert(hull_adj.end(), a.begin(), a.end());
+      hull_adj_at.push_back(static_cast<int32_t>(hull_adj.size()));
+    }
+    // Groups: a median split along the longest axis, as the tree's leaves.
+    std::vector<int> order(static_cast<size_t>(n));
+    std::iota(order.begin(), order.end(), 0);
+    std::function<void(int, int)> split = [&](int first, int count) {
+      if (count <= kLanes) return;
+      Eigen::AlignedBox3d box;
+      for (int i = first; i < first + count; ++i) box.extend(hull_v[static_cast<size_t>(order[i])]);
+      int axis;
+      box.sizes().maxCoeff(&axis);
+      const int blocks = (count + kLanes - 1) / kLanes;
+      const int half = kLanes * ((blocks + 1) / 2) < count ? kLanes * ((blocks + 1) / 2) : kLanes * (blocks / 2);
+      std::nth_element(order.begin() + first, order.begin() + first + half, order.begin() + first + count,
+                       [&](int x, int y) { return hull_v[static_cast<size_t>(x)][axis] < hull_v[static_cast<size_t>(y)][axis]; });
+      split(first, half);
+      split(first + half, count - half);
+    };
+    split(0, n);
+    const int groups = (n + kLanes - 1) / kLanes;
+    support.points.assign(3 * static_cast<size_t>(groups), VecF{});
+    support.index.assign(static_cast<size_t>(groups), {});
+    support.centre.assign(3 * static_cast<size_t>((groups + kLanes - 1) / kLanes), VecF{} + HUGE_VALF);
+    for (int g = 0; g < groups; ++g) {
+      const int first = g * kLanes, count = std::min(kLanes, n - first);
+      Eigen::Vector3d c = Eigen::Vector3d::Zero();
+      for (int i = first; i < first + count; ++i) c += hull_v[static_cast<size_t>(order[i])];
+      c /= count;
+      for (int a = 0; a < 3; ++a) support.centre[3 * static_cast<size_t>(g / kLanes) + a][g % kLanes] = static_cast<float>(c[a]);
+      for (int k = 0; k < kLanes; ++k) {
+        const int i = order[first + std::min(k, count - 1)];
+        for (int a = 0; a < 3; ++a) support.points[3 * static_cast<size_t>(g) + a][k] = static_cast<float>(hull_v[static_cast<size_t>(i)][a]);
+        support.index[static_cast<size_t>(g)][k] = i;
+      }
+    }
+  }
+
   // The cube map.
   static constexpr int kMap = 8;        // cells per cube-map face side
   static constexpr int kPerCell = 4;
@@ -298,14 +443,20 @@ struct MeshSdf::Impl {
       lb = std::max(lb, pl.head<3>().dot(p) - pl.w() - kGridSlack);
     }
     if (out_sq == 0 || lb >= enough + kFarAbove) return lb;
-    return farBound(p, lb, enough);
+    return farBound(p, lb, enough, out_sq, nullptr);
   }
   // The far field's stages, given the grid's bound lb: out of line, so that the grid's path,
   // taken by most bounds, stays a small function (no registers saved for the far field's
   // vectors): kr6r900_mesh's swept-gen 5.86-5.88 -> 5.81-5.84 s, three runs each.
-  [[gnu::noinline]] double farBound(const Eigen::Vector3d& p, double lb, double enough) const {
+  // out_sq: the squared distance of p from the grid's box; `vertex`: the support bound's (or null).
+  [[gnu::noinline]] double farBound(const Eigen::Vector3d& p, double lb, double enough, double out_sq,
+                                    int* vertex) const {
     lb = std::max(lb, dopBound(p));
     if (lb >= enough) return lb;
+    if (out_sq > kSupportBeyond * kSupportBeyond) {
+      lb = std::max(lb, supportBound(p, vertex));
+      if (lb >= enough) return lb;
+    }
     return std::max(lb, hullBound(p) - kGridSlack);
   }
 
@@ -375,12 +526,14 @@ struct MeshSdf::Impl {
     }
     // The hull's planes (qhull; a mesh too flat for a hull gets no hull bound).
     std::vector<std::pair<double, Eigen::Vector3d>> facets;  // (area, unit normal)
+    TriangleMesh support_hull;                              // for the support bound
     try {
       const TriangleMesh hull = convexHull(mesh->vertices, "hull");
       // The vertices as one 3 x n matrix, so that each facet's offset below is one vectorised
       // product (a scalar loop per facet was 18 % of the build: facets times vertices).
       Eigen::Matrix3Xd vertices(3, mesh->vertices.size());
       for (size_t i = 0; i < mesh->vertices.size(); ++i) vertices.col(static_cast<Eigen::Index>(i)) = mesh->vertices[i];
+      double beyond = 0;  // how far a mesh vertex lies beyond a facet's own plane (qhull rounds)
       for (const auto& t : hull.triangles) {
         const Eigen::Vector3d a = hull.vertices[t[0]], b = hull.vertices[t[1]], c = hull.vertices[t[2]];
         const Eigen::Vector3d n = (b - a).cross(c - a);
@@ -390,6 +543,15 @@ struct MeshSdf::Impl {
         // o: the largest u.x over the mesh's vertices, so rounding in qhull cannot cut a vertex off.
         const double o = (u.transpose() * vertices).maxCoeff();
         planes.emplace_back(u.x(), u.y(), u.z(), o);
+        beyond = std::max({beyond, o - u.dot(a), o - u.dot(b), o - u.dot(c)});
+      }
+      // The support bound climbs on qhull's vertices. A mesh vertex beyond each facet's plane by
+      // at most w lies in their hull with every plane pushed out by w, whose vertices move by w
+      // over the sine of their half angle: a thousand times w holds for any corner wider than
+      // 0.06 degrees. (Far more than rounding: no support bound.)
+      if (beyond < 1e-9) {
+        hull_slack = 1000 * beyond;
+        support_hull = hull;
       }
     } catch (const std::invalid_argument&) {
       planes.clear();
@@ -459,6 +621,7 @@ struct MeshSdf::Impl {
       }
     }
     buildDop(std::move(facets));
+    buildSupport(support_hull);
   }
 
   int build(std::vector<int>& order, std::vector<Eigen::Vector3d>& centroids, int first, int count) {
@@ -932,6 +1095,94 @@ double MeshSdf::seedBound(const Eigen::Vector3d& p_GQ, int* triangle) const {
   *triangle = best_tri;
   const Impl::Tri& T = m.tris[best_tri];
   return (p_GQ - closestPointOnTriangle(p_GQ, T.a, T.b, T.c)).norm();
+}
+
+MeshSdfGroup::MeshSdfGroup(const std::vector<const MeshSdf*>& meshes) {
+  if (meshes.empty() || meshes.size() > static_cast<size_t>(kMax)) {
+    throw std::invalid_argument("MeshSdfGroup: expected 1 to " + std::to_string(kMax) + " meshes, got " +
+                                std::to_string(meshes.size()));
+  }
+  for (const MeshSdf* m : meshes) {
+    if (!m) throw std::invalid_argument("MeshSdfGroup: expected meshes, got a null pointer");
+  }
+  n_ = static_cast<int>(meshes.size());
+  for (int l = 0; l < kMax; ++l) {
+    const MeshSdf::Impl& m = *meshes[static_cast<size_t>(std::min(l, n_ - 1))]->impl_;
+    if (l < n_) meshes_[l] = meshes[static_cast<size_t>(l)];
+    for (int a = 0; a < 3; ++a) {
+      origin_[a][l] = m.origin[a];
+      far_[a][l] = m.far[a];
+      last_[a][l] = m.dims[a] - 1;
+    }
+    h_[l] = m.h;
+    inv_h_[l] = m.inv_h;
+    stride_y_[l] = m.dims.x();
+    stride_z_[l] = static_cast<double>(m.dims.x()) * m.dims.y();
+  }
+}
+
+void MeshSdfGroup::lowerBounds(const Eigen::Vector3d& p_GQ, double enough, double* out, int* vertices) const {
+  // MeshSdf::Impl::lowerBound, lane by lane: the clamp to the grid's box, the nearest node and
+  // both roots in vectors; the loads of each mesh's node and plane, and the far field where it is
+  // needed, per mesh.
+  using V = double __attribute__((vector_size(8 * kMax)));
+  using VL = int64_t __attribute__((vector_size(8 * kMax)));
+  auto load = [](const double* x) {
+    V v;
+    std::memcpy(&v, x, sizeof v);
+    return v;
+  };
+  auto root = [](V v) {
+#if defined(__AVX__)
+    static_assert(kMax == 4, "the root below takes 4 doubles");
+    const __m256d r = _mm256_sqrt_pd(reinterpret_cast<__m256d>(v));
+    return reinterpret_cast<V>(r);
+#else
+    for (int l = 0; l < kMax; ++l) v[l] = std::sqrt(v[l]);
+    return v;
+#endif
+  };
+  V node_sq = {}, out_sq = {}, index = {};
+  const V h = load(h_), inv_h = load(inv_h_);
+  for (int a = 0; a < 3; ++a) {
+    const V o = load(origin_[a]), f = load(far_[a]), last = load(last_[a]);
+    const V pa = V{} + p_GQ[a];
+    V c = pa < o ? o : pa;
+    c = c > f ? f : c;
+    // c >= origin, so the truncation is the scalar bound's (int)(t + 0.5); clamped both ways as
+    // that one is (a NaN point converts to the lowest integer).
+    V i = __builtin_convertvector(__builtin_convertvector((c - o) * inv_h + 0.5, VL), V);
+    i = i > last ? last : i;
+    i = i < 0 ? V{} : i;
+    const V dn = c - (o + h * i), dp = pa - c;
+    node_sq += dn * dn;
+    out_sq += dp * dp;
+    index += i * (a == 0 ? V{} + 1.0 : a == 1 ? load(stride_y_) : load(stride_z_));
+  }
+  const V node_dist = root(node_sq);
+  V g = {};
+  int32_t facet[kMax] = {};
+  for (int l = 0; l < n_; ++l) {
+    const MeshSdf::Impl& m = *meshes_[l]->impl_;
+    const MeshSdf::Impl::GridNode gn = m.grid[static_cast<size_t>(index[l])];
+    g[l] = gn.g;
+    facet[l] = gn.facet;
+  }
+  const V lb_c = g - node_dist - MeshSdf::Impl::kGridSlack;
+  const V m = lb_c > 0 ? lb_c : V{};
+  const V lb_out = root(out_sq + m * m);
+  for (int l = 0; l < n_; ++l) {
+    const MeshSdf::Impl& mesh = *meshes_[l]->impl_;
+    double lb = out_sq[l] > 0 ? lb_out[l] : lb_c[l];
+    if (facet[l] >= 0) {
+      const Eigen::Vector4d& pl = mesh.planes[static_cast<size_t>(facet[l])];
+      lb = std::max(lb, pl.head<3>().dot(p_GQ) - pl.w() - MeshSdf::Impl::kGridSlack);
+    }
+    if (out_sq[l] > 0 && !(lb >= enough + MeshSdf::Impl::kFarAbove)) {
+      lb = mesh.farBound(p_GQ, lb, enough, out_sq[l], vertices ? &vertices[l] : nullptr);
+    }
+    out[l] = lb;
+  }
 }
 
 BoundingSphere boundingSphere(const Shape& shape) {

@@ -57,10 +57,14 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
   // query (a nearby sample, the point moved a few millimetres in the link's frame) starts there.
   // Beyond a mesh's grid box, the box node's triangle was p's nearest in 16 % of the searches, and
   // a search measured 7.3 leaves against 3.2 inside it (kr6r900_mesh, 8 motions).
-  constexpr int kHints = 64;
-  int hint_store[kHints];
-  int* const hints = sdf->has_meshes && E <= kHints ? hint_store : nullptr;
-  if (hints) std::fill(hints, hints + E, -1);
+  // After them, at kHintStride, the hull vertex where each mesh's last far-field support bound
+  // ended: the next one, for the point at a nearby sample, starts there.
+  int hint_store[2 * kHintStride];
+  int* const hints = sdf->has_meshes && E <= kHintStride ? hint_store : nullptr;
+  if (hints) {
+    std::fill(hints, hints + E, -1);
+    std::fill(hints + kHintStride, hints + kHintStride + E, -1);
+  }
   // Samples are shared by neighbouring spans and asked for again (a bound, later its value): a
   // small direct-mapped cache avoids evaluating them twice.
   // A value may be a lower bound only (not measured, >= the threshold when it was computed): the
@@ -327,6 +331,12 @@ SweptSdf::SweptSdf(const RobotModel& model, CollisionVariant variant, double tol
     }
     gl.meshes_in_link_frame = std::all_of(impl_->elements.begin() + gl.first_element, impl_->elements.end(),
                                           [](const Element& e) { return e.kind == Kind::Mesh && e.in_link_frame; });
+    if (gl.meshes_in_link_frame && gl.element_count <= MeshSdfGroup::kMax) {
+      std::vector<const MeshSdf*> meshes;
+      for (auto it = impl_->elements.begin() + gl.first_element; it != impl_->elements.end(); ++it)
+        meshes.push_back(it->mesh.get());
+      gl.meshes = MeshSdfGroup(meshes);
+    }
     Eigen::Vector4d all(0, 0, 0, -1);
     for (const auto& s : bounds) all = enclose(all, s);
     gl.center_L = all.head<3>();

@@ -65,6 +65,7 @@ struct GeoLink {
   Eigen::Vector3d a_L = Eigen::Vector3d::Zero(), b_L = Eigen::Vector3d::Zero();
   double rho = 0;
   bool meshes_in_link_frame = false;  // every element a mesh kept in the link's frame
+  MeshSdfGroup meshes;                // those meshes' bounds side by side, where they are at most kMax
   std::vector<std::pair<int, double>> levers;  // (configuration index, lever arm R_lj in m, 1 for prismatic)
   struct Axis {
     int q_index;
@@ -160,13 +161,17 @@ struct SweptSdf::Sweep::Impl {
   std::optional<FkWorkspace> ws;          // for prepare only
 
   static constexpr int kChunk = 128;
+  // A query's hints per mesh element e: the triangle its last search found nearest at [e], the
+  // hull vertex its last support bound ended at at [kHintStride + e].
+  static constexpr int kHintStride = 64;
 
   // The link's signed distance at a sample when it may be below `cutoff`. Otherwise, with *exact
   // false, a lower bound of it that is >= cutoff: mesh elements answer from their grid bound
   // without a tree search when that bound cannot go below the cutoff (or below an element
   // already measured), which is what keeps mesh robots near primitive speed.
-  // `hints` (the query's, one per element, or null): the triangle each mesh last found nearest in
-  // this query, where its next search starts (MeshSdf::signedDistanceFrom).
+  // `hints` (the query's, or null; kHintStride): the triangle each mesh last found nearest in this
+  // query, where its next search starts (MeshSdf::signedDistanceFrom), and the hull vertex where
+  // its last support bound ended (MeshSdfGroup::lowerBounds).
   double linkAt(int slot, int sample, const Eigen::Vector3d& p, double cutoff, bool* exact, int* hints) const {
     return sdf->links[slot].meshes_in_link_frame ? linkAtIn<true>(slot, sample, p, cutoff, exact, hints)
                                                  : linkAtIn<false>(slot, sample, p, cutoff, exact, hints);
@@ -193,7 +198,17 @@ struct SweptSdf::Sweep::Impl {
     std::array<double, kMaxMeshes> mesh_lb;
     std::array<int, kMaxMeshes> mesh_element;
     std::array<Eigen::Vector3d, kMaxMeshes> mesh_p;
-    for (int e = gl.first_element; e < gl.first_element + gl.element_count; ++e) {
+    const bool grouped = kLinkFrame && gl.meshes.size() > 0;
+    if (grouped) {
+      // All the link's meshes, in its frame, at once.
+      gl.meshes.lowerBounds(p_L, cutoff, mesh_lb.data(), hints ? &hints[kHintStride + gl.first_element] : nullptr);
+      mesh_count = gl.element_count;
+      for (int i = 0; i < mesh_count; ++i) {
+        mesh_element[i] = gl.first_element + i;
+        mesh_p[i] = p_L;
+      }
+    }
+    for (int e = gl.first_element; !grouped && e < gl.first_element + gl.element_count; ++e) {
       const Element& el = sdf->elements[e];
       Eigen::Vector3d p_G;
       if constexpr (kLinkFrame) {

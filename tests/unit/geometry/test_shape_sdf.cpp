@@ -353,3 +353,101 @@ TEST(MeshSdf, BoundsNeverExceedTheDistance) {
   checkBounds(std::make_shared<swept::TriangleMesh>(torusMesh(48, 24)), 1.0, 21, 950);
   checkBounds(swept::loadMesh(SWEPT_ASSETS_DIR "/robots/kr6r900_mesh/meshes/upper_arm.stl"), 1.0, 22, 950);
 }
+
+// A group's bounds are each mesh's own (the grid part taken in vectors, the rest per mesh): at
+// points near, inside the grid boxes and up to 2 m off (where the far field and its support bound
+// are taken), for every cut-off a caller gives. With the support bound's start vertices handed
+// from one call to the next (as SweptSdf does), still never above the truth.
+TEST(MeshSdfGroup, BoundsAreEachMeshsOwn) {
+  std::vector<swept::MeshPtr> meshes = {
+      swept::loadMesh(SWEPT_ASSETS_DIR "/robots/kr6r900_mesh/meshes/upper_arm.stl"),
+      swept::loadMesh(SWEPT_ASSETS_DIR "/robots/kr6r900_mesh/meshes/a2_hub.stl"),
+      std::make_shared<swept::TriangleMesh>(torusMesh(48, 24)),
+      std::make_shared<swept::TriangleMesh>(swept::boxMesh(Vector3d(0.3, 0.2, 0.1)))};
+  std::vector<std::unique_ptr<swept::MeshSdf>> sdfs;
+  std::vector<const swept::MeshSdf*> all;
+  for (const auto& m : meshes) {
+    sdfs.push_back(std::make_unique<swept::MeshSdf>(m));
+    all.push_back(sdfs.back().get());
+  }
+  for (const size_t n : {size_t{1}, size_t{3}, size_t{4}}) {
+    const std::vector<const swept::MeshSdf*> some(all.begin(), all.begin() + static_cast<std::ptrdiff_t>(n));
+    const swept::MeshSdfGroup group(some);
+    ASSERT_EQ(group.size(), static_cast<int>(n));
+    std::mt19937_64 rng(31 + n);
+    std::uniform_real_distribution<double> u(-1, 1);
+    int vertices[swept::MeshSdfGroup::kMax] = {-1, -1, -1, -1};
+    Vector3d p = Vector3d::Zero();
+    for (int k = 0; k < 3000; ++k) {
+      // Near (a walk of a few millimetres, as a point's samples are in a link's frame), or anywhere
+      // within 2 m.
+      const double scale = k % 3 == 0 ? 2.0 : k % 3 == 1 ? 0.3 : 0.05;
+      p = k % 50 == 0 ? Vector3d(scale * Vector3d(u(rng), u(rng), u(rng))) : Vector3d(p + 0.004 * Vector3d(u(rng), u(rng), u(rng)));
+      for (const double enough : {-1.0, 0.0, 0.05, 0.3, HUGE_VAL}) {
+        double out[swept::MeshSdfGroup::kMax], hinted[swept::MeshSdfGroup::kMax];
+        group.lowerBounds(p, enough, out);
+        group.lowerBounds(p, enough, hinted, vertices);
+        for (size_t i = 0; i < n; ++i) {
+          ASSERT_NEAR(out[i], some[i]->lowerBound(p, enough), 1e-12) << "mesh " << i << " at " << p.transpose();
+          ASSERT_LE(hinted[i], some[i]->signedDistance(p) + 1e-12) << "mesh " << i << " at " << p.transpose();
+        }
+      }
+    }
+  }
+  // A point that is not a number reads no node outside the grids (the sanitizer build checks).
+  {
+    const swept::MeshSdfGroup group(all);
+    double out[swept::MeshSdfGroup::kMax];
+    group.lowerBounds(Vector3d(std::nan(""), 0, 0), 0.0, out);
+    group.lowerBounds(Vector3d(0, -std::nan(""), 1e300), HUGE_VAL, out);
+  }
+  EXPECT_THROW(swept::MeshSdfGroup(std::vector<const swept::MeshSdf*>{}), std::invalid_argument);
+  EXPECT_THROW(swept::MeshSdfGroup({all[0], all[1], all[2], all[3], all[0]}), std::invalid_argument);
+  EXPECT_THROW(swept::MeshSdfGroup({all[0], nullptr}), std::invalid_argument);
+}
+
+// Far off, the support bound: where p's nearest hull point is a vertex it is the distance to it,
+// within rounding. On a box mesh, off its corners the bound is the distance itself (without the
+// support bound, the polytope's planes fall short there: it fails), and off the middle of its
+// faces, where no vertex is the nearest point, it is still never above it. On upper_arm, at
+// random directions 0.3-1.5 m from its centre, bounds within 0.1 mm of the truth: 730 of 1,000
+// points with the support bound, 70 without.
+TEST(MeshSdf, SupportBoundFarOff) {
+  const Vector3d size(0.3, 0.2, 0.1);
+  const swept::MeshSdf box(std::make_shared<swept::TriangleMesh>(swept::boxMesh(size)));
+  for (int corner = 0; corner < 8; ++corner) {
+    const Vector3d s((corner & 1) ? 1 : -1, (corner & 2) ? 1 : -1, (corner & 4) ? 1 : -1);
+    for (const double d : {0.3, 1.0, 10.0}) {
+      const Vector3d p = (size / 2).cwiseProduct(s) + d * Vector3d(0.5, 0.6, 0.62).cwiseProduct(s).normalized();
+      EXPECT_LE(box.lowerBound(p), d + 1e-12);
+      EXPECT_GT(box.lowerBound(p), d - 1e-9) << p.transpose();
+    }
+  }
+  for (int axis = 0; axis < 3; ++axis) {
+    for (const double d : {0.3, 1.0}) {
+      Vector3d p = Vector3d::Zero();
+      p[axis] = size[axis] / 2 + d;
+      EXPECT_LE(box.lowerBound(p), d + 1e-12);
+      EXPECT_GT(box.lowerBound(p), d - 1e-5);  // the face's own plane, less the polytope's float margin
+    }
+  }
+  const auto arm = swept::loadMesh(SWEPT_ASSETS_DIR "/robots/kr6r900_mesh/meshes/upper_arm.stl");
+  const swept::MeshSdf mesh(arm);
+  Eigen::AlignedBox3d bounds;
+  for (const auto& v : arm->vertices) bounds.extend(v);
+  std::mt19937_64 rng(41);
+  std::uniform_real_distribution<double> u(-1, 1), w(0.3, 1.5);
+  int tight = 0;
+  for (int k = 0; k < 1000; ++k) {
+    const Vector3d p = bounds.center() + w(rng) * Vector3d(u(rng), u(rng), u(rng)).normalized();
+    double brute = 1e300;
+    for (const auto& t : arm->triangles) {
+      brute = std::min(brute, (swept::closestPointOnTriangle(p, arm->vertices[t[0]], arm->vertices[t[1]], arm->vertices[t[2]]) - p).norm());
+    }
+    const double lb = mesh.lowerBound(p);
+    ASSERT_LE(lb, brute + 1e-12) << p.transpose();
+    tight += lb > brute - 1e-4;
+  }
+  std::printf("upper_arm 0.3-1.5 m off: bound within 0.1 mm of the truth at %d of 1000 points\n", tight);
+  EXPECT_GE(tight, 650);
+}
