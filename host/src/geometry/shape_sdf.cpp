@@ -323,8 +323,9 @@ struct MeshSdf::Impl {
     }
     if (vertex) *vertex = at;
     if (!highest) return -HUGE_VAL;
-    // h's own rounding, and the mesh's vertices beyond qhull's hull.
-    return u.dot(q) - h - 1e-14 * extent - 1e-12 - hull_slack;
+    // The rounding of u.q and of h (under 1e-15 of |q|_1 and of extent), and the mesh's vertices
+    // beyond qhull's hull.
+    return u.dot(q) - h - 1e-14 * (extent + q.lpNorm<1>()) - 1e-12 - hull_slack;
   }
 
   // The hull's vertices and edges for the support bound, and its groups of nearby vertices.
