@@ -251,7 +251,7 @@ struct MeshSdf::Impl {
   // end so (a face or edge region, or a flat neighbour) there is no bound. Taken only beyond
   // kSupportBeyond of the grid's box: nearer, the nearest hull point is seldom a vertex, and the
   // climbs cost what they saved (kr6r900_mesh's swept-gen, 8 motions: from beyond 5 cm
-  // 5.15-5.21 s, 10 cm 5.12-5.14, 20 cm 5.09-5.11, 30 cm 5.08-5.09; without it 5.32-5.36).
+  // 5.15-5.21 s, 10 cm 5.12-5.14, 20 cm 5.09-5.11, 30 cm 5.08-5.09; without it 5.28-5.36).
   struct SupportGroups {
     std::vector<VecF> centre;  // blocks of kLanes groups: centre x, y, z (unused lanes at infinity)
     std::vector<VecF> points;  // per group: x, y, z of its kLanes vertices (unused lanes repeat one)
@@ -284,11 +284,13 @@ struct MeshSdf::Impl {
       near_d = nearer ? d : near_d;
       near_g = nearer ? lane_index + b * kLanes : near_g;
     }
-    // Float picks only the start; the bound is proven in double below.
+    // Float picks only the start; the bound is proven in double below. (A point too far off for
+    // float has every distance infinite: lane 0, and a group that exists.)
     auto lowestLane = [](const VecF& v) {
-      return __builtin_ctz(lanesBelow(v, std::nextafter(horizontalMin(v), HUGE_VALF)) | (1u << (kLanes - 1)));
+      const uint32_t lowest = lanesBelow(v, std::nextafter(horizontalMin(v), HUGE_VALF));
+      return lowest != 0 ? __builtin_ctz(lowest) : 0;
     };
-    const int group = near_g[lowestLane(near_d)];
+    const int group = std::min(near_g[lowestLane(near_d)], static_cast<int>(support.index.size()) - 1);
     const VecF* w = &support.points[3 * static_cast<size_t>(group)];
     const VecF dx = px - w[0], dy = py - w[1], dz = pz - w[2];
     return supportFrom(q, support.index[static_cast<size_t>(group)][lowestLane(dx * dx + dy * dy + dz * dz)], vertex);

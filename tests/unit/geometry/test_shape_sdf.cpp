@@ -400,6 +400,14 @@ TEST(MeshSdfGroup, BoundsAreEachMeshsOwn) {
     double out[swept::MeshSdfGroup::kMax];
     group.lowerBounds(Vector3d(std::nan(""), 0, 0), 0.0, out);
     group.lowerBounds(Vector3d(0, -std::nan(""), 1e300), HUGE_VAL, out);
+    // Too far off for float (the support bound's start is picked in float): still a bound.
+    for (const Vector3d& far : {Vector3d(1e20, 0, 0), Vector3d(-1e39, 1e39, 1e39), Vector3d(0, 0, -1e25)}) {
+      group.lowerBounds(far, HUGE_VAL, out);
+      for (int i = 0; i < group.size(); ++i) {
+        ASSERT_LE(out[i], all[static_cast<size_t>(i)]->signedDistance(far)) << far.transpose();
+        ASSERT_EQ(out[i], all[static_cast<size_t>(i)]->lowerBound(far)) << far.transpose();
+      }
+    }
   }
   EXPECT_THROW(swept::MeshSdfGroup(std::vector<const swept::MeshSdf*>{}), std::invalid_argument);
   EXPECT_THROW(swept::MeshSdfGroup({all[0], all[1], all[2], all[3], all[0]}), std::invalid_argument);
