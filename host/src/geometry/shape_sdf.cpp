@@ -238,6 +238,14 @@ struct MeshSdf::Impl {
     const double margin = 1e-6 * (q.lpNorm<1>() + extent) + 1e-9;
     return static_cast<double>(-horizontalMin(-best)) - margin;
   }
+  // Where a median split of `count` items (more than kLanes) puts its first part: whole runs of
+  // kLanes on the left, so that every run but the last is full (the tree's leaves, the hull's
+  // vertex groups).
+  static int leftOfSplit(int count) {
+    const int blocks = (count + kLanes - 1) / kLanes;
+    return kLanes * ((blocks + 1) / 2) < count ? kLanes * ((blocks + 1) / 2) : kLanes * (blocks / 2);
+  }
+
   // The support bound: for any unit u, every mesh point x has u.x <= h(u), the largest u.v over
   // the hull's vertices, so |p - x| >= u.p - h(u). With u the direction to p from a hull vertex v,
   // and v the highest vertex along u, the bound is u.(p - v) = |p - v|, the distance to the hull:
@@ -359,8 +367,7 @@ struct MeshSdf::Impl {
       for (int i = first; i < first + count; ++i) box.extend(hull_v[static_cast<size_t>(order[i])]);
       int axis;
       box.sizes().maxCoeff(&axis);
-      const int blocks = (count + kLanes - 1) / kLanes;
-      const int half = kLanes * ((blocks + 1) / 2) < count ? kLanes * ((blocks + 1) / 2) : kLanes * (blocks / 2);
+      const int half = leftOfSplit(count);
       std::nth_element(order.begin() + first, order.begin() + first + half, order.begin() + first + count,
                        [&](int x, int y) { return hull_v[static_cast<size_t>(x)][axis] < hull_v[static_cast<size_t>(y)][axis]; });
       split(first, half);
@@ -441,12 +448,18 @@ struct MeshSdf::Impl {
       const double m = std::max(lb_c, 0.0);
       lb = std::sqrt(out_sq + m * m);
     }
-    if (gn.facet >= 0) {
-      const Eigen::Vector4d& pl = planes[gn.facet];
+    return tighten(p, lb, gn.facet, out_sq, enough, nullptr);
+  }
+  // The grid's bound lb tightened by the node's facet and, beyond the box (out_sq: p's squared
+  // distance from it), by the far field: the part of lowerBound after the node, shared with
+  // MeshSdfGroup (`vertex`: the support bound's, or null).
+  double tighten(const Eigen::Vector3d& p, double lb, int32_t facet, double out_sq, double enough, int* vertex) const {
+    if (facet >= 0) {
+      const Eigen::Vector4d& pl = planes[static_cast<size_t>(facet)];
       lb = std::max(lb, pl.head<3>().dot(p) - pl.w() - kGridSlack);
     }
     if (out_sq == 0 || lb >= enough + kFarAbove) return lb;
-    return farBound(p, lb, enough, out_sq, nullptr);
+    return farBound(p, lb, enough, out_sq, vertex);
   }
   // The far field's stages, given the grid's bound lb: out of line, so that the grid's path,
   // taken by most bounds, stays a small function (no registers saved for the far field's
@@ -550,8 +563,8 @@ struct MeshSdf::Impl {
       }
       // The support bound climbs on qhull's vertices. A mesh vertex beyond each facet's plane by
       // at most w lies in their hull with every plane pushed out by w, whose vertices move by w
-      // over the sine of their half angle: a thousand times w holds for any corner wider than
-      // 0.06 degrees. (Far more than rounding: no support bound.)
+      // over the sine of their half angle: a thousand times w holds for any corner whose half
+      // angle exceeds 0.06 degrees. (Far more than rounding: no support bound.)
       if (beyond < 1e-9) {
         hull_slack = 1000 * beyond;
         support_hull = hull;
@@ -642,9 +655,7 @@ struct MeshSdf::Impl {
     }
     int axis;
     node.box.sizes().maxCoeff(&axis);
-    // Whole leaves on the left, so that every leaf but the last of a run is full.
-    const int blocks = (count + kLanes - 1) / kLanes;
-    const int half = kLanes * ((blocks + 1) / 2) < count ? kLanes * ((blocks + 1) / 2) : kLanes * (blocks / 2);
+    const int half = leftOfSplit(count);
     std::nth_element(order.begin() + first, order.begin() + first + half, order.begin() + first + count,
                      [&](int x, int y) { return centroids[x][axis] < centroids[y][axis]; });
     const int left = build(order, centroids, first, half);
@@ -1175,16 +1186,8 @@ void MeshSdfGroup::lowerBounds(const Eigen::Vector3d& p_GQ, double enough, doubl
   const V m = lb_c > 0 ? lb_c : V{};
   const V lb_out = root(out_sq + m * m);
   for (int l = 0; l < n_; ++l) {
-    const MeshSdf::Impl& mesh = *meshes_[l]->impl_;
-    double lb = out_sq[l] > 0 ? lb_out[l] : lb_c[l];
-    if (facet[l] >= 0) {
-      const Eigen::Vector4d& pl = mesh.planes[static_cast<size_t>(facet[l])];
-      lb = std::max(lb, pl.head<3>().dot(p_GQ) - pl.w() - MeshSdf::Impl::kGridSlack);
-    }
-    if (out_sq[l] > 0 && !(lb >= enough + MeshSdf::Impl::kFarAbove)) {
-      lb = mesh.farBound(p_GQ, lb, enough, out_sq[l], vertices ? &vertices[l] : nullptr);
-    }
-    out[l] = lb;
+    out[l] = meshes_[l]->impl_->tighten(p_GQ, out_sq[l] > 0 ? lb_out[l] : lb_c[l], facet[l], out_sq[l], enough,
+                                        vertices ? &vertices[l] : nullptr);
   }
 }
 
