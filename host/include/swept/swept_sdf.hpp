@@ -88,6 +88,14 @@ class SweptSdf {
     const Eigen::AlignedBox3d& bounds() const;
     /// Number of tabulated sub-steps along the path.
     int substeps() const;
+    /// The path parameter s of sub-step `sample` (0 .. substeps()).
+    double sampleS(int sample) const;
+    /// An upper bound (m) of the length of the path that p_WQ traces in the frame of geometry
+    /// link `link` (index as in WarmStart) from sub-step a to b, a < b within one run of 128 the
+    /// search culls as one (a / 128 == (b - 1) / 128): the bound the search's bisection takes
+    /// where it is below the link's own motion bound (swept_sdf_impl.hpp, pointMotion). Exposed
+    /// for tests of that bound; throws std::invalid_argument for indices out of range.
+    double pointTravelBound(int link, int a, int b, const Eigen::Vector3d& p_WQ) const;
     bool empty() const;
 
    private:

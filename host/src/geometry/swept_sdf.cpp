@@ -2,6 +2,10 @@
 // construction (SweptSdf::prepare) is in swept_sdf_prepare.cpp.
 #include "swept_sdf_impl.hpp"
 
+#include <cstring>
+
+#include <immintrin.h>
+
 namespace swept {
 
 #ifdef SWEPT_SDF_STATS
@@ -23,6 +27,93 @@ inline double segmentDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& a
 double SweptSdf::Sweep::Impl::leafBound(int slot, int c, const Eigen::Vector3d& p) const {
   const size_t i = static_cast<size_t>(slot) * chunks + c;
   return segmentDistance(p, cap_a[i], cap_b[i]) - cap_r[i];
+}
+
+void SweptSdf::Sweep::Impl::axisDistances(int sample, int block, const Eigen::Vector3d& p, float* out) const {
+  // Every joint's distance |(p - o) x u| at once, in float. Rounding: p and o rounded to float
+  // (2^-24 relative each), u within 1e-7 of unit length, and a few roundings of terms below
+  // |r|_1: under 1e-6 (|r|_1 + |o|_1), which the margin doubles.
+  using V = float __attribute__((vector_size(4 * kAxes)));
+  auto load = [](const float* x) {
+    V v;
+    std::memcpy(&v, x, sizeof v);
+    return v;
+  };
+  const float px = static_cast<float>(p.x()), py = static_cast<float>(p.y()), pz = static_cast<float>(p.z());
+  const AxesW& ax = axes_W[static_cast<size_t>(sample) * axis_blocks + block];
+  const V ox = load(ax.ox), oy = load(ax.oy), oz = load(ax.oz), ux = load(ax.ux), uy = load(ax.uy), uz = load(ax.uz);
+  const V rx = px - ox, ry = py - oy, rz = pz - oz;
+  const V cx = ry * uz - rz * uy, cy = rz * ux - rx * uz, cz = rx * uy - ry * ux;
+  V d = cx * cx + cy * cy + cz * cz;
+#if defined(__AVX__)
+  static_assert(kAxes == 8, "the root below takes 8 floats");
+  d = reinterpret_cast<V>(_mm256_sqrt_ps(reinterpret_cast<__m256>(d)));
+#else
+  for (int l = 0; l < kAxes; ++l) d[l] = std::sqrt(d[l]);
+#endif
+  auto abs = [](V v) { return v < 0 ? -v : v; };
+  d += 2e-6f * (abs(rx) + abs(ry) + abs(rz) + abs(ox) + abs(oy) + abs(oz)) + 1e-9f;
+  std::memcpy(out, &d, sizeof d);
+}
+
+double SweptSdf::Sweep::Impl::pointMotion(int slot, int leaf_a, int leaf_b, int a, int b, const Eigen::Vector3d& p,
+                                          PointLevers& levers) const {
+  const GeoLink& gl = sdf->links[slot];
+  const int n = static_cast<int>(gl.axes.size());
+  if (n > PointLevers::kMaxAxes) return HUGE_VAL;
+  constexpr int kPart = PointLevers::kPart;
+  // The part the span fits in: a quarter of the leaf, else the leaf.
+  int part = 4, s0 = leaf_a, s1 = leaf_b;
+  if (b - a <= kPart) {
+    const int quarter = (a - leaf_a) / kPart;
+    const int q0 = leaf_a + quarter * kPart, q1 = std::min(q0 + kPart, leaf_b);
+    if (b <= q1) {
+      part = quarter;
+      s0 = q0;
+      s1 = q1;
+    }
+  }
+  double* lever = levers.lever[part];
+  if (!(levers.made >> part & 1u)) {
+    levers.made |= 1u << part;
+    double D0[PointLevers::kMaxAxes], D1[PointLevers::kMaxAxes];
+    alignas(32) float d0[kAxes], d1[kAxes];
+    for (int block = 0; block < axis_blocks; ++block) {
+      axisDistances(s0, block, p, d0);
+      axisDistances(s1, block, p, d1);
+      for (int k = 0; k < n; ++k) {
+        const int q = gl.axes[k].q_index;
+        if (q / kAxes != block) continue;
+        D0[k] = d0[q % kAxes];
+        D1[k] = d1[q % kAxes];
+      }
+    }
+    const double* t0 = &travel[static_cast<size_t>(s0) * dof];
+    const double* t1 = &travel[static_cast<size_t>(s1) * dof];
+    double A0 = 0, A1 = 0, B = 0;
+    for (int k = 0; k < n; ++k) {
+      const double T = t1[gl.axes[k].q_index] - t0[gl.axes[k].q_index];
+      if (gl.axes[k].prismatic) {
+        A0 += T;
+        A1 += T;
+      } else {
+        A0 += T * D0[k];
+        A1 += T * D1[k];
+        B += T;
+      }
+    }
+    if (!(B < 0.5)) levers.none |= 1u << part;  // half a radian of travel within one part
+    const double M = std::min(A0, A1) / (1 - B);
+    for (int k = 0; k < n; ++k) lever[k] = gl.axes[k].prismatic ? 1.0 : 0.5 * (D0[k] + D1[k] + M);
+  }
+  if (levers.none >> part & 1u) return HUGE_VAL;
+  const double* ta = &travel[static_cast<size_t>(a) * dof];
+  const double* tb = &travel[static_cast<size_t>(b) * dof];
+  double m = 0;
+  for (int k = 0; k < n; ++k) m += (tb[gl.axes[k].q_index] - ta[gl.axes[k].q_index]) * lever[k];
+  // Rounding: each product and sum above is off by a relative 1e-16 or so (the travel's prefix
+  // sums by up to a sub-step count more); the margin covers that many times over.
+  return m * (1 + 1e-9) + 1e-12;
 }
 
 double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool refine_sign, double decide_at,
@@ -204,9 +295,22 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
     if (deciding && best <= decide_at) return best;
     int stop = 0;
     spans[stop++] = {i0, i1, f0, f1, e0, e1};
+    PointLevers levers;
+    const bool has_mesh = sdf->links[slot].has_mesh;
     while (stop > 0) {
       Span sp = spans[--stop];
-      const double lb = 0.5 * (sp.fa + sp.fb - (R[sp.b] - R[sp.a]));
+      double lb = 0.5 * (sp.fa + sp.fb - (R[sp.b] - R[sp.a]));
+      // Where the link's own bound does not settle a span of a quarter leaf or less, the point's
+      // (pointMotion) may: measured only then, only where some motion bound could settle it, and
+      // only for links with meshes, whose samples near a minimum need exact searches. For
+      // primitives it costs about what the samples it saves do (swept-gen, 8 motions, three runs
+      // each: the KR6 2 % slower with it for such spans, 4 % for every span; kr6r900_mesh 6 %
+      // faster either way).
+      const double settled = sp.b - sp.a < 2 ? (deciding ? decide_at : best) - tol : threshold(best, tol);
+      if (has_mesh && lb < settled && sp.b - sp.a <= PointLevers::kPart && 0.5 * (sp.fa + sp.fb) >= settled &&
+          !(sp.b - sp.a < 2 && sp.ea && sp.eb)) {
+        lb = std::max(lb, 0.5 * (sp.fa + sp.fb - pointMotion(slot, i0, i1, sp.a, sp.b, p, levers)));
+      }
       if (sp.b - sp.a < 2) {
         // One sub-step moves <= 2 tol: with values at both ends (each >= best) nothing inside is
         // more than tol below best. An end that is only a bound (>= the cut-off when it was
@@ -329,6 +433,8 @@ SweptSdf::SweptSdf(const RobotModel& model, CollisionVariant variant, double tol
       bounds.push_back(s);
       impl_->elements.push_back(std::move(e));
     }
+    gl.has_mesh = std::any_of(impl_->elements.begin() + gl.first_element, impl_->elements.end(),
+                              [](const Element& e) { return e.kind == Kind::Mesh; });
     gl.meshes_in_link_frame = std::all_of(impl_->elements.begin() + gl.first_element, impl_->elements.end(),
                                           [](const Element& e) { return e.kind == Kind::Mesh && e.in_link_frame; });
     if (gl.meshes_in_link_frame && gl.element_count <= MeshSdfGroup::kMax) {
@@ -402,6 +508,33 @@ SweptSdf::Sweep::Sweep(Sweep&&) noexcept = default;
 SweptSdf::Sweep& SweptSdf::Sweep::operator=(Sweep&&) noexcept = default;
 
 bool SweptSdf::Sweep::empty() const { return !impl_; }
+
+double SweptSdf::Sweep::sampleS(int sample) const {
+  if (!impl_) throw std::invalid_argument("SweptSdf::Sweep::sampleS: expected a prepared sweep, got an empty one");
+  if (sample < 0 || sample >= impl_->S1) {
+    throw std::invalid_argument("SweptSdf::Sweep::sampleS: expected a sub-step in 0.." + std::to_string(impl_->S1 - 1) +
+                                ", got " + std::to_string(sample));
+  }
+  return impl_->sample_s[sample];
+}
+
+double SweptSdf::Sweep::pointTravelBound(int link, int a, int b, const Eigen::Vector3d& p_WQ) const {
+  if (!impl_) throw std::invalid_argument("SweptSdf::Sweep::pointTravelBound: expected a prepared sweep, got an empty one");
+  const Impl& w = *impl_;
+  if (link < 0 || link >= w.L) {
+    throw std::invalid_argument("SweptSdf::Sweep::pointTravelBound: expected a geometry link in 0.." +
+                                std::to_string(w.L - 1) + ", got " + std::to_string(link));
+  }
+  const int leaf = a / Impl::kChunk;
+  const int leaf_a = leaf * Impl::kChunk, leaf_b = std::min(leaf_a + Impl::kChunk, w.S1 - 1);
+  if (a < 0 || b <= a || b > leaf_b) {
+    throw std::invalid_argument("SweptSdf::Sweep::pointTravelBound: expected sub-steps a < b in one run of " +
+                                std::to_string(Impl::kChunk) + " (below " + std::to_string(w.S1) + "), got " +
+                                std::to_string(a) + " and " + std::to_string(b));
+  }
+  Impl::PointLevers levers;
+  return w.pointMotion(link, leaf_a, leaf_b, a, b, p_WQ, levers);
+}
 int SweptSdf::Sweep::substeps() const { return impl_ ? impl_->S1 - 1 : 0; }
 const Eigen::AlignedBox3d& SweptSdf::Sweep::bounds() const {
   if (!impl_) throw std::invalid_argument("SweptSdf::Sweep::bounds: expected a prepared sweep, got an empty one");

@@ -64,6 +64,7 @@ struct GeoLink {
   // capsule culls far better than a sphere.
   Eigen::Vector3d a_L = Eigen::Vector3d::Zero(), b_L = Eigen::Vector3d::Zero();
   double rho = 0;
+  bool has_mesh = false;              // some element a mesh
   bool meshes_in_link_frame = false;  // every element a mesh kept in the link's frame
   MeshSdfGroup meshes;                // those meshes' bounds side by side, where they are at most kMax
   std::vector<std::pair<int, double>> levers;  // (configuration index, lever arm R_lj in m, 1 for prismatic)
@@ -152,6 +153,17 @@ struct SweptSdf::Sweep::Impl {
   // L x S1: motion bound summed from sample 0 (m): no point of link l moves more than
   // reach[l][b] - reach[l][a] between samples a and b.
   std::vector<double> reach;
+  // For the point's own motion bound (pointMotion): per sample, the summed joint travel
+  // travel[sample * dof + j] = sum of |dq_j| over the sub-steps before it (rad or m), and every
+  // joint's axis in W at that sample (its child link's origin and the unit axis), in float, kAxes
+  // joints side by side, so that the distances of p from all of them are taken at once.
+  static constexpr int kAxes = 8;
+  struct alignas(32) AxesW {
+    float ox[kAxes], oy[kAxes], oz[kAxes], ux[kAxes], uy[kAxes], uz[kAxes];
+  };
+  int dof = 0, axis_blocks = 0;  // axis_blocks = ceil(dof / kAxes)
+  std::vector<double> travel;    // S1 x dof
+  std::vector<AxesW> axes_W;     // S1 x axis_blocks (unused lanes: o = u = 0)
   std::vector<Eigen::Vector4d> spheres;   // L x 2P: heap-ordered sphere tree, node 1 is the root
   // L x chunks: the capsule at the midpoints of the chunk's end poses, radius grown by half the
   // chunk's motion bound: any point of the link at any s of the chunk lies within it.
@@ -311,6 +323,36 @@ struct SweptSdf::Sweep::Impl {
   }
 
   double leafBound(int slot, int c, const Eigen::Vector3d& p) const;
+
+  // The point's own motion bound over a span of a leaf. `reach` bounds how far any point of the
+  // link's geometry moves; what the bisection needs is how far the query point moves in the link's
+  // frame, |p_L(s) - p_L(a)|, whose speed is that of the link-fixed point at p: at most
+  // sum_j |dq_j/ds| D_j(s), D_j the distance of p from joint j's axis (1 for a prismatic joint).
+  // Near the link (where the bisection refines) that is far below the geometry's lever arms when
+  // p lies nearer a joint's axis than the link's far end: kr6r900_mesh's swept-gen (8 motions)
+  // took 36.1 M link samples and 3.81 M exact mesh searches with `reach` alone, 28.6 M and 3.02 M
+  // with this as well for spans of a quarter leaf or less (27.0 M and 3.00 M for every span; the
+  // KR6, were it taken for its primitives, 32.2 M -> 24.3 M).
+  // Why it holds: D_j(s) is the distance of p from a line fixed in joint j's child frame, so it
+  // changes no faster than p moves in that frame, whose speed is a part of the sum above; so
+  // D_j(s) <= D_j(s0) + M(s0, s), M the integral of the sum. Over a part [s0, s1] then
+  // M <= A / (1 - B), A = sum_j T_j D_j(s0), B = sum_j T_j over revolute joints (T_j the joint's
+  // travel over the part; likewise from s1), and every D_j(s) in the part is at most
+  // (D_j(s0) + D_j(s1) + M) / 2: the lever `lever[j]` of the part. A span [a, b] inside it moves p
+  // by at most sum_j T_j(a, b) lever[j]. Parts: the leaf, and its quarters (kPart sub-steps) for
+  // spans that fit in one, measured once per leaf and query when a span first needs them.
+  // (Tried: the distances shared by the parts, the links and neighbouring leaves that meet at a
+  // sample, and a constant bound per sub-step where the joints' rates are: the KR6's swept-gen
+  // 3-4 % slower, three runs each, for the same link samples.)
+  struct PointLevers {
+    static constexpr int kPart = kChunk / 4, kMaxAxes = 12;
+    double lever[5][kMaxAxes];  // [0..3]: the leaf's quarters, [4]: the whole leaf
+    unsigned made = 0;          // bit k: lever[k] measured
+    unsigned none = 0;          // bit k: that part has no bound (too much rotation in it)
+  };
+  double pointMotion(int slot, int leaf_a, int leaf_b, int a, int b, const Eigen::Vector3d& p, PointLevers& levers) const;
+  // p's distance from the axes of joints kAxes * block .. + kAxes - 1 at a sample (m, rounded up).
+  void axisDistances(int sample, int block, const Eigen::Vector3d& p, float* out) const;
   // With decide_at set, answers only whether f > decide_at: the search prunes at decide_at and
   // stops at the first value <= decide_at, which it returns.
   // `warm` (value queries): where to measure first, and where the minimum was found, on return.

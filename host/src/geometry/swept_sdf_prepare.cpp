@@ -88,6 +88,10 @@ void SweptSdf::prepare(const Path& path, Sweep& sweep) const {
   w.sample_s.resize(S1);
   w.X_LW.resize(static_cast<size_t>(S1) * L);
   w.reach.assign(static_cast<size_t>(L) * S1, 0.0);
+  w.dof = model.dof();
+  w.travel.assign(static_cast<size_t>(S1) * w.dof, 0.0);
+  w.axis_blocks = (w.dof + Sweep::Impl::kAxes - 1) / Sweep::Impl::kAxes;
+  w.axes_W.assign(static_cast<size_t>(S1) * w.axis_blocks, Sweep::Impl::AxesW{});
   std::vector<Eigen::Vector3d> ends_a(static_cast<size_t>(L) * S1), ends_b(static_cast<size_t>(L) * S1);
   Eigen::VectorXd q(model.dof());
   for (int k = 0; k <= K; ++k) {
@@ -103,6 +107,24 @@ void SweptSdf::prepare(const Path& path, Sweep& sweep) const {
         w.sample_s[sample] = w.knot_s[K];
       }
       forwardKinematics(model, *w.ws, q);
+      for (const Joint& j : model.joints()) {
+        if (j.q_index < 0) continue;
+        Sweep::Impl::AxesW& ax = w.axes_W[static_cast<size_t>(sample) * w.axis_blocks + j.q_index / Sweep::Impl::kAxes];
+        const int lane = j.q_index % Sweep::Impl::kAxes;
+        const Pose& X_WJ = w.ws->X_WL[j.child];
+        const Eigen::Vector3d o = X_WJ.translation(), u = X_WJ.linear() * j.axis;
+        ax.ox[lane] = static_cast<float>(o.x());
+        ax.oy[lane] = static_cast<float>(o.y());
+        ax.oz[lane] = static_cast<float>(o.z());
+        ax.ux[lane] = static_cast<float>(u.x());
+        ax.uy[lane] = static_cast<float>(u.y());
+        ax.uz[lane] = static_cast<float>(u.z());
+      }
+      if (k < K) {
+        const double* from = &w.travel[static_cast<size_t>(sample) * w.dof];
+        double* to = &w.travel[static_cast<size_t>(sample + 1) * w.dof];
+        for (int j = 0; j < w.dof; ++j) to[j] = from[j] + std::abs(w.knots(j, k + 1) - w.knots(j, k)) / n;
+      }
       for (int l = 0; l < L; ++l) {
         const Transform34 M = inverseOf(w.ws->X_WL[impl_->links[l].link]);
         LinkPoseF& X = w.X_LW[static_cast<size_t>(l) * S1 + sample];

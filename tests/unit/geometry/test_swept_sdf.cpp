@@ -253,6 +253,118 @@ TEST(SweptSdf, MeshesTurnedAnyWayAgainstBruteForce) {
   EXPECT_GT(stats.inside, 3 * 30);
 }
 
+// A gantry arm: a prismatic rail, then two revolute joints, boxes and a cylinder: the prismatic
+// joint's share of the motion bounds (a lever of 1) is exercised nowhere else.
+const swept::RobotModel& gantry() {
+  static const auto model = [] {
+    const std::string xml = R"(<?xml version="1.0"?>
+<robot name="gantry">
+  <link name="base"><collision><origin xyz="0 0 0.05"/><geometry><box size="1.2 0.2 0.1"/></geometry></collision></link>
+  <link name="carriage"><collision><origin xyz="0 0 0.05"/><geometry><box size="0.16 0.16 0.1"/></geometry></collision></link>
+  <link name="arm"><collision><origin xyz="0.2 0 0"/><geometry><box size="0.4 0.08 0.06"/></geometry></collision></link>
+  <link name="tip"><collision><origin xyz="0.12 0 0" rpy="0 1.5707963268 0"/><geometry><cylinder radius="0.03" length="0.24"/></geometry></collision></link>
+  <joint name="rail" type="prismatic"><parent link="base"/><child link="carriage"/><origin xyz="0 0 0.1"/>
+    <axis xyz="1 0 0"/><limit lower="-0.5" upper="0.5" effort="1" velocity="1"/></joint>
+  <joint name="j1" type="revolute"><parent link="carriage"/><child link="arm"/><origin xyz="0 0 0.15"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="arm"/><child link="tip"/><origin xyz="0.4 0 0"/>
+    <axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+</robot>)";
+    return swept::RobotModel::fromUrdfString(xml, ".", "gantry.urdf");
+  }();
+  return model;
+}
+
+TEST(SweptSdf, PrismaticJointAgainstBruteForce) {
+  std::mt19937_64 rng(12);
+  Stats stats;
+  for (int m = 0; m < 3; ++m) {
+    const swept::LinearMotion motion{randomQ(gantry(), rng), randomQ(gantry(), rng)};
+    SCOPED_TRACE("motion " + std::to_string(m));
+    compare(swept::Path::make(gantry(), motion), 60 + m, 150, stats, gantry(), 6000);
+  }
+  EXPECT_GT(stats.inside, 3 * 30);
+}
+
+TEST(SweptSdf, PointTravelBoundHoldsAlongThePath) {
+  // The bisection's motion bound for the query point itself (Sweep::pointTravelBound) against
+  // the path it bounds: p_L(s) = X_LW(s) p by forward kinematics at 64 points a sub-step, whose
+  // polyline is no longer than the path. Motions: KR6 linear and spline, the gantry (prismatic);
+  // points: uniform in the sweep's bounds and near the link at the span's start (within 5 cm of
+  // its origin, where the bisection refines); spans of every length a leaf of 128 holds.
+  struct Case {
+    const swept::RobotModel* model;
+    swept::Path path;
+  };
+  std::mt19937_64 rng(3);
+  std::vector<Case> cases;
+  for (int m = 0; m < 2; ++m) {
+    cases.push_back({&kr6(), swept::Path::make(kr6(), swept::LinearMotion{randomQ(kr6(), rng), randomQ(kr6(), rng)})});
+    cases.push_back({&gantry(), swept::Path::make(gantry(), swept::LinearMotion{randomQ(gantry(), rng), randomQ(gantry(), rng)})});
+  }
+  {
+    Eigen::VectorXd q0(6), q1(6);
+    q0 << 0.0, -1.2, 1.6, 0.0, 0.9, 0.0;
+    q1 << 0.4, -1.0, 1.3, 0.2, 0.8, 0.3;
+    cases.push_back({&kr6(), swept::Path::make(kr6(), swept::SplineMotion{q0, q1})});
+  }
+  std::uniform_real_distribution<double> u(0, 1);
+  std::vector<double> ratios;
+  int spans = 0;
+  for (const Case& c : cases) {
+    const swept::SweptSdf sdf(*c.model);
+    const auto sweep = sdf.prepare(c.path);
+    std::vector<int> geometry_links;  // the model link of each geometry link, in WarmStart's order
+    for (int li = 0; li < static_cast<int>(c.model->links().size()); ++li) {
+      if (!c.model->collision(li, swept::CollisionVariant::Detailed).empty()) geometry_links.push_back(li);
+    }
+    swept::FkWorkspace ws(*c.model);
+    auto linkFrame = [&](int li, double s) {
+      swept::forwardKinematics(*c.model, ws, c.path.at(s));
+      return ws.X_WL[li].inverse();
+    };
+    for (int k = 0; k < 60; ++k) {
+      const int slot = static_cast<int>(rng() % geometry_links.size());
+      const int li = geometry_links[slot];
+      const int S = sweep.substeps();
+      const int leaf_a = static_cast<int>(rng() % ((S + 127) / 128)) * 128, leaf_b = std::min(leaf_a + 128, S);
+      const int length = 1 + static_cast<int>(rng() % (leaf_b - leaf_a));
+      const int a = leaf_a + static_cast<int>(rng() % (leaf_b - leaf_a - length + 1)), b = a + length;
+      const Vector3d p = k % 2 == 0 ? Vector3d(sweep.bounds().min() + sweep.bounds().sizes().cwiseProduct(Vector3d(u(rng), u(rng), u(rng))))
+                                    : Vector3d(linkFrame(li, sweep.sampleS(a)).inverse() * (0.05 * Vector3d(u(rng), u(rng), u(rng))));
+      const double bound = sweep.pointTravelBound(slot, a, b, p);
+      const int n = 64 * length;
+      double travelled = 0;
+      Vector3d last = linkFrame(li, sweep.sampleS(a)) * p;
+      for (int i = 1; i <= n; ++i) {
+        const double s = sweep.sampleS(a) + (sweep.sampleS(b) - sweep.sampleS(a)) * i / n;
+        const Vector3d at = linkFrame(li, s) * p;
+        travelled += (at - last).norm();
+        last = at;
+      }
+      ASSERT_LE(travelled, bound) << "link " << slot << ", sub-steps " << a << ".." << b << ", p = "
+                                  << p.transpose().format(Eigen::FullPrecision);
+      if (travelled > 1e-9) ratios.push_back(bound / travelled);
+      ++spans;
+    }
+  }
+  // Not loose either: a bound near the path it bounds is what makes it worth measuring. (Measured
+  // when written: median 1.51, 90th percentile 2.66; the slack is the sum over joints of each
+  // one's speed where the speeds' vector sum is the path's.)
+  std::sort(ratios.begin(), ratios.end());
+  ASSERT_GT(ratios.size(), 200u);
+  const double median = ratios[ratios.size() / 2];
+  std::printf("point travel bound: %d spans, bound / path length median %.3f, 90th percentile %.3f\n", spans, median,
+              ratios[ratios.size() * 9 / 10]);
+  EXPECT_LT(median, 2.0);
+  const swept::SweptSdf sdf(kr6());
+  const auto sweep = sdf.prepare(cases[0].path);
+  EXPECT_THROW((void)sweep.pointTravelBound(-1, 0, 1, Vector3d::Zero()), std::invalid_argument);
+  EXPECT_THROW((void)sweep.pointTravelBound(0, 5, 5, Vector3d::Zero()), std::invalid_argument);
+  EXPECT_THROW((void)sweep.pointTravelBound(0, 0, 129, Vector3d::Zero()), std::invalid_argument);
+  EXPECT_THROW((void)sweep.sampleS(sweep.substeps() + 1), std::invalid_argument);
+}
+
 TEST(SweptSdf, AWarmStartThatDoesNotFitIsIgnored) {
   // Another sweep's start, or none: out of range, so the query runs cold and gives the cold value
   // to the bit; a start that fits only starts the search elsewhere (the brute-force tests above).
