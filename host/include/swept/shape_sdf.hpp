@@ -50,16 +50,16 @@ class MeshSdf {
   double signedDistance(const Eigen::Vector3d& p_GQ, double cutoff, bool* exact) const;
   /// A certified lower bound of signedDistance(p_GQ), the largest of: from the grid,
   /// sd(p) >= g(n) - |p - n| at the nearest node n (the signed distance is 1-Lipschitz), and
-  /// beyond the grid's box |p - c|^2 + g(c)^2 <= sd(p)^2 through the box point c nearest to p
-  /// (the mesh lies inside); the plane of the convex-hull facet recorded at n as farthest below
-  /// it (the mesh lies below each); and beyond the box, the far field: a 128-plane polytope
-  /// around the mesh; beyond 20 cm of the box, the distance to a hull vertex proven p's nearest
-  /// hull point (the support bound, where one is); then a few hull facets picked by p's direction
-  /// from the centre. Never more than about 1.8 grid spacings (gridSpacing()) below the truth near
-  /// the mesh; within a hair of it where the nearest point is on a flat face of the hull, or far
-  /// off at a hull vertex. The far field is only taken while
-  /// the bound is below `enough` (a centimetre above it, for the polytope): a caller that only
-  /// asks whether the distance reaches `enough` pays for no more.
+  /// beyond the grid's box |p - c|, c the box point nearest to p (the mesh lies inside); the plane
+  /// of the convex-hull facet recorded at n as farthest below it (the mesh lies below each); and
+  /// beyond the box, the far field: |p - c|^2 + g(c)^2 <= sd(p)^2, a 128-plane polytope around the
+  /// mesh; beyond 20 cm of the box, the distance to a hull vertex proven p's nearest hull point
+  /// (the support bound, where one is); then a few hull facets picked by p's direction from the
+  /// centre. Never more than about 1.8 grid spacings (gridSpacing()) below the truth near the
+  /// mesh; within a hair of it where the nearest point is on a flat face of the hull, or far off
+  /// at a hull vertex. The far field is only taken while the bound is below `enough` (a
+  /// centimetre above it, for its first two stages): a caller that only asks whether the
+  /// distance reaches `enough` pays for no more.
   double lowerBound(const Eigen::Vector3d& p_GQ, double enough = HUGE_VAL) const;
   /// The node spacing of the lower-bound grid (m).
   double gridSpacing() const;

@@ -427,9 +427,10 @@ struct MeshSdf::Impl {
     return (static_cast<size_t>(k) * dims.y() + j) * dims.x() + i;
   }
 
-  // Tightened in stages, cheapest first, until it reaches `enough`: the grid and the node's
-  // facet; beyond the grid's box, the far-field polytope unless the bound is already a centimetre
-  // above `enough`, then the cube map's facets unless it is above `enough`. (A bound above the
+  // Tightened in stages, cheapest first, until it reaches `enough`: the grid, the box and the
+  // node's facet; beyond the grid's box, the box point's root and the far-field polytope unless
+  // the bound is already a centimetre above `enough`, then the support bound and the cube map's
+  // facets unless it is above `enough`. (A bound above the
   // cut-off still shapes SweptSdf's bisection, which bounds a span from its ends: stopping at
   // `enough` itself made kr6r900_mesh's swept-gen 6.6-6.9 -> 6.7-7.1 s, and skipping the node's
   // facet once the grid alone reached it, 6.7 -> 8.3 s.)
@@ -441,32 +442,38 @@ struct MeshSdf::Impl {
     const GridNode gn = grid[node];
     const double lb_c = gn.g - node_dist - kGridSlack;
     const double out_sq = (p - c).squaredNorm();
-    double lb = lb_c;
-    if (out_sq > 0) {
-      // p beyond the box: every mesh point x lies in the box, so (p - c).(c - x) >= 0 and
-      // |p - x|^2 >= |p - c|^2 + |c - x|^2; c is outside the mesh, so sd(c) = distance >= lb_c.
-      const double m = std::max(lb_c, 0.0);
-      lb = std::sqrt(out_sq + m * m);
-    }
-    return tighten(p, lb, gn.facet, out_sq, enough, nullptr);
+    // Beyond the box, first the larger of the node's bound and p's distance from the box (both
+    // bound the distance from below): its root does not wait for the grid's value.
+    const double lb = out_sq > 0 ? std::max(lb_c, std::sqrt(out_sq)) : lb_c;
+    return tighten(p, lb, lb_c, gn.facet, out_sq, enough, nullptr);
   }
-  // The grid's bound lb tightened by the node's facet and, beyond the box (out_sq: p's squared
-  // distance from it), by the far field: the part of lowerBound after the node, shared with
-  // MeshSdfGroup (`vertex`: the support bound's, or null).
-  double tighten(const Eigen::Vector3d& p, double lb, int32_t facet, double out_sq, double enough, int* vertex) const {
+  // The grid's bound lb (lb_c: the node's alone) tightened by the node's facet and, beyond the
+  // box (out_sq: p's squared distance from it), by the far field: the part of lowerBound after
+  // the node, shared with MeshSdfGroup (`vertex`: the support bound's, or null).
+  double tighten(const Eigen::Vector3d& p, double lb, double lb_c, int32_t facet, double out_sq, double enough,
+                 int* vertex) const {
     if (facet >= 0) {
       const Eigen::Vector4d& pl = planes[static_cast<size_t>(facet)];
       lb = std::max(lb, pl.head<3>().dot(p) - pl.w() - kGridSlack);
     }
     if (out_sq == 0 || lb >= enough + kFarAbove) return lb;
-    return farBound(p, lb, enough, out_sq, vertex);
+    return farBound(p, lb, lb_c, enough, out_sq, vertex);
   }
   // The far field's stages, given the grid's bound lb: out of line, so that the grid's path,
   // taken by most bounds, stays a small function (no registers saved for the far field's
   // vectors): kr6r900_mesh's swept-gen 5.86-5.88 -> 5.81-5.84 s, three runs each.
   // out_sq: the squared distance of p from the grid's box; `vertex`: the support bound's (or null).
-  [[gnu::noinline]] double farBound(const Eigen::Vector3d& p, double lb, double enough, double out_sq,
+  [[gnu::noinline]] double farBound(const Eigen::Vector3d& p, double lb, double lb_c, double enough, double out_sq,
                                     int* vertex) const {
+    // p beyond the box: every mesh point x lies in the box, so (p - c).(c - x) >= 0 and
+    // |p - x|^2 >= |p - c|^2 + |c - x|^2 (c the box point nearest p); c is outside the mesh, so
+    // sd(c) = distance >= lb_c. Taken here, where the bound still matters, rather than before
+    // the grid's path returns: that root waits for the grid's value, and its latency was 3-4 %
+    // of kr6r900_mesh's swept-gen (8 motions, three runs each: 34.3-34.5k -> 35.3-36.4k labels/s
+    // without it at all).
+    const double m = std::max(lb_c, 0.0);
+    lb = std::max(lb, std::sqrt(out_sq + m * m));
+    if (lb >= enough + kFarAbove) return lb;
     lb = std::max(lb, dopBound(p));
     if (lb >= enough) return lb;
     if (out_sq > kSupportBeyond * kSupportBeyond) {
@@ -1173,7 +1180,7 @@ void MeshSdfGroup::lowerBounds(const Eigen::Vector3d& p_GQ, double enough, doubl
     out_sq += dp * dp;
     index += i * (a == 0 ? V{} + 1.0 : a == 1 ? load(stride_y_) : load(stride_z_));
   }
-  const V node_dist = root(node_sq);
+  const V node_dist = root(node_sq), out_dist = root(out_sq);
   V g = {};
   int32_t facet[kMax] = {};
   for (int l = 0; l < n_; ++l) {
@@ -1183,10 +1190,9 @@ void MeshSdfGroup::lowerBounds(const Eigen::Vector3d& p_GQ, double enough, doubl
     facet[l] = gn.facet;
   }
   const V lb_c = g - node_dist - MeshSdf::Impl::kGridSlack;
-  const V m = lb_c > 0 ? lb_c : V{};
-  const V lb_out = root(out_sq + m * m);
+  const V lb_out = lb_c > out_dist ? lb_c : out_dist;
   for (int l = 0; l < n_; ++l) {
-    out[l] = meshes_[l]->impl_->tighten(p_GQ, out_sq[l] > 0 ? lb_out[l] : lb_c[l], facet[l], out_sq[l], enough,
+    out[l] = meshes_[l]->impl_->tighten(p_GQ, out_sq[l] > 0 ? lb_out[l] : lb_c[l], lb_c[l], facet[l], out_sq[l], enough,
                                         vertices ? &vertices[l] : nullptr);
   }
 }
