@@ -209,16 +209,22 @@ struct SweptSdf::Sweep::Impl {
     int mesh_count = 0;
     std::array<double, kMaxMeshes> mesh_lb;
     std::array<int, kMaxMeshes> mesh_element;
-    std::array<Eigen::Vector3d, kMaxMeshes> mesh_p;
+    // Each mesh's point in its own frame; with kLinkFrame every one is p_L itself, and none is
+    // stored.
+    std::array<Eigen::Vector3d, kLinkFrame ? 1 : kMaxMeshes> mesh_p;
+    auto pointOf = [&](int i) -> const Eigen::Vector3d& {
+      if constexpr (kLinkFrame) {
+        return p_L;
+      } else {
+        return mesh_p[i];
+      }
+    };
     const bool grouped = kLinkFrame && gl.meshes.size() > 0;
     if (grouped) {
       // All the link's meshes, in its frame, at once.
       gl.meshes.lowerBounds(p_L, cutoff, mesh_lb.data(), hints ? &hints[kHintStride + gl.first_element] : nullptr);
       mesh_count = gl.element_count;
-      for (int i = 0; i < mesh_count; ++i) {
-        mesh_element[i] = gl.first_element + i;
-        mesh_p[i] = p_L;
-      }
+      for (int i = 0; i < mesh_count; ++i) mesh_element[i] = gl.first_element + i;
     }
     for (int e = gl.first_element; !grouped && e < gl.first_element + gl.element_count; ++e) {
       const Element& el = sdf->elements[e];
@@ -233,7 +239,8 @@ struct SweptSdf::Sweep::Impl {
       } else if (mesh_count < kMaxMeshes) {
         mesh_lb[mesh_count] = el.mesh->lowerBound(p_G, cutoff);
         mesh_element[mesh_count] = e;
-        mesh_p[mesh_count++] = p_G;
+        if constexpr (!kLinkFrame) mesh_p[mesh_count] = p_G;
+        ++mesh_count;
       } else {
         bool measured = true;
         const double v = el.mesh->signedDistance(p_G, std::min(cutoff, best), &measured);
@@ -255,7 +262,7 @@ struct SweptSdf::Sweep::Impl {
         if (mesh_lb[i] < mesh_lb[next]) next = i;
       std::swap(mesh_lb[done], mesh_lb[next]);
       std::swap(mesh_element[done], mesh_element[next]);
-      std::swap(mesh_p[done], mesh_p[next]);
+      if constexpr (!kLinkFrame) std::swap(mesh_p[done], mesh_p[next]);
       const double cut = std::min(cutoff, best);
       if (mesh_lb[done] >= std::min(cutoff + eager, best)) {  // (none can beat the best itself)
         bound = std::min(bound, mesh_lb[done]);  // the smallest bound left: the others are above it
@@ -269,13 +276,13 @@ struct SweptSdf::Sweep::Impl {
       // time on kr6r900_mesh), and the search starts from the grid node's triangle instead.
       int seed_triangle = -1;
       if (cut <= 0) {
-        const double seed = -mesh.seedBound(mesh_p[done], &seed_triangle);
+        const double seed = -mesh.seedBound(pointOf(done), &seed_triangle);
         if (seed >= cut) {
           bound = std::min(bound, seed);
           continue;
         }
       }
-      best = std::min(best, mesh.signedDistanceFrom(mesh_p[done], seed_triangle,
+      best = std::min(best, mesh.signedDistanceFrom(pointOf(done), seed_triangle,
                                                     hints ? &hints[mesh_element[done]] : nullptr));
     }
     *exact = best <= bound;
