@@ -519,13 +519,17 @@ struct MeshSdf::Impl {
 
   void buildGrid() {
     const Eigen::AlignedBox3d& box = vertex_box;
-    // About 20,000 nodes (80 KB of values): small enough to stay in cache next to the pose tables, fine
-    // enough (a few mm on a robot link) that the bound culls most of what SweptSdf asks.
+    // About 12,000 nodes (96 KB with their facets): small enough to stay in cache next to the pose
+    // tables, fine enough (6-9 mm on a robot link) that the bound culls most of what SweptSdf
+    // asks. kr6r900_mesh's swept-gen, three interleaved runs: 8 motions 34.5-34.7k labels/s with
+    // 20,000 nodes, 35.3-35.5k with 12,000, 35.0-35.3k with 8,000, 34.6-35.2k with 3,000
+    // (40,000: 33.5-34.8k); 24 motions 38.1-38.5k against 38.4-38.8k: the same once the build
+    // (BM_MeshSdfBuild 197 -> 159 ms) is spread over more motions.
     const Eigen::Vector3d size = box.sizes();
-    h = std::cbrt((size.array() + 1e-3).prod() / 20000.0);
+    h = std::cbrt((size.array() + 1e-3).prod() / 12000.0);
     for (int it = 0; it < 4; ++it) {
       const Eigen::Vector3d padded = size.array() + 3 * h;
-      h = std::cbrt(padded.prod() / 20000.0);
+      h = std::cbrt(padded.prod() / 12000.0);
     }
     h = std::max(h, 1e-4);
     inv_h = 1 / h;
