@@ -24,7 +24,7 @@
 // poses are tabulated at sub-steps fine enough that delta per sub-step <= 2 * tolerance (R_lj
 // pose-free: the chain's offsets summed); per sub-step the bound is then tightened with R_lj
 // measured at the tabulated pose (the link capsule's distance from the axis, plus the sub-step's
-// own bound). Per link, a tree of bounding spheres over chunks of 128 sub-steps, with capsule
+// own bound). Per link, a tree of bounding spheres over chunks of 256 sub-steps, with capsule
 // leaves, culls what cannot beat the best value so far; inside a chunk a Lipschitz (Piyavskii)
 // bisection over the sub-steps refines the minimum until no span can be tolerance lower.
 #include <memory>
@@ -90,9 +90,11 @@ class SweptSdf {
     int substeps() const;
     /// The path parameter s of sub-step `sample` (0 .. substeps()).
     double sampleS(int sample) const;
+    /// Sub-steps the search culls as one (a leaf of its per-link trees).
+    static constexpr int kLeafSteps = 256;
     /// An upper bound (m) of the length of the path that p_WQ traces in the frame of geometry
-    /// link `link` (index as in WarmStart) from sub-step a to b, a < b within one run of 128 the
-    /// search culls as one (a / 128 == (b - 1) / 128): the bound the search's bisection takes
+    /// link `link` (index as in WarmStart) from sub-step a to b, a < b within one leaf
+    /// (a / kLeafSteps == (b - 1) / kLeafSteps): the bound the search's bisection takes
     /// where it is below the link's own motion bound (swept_sdf_impl.hpp, pointMotion). Exposed
     /// for tests of that bound; throws std::invalid_argument for indices out of range.
     double pointTravelBound(int link, int a, int b, const Eigen::Vector3d& p_WQ) const;

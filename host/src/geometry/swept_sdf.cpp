@@ -62,13 +62,13 @@ double SweptSdf::Sweep::Impl::pointMotion(int slot, int leaf_a, int leaf_b, int 
   const int n = static_cast<int>(gl.axes.size());
   if (n > PointLevers::kMaxAxes) return HUGE_VAL;
   constexpr int kPart = PointLevers::kPart;
-  // The part the span fits in: a quarter of the leaf, else the leaf.
-  int part = 4, s0 = leaf_a, s1 = leaf_b;
+  // The part the span fits in: one of kPart sub-steps, else the leaf.
+  int part = PointLevers::kParts, s0 = leaf_a, s1 = leaf_b;
   if (b - a <= kPart) {
-    const int quarter = (a - leaf_a) / kPart;
-    const int q0 = leaf_a + quarter * kPart, q1 = std::min(q0 + kPart, leaf_b);
+    const int at = (a - leaf_a) / kPart;
+    const int q0 = leaf_a + at * kPart, q1 = std::min(q0 + kPart, leaf_b);
     if (b <= q1) {
-      part = quarter;
+      part = at;
       s0 = q0;
       s1 = q1;
     }

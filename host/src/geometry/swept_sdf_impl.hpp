@@ -172,7 +172,11 @@ struct SweptSdf::Sweep::Impl {
   Eigen::AlignedBox3d bounds;
   std::optional<FkWorkspace> ws;          // for prepare only
 
-  static constexpr int kChunk = 128;
+  // Leaves of 256 sub-steps rather than 128: fewer leaf visits, each of which measures its two
+  // ends (swept-gen, 8 motions, three interleaved runs: the KR6 80.5-81.8k -> 84.6-86.1k labels/s,
+  // kr6r900_mesh 34.6-35.4k -> 34.9-36.7k; 64: 71-72k and 31-32k; 512: the KR6 the same as 256,
+  // kr6r900_mesh 34.0-35.1k).
+  static constexpr int kChunk = kLeafSteps;
   // A query's hints per mesh element e: the triangle its last search found nearest at [e], the
   // hull vertex its last support bound ended at at [kHintStride + e].
   static constexpr int kHintStride = 64;
@@ -352,8 +356,9 @@ struct SweptSdf::Sweep::Impl {
   // sample, and a constant bound per sub-step where the joints' rates are: the KR6's swept-gen
   // 3-4 % slower, three runs each, for the same link samples.)
   struct PointLevers {
-    static constexpr int kPart = kChunk / 4, kMaxAxes = 12;
-    double lever[5][kMaxAxes];  // [0..3]: the leaf's quarters, [4]: the whole leaf
+    static constexpr int kPart = kChunk / 4, kParts = kChunk / kPart, kMaxAxes = 12;
+    static_assert(kChunk % kPart == 0 && kParts < 31, "a leaf is whole parts, and they fit in the masks below");
+    double lever[kParts + 1][kMaxAxes];  // [0, kParts): the leaf's parts, [kParts]: the whole leaf
     unsigned made = 0;          // bit k: lever[k] measured
     unsigned none = 0;          // bit k: that part has no bound (too much rotation in it)
   };

@@ -291,7 +291,7 @@ TEST(SweptSdf, PointTravelBoundHoldsAlongThePath) {
   // the path it bounds: p_L(s) = X_LW(s) p by forward kinematics at 64 points a sub-step, whose
   // polyline is no longer than the path. Motions: KR6 linear and spline, the gantry (prismatic);
   // points: uniform in the sweep's bounds and near the link at the span's start (within 5 cm of
-  // its origin, where the bisection refines); spans of every length a leaf of 128 holds.
+  // its origin, where the bisection refines); spans of every length a leaf holds.
   struct Case {
     const swept::RobotModel* model;
     swept::Path path;
@@ -327,7 +327,8 @@ TEST(SweptSdf, PointTravelBoundHoldsAlongThePath) {
       const int slot = static_cast<int>(rng() % geometry_links.size());
       const int li = geometry_links[slot];
       const int S = sweep.substeps();
-      const int leaf_a = static_cast<int>(rng() % ((S + 127) / 128)) * 128, leaf_b = std::min(leaf_a + 128, S);
+      constexpr int kLeaf = swept::SweptSdf::Sweep::kLeafSteps;
+      const int leaf_a = static_cast<int>(rng() % ((S + kLeaf - 1) / kLeaf)) * kLeaf, leaf_b = std::min(leaf_a + kLeaf, S);
       const int length = 1 + static_cast<int>(rng() % (leaf_b - leaf_a));
       const int a = leaf_a + static_cast<int>(rng() % (leaf_b - leaf_a - length + 1)), b = a + length;
       const Vector3d p = k % 2 == 0 ? Vector3d(sweep.bounds().min() + sweep.bounds().sizes().cwiseProduct(Vector3d(u(rng), u(rng), u(rng))))
@@ -349,8 +350,9 @@ TEST(SweptSdf, PointTravelBoundHoldsAlongThePath) {
     }
   }
   // Not loose either: a bound near the path it bounds is what makes it worth measuring. (Measured
-  // when written: median 1.51, 90th percentile 2.66; the slack is the sum over joints of each
-  // one's speed where the speeds' vector sum is the path's.)
+  // when written: median 1.70; the slack is the sum over joints of each one's speed where the
+  // speeds' vector sum is the path's. Above the 90th percentile the bound is infinite: spans of a
+  // leaf in which the joints turn half a radian or more get none.)
   std::sort(ratios.begin(), ratios.end());
   ASSERT_GT(ratios.size(), 200u);
   const double median = ratios[ratios.size() / 2];
@@ -361,7 +363,8 @@ TEST(SweptSdf, PointTravelBoundHoldsAlongThePath) {
   const auto sweep = sdf.prepare(cases[0].path);
   EXPECT_THROW((void)sweep.pointTravelBound(-1, 0, 1, Vector3d::Zero()), std::invalid_argument);
   EXPECT_THROW((void)sweep.pointTravelBound(0, 5, 5, Vector3d::Zero()), std::invalid_argument);
-  EXPECT_THROW((void)sweep.pointTravelBound(0, 0, 129, Vector3d::Zero()), std::invalid_argument);
+  EXPECT_THROW((void)sweep.pointTravelBound(0, 0, swept::SweptSdf::Sweep::kLeafSteps + 1, Vector3d::Zero()),
+               std::invalid_argument);
   EXPECT_THROW((void)sweep.sampleS(sweep.substeps() + 1), std::invalid_argument);
 }
 
