@@ -81,6 +81,12 @@ class SweptSdf {
     /// As distance(), started from `warm` and leaving in it where this query's minimum is.
     double distance(const Eigen::Vector3d& p_WQ, WarmStart& warm) const;
     double distance(const Eigen::Vector3d& p_WQ, double tolerance, WarmStart& warm) const;
+    /// As above where |f| <= beyond (f the distance; beyond must exceed the tolerance, else
+    /// std::invalid_argument). Farther off the value d only keeps f's side, and the search stops
+    /// as soon as that is proved: outside d >= f >= beyond (d still a distance attained at some
+    /// s), inside f <= d < tolerance - beyond. What a caller that needs values only near the
+    /// surface asks (sweptSurface: a corner that far from it is on no edge that crosses it).
+    double distance(const Eigen::Vector3d& p_WQ, double tolerance, WarmStart& warm, double beyond) const;
     /// +1 when the distance is proved > radius, -1 when proved < -radius, else 0. Far cheaper
     /// than distance(): it stops at the first evidence (used to skip empty space).
     int classify(const Eigen::Vector3d& p_WQ, double radius) const;

@@ -117,7 +117,7 @@ double SweptSdf::Sweep::Impl::pointMotion(int slot, int leaf_a, int leaf_b, int 
 }
 
 double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool refine_sign, double decide_at,
-                                    WarmStart* warm) const {
+                                    WarmStart* warm, double beyond) const {
   double best = std::numeric_limits<double>::infinity();
   const bool deciding = decide_at < HUGE_VAL;
 #ifdef SWEPT_SDF_STATS
@@ -139,10 +139,13 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
   // with the sign asked for, a small positive best also needs every sample proven positive (a
   // bound >= b / 2), else a mesh's tight bound inside (minus its seed triangle's distance) could
   // stand for a sample that is in fact inside, and the answer would say "outside".
+  // With `beyond` set, values beyond it are not refined: a sample at or above it is never
+  // measured, and a value below -beyond ends the search (see Sweep::distance).
   auto threshold = [&](double b, double t) {
     if (deciding) return decide_at;
-    return refine_sign && b > 0 ? std::max(b - t, 0.5 * b) : b - t;
+    return std::min(refine_sign && b > 0 ? std::max(b - t, 0.5 * b) : b - t, beyond);
   };
+  auto settledBelow = [&] { return deciding ? best <= decide_at : best < -beyond; };
   int best_slot = -1, best_sample = -1;
   // Per mesh element, the triangle its last search found nearest: the next search of it in this
   // query (a nearby sample, the point moved a few millimetres in the link's frame) starts there.
@@ -255,7 +258,7 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
         }
       }
     }
-    if (deciding && best <= decide_at) return best;
+    if (settledBelow()) return best;
   }
   struct Span {
     int a, b;
@@ -292,7 +295,7 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
     const int i0 = c * kChunk, i1 = std::min(i0 + kChunk, S1 - 1);
     bool e0, e1;
     const double f0 = eval(slot, i0, &e0), f1 = eval(slot, i1, &e1);
-    if (deciding && best <= decide_at) return best;
+    if (settledBelow()) return best;
     int stop = 0;
     spans[stop++] = {i0, i1, f0, f1, e0, e1};
     PointLevers levers;
@@ -306,7 +309,8 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
       // primitives it costs about what the samples it saves do (swept-gen, 8 motions, three runs
       // each: the KR6 2 % slower with it for such spans, 4 % for every span; kr6r900_mesh 6 %
       // faster either way).
-      const double settled = sp.b - sp.a < 2 ? (deciding ? decide_at : best) - tol : threshold(best, tol);
+      const double settled =
+          sp.b - sp.a < 2 ? (deciding ? decide_at : std::min(best - tol, beyond)) : threshold(best, tol);
       if (has_mesh && lb < settled && sp.b - sp.a <= PointLevers::kPart && 0.5 * (sp.fa + sp.fb) >= settled &&
           !(sp.b - sp.a < 2 && sp.ea && sp.eb)) {
         lb = std::max(lb, 0.5 * (sp.fa + sp.fb - pointMotion(slot, i0, i1, sp.a, sp.b, p, levers)));
@@ -315,17 +319,17 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
         // One sub-step moves <= 2 tol: with values at both ends (each >= best) nothing inside is
         // more than tol below best. An end that is only a bound (>= the cut-off when it was
         // taken) settles it only if the span's own bound says so; else it is measured.
-        if ((sp.ea && sp.eb) || lb >= (deciding ? decide_at : best) - tol) continue;
+        if ((sp.ea && sp.eb) || lb >= (deciding ? decide_at : std::min(best - tol, beyond))) continue;
         if (!sp.ea) sp.fa = eval(slot, sp.a, &sp.ea, true);
         if (!sp.eb) sp.fb = eval(slot, sp.b, &sp.eb, true);
-        if (deciding && best <= decide_at) return best;
+        if (settledBelow()) return best;
         continue;  // both ends are values now
       }
       if (lb >= threshold(best, tol)) continue;
       const int m = (sp.a + sp.b) / 2;
       bool em;
       const double fm = eval(slot, m, &em);
-      if (deciding && best <= decide_at) return best;
+      if (settledBelow()) return best;
       SWEPT_ASSERT(stop + 2 < kSpanStack);
       // The half with the lower end value goes on top: explored first, it lowers `best` soonest.
       if (std::min(sp.fa, fm) < std::min(fm, sp.fb)) {
@@ -560,9 +564,17 @@ double SweptSdf::Sweep::distance(const Eigen::Vector3d& p_WQ, WarmStart& warm) c
 }
 
 double SweptSdf::Sweep::distance(const Eigen::Vector3d& p_WQ, double tolerance, WarmStart& warm) const {
+  return distance(p_WQ, tolerance, warm, HUGE_VAL);
+}
+
+double SweptSdf::Sweep::distance(const Eigen::Vector3d& p_WQ, double tolerance, WarmStart& warm, double beyond) const {
   if (!impl_) throw std::invalid_argument("SweptSdf::Sweep::distance: expected a prepared sweep, got an empty one");
-  return impl_->query(p_WQ, std::max(tolerance, impl_->sdf->tolerance), tolerance <= impl_->sdf->tolerance, HUGE_VAL,
-                      &warm);
+  const double tol = std::max(tolerance, impl_->sdf->tolerance);
+  if (!(beyond > tol)) {
+    throw std::invalid_argument("SweptSdf::Sweep::distance: expected beyond above the tolerance (" + std::to_string(tol) +
+                                " m), got " + std::to_string(beyond));
+  }
+  return impl_->query(p_WQ, tol, tolerance <= impl_->sdf->tolerance, HUGE_VAL, &warm, beyond);
 }
 
 }  // namespace swept

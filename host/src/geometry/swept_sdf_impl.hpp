@@ -369,7 +369,7 @@ struct SweptSdf::Sweep::Impl {
   // stops at the first value <= decide_at, which it returns.
   // `warm` (value queries): where to measure first, and where the minimum was found, on return.
   double query(const Eigen::Vector3d& p, double tol, bool refine_sign, double decide_at = HUGE_VAL,
-               WarmStart* warm = nullptr) const;
+               WarmStart* warm = nullptr, double beyond = HUGE_VAL) const;
 };
 
 }  // namespace swept

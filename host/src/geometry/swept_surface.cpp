@@ -34,7 +34,12 @@ class SweepField {
     if (it != values_.end()) return it->second;
     // Corners come in octree order, neighbours after neighbours: each search starts where the
     // previous corner's minimum was (the surface depends on that order only within the tolerance).
-    const double f = sweep_.distance(origin_ + options_.cell * Eigen::Vector3d(i, j, k), options_.tolerance, warm_);
+    // A corner farther than `beyond` from the surface keeps only its sign: its value is read by no
+    // crossing edge. (The field is 1-Lipschitz and a tetrahedron's edges are at most sqrt(3)
+    // cells long, so a neighbour of a corner at f > sqrt(3) cell + 2 tol has f > 2 tol, and its
+    // value, at most tol off, has the same sign; likewise inside.)
+    const double beyond = std::sqrt(3.0) * options_.cell + 2 * options_.tolerance;
+    const double f = sweep_.distance(origin_ + options_.cell * Eigen::Vector3d(i, j, k), options_.tolerance, warm_, beyond);
     values_.emplace(id, f);
     return f;
   }

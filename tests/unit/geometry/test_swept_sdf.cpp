@@ -368,6 +368,52 @@ TEST(SweptSdf, PointTravelBoundHoldsAlongThePath) {
   EXPECT_THROW((void)sweep.sampleS(sweep.substeps() + 1), std::invalid_argument);
 }
 
+TEST(SweptSdf, FarOffOnlyTheSideIsKept) {
+  // Sweep::distance with `beyond`: within it the value obeys the tolerance as always; farther off
+  // only the side is kept (outside d >= beyond, inside d < tolerance - beyond), against the brute
+  // force. Points as in the tests above, so that both sides and both ranges are met; warm starts
+  // in the drawn order, as sweptSurface asks.
+  std::mt19937_64 rng(21);
+  const swept::LinearMotion motion{randomQ(kr6(), rng), randomQ(kr6(), rng)};
+  const auto path = swept::Path::make(kr6(), motion);
+  const swept::SweptSdf sdf(kr6());
+  const auto sweep = sdf.prepare(path);
+  const BruteForce brute(kr6(), path, 4000);
+  const double tol = 0.002, beyond = 0.02, err = brute.error() + 1e-6;
+  int near = 0, far_out = 0, far_in = 0, band = 0;
+  swept::SweptSdf::Sweep::WarmStart warm;
+  // The test points, and each moved 0.5-1.5 beyond in two random directions: distances all
+  // through the range where the value must still be refined and just past it.
+  std::vector<Vector3d> points = testPoints(brute, sweep.bounds(), rng, 200);
+  std::normal_distribution<double> g(0, 1);
+  std::uniform_real_distribution<double> u(0.5 * beyond, 1.5 * beyond);
+  for (size_t i = 0, n = points.size(); i < 2 * n; ++i) {
+    points.push_back(points[i % n] + u(rng) * Vector3d(g(rng), g(rng), g(rng)).normalized());
+  }
+  for (const Vector3d& p : points) {
+    const double ref = brute(p), d = sweep.distance(p, tol, warm, beyond);
+    band += ref > 0.5 * beyond && ref < beyond - err;
+    SCOPED_TRACE("p = " + std::to_string(p.x()) + " " + std::to_string(p.y()) + " " + std::to_string(p.z()));
+    EXPECT_GE(d, ref - err);  // never below the truth
+    if (std::abs(ref) <= beyond - err) {
+      EXPECT_LE(d, ref + tol + 1e-6);
+      ++near;
+    } else if (ref > beyond + err) {
+      EXPECT_GE(d, beyond - 1e-6);
+      ++far_out;
+    } else if (ref < -beyond - err) {
+      EXPECT_LT(d, tol - beyond);
+      ++far_in;
+    }
+  }
+  EXPECT_GT(near, 100);
+  EXPECT_GT(band, 10);
+  EXPECT_GT(far_out, 50);
+  EXPECT_GT(far_in, 10);
+  EXPECT_THROW((void)sweep.distance(Vector3d::Zero(), tol, warm, tol), std::invalid_argument);
+  EXPECT_THROW((void)sweep.distance(Vector3d::Zero(), tol, warm, std::nan("")), std::invalid_argument);
+}
+
 TEST(SweptSdf, AWarmStartThatDoesNotFitIsIgnored) {
   // Another sweep's start, or none: out of range, so the query runs cold and gives the cold value
   // to the bit; a start that fits only starts the search elsewhere (the brute-force tests above).
