@@ -4,7 +4,9 @@
 
 #include <cstring>
 
+#ifdef __AVX__
 #include <immintrin.h>
+#endif
 
 namespace swept {
 

@@ -173,9 +173,9 @@ struct SweptSdf::Sweep::Impl {
   std::optional<FkWorkspace> ws;          // for prepare only
 
   // Leaves of 256 sub-steps rather than 128: fewer leaf visits, each of which measures its two
-  // ends (swept-gen, 8 motions, three interleaved runs: the KR6 80.5-81.8k -> 84.6-86.1k labels/s,
-  // kr6r900_mesh 34.6-35.4k -> 34.9-36.7k; 64: 71-72k and 31-32k; 512: the KR6 the same as 256,
-  // kr6r900_mesh 34.0-35.1k).
+  // ends (swept-gen, 8 motions, interleaved runs: the KR6 80.9-83.3k -> 84.8-87.2k labels/s, five
+  // runs; kr6r900_mesh 35.4-36.5k -> 35.1-37.9k, three; leaves of 64: 71-72k and 31-32k; of 512:
+  // the KR6 84.3-86.5k against 84.6-86.1k, kr6r900_mesh 34.0-35.1k against 36.0-36.2k).
   static constexpr int kChunk = kLeafSteps;
   // A query's hints per mesh element e: the triangle its last search found nearest at [e], the
   // hull vertex its last support bound ended at at [kHintStride + e].
