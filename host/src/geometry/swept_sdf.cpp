@@ -305,29 +305,31 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
     while (stop > 0) {
       Span sp = spans[--stop];
       double lb = 0.5 * (sp.fa + sp.fb - (R[sp.b] - R[sp.a]));
+      // What the span's bound must reach to need nothing more. A span of one sub-step moves <= 2
+      // tol: with values at both ends (each >= best) nothing inside is more than tol below best.
+      const bool one_step = sp.b - sp.a < 2;
+      const double settled =
+          one_step ? (deciding ? decide_at - tol : std::min(best - tol, beyond)) : threshold(best, tol);
       // Where the link's own bound does not settle a span of a quarter leaf or less, the point's
       // (pointMotion) may: measured only then, only where some motion bound could settle it, and
       // only for links with meshes, whose samples near a minimum need exact searches. For
       // primitives it costs about what the samples it saves do (swept-gen, 8 motions, three runs
       // each: the KR6 2 % slower with it for such spans, 4 % for every span; kr6r900_mesh 6 %
       // faster either way).
-      const double settled =
-          sp.b - sp.a < 2 ? (deciding ? decide_at : std::min(best - tol, beyond)) : threshold(best, tol);
       if (has_mesh && lb < settled && sp.b - sp.a <= PointLevers::kPart && 0.5 * (sp.fa + sp.fb) >= settled &&
-          !(sp.b - sp.a < 2 && sp.ea && sp.eb)) {
+          !(one_step && sp.ea && sp.eb)) {
         lb = std::max(lb, 0.5 * (sp.fa + sp.fb - pointMotion(slot, i0, i1, sp.a, sp.b, p, levers)));
       }
-      if (sp.b - sp.a < 2) {
-        // One sub-step moves <= 2 tol: with values at both ends (each >= best) nothing inside is
-        // more than tol below best. An end that is only a bound (>= the cut-off when it was
-        // taken) settles it only if the span's own bound says so; else it is measured.
-        if ((sp.ea && sp.eb) || lb >= (deciding ? decide_at : std::min(best - tol, beyond))) continue;
+      if (one_step) {
+        // An end that is only a bound (>= the cut-off when it was taken) settles it only if the
+        // span's own bound says so; else it is measured.
+        if ((sp.ea && sp.eb) || lb >= settled) continue;
         if (!sp.ea) sp.fa = eval(slot, sp.a, &sp.ea, true);
         if (!sp.eb) sp.fb = eval(slot, sp.b, &sp.eb, true);
         if (settledBelow()) return best;
         continue;  // both ends are values now
       }
-      if (lb >= threshold(best, tol)) continue;
+      if (lb >= settled) continue;
       const int m = (sp.a + sp.b) / 2;
       bool em;
       const double fm = eval(slot, m, &em);
