@@ -234,8 +234,12 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
   // nearest) would be measured exactly down to the bisection's end at any distance. `best` may
   // then be a bound rather than a measured value: it is still a signed distance >= the one at
   // that sample, and the search below still ends only when nothing can be tol lower.
-  // A warm start's value does the same job, better: then this is skipped.
-  if (sdf->has_meshes && best == HUGE_VAL) {
+  // A warm start's value does the same job, better: then this is skipped. So is a decision's:
+  // it prunes at decide_at whatever the best, so a bound helps it only where it is itself at or
+  // below decide_at, and the surface's decisions are mostly about cubes away from the surface,
+  // where the pass spent its three seed bounds per link for nothing (kr6r900_mesh's swept-gen, 8
+  // motions, three interleaved runs: 37.7-39.8k -> 39.7-41.9k labels/s).
+  if (sdf->has_meshes && best == HUGE_VAL && !deciding) {
     for (int slot = 0; slot < L; ++slot) {
       int nearest = 0;
       double nearest_lb = HUGE_VAL;

@@ -173,6 +173,25 @@ void compare(const swept::Path& path, uint64_t seed, int n_points, Stats& stats,
     if (!sweep.bounds().contains(p)) {
       EXPECT_GT(d, 0);
     }
+    if (how != 0) continue;
+    // The decision the surface's octree asks (is the point farther than r from the surface?):
+    // +1 only where f > r - tolerance (a span of one sub-step left unmeasured dips at most that
+    // far), -1 only where a value below -r was found, and +1 wherever f is clearly above r, since
+    // the search then finds nothing at or below r.
+    for (const double r : {0.001, 0.01, 0.05}) {
+      const int side = sweep.classify(p, r);
+      SCOPED_TRACE("classify, radius " + std::to_string(r));
+      const auto at = p.transpose().format(Eigen::FullPrecision);
+      if (side == 1) {
+        EXPECT_GT(ref, r - sdf.tolerance() - 1e-6) << "p = " << at;
+      }
+      if (side == -1) {
+        EXPECT_LT(ref, -r + brute.error() + 1e-6) << "p = " << at;
+      }
+      if (ref - brute.error() > r + 1e-6) {
+        EXPECT_EQ(side, 1) << "p = " << at;
+      }
+    }
   }
 }
 
