@@ -5,7 +5,6 @@
 #include <cmath>
 #include <cstring>
 #include <functional>
-#include <map>
 #include <numeric>
 #include <stdexcept>
 #include <string>
@@ -971,7 +970,20 @@ MeshSdf::MeshSdf(MeshPtr mesh) : impl_(std::make_unique<Impl>()) {
   // Pseudonormals: a face's unit normal; an edge's, the sum of its two faces' normals; a vertex's,
   // the sum of its faces' normals weighted by the face angle at the vertex.
   std::vector<Eigen::Vector3d> face(n), vertex(V.size(), Eigen::Vector3d::Zero());
-  std::map<std::pair<int, int>, Eigen::Vector3d> edge;
+  // Every directed edge (a << 32 | b) with its triangle, sorted: the triangle across an edge is
+  // its reverse's (the mesh is closed). (A std::map of the edges' normals was 5 % of the build.)
+  std::vector<std::pair<uint64_t, int>> directed;
+  directed.reserve(3 * static_cast<size_t>(n));
+  auto key = [](int a, int b) { return static_cast<uint64_t>(static_cast<uint32_t>(a)) << 32 | static_cast<uint32_t>(b); };
+  for (int i = 0; i < n; ++i) {
+    for (int k = 0; k < 3; ++k) directed.emplace_back(key(T[i][k], T[i][(k + 1) % 3]), i);
+  }
+  std::sort(directed.begin(), directed.end());
+  auto across = [&](int a, int b) {
+    const auto it = std::lower_bound(directed.begin(), directed.end(), std::make_pair(key(b, a), -1));
+    SWEPT_ASSERT(it != directed.end() && it->first == key(b, a));
+    return it->second;
+  };
   for (int i = 0; i < n; ++i) {
     const auto& t = T[i];
     const Eigen::Vector3d cross = (V[t[1]] - V[t[0]]).cross(V[t[2]] - V[t[0]]);
@@ -980,9 +992,6 @@ MeshSdf::MeshSdf(MeshPtr mesh) : impl_(std::make_unique<Impl>()) {
       const Eigen::Vector3d u = V[t[(k + 1) % 3]] - V[t[k]], w = V[t[(k + 2) % 3]] - V[t[k]];
       const double nu = u.norm(), nw = w.norm();
       if (nu > 0 && nw > 0) vertex[t[k]] += std::acos(std::clamp(u.dot(w) / (nu * nw), -1.0, 1.0)) * face[i];
-      const auto key = std::minmax(t[k], t[(k + 1) % 3]);
-      auto [it, fresh] = edge.try_emplace({key.first, key.second}, Eigen::Vector3d::Zero());
-      it->second += face[i];
     }
   }
   std::vector<int> order(n);
@@ -1002,8 +1011,7 @@ MeshSdf::MeshSdf(MeshPtr mesh) : impl_(std::make_unique<Impl>()) {
     tri.c = V[t[2]];
     for (int k = 0; k < 3; ++k) {
       normal[k] = vertex[t[k]];
-      const auto key = std::minmax(t[k], t[(k + 1) % 3]);
-      normal[3 + k] = edge.at({key.first, key.second});
+      normal[3 + k] = face[order[i]] + face[across(t[k], t[(k + 1) % 3])];
     }
     normal[6] = face[order[i]];
   }
