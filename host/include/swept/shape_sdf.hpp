@@ -80,7 +80,8 @@ class MeshSdf {
   /// nearest, that is what keeps the search short); *hint is then set to the triangle found
   /// nearest (an opaque index, -1 for none). The value is the same from any start.
   double signedDistanceFrom(const Eigen::Vector3d& p_GQ, int triangle, int* hint) const;
-  /// The distance from p to one triangle, by the opaque index of the calls above (for tests).
+  /// The distance from p to one triangle, by the opaque index of the calls above: like seedBound,
+  /// an upper bound of |signedDistance(p)| (SweptSdf tries the last seed triangle alone first).
   double triangleDistance(const Eigen::Vector3d& p_GQ, int triangle) const;
   /// Unsigned distance, stopping early: returns a value >= `upper` as soon as the distance is
   /// known to be at least `upper` (for callers that only need to know "farther than").

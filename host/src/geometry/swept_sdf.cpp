@@ -154,13 +154,11 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
   // Beyond a mesh's grid box, the box node's triangle was p's nearest in 16 % of the searches, and
   // a search measured 7.3 leaves against 3.2 inside it (kr6r900_mesh, 8 motions).
   // After them, at kHintStride, the hull vertex where each mesh's last far-field support bound
-  // ended: the next one, for the point at a nearby sample, starts there.
-  int hint_store[2 * kHintStride];
+  // ended: the next one, for the point at a nearby sample, starts there. At 2 kHintStride, the
+  // triangle each mesh's last seed bound found (linkAtIn).
+  int hint_store[3 * kHintStride];
   int* const hints = sdf->has_meshes && E <= kHintStride ? hint_store : nullptr;
-  if (hints) {
-    std::fill(hints, hints + E, -1);
-    std::fill(hints + kHintStride, hints + kHintStride + E, -1);
-  }
+  if (hints) std::fill(hints, hints + 3 * kHintStride, -1);
   // Samples are shared by neighbouring spans and asked for again (a bound, later its value): a
   // small direct-mapped cache avoids evaluating them twice.
   // A value may be a lower bound only (not measured, >= the threshold when it was computed): the

@@ -178,7 +178,8 @@ struct SweptSdf::Sweep::Impl {
   // the KR6 84.3-86.5k against 84.6-86.1k, kr6r900_mesh 34.0-35.1k against 36.0-36.2k).
   static constexpr int kChunk = kLeafSteps;
   // A query's hints per mesh element e: the triangle its last search found nearest at [e], the
-  // hull vertex its last support bound ended at at [kHintStride + e].
+  // hull vertex its last support bound ended at at [kHintStride + e], the triangle its last seed
+  // bound found at [2 kHintStride + e].
   static constexpr int kHintStride = 64;
 
   // The link's signed distance at a sample when it may be below `cutoff`. Otherwise, with *exact
@@ -186,8 +187,9 @@ struct SweptSdf::Sweep::Impl {
   // without a tree search when that bound cannot go below the cutoff (or below an element
   // already measured), which is what keeps mesh robots near primitive speed.
   // `hints` (the query's, or null; kHintStride): the triangle each mesh last found nearest in this
-  // query, where its next search starts (MeshSdf::signedDistanceFrom), and the hull vertex where
-  // its last support bound ended (MeshSdfGroup::lowerBounds).
+  // query, where its next search starts (MeshSdf::signedDistanceFrom), the hull vertex where
+  // its last support bound ended (MeshSdfGroup::lowerBounds), and the triangle of its last seed
+  // bound, tried alone before the next one.
   double linkAt(int slot, int sample, const Eigen::Vector3d& p, double cutoff, bool* exact, int* hints) const {
     return sdf->links[slot].meshes_in_link_frame ? linkAtIn<true>(slot, sample, p, cutoff, exact, hints)
                                                  : linkAtIn<false>(slot, sample, p, cutoff, exact, hints);
@@ -278,9 +280,23 @@ struct SweptSdf::Sweep::Impl {
       // cut-off needs no tree search. Only a cut-off <= 0 can be met by minus a distance; above
       // zero the seed bound's eight triangle tests would be spent for nothing (7 % of swept-gen's
       // time on kr6r900_mesh), and the search starts from the grid node's triangle instead.
+      // The seed bound's triangle at the last sample comes first, alone: the point has moved a
+      // millimetre or so in the link's frame since, and that one triangle nearly always still
+      // settles the sample (one distance in double against the seed bound's 1 to 3 leaves of 16;
+      // kr6r900_mesh's swept-gen, 8 motions, six interleaved runs: 38.7-40.6k -> 40.7-42.3k
+      // labels/s).
       int seed_triangle = -1;
       if (cut <= 0) {
+        int* const last = hints ? &hints[2 * kHintStride + mesh_element[done]] : nullptr;
+        if (last && *last >= 0) {
+          const double near = -mesh.triangleDistance(pointOf(done), *last);
+          if (near >= cut) {
+            bound = std::min(bound, near);
+            continue;
+          }
+        }
         const double seed = -mesh.seedBound(pointOf(done), &seed_triangle);
+        if (last) *last = seed_triangle;
         if (seed >= cut) {
           bound = std::min(bound, seed);
           continue;
