@@ -158,7 +158,9 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
   // triangle each mesh's last seed bound found (linkAtIn).
   int hint_store[3 * kHintStride];
   int* const hints = sdf->has_meshes && E <= kHintStride ? hint_store : nullptr;
-  if (hints) std::fill(hints, hints + 3 * kHintStride, -1);
+  if (hints) {
+    for (int part = 0; part < 3; ++part) std::fill(hints + part * kHintStride, hints + part * kHintStride + E, -1);
+  }
   // Samples are shared by neighbouring spans and asked for again (a bound, later its value): a
   // small direct-mapped cache avoids evaluating them twice.
   // A value may be a lower bound only (not measured, >= the threshold when it was computed): the
