@@ -264,7 +264,7 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
         }
       }
     }
-    if (settledBelow()) return best;
+    // (No early return here: a value query's pass leaves best > tol > 0, never below -beyond.)
   }
   struct Span {
     int a, b;

@@ -280,8 +280,8 @@ struct SweptSdf::Sweep::Impl {
       // cut-off needs no tree search. Only a cut-off <= 0 can be met by minus a distance; above
       // zero the seed bound's eight triangle tests would be spent for nothing (7 % of swept-gen's
       // time on kr6r900_mesh), and the search starts from the grid node's triangle instead.
-      // The seed bound's triangle at the last sample comes first, alone: the point has moved a
-      // millimetre or so in the link's frame since, and that one triangle nearly always still
+      // The triangle of this mesh's last seed bound in the query comes first, alone: the point has
+      // moved a millimetre or so in the link's frame since, and that one triangle nearly always still
       // settles the sample (one distance in double against the seed bound's 1 to 3 leaves of 16;
       // kr6r900_mesh's swept-gen, 8 motions, six interleaved runs: 38.7-40.6k -> 40.7-42.3k
       // labels/s).
