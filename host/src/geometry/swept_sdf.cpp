@@ -213,8 +213,10 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
     if (s.w() < 0) return HUGE_VAL;
     return node >= P ? leafBound(slot, node - P, p) : (p - s.head<3>()).norm() - s.w();
   };
-  // Roots, nearest last so that it is explored first.
+  // Roots, nearest last so that it is explored first; a link that does not move has no tree to
+  // search (below).
   for (int slot = 0; slot < L; ++slot) {
+    if (still[static_cast<size_t>(slot)]) continue;
     NodeEntry entry{slot, 1, bound(slot, 1)};
     int at = top++;
     SWEPT_ASSERT(top < kNodeStack);
@@ -226,8 +228,9 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
   }
   // A warm start: the value where a nearby point had its minimum, measured first (a value, never
   // a bound), so that the search below prunes against it from the start.
+  // (A link that does not move is measured at sample 0 only, where it records its minimum.)
   if (warm && warm->link >= 0 && warm->link < L && warm->sample >= 0 && warm->sample < S1) {
-    eval(warm->link, warm->sample, nullptr, true);
+    eval(warm->link, still[static_cast<size_t>(warm->link)] ? 0 : warm->sample, nullptr, true);
   }
   // With meshes, a first upper bound before the search: the seed-triangle bounds of each link
   // at the chunk its capsules put nearest. Without it the first links searched (often not the
@@ -241,6 +244,7 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
   // motions, three interleaved runs: 37.7-39.8k -> 39.7-41.9k labels/s).
   if (sdf->has_meshes && best == HUGE_VAL && !deciding) {
     for (int slot = 0; slot < L; ++slot) {
+      if (still[static_cast<size_t>(slot)]) continue;  // measured below, against this pass's bound
       int nearest = 0;
       double nearest_lb = HUGE_VAL;
       for (int c = 0; c < chunks; ++c) {
@@ -265,6 +269,14 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
       }
     }
     // (No early return here: a value query's pass leaves best > tol > 0, never below -beyond.)
+  }
+  // A link that does not move: its value at sample 0 is its value at every s, so one sample,
+  // measured or bounded against the threshold as any other, settles it (the threshold only falls,
+  // so a bound above it stays above it).
+  for (int slot = 0; slot < L; ++slot) {
+    if (!still[static_cast<size_t>(slot)]) continue;
+    eval(slot, 0);
+    if (settledBelow()) return best;
   }
   struct Span {
     int a, b;
@@ -351,7 +363,8 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
   }
   // Within tol outside the surface the sign is still open: minimize the best link over the
   // continuous s around its best sample (golden section, forward kinematics on the spot).
-  if (refine_sign && best > 0 && best <= tol && best_slot >= 0) {
+  // (Not for a link that does not move: its value is the same at every s.)
+  if (refine_sign && best > 0 && best <= tol && best_slot >= 0 && !still[static_cast<size_t>(best_slot)]) {
     const double s_lo = sample_s[std::max(best_sample - 1, 0)];
     const double s_hi = sample_s[std::min(best_sample + 1, S1 - 1)];
     const double g = 0.5 * (std::sqrt(5.0) - 1);

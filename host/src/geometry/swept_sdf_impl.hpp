@@ -153,6 +153,12 @@ struct SweptSdf::Sweep::Impl {
   // L x S1: motion bound summed from sample 0 (m): no point of link l moves more than
   // reach[l][b] - reach[l][a] between samples a and b.
   std::vector<double> reach;
+  // Per link: whether it does not move at all over the motion (its motion bound is 0 throughout:
+  // a robot's base, or a link none of whose joints moves in this motion). Its distance is then
+  // the same at every sample, and a query measures it once, at sample 0, instead of searching its
+  // tree (kr6r900_mesh's swept-gen, 8 motions: the base's 0.91 M link samples and 0.17 M exact
+  // searches).
+  std::vector<char> still;
   // For the point's own motion bound (pointMotion): per sample, the summed joint travel
   // travel[sample * dof + j] = sum of |dq_j| over the sub-steps before it (rad or m), and every
   // joint's axis in W at that sample (its child link's origin and the unit axis), in float, kAxes

@@ -150,6 +150,11 @@ void SweptSdf::prepare(const Path& path, Sweep& sweep) const {
       }
     }
   }
+  // A link that does not move: every sub-step's motion bound 0 (the bound is a sum of the chain's
+  // joint steps times lever arms, so 0 means no joint of its chain moves, and every sample's pose
+  // is computed from the same joint values, to the bit).
+  w.still.assign(static_cast<size_t>(L), 0);
+  for (int l = 0; l < L; ++l) w.still[static_cast<size_t>(l)] = w.reach[static_cast<size_t>(l) * S1 + S1 - 1] == 0.0;
   // Culling trees: a leaf holds link l over a chunk of sub-steps [a, b]. A capsule end e(s) stays
   // within m(a, s) of e(a) and m(s, b) of e(b), where m is the motion bound, hence within
   // m(a, b) / 2 of their midpoint, and so does every point of the segment: the leaf is the capsule

@@ -239,6 +239,30 @@ TEST(SweptSdf, MeshRobotAgainstBruteForce) {
   EXPECT_GT(stats.inside, 3 * 45);
 }
 
+TEST(SweptSdf, LinksThatDoNotMoveAgainstBruteForce) {
+  // Only the wrist moves: the base and the first three links stand still over the whole motion,
+  // so each is measured at one sample instead of searched along the path; the arm and its wrist
+  // still are. The KR6, then the mesh robot (a shorter motion, for its brute force).
+  std::mt19937_64 rng(12);
+  Stats stats;
+  for (int m = 0; m < 2; ++m) {
+    const Eigen::VectorXd q0 = randomQ(kr6(), rng);
+    Eigen::VectorXd q1 = randomQ(kr6(), rng);
+    q1.head<3>() = q0.head<3>();
+    compare(swept::Path::make(kr6(), swept::LinearMotion{q0, q1}), 70 + m, 120, stats);
+  }
+  const Eigen::VectorXd q0 = randomQ(kr6Mesh(), rng);
+  Eigen::VectorXd q1 = q0;
+  for (int i = 3; i < q1.size(); ++i) {
+    q1[i] = std::clamp(q1[i] + 0.3 * std::uniform_real_distribution<double>(-1, 1)(rng), kr6Mesh().samplingLower()[i],
+                       kr6Mesh().samplingUpper()[i]);
+  }
+  compare(swept::Path::make(kr6Mesh(), swept::LinearMotion{q0, q1}), 72, 200, stats, kr6Mesh(), 1500);
+  std::printf("still links: %d points (%d inside), largest d - ref %.3g m\n", stats.points, stats.inside,
+              stats.worst_over);
+  EXPECT_GT(stats.inside, 3 * 40);
+}
+
 TEST(SweptSdf, MeshesTurnedAnyWayAgainstBruteForce) {
   // A mesh turned in its link by quarter turns only is kept in the link's frame (no transform per
   // sample); one turned any other way keeps its own. An arm with both kinds (kr6r900_mesh's
