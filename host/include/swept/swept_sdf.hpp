@@ -26,7 +26,9 @@
 // measured at the tabulated pose (the link capsule's distance from the axis, plus the sub-step's
 // own bound). Per link, a tree of bounding spheres over chunks of 256 sub-steps, with capsule
 // leaves, culls what cannot beat the best value so far; inside a chunk a Lipschitz (Piyavskii)
-// bisection over the sub-steps refines the minimum until no span can be tolerance lower.
+// bisection over the sub-steps refines the minimum until no span can be tolerance lower. A link
+// that does not move over the motion (its bound 0 throughout: the base, or a link whose joints all
+// stand still) is measured at one sample instead: its value is the same at every s.
 #include <memory>
 
 #include <Eigen/Core>
