@@ -241,8 +241,8 @@ TEST(SweptSdf, MeshRobotAgainstBruteForce) {
 
 TEST(SweptSdf, LinksThatDoNotMoveAgainstBruteForce) {
   // Only the wrist moves: the base and the first three links stand still over the whole motion,
-  // so each is measured at one sample instead of searched along the path; the arm and its wrist
-  // still are. The KR6, then the mesh robot (a shorter motion, for its brute force).
+  // so each is measured at one sample instead of searched along the path, while the wrist's links
+  // are searched as before. The KR6, then the mesh robot (a shorter motion, for its brute force).
   std::mt19937_64 rng(12);
   Stats stats;
   for (int m = 0; m < 2; ++m) {
