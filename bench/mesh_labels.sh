@@ -54,8 +54,11 @@ run() {
 }
 
 # The KR6's box, from a first run's manifest, given to every run of both robots.
-"${pin[@]}" "$gen" --robot "$root/assets/robots/kr6r900/kr6r900.urdf" --motion "$motion" --motions 1 --seed 1 \
-  --threads 1 --out "$work/box" --quiet > /dev/null
+if ! "${pin[@]}" "$gen" --robot "$root/assets/robots/kr6r900/kr6r900.urdf" --motion "$motion" --motions 1 --seed 1 \
+     --threads 1 --out "$work/box" --quiet > "$work/box.log" 2>&1; then
+  echo "mesh_labels.sh: swept-gen failed on the KR6 (to find its box): $(tail -1 "$work/box.log")" >&2
+  exit 1
+fi
 box="$(/usr/bin/python3 -c '
 import json, sys
 s = json.load(open(sys.argv[1]))["sampling"]
@@ -65,9 +68,12 @@ echo "swept-gen, $motions $motion motions, 1 thread${cpu:+, core $cpu}, box $box
 kr6_labels=() kr6_rate=() mesh_labels=() mesh_rate=()
 start=$SECONDS
 for ((i = 1; i <= rounds; ++i)); do
-  read -r l r s <<< "$(run kr6r900/kr6r900.urdf "--box=$box")"
+  # (Each result taken into a variable first, so that a failed run stops the script.)
+  result="$(run kr6r900/kr6r900.urdf "--box=$box")"
+  read -r l r s <<< "$result"
   kr6_labels+=("$l"); kr6_rate+=("$r")
-  read -r ml mr ms <<< "$(run kr6r900_mesh/kr6r900_mesh.urdf "--box=$box")"
+  result="$(run kr6r900_mesh/kr6r900_mesh.urdf "--box=$box")"
+  read -r ml mr ms <<< "$result"
   mesh_labels+=("$ml"); mesh_rate+=("$mr")
   elapsed=$((SECONDS - start))
   eta=$((elapsed * (rounds - i) / i))
