@@ -14,6 +14,7 @@
 #include <immintrin.h>
 #endif
 
+#include "mesh_edges.hpp"
 #include "swept/error.hpp"
 
 namespace swept {
@@ -956,7 +957,10 @@ struct MeshSdf::Impl {
 
 MeshSdf::MeshSdf(MeshPtr mesh) : impl_(std::make_unique<Impl>()) {
   if (!mesh) throw std::invalid_argument("MeshSdf: expected a mesh, got a null pointer");
-  if (!mesh->isClosed()) {
+  // Every directed edge with its triangle, sorted once: the closedness test and the edges'
+  // pseudonormals below (the triangle across an edge is its reverse's) both read it.
+  const auto directed = mesh_edges::sorted(*mesh);
+  if (!mesh_edges::closed(directed)) {
     throw std::invalid_argument("MeshSdf: expected a closed mesh (every edge shared by two oppositely oriented "
                                 "triangles) for a signed distance, got an open one: " + mesh->source);
   }
@@ -970,19 +974,10 @@ MeshSdf::MeshSdf(MeshPtr mesh) : impl_(std::make_unique<Impl>()) {
   // Pseudonormals: a face's unit normal; an edge's, the sum of its two faces' normals; a vertex's,
   // the sum of its faces' normals weighted by the face angle at the vertex.
   std::vector<Eigen::Vector3d> face(n), vertex(V.size(), Eigen::Vector3d::Zero());
-  // Every directed edge (a << 32 | b) with its triangle, sorted: the triangle across an edge is
-  // its reverse's (the mesh is closed). (A std::map of the edges' normals was 5 % of the build.)
-  std::vector<std::pair<uint64_t, int>> directed;
-  directed.reserve(3 * static_cast<size_t>(n));
-  auto key = [](int a, int b) { return static_cast<uint64_t>(static_cast<uint32_t>(a)) << 32 | static_cast<uint32_t>(b); };
-  for (int i = 0; i < n; ++i) {
-    for (int k = 0; k < 3; ++k) directed.emplace_back(key(T[i][k], T[i][(k + 1) % 3]), i);
-  }
-  std::sort(directed.begin(), directed.end());
   auto across = [&](int a, int b) {
-    const auto it = std::lower_bound(directed.begin(), directed.end(), std::make_pair(key(b, a), -1));
-    SWEPT_ASSERT(it != directed.end() && it->first == key(b, a));
-    return it->second;
+    const int t = mesh_edges::triangleOf(directed, b, a);
+    SWEPT_ASSERT(t >= 0);  // the mesh is closed
+    return t;
   };
   for (int i = 0; i < n; ++i) {
     const auto& t = T[i];

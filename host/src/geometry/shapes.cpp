@@ -1,32 +1,15 @@
-#include <algorithm>
 #include <cmath>
-#include <cstdint>
 #include <cstdio>
-#include <vector>
 #include <numbers>
 #include <utility>
 
 #include "swept/geometry.hpp"
 
+#include "mesh_edges.hpp"
+
 namespace swept {
 
-bool TriangleMesh::isClosed() const {
-  // Each directed edge must appear once and its reverse once: the directed edges as sorted 64-bit
-  // keys (a std::map of them was 6 % of loading the mesh robot's MeshSdfs).
-  std::vector<uint64_t> directed;
-  directed.reserve(3 * triangles.size());
-  auto key = [](int a, int b) { return static_cast<uint64_t>(static_cast<uint32_t>(a)) << 32 | static_cast<uint32_t>(b); };
-  for (const auto& t : triangles) {
-    for (int k = 0; k < 3; ++k) directed.push_back(key(t[k], t[(k + 1) % 3]));
-  }
-  std::sort(directed.begin(), directed.end());
-  if (std::adjacent_find(directed.begin(), directed.end()) != directed.end()) return false;
-  for (const uint64_t e : directed) {
-    const uint64_t reverse = e << 32 | e >> 32;
-    if (!std::binary_search(directed.begin(), directed.end(), reverse)) return false;
-  }
-  return !triangles.empty();
-}
+bool TriangleMesh::isClosed() const { return mesh_edges::closed(mesh_edges::sorted(*this)); }
 
 TriangleMesh boxMesh(const Eigen::Vector3d& size) {
   TriangleMesh m;
