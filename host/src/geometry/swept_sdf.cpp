@@ -372,7 +372,7 @@ double SweptSdf::Sweep::Impl::query(const Eigen::Vector3d& p, double tol, bool r
     // search's ~26 evaluations.
     FkWorkspace ws(*sdf->model);
     Eigen::VectorXd q(sdf->model->dof());
-    auto atS = [&](double s) { return linkAtS(best_slot, s, p, ws, q); };
+    auto atS = [&](double s) { return linkAtS(best_slot, s, p, ws, q, hints); };
     double a = s_lo, b = s_hi;
     double c = b - g * (b - a), d = a + g * (b - a);
     double fc = atS(c), fd = atS(d);

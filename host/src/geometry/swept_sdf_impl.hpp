@@ -334,8 +334,12 @@ struct SweptSdf::Sweep::Impl {
 
   // The link's distance at an arbitrary s (forward kinematics on the spot; only needed to settle
   // the sign within a tolerance of the surface). `ws` and `q` are the caller's scratch for the
-  // model (the model-plus-workspace rule: no hidden per-thread state).
-  double linkAtS(int slot, double s, const Eigen::Vector3d& p, FkWorkspace& ws, Eigen::VectorXd& q) const {
+  // model (the model-plus-workspace rule: no hidden per-thread state). `hints` (the query's, or
+  // null): per mesh element, the triangle its last search found nearest, where the next starts.
+  // A mesh is searched only where its grid bound is below the link's best so far: the minimum is
+  // the same. (kr6r900_mesh's swept-gen, 8 motions: its 179,005 calls took 0.161 s with every mesh
+  // searched from its grid node's triangle, 0.103 s so.)
+  double linkAtS(int slot, double s, const Eigen::Vector3d& p, FkWorkspace& ws, Eigen::VectorXd& q, int* hints) const {
     STAT(g_s_evals);
     const RobotModel& model = *sdf->model;
     const int K = static_cast<int>(knot_s.size()) - 1;
@@ -347,10 +351,37 @@ struct SweptSdf::Sweep::Impl {
     forwardKinematics(model, ws, q);
     const GeoLink& gl = sdf->links[slot];
     double best = std::numeric_limits<double>::infinity();
+    // Primitives first; then meshes by their grid bounds, each searched only while its bound is
+    // below the best so far.
+    constexpr int kMaxMeshes = 16;
+    std::array<double, kMaxMeshes> mesh_lb;
+    std::array<int, kMaxMeshes> mesh_element;
+    std::array<Eigen::Vector3d, kMaxMeshes> mesh_p;
+    int mesh_count = 0;
     for (int e = gl.first_element; e < gl.first_element + gl.element_count; ++e) {
       const Element& el = sdf->elements[e];
       const Pose X_WG = ws.X_WL[el.link] * el.X_LG;
-      best = std::min(best, elementDistance(el, X_WG.inverse() * p));
+      const Eigen::Vector3d p_G = X_WG.inverse() * p;
+      if (el.kind != Kind::Mesh) {
+        best = std::min(best, elementDistance(el, p_G));
+      } else if (mesh_count < kMaxMeshes) {
+        mesh_lb[mesh_count] = el.mesh->lowerBound(p_G);
+        mesh_element[mesh_count] = e;
+        mesh_p[mesh_count++] = p_G;
+      } else {
+        best = std::min(best, el.mesh->signedDistanceFrom(p_G, -1, hints ? &hints[e] : nullptr));
+      }
+    }
+    for (int done = 0; done < mesh_count; ++done) {
+      int next = done;
+      for (int i = done + 1; i < mesh_count; ++i)
+        if (mesh_lb[i] < mesh_lb[next]) next = i;
+      std::swap(mesh_lb[done], mesh_lb[next]);
+      std::swap(mesh_element[done], mesh_element[next]);
+      std::swap(mesh_p[done], mesh_p[next]);
+      if (mesh_lb[done] >= best) break;  // (the others' bounds are above it)
+      const int e = mesh_element[done];
+      best = std::min(best, sdf->elements[e].mesh->signedDistanceFrom(mesh_p[done], -1, hints ? &hints[e] : nullptr));
     }
     return best;
   }
