@@ -272,11 +272,11 @@ struct MeshSdf::Impl {
   static constexpr double kSupportBeyond = 0.2;  // m beyond the grid's box
 
   // `vertex` (or null): where the climb starts (-1 or out of range: anywhere) and, on return,
-  // where it ended.
-  double supportBound(const Eigen::Vector3d& p, int* vertex) const {
+  // where it ended. `exact` (or null): set where the bound is the mesh's distance itself (below).
+  double supportBound(const Eigen::Vector3d& p, int* vertex, bool* exact) const {
     if (hull_v.empty()) return -HUGE_VAL;
     const Eigen::Vector3d q = p - centre;
-    if (vertex && *vertex >= 0 && *vertex < static_cast<int>(hull_v.size())) return supportFrom(q, *vertex, vertex);
+    if (vertex && *vertex >= 0 && *vertex < static_cast<int>(hull_v.size())) return supportFrom(q, *vertex, vertex, exact);
     using VecI = int32_t __attribute__((vector_size(4 * kLanes)));
     VecI lane_index;
     for (int k = 0; k < kLanes; ++k) lane_index[k] = k;
@@ -301,11 +301,11 @@ struct MeshSdf::Impl {
     const int group = std::min(near_g[lowestLane(near_d)], static_cast<int>(support.index.size()) - 1);
     const VecF* w = &support.points[3 * static_cast<size_t>(group)];
     const VecF dx = px - w[0], dy = py - w[1], dz = pz - w[2];
-    return supportFrom(q, support.index[static_cast<size_t>(group)][lowestLane(dx * dx + dy * dy + dz * dz)], vertex);
+    return supportFrom(q, support.index[static_cast<size_t>(group)][lowestLane(dx * dx + dy * dy + dz * dz)], vertex, exact);
   }
 
   // The support bound from hull vertex `at`, q = p - centre.
-  double supportFrom(const Eigen::Vector3d& q, int at, int* vertex) const {
+  double supportFrom(const Eigen::Vector3d& q, int at, int* vertex, bool* exact) const {
     const Eigen::Vector3d dir = q - hull_v[static_cast<size_t>(at)];
     if (!(dir.squaredNorm() > 0)) return -HUGE_VAL;
     const Eigen::Vector3d u = dir.normalized();
@@ -314,6 +314,7 @@ struct MeshSdf::Impl {
     const double proof = 2e-15 * extent;
     double h = u.dot(hull_v[static_cast<size_t>(at)]);
     bool highest = false;
+    const int start = at;
     for (int step = 0; step < kClimb && !highest; ++step) {
       int higher = -1;
       double top = h;
@@ -335,7 +336,32 @@ struct MeshSdf::Impl {
     if (!highest) return -HUGE_VAL;
     // The rounding of u.q and of h (under 1e-15 of |q|_1 and of extent), and the mesh's vertices
     // beyond qhull's hull.
-    return u.dot(q) - h - 1e-14 * (extent + q.lpNorm<1>()) - 1e-12 - hull_slack;
+    const double margin = 1e-14 * (extent + q.lpNorm<1>()) + 1e-12 + hull_slack;
+    // Where the vertex is also the highest along its own direction to p (so wherever the climb
+    // did not move), no hull point lies beyond the plane through it normal to p - v: it is p's
+    // nearest hull point. It is a vertex of the mesh, so |p - v| is then the mesh's distance
+    // itself (*exact), not only a bound. (After a climb, u is the start's direction, and the end
+    // vertex must be proven again in its own: taking u.q - h as the distance there put labels of
+    // kr6r900_mesh's swept-gen up to 99 mm off, which SweptSdf's brute-force tests catch.)
+    if (exact && at != start) {
+      const Eigen::Vector3d w = q - hull_v[static_cast<size_t>(at)];
+      const double len = w.norm();
+      if (len > 0) {
+        const Eigen::Vector3d u_at = w / len;
+        const double h_at = u_at.dot(hull_v[static_cast<size_t>(at)]);
+        bool top = true;
+        for (int32_t k = hull_adj_at[static_cast<size_t>(at)]; top && k < hull_adj_at[static_cast<size_t>(at) + 1]; ++k) {
+          top = u_at.dot(hull_v[static_cast<size_t>(hull_adj[static_cast<size_t>(k)])]) - h_at < -proof;
+        }
+        if (top) {
+          *exact = true;
+          return u_at.dot(q) - h_at - margin;
+        }
+      }
+    } else if (exact) {
+      *exact = true;
+    }
+    return u.dot(q) - h - margin;
   }
 
   // The hull's vertices and edges for the support bound, and its groups of nearby vertices.
@@ -445,26 +471,27 @@ struct MeshSdf::Impl {
     // Beyond the box, first the larger of the node's bound and p's distance from the box (both
     // bound the distance from below): its root does not wait for the grid's value.
     const double lb = out_sq > 0 ? std::max(lb_c, std::sqrt(out_sq)) : lb_c;
-    return tighten(p, lb, lb_c, gn.facet, out_sq, enough, nullptr);
+    return tighten(p, lb, lb_c, gn.facet, out_sq, enough, nullptr, nullptr);
   }
   // The grid's bound lb (lb_c: the node's alone) tightened by the node's facet and, beyond the
   // box (out_sq: p's squared distance from it), by the far field: the part of lowerBound after
-  // the node, shared with MeshSdfGroup (`vertex`: the support bound's, or null).
+  // the node, shared with MeshSdfGroup (`vertex`: the support bound's, or null; `exact`: farBound's).
   double tighten(const Eigen::Vector3d& p, double lb, double lb_c, int32_t facet, double out_sq, double enough,
-                 int* vertex) const {
+                 int* vertex, bool* exact) const {
     if (facet >= 0) {
       const Eigen::Vector4d& pl = planes[static_cast<size_t>(facet)];
       lb = std::max(lb, pl.head<3>().dot(p) - pl.w() - kGridSlack);
     }
     if (out_sq == 0 || lb >= enough + kFarAbove) return lb;
-    return farBound(p, lb, lb_c, enough, out_sq, vertex);
+    return farBound(p, lb, lb_c, enough, out_sq, vertex, exact);
   }
   // The far field's stages, given the grid's bound lb: out of line, so that the grid's path,
   // taken by most bounds, stays a small function (no registers saved for the far field's
   // vectors): kr6r900_mesh's swept-gen 5.86-5.88 -> 5.81-5.84 s, three runs each.
-  // out_sq: the squared distance of p from the grid's box; `vertex`: the support bound's (or null).
+  // out_sq: the squared distance of p from the grid's box; `vertex`: the support bound's (or null);
+  // `exact` (or null): set where the support bound is the distance itself, which is then returned.
   [[gnu::noinline]] double farBound(const Eigen::Vector3d& p, double lb, double lb_c, double enough, double out_sq,
-                                    int* vertex) const {
+                                    int* vertex, bool* exact) const {
     // p beyond the box: every mesh point x lies in the box, so (p - c).(c - x) >= 0 and
     // |p - x|^2 >= |p - c|^2 + |c - x|^2 (c the box point nearest p); c is outside the mesh, so
     // sd(c) = distance >= lb_c. Taken here, where the bound still matters, rather than before
@@ -477,7 +504,14 @@ struct MeshSdf::Impl {
     lb = std::max(lb, dopBound(p));
     if (lb >= enough) return lb;
     if (out_sq > kSupportBeyond * kSupportBeyond) {
-      lb = std::max(lb, supportBound(p, vertex));
+      // Where it is the distance itself (*exact), no later stage can come nearer.
+      bool is_exact = false;
+      const double sb = supportBound(p, vertex, exact ? &is_exact : nullptr);
+      if (is_exact) {
+        *exact = true;
+        return std::max(lb, sb);
+      }
+      lb = std::max(lb, sb);
       if (lb >= enough) return lb;
     }
     return std::max(lb, hullBound(p) - kGridSlack);
@@ -1149,7 +1183,7 @@ MeshSdfGroup::MeshSdfGroup(const std::vector<const MeshSdf*>& meshes) {
   }
 }
 
-void MeshSdfGroup::lowerBounds(const Eigen::Vector3d& p_GQ, double enough, double* out, int* vertices) const {
+void MeshSdfGroup::lowerBounds(const Eigen::Vector3d& p_GQ, double enough, double* out, int* vertices, bool* exact) const {
   // MeshSdf::Impl::lowerBound, lane by lane: the clamp to the grid's box, the nearest node and
   // both roots in vectors; the loads of each mesh's node and plane, and the far field where it is
   // needed, per mesh.
@@ -1199,8 +1233,9 @@ void MeshSdfGroup::lowerBounds(const Eigen::Vector3d& p_GQ, double enough, doubl
   const V lb_c = g - node_dist - MeshSdf::Impl::kGridSlack;
   const V lb_out = lb_c > out_dist ? lb_c : out_dist;
   for (int l = 0; l < n_; ++l) {
+    if (exact) exact[l] = false;
     out[l] = meshes_[l]->impl_->tighten(p_GQ, out_sq[l] > 0 ? lb_out[l] : lb_c[l], lb_c[l], facet[l], out_sq[l], enough,
-                                        vertices ? &vertices[l] : nullptr);
+                                        vertices ? &vertices[l] : nullptr, exact ? &exact[l] : nullptr);
   }
 }
 

@@ -233,10 +233,21 @@ struct SweptSdf::Sweep::Impl {
     };
     const bool grouped = kLinkFrame && gl.meshes.size() > 0;
     if (grouped) {
-      // All the link's meshes, in its frame, at once.
-      gl.meshes.lowerBounds(p_L, cutoff, mesh_lb.data(), hints ? &hints[kHintStride + gl.first_element] : nullptr);
-      mesh_count = gl.element_count;
-      for (int i = 0; i < mesh_count; ++i) mesh_element[i] = gl.first_element + i;
+      // All the link's meshes, in its frame, at once. A mesh whose bound is its distance itself
+      // (far off, at a hull vertex: MeshSdfGroup::lowerBounds) is measured without a search.
+      // (kr6r900_mesh's swept-gen, 8 motions, four interleaved runs: 43.3-43.4k -> 43.6-43.8k
+      // labels/s.)
+      bool exact_lane[MeshSdfGroup::kMax];
+      gl.meshes.lowerBounds(p_L, cutoff, mesh_lb.data(), hints ? &hints[kHintStride + gl.first_element] : nullptr,
+                            exact_lane);
+      for (int i = 0; i < gl.element_count; ++i) {
+        if (exact_lane[i]) {
+          best = std::min(best, mesh_lb[i]);
+        } else {
+          mesh_lb[mesh_count] = mesh_lb[i];
+          mesh_element[mesh_count++] = gl.first_element + i;
+        }
+      }
     }
     for (int e = gl.first_element; !grouped && e < gl.first_element + gl.element_count; ++e) {
       const Element& el = sdf->elements[e];

@@ -357,7 +357,8 @@ TEST(MeshSdf, BoundsNeverExceedTheDistance) {
 // A group's bounds are each mesh's own (the grid part taken in vectors, the rest per mesh): at
 // points near, inside the grid boxes and up to 2 m off (where the far field and its support bound
 // are taken), for every cut-off a caller gives. With the support bound's start vertices handed
-// from one call to the next (as SweptSdf does), still never above the truth.
+// from one call to the next (as SweptSdf does), still never above the truth; and a bound the
+// group marks as exact is the distance (marking the end of every climb exact fails this).
 TEST(MeshSdfGroup, BoundsAreEachMeshsOwn) {
   std::vector<swept::MeshPtr> meshes = {
       swept::loadMesh(SWEPT_ASSETS_DIR "/robots/kr6r900_mesh/meshes/upper_arm.stl"),
@@ -376,7 +377,8 @@ TEST(MeshSdfGroup, BoundsAreEachMeshsOwn) {
     ASSERT_EQ(group.size(), static_cast<int>(n));
     std::mt19937_64 rng(31 + n);
     std::uniform_real_distribution<double> u(-1, 1);
-    int vertices[swept::MeshSdfGroup::kMax] = {-1, -1, -1, -1};
+    int vertices[swept::MeshSdfGroup::kMax] = {-1, -1, -1, -1}, marked_vertices[swept::MeshSdfGroup::kMax] = {-1, -1, -1, -1};
+    int marked_exact = 0;
     Vector3d p = Vector3d::Zero();
     for (int k = 0; k < 3000; ++k) {
       // Near (a walk of a few millimetres, as a point's samples are in a link's frame), or anywhere
@@ -384,15 +386,28 @@ TEST(MeshSdfGroup, BoundsAreEachMeshsOwn) {
       const double scale = k % 3 == 0 ? 2.0 : k % 3 == 1 ? 0.3 : 0.05;
       p = k % 50 == 0 ? Vector3d(scale * Vector3d(u(rng), u(rng), u(rng))) : Vector3d(p + 0.004 * Vector3d(u(rng), u(rng), u(rng)));
       for (const double enough : {-1.0, 0.0, 0.05, 0.3, HUGE_VAL}) {
-        double out[swept::MeshSdfGroup::kMax], hinted[swept::MeshSdfGroup::kMax];
+        double out[swept::MeshSdfGroup::kMax], hinted[swept::MeshSdfGroup::kMax], marked[swept::MeshSdfGroup::kMax];
+        bool exact[swept::MeshSdfGroup::kMax] = {true, true, true, true};
         group.lowerBounds(p, enough, out);
         group.lowerBounds(p, enough, hinted, vertices);
+        group.lowerBounds(p, enough, marked, marked_vertices, exact);
         for (size_t i = 0; i < n; ++i) {
+          const double d = some[i]->signedDistance(p);
           ASSERT_NEAR(out[i], some[i]->lowerBound(p, enough), 1e-12) << "mesh " << i << " at " << p.transpose();
-          ASSERT_LE(hinted[i], some[i]->signedDistance(p) + 1e-12) << "mesh " << i << " at " << p.transpose();
+          ASSERT_LE(hinted[i], d + 1e-12) << "mesh " << i << " at " << p.transpose();
+          // Marked exact: the distance itself (SweptSdf then takes it as the value); else a bound.
+          if (exact[i]) {
+            ASSERT_NEAR(marked[i], d, 1e-9) << "mesh " << i << " at " << p.transpose();
+            ++marked_exact;
+          } else {
+            ASSERT_LE(marked[i], d + 1e-12) << "mesh " << i << " at " << p.transpose();
+          }
         }
       }
     }
+    // Far off, most of a walk's bounds are at a hull vertex (the test sees that branch).
+    std::printf("group of %zu: %d bounds marked as the distance itself\n", n, marked_exact);
+    EXPECT_GT(marked_exact, 500) << "group of " << n;
   }
   // A point that is not a number reads no node outside the grids (the sanitizer build checks).
   {
