@@ -97,6 +97,15 @@ inline double elementDistance(const Element& e, const Eigen::Vector3d& p_GQ) {
   return 0;
 }
 
+// The index of the smallest of lb[from .. count): a link's meshes are measured in the order of
+// their bounds, one selection step at a time (they are few, and most samples stop at the first).
+inline int smallestFrom(const double* lb, int from, int count) {
+  int at = from;
+  for (int i = from + 1; i < count; ++i)
+    if (lb[i] < lb[at]) at = i;
+  return at;
+}
+
 // Smallest sphere holding spheres a and b (x, y, z, r).
 inline Eigen::Vector4d enclose(const Eigen::Vector4d& a, const Eigen::Vector4d& b) {
   if (a.w() < 0) return b;
@@ -131,6 +140,7 @@ using sdf_detail::Transform34;
 using sdf_detail::elementDistance;
 using sdf_detail::enclose;
 using sdf_detail::inverseOf;
+using sdf_detail::smallestFrom;
 
 struct SweptSdf::Impl {
   const RobotModel* model = nullptr;
@@ -280,9 +290,7 @@ struct SweptSdf::Sweep::Impl {
     // own tolerance instead (1 mm for the surface's 2 mm) 6.01 s.
     const double eager = 0.5 * sdf->tolerance;
     for (int done = 0; done < mesh_count; ++done) {
-      int next = done;
-      for (int i = done + 1; i < mesh_count; ++i)
-        if (mesh_lb[i] < mesh_lb[next]) next = i;
+      const int next = smallestFrom(mesh_lb.data(), done, mesh_count);
       std::swap(mesh_lb[done], mesh_lb[next]);
       std::swap(mesh_element[done], mesh_element[next]);
       if constexpr (!kLinkFrame) std::swap(mesh_p[done], mesh_p[next]);
@@ -384,9 +392,7 @@ struct SweptSdf::Sweep::Impl {
       }
     }
     for (int done = 0; done < mesh_count; ++done) {
-      int next = done;
-      for (int i = done + 1; i < mesh_count; ++i)
-        if (mesh_lb[i] < mesh_lb[next]) next = i;
+      const int next = smallestFrom(mesh_lb.data(), done, mesh_count);
       std::swap(mesh_lb[done], mesh_lb[next]);
       std::swap(mesh_element[done], mesh_element[next]);
       std::swap(mesh_p[done], mesh_p[next]);
