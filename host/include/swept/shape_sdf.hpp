@@ -111,9 +111,10 @@ class MeshSdfGroup {
   /// bound starts from (-1: the nearest group's) and, on return, where it ended; a caller asking
   /// again for a nearby point (SweptSdf's query, at the next sample) passes them back.
   /// `exact` (size() of them, or null): per mesh, set to true where out[i] is that mesh's signed
-  /// distance itself, up to rounding (below 1e-9 m): far off, where the support bound proves a
-  /// hull vertex, a vertex of the mesh, p's nearest hull point; false elsewhere. out[i] is then
-  /// that distance rather than the bound of the single call.
+  /// distance itself, less rounding and the slack of qhull's hull (together under 1 um, never
+  /// above the distance): far off, where the support bound proves a hull vertex, a vertex of the
+  /// mesh, p's nearest hull point; false elsewhere. out[i] is then that distance rather than the
+  /// bound of the single call.
   void lowerBounds(const Eigen::Vector3d& p_GQ, double enough, double* out, int* vertices = nullptr,
                    bool* exact = nullptr) const;
 
