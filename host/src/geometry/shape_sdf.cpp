@@ -934,6 +934,7 @@ struct MeshSdf::Impl {
   void buildLeaves() {
     tri_leaf.resize(tris.size());
     std::vector<Eigen::AlignedBox3d> leaf_box_list;
+    leaves.reserve(static_cast<size_t>(std::count_if(flat.begin(), flat.end(), [](const FlatNode& f) { return f.b < 0; })));
     for (auto& f : flat) {
       if (f.b >= 0) continue;
       const int first = f.a, count = -f.b;
@@ -991,10 +992,10 @@ struct MeshSdf::Impl {
 
 MeshSdf::MeshSdf(MeshPtr mesh) : impl_(std::make_unique<Impl>()) {
   if (!mesh) throw std::invalid_argument("MeshSdf: expected a mesh, got a null pointer");
-  // Every directed edge with its triangle, sorted once: the closedness test and the edges'
-  // pseudonormals below (the triangle across an edge is its reverse's) both read it.
-  const auto directed = mesh_edges::sorted(*mesh);
-  if (!mesh_edges::closed(directed)) {
+  // The triangle across every edge, paired once: the closedness test and the edges' pseudonormals
+  // below both read it.
+  const std::vector<int> across = mesh_edges::across(*mesh);
+  if (across.empty()) {
     throw std::invalid_argument("MeshSdf: expected a closed mesh (every edge shared by two oppositely oriented "
                                 "triangles) for a signed distance, got an open one: " + mesh->source);
   }
@@ -1008,11 +1009,6 @@ MeshSdf::MeshSdf(MeshPtr mesh) : impl_(std::make_unique<Impl>()) {
   // Pseudonormals: a face's unit normal; an edge's, the sum of its two faces' normals; a vertex's,
   // the sum of its faces' normals weighted by the face angle at the vertex.
   std::vector<Eigen::Vector3d> face(n), vertex(V.size(), Eigen::Vector3d::Zero());
-  auto across = [&](int a, int b) {
-    const int t = mesh_edges::triangleOf(directed, b, a);
-    SWEPT_ASSERT(t >= 0);  // the mesh is closed
-    return t;
-  };
   for (int i = 0; i < n; ++i) {
     const auto& t = T[i];
     const Eigen::Vector3d cross = (V[t[1]] - V[t[0]]).cross(V[t[2]] - V[t[0]]);
@@ -1040,7 +1036,7 @@ MeshSdf::MeshSdf(MeshPtr mesh) : impl_(std::make_unique<Impl>()) {
     tri.c = V[t[2]];
     for (int k = 0; k < 3; ++k) {
       normal[k] = vertex[t[k]];
-      normal[3 + k] = face[order[i]] + face[across(t[k], t[(k + 1) % 3])];
+      normal[3 + k] = face[order[i]] + face[across[3 * static_cast<size_t>(order[i]) + k]];
     }
     normal[6] = face[order[i]];
   }

@@ -9,7 +9,7 @@
 
 namespace swept {
 
-bool TriangleMesh::isClosed() const { return mesh_edges::closed(mesh_edges::sorted(*this)); }
+bool TriangleMesh::isClosed() const { return mesh_edges::closed(*this); }
 
 TriangleMesh boxMesh(const Eigen::Vector3d& size) {
   TriangleMesh m;

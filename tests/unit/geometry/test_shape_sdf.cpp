@@ -246,6 +246,48 @@ TEST(MeshSdf, OpenMeshIsRefused) {
   }
 }
 
+// Closed means every directed edge appears once and its reverse once (the pairing MeshSdf's edge
+// pseudonormals read): a missing, a flipped or a repeated triangle, or the surface doubled, is
+// open; a zero-area triangle whose edge runs from a vertex to itself is not.
+TEST(MeshSdf, ClosedMeansEveryEdgeMeetsItsReverseOnce) {
+  const swept::TriangleMesh box = swept::boxMesh(Vector3d(0.3, 0.2, 0.1));
+  ASSERT_TRUE(box.isClosed());
+  auto refused = [](swept::TriangleMesh m, const char* what) {
+    EXPECT_FALSE(m.isClosed()) << what;
+    EXPECT_THROW(swept::MeshSdf(std::make_shared<swept::TriangleMesh>(std::move(m))), std::invalid_argument) << what;
+  };
+  swept::TriangleMesh missing = box;
+  missing.triangles.erase(missing.triangles.begin() + 3);
+  refused(missing, "a triangle missing");
+  swept::TriangleMesh flipped = box;
+  std::swap(flipped.triangles[5][1], flipped.triangles[5][2]);
+  refused(flipped, "a triangle flipped");
+  swept::TriangleMesh repeated = box;
+  repeated.triangles.push_back(box.triangles[0]);
+  refused(repeated, "a triangle repeated");
+  swept::TriangleMesh doubled = box;
+  for (auto t : box.triangles) doubled.triangles.emplace_back(t[0], t[2], t[1]);
+  refused(doubled, "the surface doubled, once each way");
+  refused(swept::TriangleMesh{}, "no triangle");
+  // A loop: triangle (a, a, b) with a and b on no common edge, its edges a -> a (its own reverse),
+  // a -> b and b -> a (each other's), is counted closed, as before the edges were paired in one
+  // sort; with the flipped triangle beside it, it is not.
+  const int a = box.triangles[0][0];
+  int b = -1;
+  for (int v = 0; v < static_cast<int>(box.vertices.size()) && b < 0; ++v) {
+    bool adjacent = v == a;
+    for (const auto& t : box.triangles)
+      for (int k = 0; k < 3; ++k) adjacent = adjacent || (t[k] == a && t[(k + 1) % 3] == v) || (t[k] == v && t[(k + 1) % 3] == a);
+    if (!adjacent) b = v;
+  }
+  ASSERT_GE(b, 0);
+  swept::TriangleMesh loop = box;
+  loop.triangles.emplace_back(a, a, b);
+  EXPECT_TRUE(loop.isClosed());
+  std::swap(loop.triangles[5][1], loop.triangles[5][2]);
+  EXPECT_FALSE(loop.isClosed());
+}
+
 // The grid and hull bounds that SweptSdf culls with, on the torus (holes, saddles) and on a link
 // of the mesh robot (non-convex: a recessed panel), near the surface and far away: a lower bound
 // is never above the exact value (brute force over every triangle), and a cut-off query is either
