@@ -241,6 +241,14 @@ struct SweptSdf::Sweep::Impl {
         return mesh_p[i];
       }
     };
+    // A mesh whose bound comes within half the tolerance above the cut-off is measured all the
+    // same: the bisection would nearly always ask for that sample's value again (at a span of one
+    // step, or once the best has come down), and a second visit repeats every bound of the link.
+    // kr6r900_mesh's swept-gen (8 motions; batches of three or four runs, each interleaved with
+    // the build measuring only below the cut-off, 6.2-6.3 s): 5.91-5.97 s from 0.25 mm above it,
+    // 5.91-5.94 s from 0.35 mm, 6.12-6.23 s from 0.5 mm, 6.61-6.67 s from 1 mm; half the query's
+    // own tolerance instead (1 mm for the surface's 2 mm) 6.01 s.
+    const double eager = 0.5 * sdf->tolerance;
     const bool grouped = kLinkFrame && gl.meshes.size() > 0;
     if (grouped) {
       // All the link's meshes, in its frame, at once. A mesh whose bound is its distance itself
@@ -250,6 +258,21 @@ struct SweptSdf::Sweep::Impl {
       bool exact_lane[MeshSdfGroup::kMax];
       gl.meshes.lowerBounds(p_L, cutoff, mesh_lb.data(), hints ? &hints[kHintStride + gl.first_element] : nullptr,
                             exact_lane);
+      // Most samples end here: no bound is a value and the smallest is at or above the cut-off
+      // plus the eager margin, so none is measured and the smallest bound is the answer (what the
+      // selection below gives, without its bookkeeping: kr6r900_mesh's swept-gen, 8 motions, four
+      // interleaved rounds pinned, 45.4-45.7k -> 46.6-46.9k labels/s, the dataset byte for byte
+      // the same).
+      double lowest = mesh_lb[0];
+      bool any_exact = exact_lane[0];
+      for (int i = 1; i < gl.element_count; ++i) {
+        lowest = std::min(lowest, mesh_lb[i]);
+        any_exact = any_exact || exact_lane[i];
+      }
+      if (!any_exact && lowest >= cutoff + eager) {
+        *exact = false;
+        return lowest;
+      }
       for (int i = 0; i < gl.element_count; ++i) {
         if (exact_lane[i]) {
           best = std::min(best, mesh_lb[i]);
@@ -281,14 +304,6 @@ struct SweptSdf::Sweep::Impl {
         else bound = std::min(bound, v);
       }
     }
-    // A mesh whose bound comes within half the tolerance above the cut-off is measured all the
-    // same: the bisection would nearly always ask for that sample's value again (at a span of one
-    // step, or once the best has come down), and a second visit repeats every bound of the link.
-    // kr6r900_mesh's swept-gen (8 motions; batches of three or four runs, each interleaved with
-    // the build measuring only below the cut-off, 6.2-6.3 s): 5.91-5.97 s from 0.25 mm above it,
-    // 5.91-5.94 s from 0.35 mm, 6.12-6.23 s from 0.5 mm, 6.61-6.67 s from 1 mm; half the query's
-    // own tolerance instead (1 mm for the surface's 2 mm) 6.01 s.
-    const double eager = 0.5 * sdf->tolerance;
     for (int done = 0; done < mesh_count; ++done) {
       const int next = smallestFrom(mesh_lb.data(), done, mesh_count);
       std::swap(mesh_lb[done], mesh_lb[next]);
