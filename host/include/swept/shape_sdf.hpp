@@ -121,9 +121,9 @@ class MeshSdfGroup {
  private:
   int n_ = 0;
   const MeshSdf* meshes_[kMax] = {};
-  // Per lane (unused lanes repeat the last mesh): the grid's origin and far corner, spacing, last
-  // node index per axis and node strides.
-  alignas(32) double origin_[3][kMax] = {}, far_[3][kMax] = {};
+  // Per lane (unused lanes repeat the last mesh): the grid's origin in node units (origin / h),
+  // spacing, last node index per axis and node strides.
+  alignas(32) double origin_h_[3][kMax] = {};
   alignas(32) double h_[kMax] = {}, inv_h_[kMax] = {};
   alignas(32) double last_[3][kMax] = {};  // dims - 1 per axis
   alignas(32) double stride_y_[kMax] = {}, stride_z_[kMax] = {};

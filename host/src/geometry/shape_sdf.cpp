@@ -1168,8 +1168,7 @@ MeshSdfGroup::MeshSdfGroup(const std::vector<const MeshSdf*>& meshes) {
     const MeshSdf::Impl& m = *meshes[static_cast<size_t>(std::min(l, n_ - 1))]->impl_;
     if (l < n_) meshes_[l] = meshes[static_cast<size_t>(l)];
     for (int a = 0; a < 3; ++a) {
-      origin_[a][l] = m.origin[a];
-      far_[a][l] = m.far[a];
+      origin_h_[a][l] = m.origin[a] * m.inv_h;
       last_[a][l] = m.dims[a] - 1;
     }
     h_[l] = m.h;
@@ -1184,7 +1183,6 @@ void MeshSdfGroup::lowerBounds(const Eigen::Vector3d& p_GQ, double enough, doubl
   // both roots in vectors; the loads of each mesh's node and plane, and the far field where it is
   // needed, per mesh.
   using V = double __attribute__((vector_size(8 * kMax)));
-  using VL = int64_t __attribute__((vector_size(8 * kMax)));
   auto load = [](const double* x) {
     V v;
     std::memcpy(&v, x, sizeof v);
@@ -1200,23 +1198,38 @@ void MeshSdfGroup::lowerBounds(const Eigen::Vector3d& p_GQ, double enough, doubl
     return v;
 #endif
   };
+  auto trunc = [](V v) {
+#if defined(__AVX__)
+    return reinterpret_cast<V>(_mm256_round_pd(reinterpret_cast<__m256d>(v), _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC));
+#else
+    for (int l = 0; l < kMax; ++l) v[l] = std::trunc(v[l]);
+    return v;
+#endif
+  };
+  // In node units: p from the grid's origin (q), clamped to the grid (t, the box point nearest to
+  // p), its nearest node i; so the clamp, the node and both distances are one short chain of
+  // vector operations (in metres, the clamp and a round trip through integers came first).
+  // t >= 0, so the truncation is the scalar bound's (int)(t + 0.5); t <= last keeps i on the grid
+  // (a NaN point clamps to node 0).
   V node_sq = {}, out_sq = {}, index = {};
   const V h = load(h_), inv_h = load(inv_h_);
   for (int a = 0; a < 3; ++a) {
-    const V o = load(origin_[a]), f = load(far_[a]), last = load(last_[a]);
-    const V pa = V{} + p_GQ[a];
-    V c = pa < o ? o : pa;
-    c = c > f ? f : c;
-    // c >= origin, so the truncation is the scalar bound's (int)(t + 0.5); clamped both ways as
-    // that one is (a NaN point converts to the lowest integer).
-    V i = __builtin_convertvector(__builtin_convertvector((c - o) * inv_h + 0.5, VL), V);
-    i = i > last ? last : i;
-    i = i < 0 ? V{} : i;
-    const V dn = c - (o + h * i), dp = pa - c;
+    const V last = load(last_[a]);
+    const V q = p_GQ[a] * inv_h - load(origin_h_[a]);
+    V t = q > 0 ? q : V{};
+    t = t < last ? t : last;
+    const V i = trunc(t + 0.5);
+    const V dn = t - i, dp = q - t;
     node_sq += dn * dn;
     out_sq += dp * dp;
     index += i * (a == 0 ? V{} + 1.0 : a == 1 ? load(stride_y_) : load(stride_z_));
   }
+  // Back to metres. Rounding: q carries that of p / h (p * inv_h, and inv_h itself) and the squares
+  // and sums a few ulps more, under 1.2e-15 of out_sq; shrunk by 4e-15 it stays below the true
+  // squared distance from the box, however far off p is. (node_sq's few ulps, below 1e-17 m, are
+  // within kGridSlack.)
+  node_sq *= h * h;
+  out_sq *= h * h * (1 - 4e-15);
   const V node_dist = root(node_sq), out_dist = root(out_sq);
   V g = {};
   int32_t facet[kMax] = {};

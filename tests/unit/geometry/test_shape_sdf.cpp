@@ -462,7 +462,9 @@ TEST(MeshSdfGroup, BoundsAreEachMeshsOwn) {
       group.lowerBounds(far, HUGE_VAL, out);
       for (int i = 0; i < group.size(); ++i) {
         ASSERT_LE(out[i], all[static_cast<size_t>(i)]->signedDistance(far)) << far.transpose();
-        ASSERT_EQ(out[i], all[static_cast<size_t>(i)]->lowerBound(far)) << far.transpose();
+        // (The group's rounding differs from the single call's by a few ulps: relative there.)
+        const double single = all[static_cast<size_t>(i)]->lowerBound(far);
+        ASSERT_NEAR(out[i], single, 1e-14 * std::abs(single)) << far.transpose();
       }
     }
   }
