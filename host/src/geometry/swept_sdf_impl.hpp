@@ -46,12 +46,13 @@ struct Element {
   bool in_link_frame = false;  // a mesh kept in its link's frame (X_LG the identity)
 };
 
-// World -> link frame at one sample, in float and padded to one cache line: the pose table is
-// the hot data of every query and must stay small (float rounding is ~0.1 um at 1 m).
-struct alignas(64) LinkPoseF {
+// World -> link frame at one sample, in float, 48 bytes: the pose table is the hot data of every
+// query and must stay small (float rounding is ~0.1 um at 1 m). (Padded to a 64-byte cache line,
+// swept-gen of 8 motions, three interleaved rounds pinned: the KR6 90.3-90.5k against 90.9-91.5k
+// labels/s, kr6r900_mesh 45.7-46.1k against 46.1-47.0k; the datasets byte for byte the same.)
+struct alignas(16) LinkPoseF {
   float r[9];  // row-major rotation R_LW
   float t[3];  // p_L = R_LW p_W + t
-  float pad[4];
 };
 
 // A link that carries geometry, with what its motion bound needs.
