@@ -106,7 +106,8 @@ class MeshSdfGroup {
   explicit MeshSdfGroup(const std::vector<const MeshSdf*>& meshes);
   int size() const { return n_; }
   /// out[i] = the i-th mesh's lowerBound(p_GQ, enough), for i < size(): the same stages and the
-  /// same certificate (it may differ from the single call by rounding, below 1e-12 m).
+  /// same certificate (it may differ from the single call by rounding: a relative 1e-14, below
+  /// 1e-12 m within 100 m).
   /// `vertices` (size() of them, or null): per mesh, the hull vertex its far field's support
   /// bound starts from (-1: the nearest group's) and, on return, where it ended; a caller asking
   /// again for a nearby point (SweptSdf's query, at the next sample) passes them back.
