@@ -1,9 +1,9 @@
 #pragma once
 // A triangle mesh's edges, paired up in one sort: shared by TriangleMesh::isClosed and the MeshSdf's
 // edge pseudonormals, so that a MeshSdf pairs them once for both. (std::maps of the edges were 6 %
-// of loading the mesh robot's MeshSdfs, and 5 % of their build; then one binary search per edge
-// in the sorted directed edges, for the closedness test and again for the triangle across each
-// edge, was 32 of the 190 ms that kr6r900_mesh's SweptSdf took to build, against 6 ms so.)
+// of loading the mesh robot's MeshSdfs, and 5 % of their build; then the sorted directed edges,
+// searched once per edge for the closedness test and again for the triangle across each edge:
+// `BM_MeshSdfBuild` 158 ms with those searches, 135 ms so, pinned, mean of three.)
 #include <algorithm>
 #include <cstdint>
 #include <utility>
